@@ -1,0 +1,62 @@
+"""KPIs computed from the event log alone, so that tables, timetables and reviews cannot disagree."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+
+def steady_throughput_per_h(delivery_times_s: Sequence[float]) -> float:
+    """Deliveries per hour between the first and the last delivery (warm-up excluded)."""
+    t = sorted(delivery_times_s)
+    if len(t) < 2 or t[-1] <= t[0]:
+        return 0.0
+    return 3600.0 * (len(t) - 1) / (t[-1] - t[0])
+
+
+def kpis_from_events(events: Sequence[dict], sim_s: float, chamber_names: Sequence[str], n_hands: int) -> dict:
+    """Throughput, losses, cycle time, utilisation and work in process of one cell's log."""
+    deliveries = [e["t"] for e in events if e["event"] == "delivered"]
+    count = lambda name: sum(1 for e in events if e["event"] == name)  # noqa: E731
+    entered = count("arrive")
+    lost = count("broken") + count("dropped")
+    thr = steady_throughput_per_h(deliveries)
+    # Robot utilisation: time spent in motion actions.
+    busy = 0.0
+    starts: dict[str, float] = {}
+    for e in events:
+        ev = e["event"]
+        if ev in ("rotate_start", "get_start", "put_start"):
+            starts["robot"] = e["t"]
+        elif ev in ("rotate_end", "get_end", "put_end") and "robot" in starts:
+            busy += e["t"] - starts.pop("robot")
+    proc: dict[str, float] = {}
+    util: dict[str, float] = {}
+    for e in events:
+        if e["event"] == "process_start":
+            proc[e["chamber"]] = e["t"]
+        elif e["event"] == "process_end" and e["chamber"] in proc:
+            util[e["chamber"]] = util.get(e["chamber"], 0.0) + e["t"] - proc.pop(e["chamber"])
+    # Flow time (cycle time of a glass): arrival to delivery.
+    arrive = {e["glass"]: e["t"] for e in events if e["event"] == "arrive"}
+    flow = [e["t"] - arrive[e["glass"]] for e in events if e["event"] == "delivered" and e["glass"] in arrive]
+    finished = count("delivered") + count("unprocessed") + lost
+    return {
+        "sim_hours": sim_s / 3600.0,
+        "throughput_per_h": thr,
+        "cycle_time_s": 3600.0 / thr if thr > 0 else float("inf"),
+        "entered": entered,
+        "delivered": count("delivered"),
+        "unprocessed_at_unloader": count("unprocessed"),
+        "broken": count("broken"),
+        "dropped": count("dropped"),
+        "slipped": count("slipped"),
+        "lost": lost,
+        "inside": entered - finished,
+        "invalid_actions": count("invalid_action"),
+        "divergences": count("divergence"),
+        "mean_flow_time_s": sum(flow) / len(flow) if flow else 0.0,
+        "robot_utilisation": busy / sim_s if sim_s > 0 else 0.0,
+        "chamber_utilisation": {name: util.get(name, 0.0) / sim_s if sim_s > 0 else 0.0
+                                for name in chamber_names if name in util or True},
+        "work_in_process": (sum(flow) / sim_s) if sim_s > 0 else 0.0,
+    }

@@ -1,0 +1,153 @@
+"""Reading a recipe file: YAML parsing with line numbers, pydantic validation, readable messages.
+
+pydantic's own messages name a location as a tuple; an engineer wants ``robot.arms (line 12): value
+3: Input should be 1 or 2``. This module keeps a map from field path to YAML line so each problem
+points at the line to fix, and suggests the nearest valid key for typos.
+"""
+
+from __future__ import annotations
+
+import difflib
+from pathlib import Path
+from typing import Any
+
+import yaml
+from pydantic import BaseModel, ValidationError
+
+from glasstwin.errors import RecipeError
+from glasstwin.recipe import Recipe
+
+PathKey = tuple[str | int, ...]
+
+
+def _line_map(node: yaml.Node, path: PathKey = (), out: dict[PathKey, int] | None = None) -> dict[PathKey, int]:
+    """Map each field path of a composed YAML document to its 1-based line number."""
+    out = {} if out is None else out
+    out.setdefault(path, node.start_mark.line + 1)
+    if isinstance(node, yaml.MappingNode):
+        for key_node, value_node in node.value:
+            key = key_node.value
+            out[path + (key,)] = key_node.start_mark.line + 1
+            _line_map(value_node, path + (key,), out)
+    elif isinstance(node, yaml.SequenceNode):
+        for i, item in enumerate(node.value):
+            out[path + (i,)] = item.start_mark.line + 1
+            _line_map(item, path + (i,), out)
+    return out
+
+
+def format_path(loc: PathKey) -> str:
+    text = ""
+    for part in loc:
+        if isinstance(part, int):
+            text += f"[{part}]"
+        else:
+            text += ("." if text else "") + str(part)
+    return text or "(recipe)"
+
+
+def _model_at(loc: PathKey) -> type[BaseModel] | None:
+    """The pydantic model class that validates the mapping at ``loc`` (for 'did you mean')."""
+    model: Any = Recipe
+    for part in loc:
+        if isinstance(part, int):
+            continue
+        field = model.model_fields.get(part)
+        if field is None:
+            return None
+        annotation = field.annotation
+        args = getattr(annotation, "__args__", ())
+        candidates = [annotation, *args]
+        nxt = next((c for c in candidates if isinstance(c, type) and issubclass(c, BaseModel)), None)
+        if nxt is None:
+            return None
+        model = nxt
+    return model
+
+
+def _value_at(data: Any, loc: PathKey) -> Any:
+    for part in loc:
+        try:
+            data = data[part]
+        except (KeyError, IndexError, TypeError):
+            return None
+    return data
+
+
+def _clean_loc(loc: tuple[Any, ...]) -> PathKey:
+    """Drop pydantic's union-branch and validator tags from a location."""
+    return tuple(p for p in loc if isinstance(p, int) or not str(p).startswith(("function-", "tagged-union")))
+
+
+def validation_problems(error: ValidationError, data: Any, lines: dict[PathKey, int]) -> list[str]:
+    """Turn a pydantic ValidationError into one readable line per problem."""
+    problems = []
+    for err in error.errors():
+        loc = _clean_loc(err["loc"])
+        # pydantic puts union alternatives ("int", "str") into the location; strip unknown tails.
+        while loc and not isinstance(loc[-1], int) and lines.get(loc) is None and _value_at(data, loc) is None and err["type"] != "missing" and err["type"] != "extra_forbidden":
+            loc = loc[:-1]
+        line = lines.get(loc) or lines.get(loc[:-1])
+        where = format_path(loc) + (f" (line {line})" if line else "")
+        msg = err["msg"].removeprefix("Value error, ")
+        if err["type"] == "extra_forbidden":
+            model = _model_at(loc[:-1])
+            hint = ""
+            if model is not None:
+                close = difflib.get_close_matches(str(loc[-1]), list(model.model_fields), n=1, cutoff=0.5)
+                hint = f"; did you mean '{close[0]}'?" if close else f"; allowed: {', '.join(model.model_fields)}"
+            problems.append(f"{where}: unknown key '{loc[-1]}'{hint}")
+            continue
+        if err["type"] == "missing":
+            problems.append(f"{where}: required field is missing")
+            continue
+        value = err.get("input")
+        shown = "" if isinstance(value, dict | list) else f": value {value!r}"
+        for part in msg.split("; "):
+            if part.startswith("chambers:"):
+                problems.append(f"chambers (line {lines.get(('chambers',), '?')}): {part.removeprefix('chambers: ')}")
+            else:
+                problems.append(f"{where}{shown}: {part}")
+    return problems
+
+
+def parse_recipe_text(text: str, source: str = "<recipe>") -> tuple[Recipe, dict[PathKey, int]]:
+    """Parse and validate recipe YAML text; raise RecipeError with every problem found."""
+    try:
+        node = yaml.compose(text, Loader=yaml.SafeLoader)
+        data = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        where = f"line {mark.line + 1}, column {mark.column + 1}: " if mark else ""
+        problem = getattr(exc, "problem", None) or str(exc)
+        raise RecipeError(f"not valid YAML: {where}{problem}", source) from None
+    if data is None:
+        data = {}
+    if not isinstance(data, dict):
+        raise RecipeError(f"a recipe must be a YAML mapping of fields, got a {type(data).__name__}", source)
+    lines = _line_map(node) if node is not None else {}
+    try:
+        recipe = Recipe.model_validate(data)
+    except ValidationError as exc:
+        raise RecipeError(validation_problems(exc, data, lines), source) from None
+    from glasstwin.geometry import check_geometry  # geometry needs a valid recipe first
+
+    problems = check_geometry(recipe, lines)
+    if problems:
+        raise RecipeError(problems, source)
+    return recipe, lines
+
+
+def load_recipe(path: str | Path) -> Recipe:
+    """Read and validate a recipe file. Raises RecipeError (never a traceback) on any problem."""
+    p = Path(path)
+    if not p.exists():
+        raise RecipeError(f"recipe file not found: {p}")
+    if p.is_dir():
+        raise RecipeError(f"recipe path is a folder, not a file: {p}")
+    try:
+        text = p.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as exc:
+        raise RecipeError(f"cannot read recipe: {exc}", str(p)) from None
+    recipe, _ = parse_recipe_text(text, str(p))
+    return recipe

@@ -1,0 +1,186 @@
+"""Scripted dispatchers, through the same action interface as a learned policy.
+
+Every policy is a callable ``policy(cell, c) -> action`` over a :class:`~glasstwin.cell.CellBatch`
+and a cell index; it reads the same state the observation is made of and returns one of the
+paper's actions. They serve as baselines and as the proof that the twin reaches the analytic bound.
+
+* ``fab-rule``: the fab's rule: serve the earliest ready-chamber signal that the route allows, one
+  glass at a time.
+* ``backward``: one hand, the pull sequence: the downstream-most ready glass whose next station is
+  free goes first.
+* ``swap``: two hands: wait at a process chamber holding the next glass, take the processed one
+  with the free hand and put the new one in with the other.
+* ``random``: uniform among the valid actions (a mask-respecting random agent).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import numpy as np
+
+from glasstwin.cell import PROCESSED, CellBatch
+from glasstwin.recipe import Role
+
+Policy = Callable[[CellBatch, int], int]
+
+
+def _free_targets(cell: CellBatch, c: int, dest_step: int) -> list[int]:
+    """Stations of route step ``dest_step`` that can take a glass now."""
+    return [
+        k for k in range(cell.K)
+        if cell.step_of[k] == dest_step and (cell.chamber_glass[c, k] < 0 or cell.geo.stations[k].role is Role.unloader)
+        and not cell.settling[c, k]
+    ]
+
+
+def _stations_of(cell: CellBatch, step: int) -> list[int]:
+    return [k for k in range(cell.K) if cell.step_of[k] == step]
+
+
+def _go(cell: CellBatch, c: int, k: int) -> int:
+    """Rotate to k, or wait if already there."""
+    return cell.actions.rotate(k) if cell.station[c] != k else cell.actions.wait
+
+
+def _soonest(cell: CellBatch, c: int, candidates: list[int]) -> int:
+    """The candidate station whose glass will be ready first (remaining process time; arrivals last)."""
+    rem = cell.remaining_process_s()[c]
+    def key(k: int) -> tuple[float, int]:
+        if cell.chamber_glass[c, k] >= 0 and np.isfinite(cell.proc_end[c, k]):
+            return (float(rem[k]), k)
+        if k == cell.loader:
+            return (float(cell.time_to_arrival_s()[c]), k)
+        return (0.0 if cell.chamber_glass[c, k] >= 0 else 1e9, k)
+    return min(candidates, key=key)
+
+
+def _ready_to_take(cell: CellBatch, c: int) -> list[int]:
+    """Stations holding a glass that may be taken now and whose next station has room."""
+    states = cell.chamber_state()[c]
+    out = []
+    for k in range(cell.K):
+        g = cell.chamber_glass[c, k]
+        if g < 0 or cell.settling[c, k]:
+            continue
+        role = cell.geo.stations[k].role
+        if role is Role.loader or (role is Role.process and states[k] == PROCESSED):
+            if _free_targets(cell, c, cell.destination_step(c, g)):
+                out.append(k)
+    return out
+
+
+def _deliver(cell: CellBatch, c: int, h: int, mask: np.ndarray) -> int:
+    """Hand h holds a glass: put it where the route sends it, going there first, waiting if it is busy."""
+    A = cell.actions
+    if mask[A.put(h)]:
+        return A.put(h)
+    dest = cell.destination_step(c, cell.hand_glass[c, h])
+    free = _free_targets(cell, c, dest)
+    if free:
+        return _go(cell, c, min(free, key=lambda k: (k != cell.station[c], k)))
+    return _go(cell, c, _soonest(cell, c, _stations_of(cell, dest)))
+
+
+def backward(cell: CellBatch, c: int) -> int:
+    """One-hand pull sequence (uses hand 0)."""
+    A = cell.actions
+    mask = cell.valid_mask()[c]
+    if cell.hand_glass[c, 0] >= 0:
+        return _deliver(cell, c, 0, mask)
+    ready = _ready_to_take(cell, c)
+    if ready:
+        k = max(ready, key=lambda k: (cell.step_of[k], k == cell.station[c]))  # downstream-most first
+        return A.get(0) if cell.station[c] == k and mask[A.get(0)] else _go(cell, c, k)
+    # Nothing to move yet: wait where the next glass will be ready.
+    upstream = [k for k in range(cell.K) if cell.geo.stations[k].role is not Role.unloader]
+    waiting = [k for k in upstream if cell.chamber_glass[c, k] >= 0 or k == cell.loader]
+    blocked_ok = [k for k in waiting if k == cell.loader and _free_targets(cell, c, 1)] or waiting
+    return _go(cell, c, _soonest(cell, c, blocked_ok))
+
+
+def fab_rule(cell: CellBatch, c: int) -> int:
+    """Earliest ready signal first, one glass at a time, with whichever hand is free."""
+    A = cell.actions
+    mask = cell.valid_mask()[c]
+    for h in range(cell.H):
+        if cell.hand_glass[c, h] >= 0:
+            return _deliver(cell, c, h, mask)
+    ready = _ready_to_take(cell, c)
+    if ready:
+        k = min(ready, key=lambda k: (cell.ready_since[c, k], k))
+        if cell.station[c] == k:
+            return A.get(0) if mask[A.get(0)] else A.wait
+        return _go(cell, c, k)
+    return A.wait
+
+
+def swap(cell: CellBatch, c: int) -> int:
+    """Two-hand swap sequence; falls back to the backward sequence on one hand."""
+    if cell.H < 2:
+        return backward(cell, c)
+    A = cell.actions
+    mask = cell.valid_mask()[c]
+    k = int(cell.station[c])
+    st = cell.geo.stations[k]
+    full = [h for h in range(cell.H) if cell.hand_glass[c, h] >= 0]
+    empty = [h for h in range(cell.H) if cell.hand_glass[c, h] < 0]
+    dests = {h: cell.destination_step(c, cell.hand_glass[c, h]) for h in full}
+    # 1. Put where a held glass belongs.
+    for h in full:
+        if mask[A.put(h)]:
+            return A.put(h)
+    # 2. Take a ready glass here: a swap (a held glass is waiting for this chamber) or a clear path on.
+    g_here = cell.chamber_glass[c, k]
+    if empty and g_here >= 0:
+        h = empty[0]
+        if mask[A.get(h)]:
+            swapping = any(dests[f] == st.step for f in full)
+            onward = bool(_free_targets(cell, c, cell.destination_step(c, g_here)))
+            if st.role is Role.loader:
+                if not any(dests[f] == 1 for f in full):
+                    return A.get(h)
+            elif swapping or onward or not full:
+                return A.get(h)
+    # 3. Go where a held glass belongs: the unloader first, then the chamber that frees soonest.
+    for h in sorted(full, key=lambda h: -dests[h]):
+        dest = dests[h]
+        free = _free_targets(cell, c, dest)
+        if free:
+            return _go(cell, c, min(free, key=lambda j: (j != k, j)))
+        if empty:  # a swap is possible there
+            return _go(cell, c, _soonest(cell, c, _stations_of(cell, dest)))
+    # 4. Hands free: collect the next glass.
+    if empty:
+        ready = _ready_to_take(cell, c)
+        if full:
+            ready = [j for j in ready if j != cell.loader]
+        if ready:
+            j = max(ready, key=lambda j: (cell.step_of[j], j == k))
+            return A.get(empty[0]) if j == k and mask[A.get(empty[0])] else _go(cell, c, j)
+        if not full:
+            return _go(cell, c, cell.loader)
+    return A.wait
+
+
+def make_random(seed: int | None = None) -> Policy:
+    rng = np.random.default_rng(seed)
+
+    def random_policy(cell: CellBatch, c: int) -> int:
+        valid = np.flatnonzero(cell.valid_mask()[c])
+        return int(rng.choice(valid))
+
+    return random_policy
+
+
+SCRIPTED: dict[str, Policy] = {"fab-rule": fab_rule, "backward": backward, "swap": swap}
+
+
+def get_policy(name: str, seed: int | None = None) -> Policy:
+    if name == "random":
+        return make_random(seed)
+    if name not in SCRIPTED:
+        from glasstwin.errors import GlasstwinError
+
+        raise GlasstwinError(f"--policy: unknown policy '{name}'; choose one of: {', '.join([*SCRIPTED, 'random'])}")
+    return SCRIPTED[name]

@@ -1,0 +1,253 @@
+"""The recipe language: what a process engineer writes to describe a glass-flow cell.
+
+A recipe is YAML validated by the pydantic models below. Every physical quantity carries its unit in
+its name (``process_time_s``, ``mass_kg``) so that a recipe reads unambiguously without the docs.
+Defaults come from the seed paper's "Process parameters" table: 20 s input interval, 30 s process
+time, 1000 x 1000 mm glass, cluster placement, a two-hand robot.
+
+Validation happens in two layers: field-level checks (types, ranges, unknown keys) are pydantic's;
+cell-level checks (a loader and an unloader exist, route steps are contiguous, chambers fit) are in
+``Recipe._check_cell`` and in :mod:`glasstwin.geometry`, which knows where things are placed.
+"""
+
+from __future__ import annotations
+
+from enum import Enum
+from typing import Annotated, Literal
+
+from pydantic import BaseModel, ConfigDict, Field, model_validator
+
+PositiveFloat = Annotated[float, Field(gt=0)]
+
+
+class _Strict(BaseModel):
+    """Base for every recipe block: unknown keys are errors, so typos never pass silently."""
+
+    model_config = ConfigDict(extra="forbid", validate_assignment=True)
+
+
+class Placement(str, Enum):
+    cluster = "cluster"
+    inline = "inline"
+
+
+class Role(str, Enum):
+    loader = "loader"
+    process = "process"
+    unloader = "unloader"
+
+
+class Line(_Strict):
+    """Glass input at the loader."""
+
+    input_interval_s: PositiveFloat = Field(
+        20.0,
+        description="Seconds between glass arrivals at the loader. While the loader is occupied, "
+        "input stops; the next glass comes once the current one is taken (the paper's rule).",
+    )
+
+
+class Glass(_Strict):
+    """The glass sheet carried through the cell."""
+
+    size_mm: tuple[PositiveFloat, PositiveFloat] = Field(
+        (1000.0, 1000.0),
+        description="[width, length] in mm. Width lies across the hand, length along its extension.",
+    )
+    thickness_mm: PositiveFloat = Field(0.5, description="Sheet thickness in mm.")
+    mass_kg: PositiveFloat = Field(
+        1.2, description="Sheet mass in kg (0.5 mm x 1 m^2 of 2.38 g/cm^3 display glass is about 1.2 kg)."
+    )
+    friction: PositiveFloat = Field(
+        0.6,
+        description="Coefficient of friction between glass and the pads and pins (the paper used 0.6).",
+    )
+    break_force_n: PositiveFloat = Field(
+        60.0,
+        description="Contact force in N on the glass from any single contact above which it breaks.",
+    )
+
+
+class HandLayout(str, Enum):
+    stacked = "stacked"
+    opposed = "opposed"
+
+
+class Robot(_Strict):
+    """The transfer robot: a turret rotating about the vertical axis, hands that extend and lift."""
+
+    arms: Literal[1, 2] = Field(2, description="Number of hands (1 or 2).")
+    hands: HandLayout = Field(
+        HandLayout.stacked,
+        description="With two hands: 'stacked' (one above the other, switched by the lift) or "
+        "'opposed' (180 degrees apart on the turret, switched by a half turn).",
+    )
+    rotation_speed_dps: PositiveFloat = Field(90.0, description="Cruise rotation speed in deg/s.")
+    rotation_accel_dps2: PositiveFloat = Field(180.0, description="Rotation acceleration limit in deg/s^2.")
+    extension_speed_mm_s: PositiveFloat = Field(1000.0, description="Hand extension cruise speed in mm/s.")
+    extension_accel_mm_s2: PositiveFloat = Field(2000.0, description="Hand extension acceleration limit in mm/s^2.")
+    lift_speed_mm_s: PositiveFloat = Field(150.0, description="Hand lift cruise speed in mm/s.")
+    lift_accel_mm_s2: PositiveFloat = Field(600.0, description="Hand lift acceleration limit in mm/s^2.")
+    travel_speed_mm_s: PositiveFloat = Field(1500.0, description="Linear track speed in mm/s (inline only).")
+    travel_accel_mm_s2: PositiveFloat = Field(1500.0, description="Linear track acceleration in mm/s^2 (inline only).")
+    reach_mm: PositiveFloat = Field(
+        2500.0, description="Longest hand extension stroke in mm; chambers farther away are out of reach."
+    )
+    hand_size_mm: tuple[PositiveFloat, PositiveFloat] = Field(
+        (1700.0, 2000.0),
+        description="[width, length] in mm of the largest glass the fork carries between its guide pins.",
+    )
+    stack_pitch_mm: PositiveFloat = Field(
+        200.0, description="Vertical distance in mm between stacked hands (stacked only)."
+    )
+    guide_pin_clearance_mm: Annotated[float, Field(ge=0)] = Field(
+        8.0, description="Gap in mm between a centred glass edge and the hand's guide pins."
+    )
+
+
+class Chamber(_Strict):
+    """One station of the cell: the loader, a process chamber or the unloader."""
+
+    name: Annotated[str, Field(min_length=1, pattern=r"^[A-Za-z][A-Za-z0-9_\-]*$")] = Field(
+        description="Unique name; letters, digits, '_' and '-'."
+    )
+    role: Role = Field(description="'loader', 'process' or 'unloader'.")
+    process_time_s: PositiveFloat | None = Field(
+        None, description="Process time in s (process chambers only; default 30 s)."
+    )
+    step: Annotated[int, Field(ge=1)] | None = Field(
+        None,
+        description="Route step served, 1 for the first process step (process chambers only; default 1). "
+        "Several chambers on one step run in parallel.",
+    )
+    angle_deg: float | None = Field(
+        None, description="Angle around the robot in degrees (cluster only); placed automatically if omitted."
+    )
+    track_position_mm: float | None = Field(
+        None, description="Position along the linear track in mm (inline only); placed automatically if omitted."
+    )
+    side: Literal["left", "right"] | None = Field(
+        None, description="Side of the track (inline only); alternates automatically if omitted."
+    )
+    stage_size_mm: tuple[PositiveFloat, PositiveFloat] | None = Field(
+        None, description="[width, length] in mm of the stage; default: the glass plus 100 mm each side."
+    )
+
+    @model_validator(mode="after")
+    def _process_fields(self) -> Chamber:
+        if self.role is Role.process:
+            if self.process_time_s is None:
+                self.process_time_s = 30.0
+            if self.step is None:
+                self.step = 1
+        else:
+            if self.process_time_s is not None:
+                raise ValueError(f"process_time_s is only for process chambers, not a {self.role.value}")
+            if self.step is not None:
+                raise ValueError(f"step is only for process chambers, not a {self.role.value}")
+        return self
+
+
+class Rewards(_Strict):
+    """Reward terms, defaults from the paper's reward table."""
+
+    delivered: float = Field(4.0, description="Processed glass arrives at the unloader.")
+    time_penalty_per_s: float = Field(
+        -0.01, description="Charged per simulated second, so that the return measures throughput."
+    )
+    dropped: float = Field(-1.0, description="Glass dropped (no longer supported).")
+    broken: float = Field(-1.0, description="Glass broken (a contact force above glass.break_force_n).")
+    unprocessed: float = Field(-1.0, description="Glass arrives at the unloader without all its process steps.")
+    invalid_action: float = Field(
+        -0.1, description="An action that cannot be carried out (only reachable when the mask is ignored)."
+    )
+
+
+class Physics(_Strict):
+    """Simulation settings. The defaults hold a 0.5 mm glass on pins without drift or warnings."""
+
+    timestep_s: Annotated[float, Field(gt=0, le=0.02)] = Field(0.005, description="Physics substep in s.")
+    solver: Literal["Newton", "CG", "PGS"] = Field("Newton", description="MuJoCo constraint solver.")
+    iterations: Annotated[int, Field(ge=1, le=1000)] = Field(50, description="Solver iterations.")
+    cone: Literal["elliptic", "pyramidal"] = Field(
+        "elliptic", description="Friction cone; elliptic gives true normal forces for break detection."
+    )
+    impratio: Annotated[float, Field(ge=1)] = Field(
+        10.0, description="Friction-to-normal impedance ratio; higher holds static friction more firmly."
+    )
+    noslip_iterations: Annotated[int, Field(ge=0, le=100)] = Field(
+        4, description="MuJoCo's no-slip post-solver passes; without them soft contacts creep under static load."
+    )
+    sleep: bool = Field(True, description="Freeze resting bodies (MuJoCo sleeping islands) to save time.")
+
+
+class Recipe(_Strict):
+    """A whole glass-flow cell."""
+
+    name: Annotated[str, Field(min_length=1)] = Field("cell", description="Layout name.")
+    placement: Placement = Field(
+        Placement.cluster,
+        description="'cluster': chambers on a circle around the robot; 'inline': chambers in two rows "
+        "along a linear track the robot travels on.",
+    )
+    chamber_radius_mm: PositiveFloat | None = Field(
+        None,
+        description="Distance in mm from the robot axis (cluster) or the track (inline) to each stage "
+        "centre; computed from the glass size if omitted.",
+    )
+    line: Line = Field(default_factory=Line)
+    glass: Glass = Field(default_factory=Glass)
+    robot: Robot = Field(default_factory=Robot)
+    chambers: list[Chamber] = Field(
+        default_factory=lambda: [
+            Chamber(name="LD", role=Role.loader),
+            Chamber(name="PC1", role=Role.process),
+            Chamber(name="ULD", role=Role.unloader),
+        ],
+        description="The stations: exactly one loader, one unloader, any number of process chambers.",
+    )
+    rewards: Rewards = Field(default_factory=Rewards)
+    observation: Literal["full", "compact"] = Field(
+        "compact",
+        description="'full': positions and distances of chambers, robot and glass (the paper's basic "
+        "experiment); 'compact': glass state per chamber and hand, remaining times, robot heading.",
+    )
+    physics: Physics = Field(default_factory=Physics)
+
+    @model_validator(mode="after")
+    def _check_cell(self) -> Recipe:
+        problems: list[str] = []
+        roles = [c.role for c in self.chambers]
+        if roles.count(Role.loader) != 1:
+            problems.append(f"chambers: need exactly one loader, found {roles.count(Role.loader)}")
+        if roles.count(Role.unloader) != 1:
+            problems.append(f"chambers: need exactly one unloader, found {roles.count(Role.unloader)}")
+        seen: set[str] = set()
+        for c in self.chambers:
+            if c.name in seen:
+                problems.append(f"chambers: duplicate chamber name '{c.name}'")
+            seen.add(c.name)
+        steps = sorted({c.step for c in self.chambers if c.role is Role.process})
+        if steps and steps != list(range(1, steps[-1] + 1)):
+            missing = sorted(set(range(1, steps[-1] + 1)) - set(steps))
+            problems.append(f"chambers: route step(s) {missing} have no chamber (steps must be 1..n)")
+        if problems:
+            raise ValueError("; ".join(problems))
+        return self
+
+    # --- derived views used by the compiler and the cell ---------------------------------------
+    @property
+    def n_steps(self) -> int:
+        """Serial process steps between loader and unloader."""
+        return max((c.step or 0 for c in self.chambers if c.role is Role.process), default=0)
+
+    def chamber_index(self, role: Role) -> int:
+        return next(i for i, c in enumerate(self.chambers) if c.role is role)
+
+    @property
+    def loader_index(self) -> int:
+        return self.chamber_index(Role.loader)
+
+    @property
+    def unloader_index(self) -> int:
+        return self.chamber_index(Role.unloader)
