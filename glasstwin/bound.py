@@ -42,8 +42,14 @@ def measure_motion(scene: CompiledScene) -> dict:
         if cell.a_travel is not None:
             cell.target[0, cell.a_travel] = cell.geo.stations[i].track_m
         moves[i, j] = dur(A.rotate(j))
-    out = {"w_get_s": w_get, "w_put_s": w_put, "w_s": (w_get + w_put) / 2, "v_matrix_s": moves.tolist(),
-           "v_first_move_s": v_first, "s_s": None}
+    out = {
+        "w_get_s": w_get,
+        "w_put_s": w_put,
+        "w_s": (w_get + w_put) / 2,
+        "v_matrix_s": moves.tolist(),
+        "v_first_move_s": v_first,
+        "s_s": None,
+    }
     if cell.H == 2 and first_proc != uld:
         swap_cell = CellBatch(scene, 1, nthread=1, log_events=False)
         B = swap_cell.actions

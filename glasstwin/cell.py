@@ -30,9 +30,8 @@ import mujoco.batch
 import numpy as np
 
 from glasstwin.compiler import CompiledScene, park_position
-from glasstwin.geometry import LIFT_CLEARANCE_M
 from glasstwin.motion import Segment, plan_controls, shortest_angle
-from glasstwin.recipe import HandLayout, Placement, Role
+from glasstwin.recipe import HandLayout, Role
 
 SLIP_SPEED_M_S = 0.05  # relative glass-on-hand speed that counts as slipping (friction creep is ~5 mm/s)
 DROP_DEPTH_M = 0.15  # a glass this far below the stage height has left every support
@@ -40,6 +39,8 @@ SETTLE_SPEED_M_S = 0.02
 MAX_CHUNK_S = 0.5
 REST_SPEED = 2e-3
 WAIT_SETTLE_S = 0.5
+
+WARNING_NAMES = [w for w in mujoco.mjtWarning.__members__ if w != "mjNWARNING"]
 
 # Glass process states, as seen by observations and the log.
 EMPTY, UNPROCESSED, PROCESSING, PROCESSED = 0, 1, 2, 3
@@ -124,8 +125,9 @@ class _Plan:
 class CellBatch:
     """N cells of one recipe, stepped together in native threads."""
 
-    def __init__(self, scene: CompiledScene, n_cells: int = 1, nthread: int = 0, skip_idle: bool = True,
-                 log_events: bool = True) -> None:
+    def __init__(
+        self, scene: CompiledScene, n_cells: int = 1, nthread: int = 0, skip_idle: bool = True, log_events: bool = True
+    ) -> None:
         self.scene = scene
         self.recipe = recipe = scene.recipe
         self.geo = geo = scene.geometry
@@ -265,18 +267,22 @@ class CellBatch:
     # ------------------------------------------------------------------------------------------
     def _log(self, c: int, event: str, glass: int = -1, chamber: int = -1, hand: int = -1, **extra) -> None:
         if self.log_events:
-            item = {"t": round(float(self.time[c]), 6), "event": event, "glass": int(self.glass_id[c, glass]) if glass >= 0 else -1,
-                    "chamber": self.recipe.chambers[chamber].name if chamber >= 0 else None,
-                    "hand": hand if hand >= 0 else None}
+            item = {
+                "t": round(float(self.time[c]), 6),
+                "event": event,
+                "glass": int(self.glass_id[c, glass]) if glass >= 0 else -1,
+                "chamber": self.recipe.chambers[chamber].name if chamber >= 0 else None,
+                "hand": hand if hand >= 0 else None,
+            }
             item.update(extra)
             self.events[c].append(item)
 
     def _park(self, c: int, g: int) -> None:
         a = self.glass_qadr[g]
-        self.qpos[c, a:a + 3] = self.park[g]
-        self.qpos[c, a + 3:a + 7] = (1.0, 0.0, 0.0, 0.0)
+        self.qpos[c, a : a + 3] = self.park[g]
+        self.qpos[c, a + 3 : a + 7] = (1.0, 0.0, 0.0, 0.0)
         v = self.glass_vadr[g]
-        self.qvel[c, v:v + 6] = 0.0
+        self.qvel[c, v : v + 6] = 0.0
         self.gravcomp[c, self.glass_body[g]] = 1.0
         self.glass_where[c, g] = -1
 
@@ -289,10 +295,10 @@ class CellBatch:
         g = self._free_slot(c)
         a = self.glass_qadr[g]
         z = self.geo.stage_z_m + self.geo.glass_t_m / 2 + 2e-4
-        self.qpos[c, a:a + 3] = (st.x_m, st.y_m, z)
+        self.qpos[c, a : a + 3] = (st.x_m, st.y_m, z)
         yaw = st.heading_rad
-        self.qpos[c, a + 3:a + 7] = (math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2))
-        self.qvel[c, self.glass_vadr[g]:self.glass_vadr[g] + 6] = 0.0
+        self.qpos[c, a + 3 : a + 7] = (math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2))
+        self.qvel[c, self.glass_vadr[g] : self.glass_vadr[g] + 6] = 0.0
         self.gravcomp[c, self.glass_body[g]] = 0.0
         self.glass_where[c, g] = k
         self.glass_steps[c, g] = 0
@@ -332,6 +338,7 @@ class CellBatch:
         self._park(c, g)
 
     def _arrivals(self, ids: np.ndarray) -> None:
+        spawned = []
         for c in ids:
             c = int(c)
             if self.fault[c] or self.chamber_glass[c, self.loader] >= 0:
@@ -339,8 +346,9 @@ class CellBatch:
             if self.time[c] + 1e-9 >= self.next_arrival[c]:
                 self._spawn(c, self.loader)
                 self.next_arrival[c] = float(self.time[c]) + self.recipe.line.input_interval_s
-        if len(ids):
-            self.batch.forward(ids)
+                spawned.append(c)
+        if spawned:
+            self.batch.forward(spawned)
 
     def _process_clock(self, c: int) -> None:
         """Flip finished processing to processed, at the exact time it ended."""
@@ -350,9 +358,15 @@ class CellBatch:
                 self.glass_steps[c, g] = self.step_of[k]
                 self.ready_since[c, k] = float(self.proc_end[c, k])
                 if self.log_events:
-                    self.events[c].append({"t": float(self.proc_end[c, k]), "event": "process_end",
-                                           "glass": int(self.glass_id[c, g]), "chamber": self.recipe.chambers[k].name,
-                                           "hand": None})
+                    self.events[c].append(
+                        {
+                            "t": float(self.proc_end[c, k]),
+                            "event": "process_end",
+                            "glass": int(self.glass_id[c, g]),
+                            "chamber": self.recipe.chambers[k].name,
+                            "hand": None,
+                        }
+                    )
             self.proc_end[c, k] = np.inf
 
     def _settle(self, c: int, terms: dict[str, np.ndarray]) -> None:
@@ -362,7 +376,7 @@ class CellBatch:
             if g < 0:
                 self.settling[c, k] = False
                 continue
-            v = self.qvel[c, self.glass_vadr[g]:self.glass_vadr[g] + 3]
+            v = self.qvel[c, self.glass_vadr[g] : self.glass_vadr[g] + 3]
             if float(np.linalg.norm(v)) > SETTLE_SPEED_M_S:
                 continue
             self.settling[c, k] = False
@@ -419,10 +433,17 @@ class CellBatch:
                 mask[c, A.rotate(j)] = j != k
             g_here = self.chamber_glass[c, k]
             role = self.geo.stations[k].role
-            gettable = g_here >= 0 and not self.settling[c, k] and (
-                role is Role.loader
-                or (role is Role.process and not np.isfinite(self.proc_end[c, k])
-                    and self.glass_steps[c, g_here] >= self.step_of[k])
+            gettable = (
+                g_here >= 0
+                and not self.settling[c, k]
+                and (
+                    role is Role.loader
+                    or (
+                        role is Role.process
+                        and not np.isfinite(self.proc_end[c, k])
+                        and self.glass_steps[c, g_here] >= self.step_of[k]
+                    )
+                )
             )
             for h in range(self.H):
                 g_hand = self.hand_glass[c, h]
@@ -538,8 +559,12 @@ class CellBatch:
                 waits[c] = self._wait_duration(c)
                 self._log(c, "wait_start", duration_s=round(float(waits[c]), 6))
                 continue
-            self._log(c, f"{kind}_start", chamber=arg if kind == "rotate" else int(self.station[c]),
-                      hand=arg if kind != "rotate" else int(self.front[c]))
+            self._log(
+                c,
+                f"{kind}_start",
+                chamber=arg if kind == "rotate" else int(self.station[c]),
+                hand=arg if kind != "rotate" else int(self.front[c]),
+            )
             segs = self._plan(c, kind, arg)
             controls = plan_controls(self.target[c], segs, self.dt)
             if len(controls):
@@ -575,7 +600,7 @@ class CellBatch:
             return False
         active = np.flatnonzero(self.glass_where[c] >= 0)
         for g in active:
-            if np.abs(v[self.glass_vadr[g]:self.glass_vadr[g] + 6]).max() > REST_SPEED:
+            if np.abs(v[self.glass_vadr[g] : self.glass_vadr[g] + 6]).max() > REST_SPEED:
                 return False
         return True
 
@@ -590,7 +615,8 @@ class CellBatch:
         settle = max(1, int(WAIT_SETTLE_S / self.dt))
         first = {c: (n if not self.skip_idle else min(n, settle)) for c, n in total.items()}
         first = {c: n for c, n in first.items() if not (self.skip_idle and self._at_rest(c))} | {
-            c: 0 for c in total if self.skip_idle and self._at_rest(c)}
+            c: 0 for c in total if self.skip_idle and self._at_rest(c)
+        }
         stepped = {c: n for c, n in first.items() if n > 0}
         if stepped:
             self._run_plans({c: _Plan(np.repeat(self.target[c][None, :], n, axis=0)) for c, n in stepped.items()}, terms)
@@ -621,9 +647,14 @@ class CellBatch:
             ]
             if to_arrival:
                 chunk = max(1, min(chunk, int(math.ceil(min(to_arrival) - 1e-9))))
-            control = np.stack([plans[c].controls[plans[c].done_step:plans[c].done_step + chunk] for c in active])
-            rec = self.batch.rollout(chunk, control=control, control_spec=int(mujoco.mjtState.mjSTATE_CTRL),
-                                     record=("sensordata", "qpos", "qvel"), ids=active)
+            control = np.stack([plans[c].controls[plans[c].done_step : plans[c].done_step + chunk] for c in active])
+            rec = self.batch.rollout(
+                chunk,
+                control=control,
+                control_spec=int(mujoco.mjtState.mjSTATE_CTRL),
+                record=("sensordata", "qpos", "qvel"),
+                ids=active,
+            )
             self._detect(active, rec, terms)
             for c in active:
                 c = int(c)
@@ -644,12 +675,14 @@ class CellBatch:
         sens, qpos, qvel = rec["sensordata"], rec["qpos"], rec["qvel"]
         normal = np.abs(sens[:, :, self.contact_adr + 1])  # (n, steps, G) normal force of the strongest contact
         peak = normal.max(axis=1)
+        warnings = self.batch.warning[active, :, 1]  # (n, mjNWARNING) counters since the last reset
         for i, c in enumerate(active):
             c = int(c)
             err = self.batch.error(c)
-            if err or not np.isfinite(qpos[i, -1]).all():
+            raised = [WARNING_NAMES[j] for j in np.flatnonzero(warnings[i])]
+            if err or raised or not np.isfinite(qpos[i, -1]).all():
                 self.fault[c] = True
-                self._log(c, "divergence", message=err or "non-finite state")
+                self._log(c, "divergence", message=err or ", ".join(raised) or "non-finite state")
                 continue
             for g in np.flatnonzero(self.glass_where[c] >= 0):
                 if peak[i, g] > self.break_force:
@@ -671,8 +704,8 @@ class CellBatch:
     def _relative_speed(self, qpos: np.ndarray, qvel: np.ndarray, g: int, h: int) -> float:
         """Peak speed of glass g relative to the fork of hand h over a chunk's substeps (rigid-body kinematics)."""
         a, v = self.glass_qadr[g], self.glass_vadr[g]
-        p = qpos[:, a:a + 3]
-        vg = qvel[:, v:v + 2]  # horizontal only: a glass set down on pins leaves the hand vertically
+        p = qpos[:, a : a + 3]
+        vg = qvel[:, v : v + 2]  # horizontal only: a glass set down on pins leaves the hand vertically
         w = qvel[:, self.v_theta]
         heading = qpos[:, self.q_theta] + self.geo.hand_yaw_rad[h]
         ext_dir = np.stack([np.cos(heading), np.sin(heading)], axis=1)

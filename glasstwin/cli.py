@@ -148,8 +148,10 @@ def bound(recipe: RecipeArg, json_out: JsonOpt = False) -> None:
         _emit_json(b)
         return
     m = b["motion"]
-    out.print(f"[bold]{b['recipe']}[/bold]: {b['method']} bound {b['cycle_time_s']:.2f} s per glass = "
-              f"[bold]{b['bound_per_h']:.2f} glass/h[/bold] (bottleneck: {b['bottleneck']})")
+    out.print(
+        f"[bold]{b['recipe']}[/bold]: {b['method']} bound {b['cycle_time_s']:.2f} s per glass = "
+        f"[bold]{b['bound_per_h']:.2f} glass/h[/bold] (bottleneck: {b['bottleneck']})"
+    )
     for k, v in b["terms_s"].items():
         out.print(f"  {k:>16}: {v:8.2f} s")
     swap_s = f", s (hand switch) {m['s_s']:.2f} s" if m.get("s_s") is not None else ""
@@ -176,14 +178,27 @@ def run(
         _fail(exc)
     b = compute_bound(scene)
     horizon = hours * 3600.0
-    with Progress(TextColumn("[bold]{task.description}"), BarColumn(), TextColumn("{task.completed:.0f}/{task.total:.0f} sim s"),
-                  TimeElapsedColumn(), TimeRemainingColumn(), console=err, disable=json_out or not err.is_terminal) as prog:
+    with Progress(
+        TextColumn("[bold]{task.description}"),
+        BarColumn(),
+        TextColumn("{task.completed:.0f}/{task.total:.0f} sim s"),
+        TimeElapsedColumn(),
+        TimeRemainingColumn(),
+        console=err,
+        disable=json_out or not err.is_terminal,
+    ) as prog:
         task = prog.add_task(f"{scene.recipe.name} / {policy}", total=horizon)
         res = run_policy(scene, pol, hours, seed=seed, progress=lambda t: prog.update(task, completed=t))
         prog.update(task, completed=horizon)
     k = res["kpis"]
-    k.update(bound_per_h=b["bound_per_h"], fraction_of_bound=k["throughput_per_h"] / b["bound_per_h"],
-             policy=policy, recipe=scene.recipe.name, motion=b["motion"], bound_cycle_time_s=b["cycle_time_s"])
+    k.update(
+        bound_per_h=b["bound_per_h"],
+        fraction_of_bound=k["throughput_per_h"] / b["bound_per_h"],
+        policy=policy,
+        recipe=scene.recipe.name,
+        motion=b["motion"],
+        bound_cycle_time_s=b["cycle_time_s"],
+    )
     if json_out:
         _emit_json(k)
         return

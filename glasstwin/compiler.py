@@ -109,8 +109,17 @@ def build_mjcf(recipe: Recipe, geo: CellGeometry | None = None) -> str:
     E(visual, "global", offwidth="1280", offheight="960")
     E(visual, "quality", shadowsize="4096")
     asset = E(root, "asset")
-    E(asset, "texture", name="floor_tex", type="2d", builtin="checker", rgb1="0.82 0.82 0.84",
-      rgb2="0.74 0.74 0.77", width="512", height="512")
+    E(
+        asset,
+        "texture",
+        name="floor_tex",
+        type="2d",
+        builtin="checker",
+        rgb1="0.82 0.82 0.84",
+        rgb2="0.74 0.74 0.77",
+        width="512",
+        height="512",
+    )
     E(asset, "material", name="floor_mat", texture="floor_tex", texrepeat="8 8", reflectance="0.05")
     E(asset, "material", name="glass_mat", rgba="0.55 0.8 0.95 0.55", specular="0.9", shininess="0.9")
     E(asset, "material", name="robot_mat", rgba="0.78 0.78 0.8 1")
@@ -118,23 +127,53 @@ def build_mjcf(recipe: Recipe, geo: CellGeometry | None = None) -> str:
     E(asset, "material", name="pin_mat", rgba="0.9 0.3 0.2 1")
 
     default = E(root, "default")
-    E(default, "geom", contype="2", conaffinity="1", condim="3",
-      friction=_v(recipe.glass.friction, 0.005, 0.0001), solref="0.01 1", solimp="0.95 0.99 0.001")
+    E(
+        default,
+        "geom",
+        contype="2",
+        conaffinity="1",
+        condim="3",
+        friction=_v(recipe.glass.friction, 0.005, 0.0001),
+        solref="0.01 1",
+        solimp="0.95 0.99 0.001",
+    )
     E(default, "joint", damping="0")
 
     world = E(root, "worldbody")
     extent = geo.chamber_radius_m + geo.track_length_m + 3.0
     E(world, "geom", name="floor", type="plane", size=_v(extent, extent, 0.1), material="floor_mat")
-    E(world, "light", name="key_light", pos=_v(0, 0, 8), dir="0 0 -1", directional="true", castshadow="true",
-      diffuse="0.55 0.55 0.55", specular="0.1 0.1 0.1")
-    E(world, "light", name="fill_light", pos=_v(extent, -extent, 6), dir=_v(-1, 1, -1), castshadow="false",
-      diffuse="0.4 0.4 0.4")
+    E(
+        world,
+        "light",
+        name="key_light",
+        pos=_v(0, 0, 8),
+        dir="0 0 -1",
+        directional="true",
+        castshadow="true",
+        diffuse="0.55 0.55 0.55",
+        specular="0.1 0.1 0.1",
+    )
+    E(
+        world,
+        "light",
+        name="fill_light",
+        pos=_v(extent, -extent, 6),
+        dir=_v(-1, 1, -1),
+        castshadow="false",
+        diffuse="0.4 0.4 0.4",
+    )
     cx = geo.track_length_m / 2
     top_h = 2.2 * (geo.chamber_radius_m + geo.glass_l_m) + geo.track_length_m
     E(world, "camera", name="overview", pos=_v(cx, 0, top_h), xyaxes="1 0 0 0 1 0", fovy="60")
     dist = geo.chamber_radius_m * 2.4 + geo.track_length_m
-    E(world, "camera", name="perspective", mode="targetbody", target="robot_base",
-      pos=_v(cx + dist * 0.7, -dist * 0.7, dist * 0.55))
+    E(
+        world,
+        "camera",
+        name="perspective",
+        mode="targetbody",
+        target="robot_base",
+        pos=_v(cx + dist * 0.7, -dist * 0.7, dist * 0.55),
+    )
 
     _add_stations(world, recipe, geo)
     _add_robot(world, recipe, geo)
@@ -183,15 +222,30 @@ def _add_stations(world: etree._Element, recipe: Recipe, geo: CellGeometry) -> N
     for st in geo.stations:
         body = E(world, "body", name=st.name, pos=_v(st.x_m, st.y_m, 0), euler=_v(0, 0, st.heading_rad))
         # Pedestal: visual only, so the glass touches nothing but the pins.
-        E(body, "geom", name=f"{st.name}_pedestal", type="box", contype="0", conaffinity="0",
-          size=_v(st.stage_l_m / 2, st.stage_w_m / 2, (z - pin_len) / 2), pos=_v(0, 0, (z - pin_len) / 2),
-          rgba=ROLE_RGBA[st.role])
+        E(
+            body,
+            "geom",
+            name=f"{st.name}_pedestal",
+            type="box",
+            contype="0",
+            conaffinity="0",
+            size=_v(st.stage_l_m / 2, st.stage_w_m / 2, (z - pin_len) / 2),
+            pos=_v(0, 0, (z - pin_len) / 2),
+            rgba=ROLE_RGBA[st.role],
+        )
         px, py = 0.38 * geo.glass_l_m, 0.4 * geo.glass_w_m
         k = 0
         for sx in (-1, 1):
             for sy in (-1, 1):
-                E(body, "geom", name=f"{st.name}_pin{k}", type="capsule", material="pin_mat",
-                  fromto=_v(sx * px, sy * py, z - pin_len, sx * px, sy * py, z - PIN_RADIUS_M), size=_f(PIN_RADIUS_M))
+                E(
+                    body,
+                    "geom",
+                    name=f"{st.name}_pin{k}",
+                    type="capsule",
+                    material="pin_mat",
+                    fromto=_v(sx * px, sy * py, z - pin_len, sx * px, sy * py, z - PIN_RADIUS_M),
+                    size=_f(PIN_RADIUS_M),
+                )
                 k += 1
         E(body, "site", name=f"{st.name}_presence_site", pos=_v(0, 0, z - 0.03), size="0.02", rgba="1 1 0 0.6")
         E(body, "site", name=f"{st.name}_label", pos=_v(0, 0, z + 0.02), size="0.01", rgba="0 0 0 0")
@@ -200,21 +254,67 @@ def _add_stations(world: etree._Element, recipe: Recipe, geo: CellGeometry) -> N
 def _add_robot(world: etree._Element, recipe: Recipe, geo: CellGeometry) -> None:
     E = etree.SubElement
     base = E(world, "body", name="robot_base", pos="0 0 0", gravcomp="1")
-    E(base, "geom", name="robot_plinth", type="cylinder", size=_v(TURRET_RADIUS_M + 0.05, 0.2), pos=_v(0, 0, 0.2),
-      material="robot_mat", contype="0", conaffinity="0")
+    E(
+        base,
+        "geom",
+        name="robot_plinth",
+        type="cylinder",
+        size=_v(TURRET_RADIUS_M + 0.05, 0.2),
+        pos=_v(0, 0, 0.2),
+        material="robot_mat",
+        contype="0",
+        conaffinity="0",
+    )
     parent = base
     if recipe.placement is Placement.inline:
-        E(world, "geom", name="track", type="box", contype="0", conaffinity="0", rgba="0.4 0.4 0.45 1",
-          size=_v(geo.track_length_m / 2 + 0.6, 0.25, 0.02), pos=_v(geo.track_length_m / 2, 0, 0.02))
+        E(
+            world,
+            "geom",
+            name="track",
+            type="box",
+            contype="0",
+            conaffinity="0",
+            rgba="0.4 0.4 0.45 1",
+            size=_v(geo.track_length_m / 2 + 0.6, 0.25, 0.02),
+            pos=_v(geo.track_length_m / 2, 0, 0.02),
+        )
         parent = E(base, "body", name="carriage", gravcomp="1")
-        E(parent, "joint", name="travel", type="slide", axis="1 0 0", armature="60", damping="50",
-          range=_v(-0.2, geo.track_length_m + 0.2))
-        E(parent, "geom", name="carriage_box", type="box", size="0.45 0.45 0.05", pos="0 0 0.45", mass="80",
-          material="robot_mat", contype="0", conaffinity="0")
+        E(
+            parent,
+            "joint",
+            name="travel",
+            type="slide",
+            axis="1 0 0",
+            armature="60",
+            damping="50",
+            range=_v(-0.2, geo.track_length_m + 0.2),
+        )
+        E(
+            parent,
+            "geom",
+            name="carriage_box",
+            type="box",
+            size="0.45 0.45 0.05",
+            pos="0 0 0.45",
+            mass="80",
+            material="robot_mat",
+            contype="0",
+            conaffinity="0",
+        )
     turret = E(parent, "body", name="turret", pos=_v(0, 0, 0.4), gravcomp="1")
     E(turret, "joint", name="theta", type="hinge", axis="0 0 1", armature="40", damping="50")
-    E(turret, "geom", name="turret_column", type="cylinder", size=_v(TURRET_RADIUS_M, 0.25), pos="0 0 0.25",
-      mass="60", material="robot_mat", contype="0", conaffinity="0")
+    E(
+        turret,
+        "geom",
+        name="turret_column",
+        type="cylinder",
+        size=_v(TURRET_RADIUS_M, 0.25),
+        pos="0 0 0.25",
+        mass="60",
+        material="robot_mat",
+        contype="0",
+        conaffinity="0",
+    )
     gw, gl = geo.glass_w_m, geo.glass_l_m
     tine_y = 0.2 * gw
     clear = recipe.robot.guide_pin_clearance_mm * 1e-3
@@ -223,30 +323,90 @@ def _add_robot(world: etree._Element, recipe: Recipe, geo: CellGeometry) -> None
         yaw = geo.hand_yaw_rad[h]
         mount = E(turret, "body", name=f"hand{h}", euler=_v(0, 0, yaw), gravcomp="1")
         lift = E(mount, "body", name=f"hand{h}_lifter", pos=_v(0, 0, geo.hand_base_z_m[h] - 0.4), gravcomp="1")
-        E(lift, "joint", name=f"hand{h}_lift", type="slide", axis="0 0 1", armature="20", damping="20",
-          range=_v(lo, hi))
-        E(lift, "geom", name=f"hand{h}_shoulder", type="box", size="0.12 0.12 0.02", pos=_v(TURRET_RADIUS_M, 0, -0.04),
-          mass="8", material="robot_mat", contype="0", conaffinity="0")
+        E(
+            lift,
+            "joint",
+            name=f"hand{h}_lift",
+            type="slide",
+            axis="0 0 1",
+            armature="20",
+            damping="20",
+            range=_v(lo, hi),
+        )
+        E(
+            lift,
+            "geom",
+            name=f"hand{h}_shoulder",
+            type="box",
+            size="0.12 0.12 0.02",
+            pos=_v(TURRET_RADIUS_M, 0, -0.04),
+            mass="8",
+            material="robot_mat",
+            contype="0",
+            conaffinity="0",
+        )
         fork = E(lift, "body", name=f"hand{h}_fork", pos=_v(geo.r_home_m, 0, 0), gravcomp="1")
-        E(fork, "joint", name=f"hand{h}_extend", type="slide", axis="1 0 0", armature="20", damping="20",
-          range=_v(-0.02, geo.max_stroke_m + 0.05))
+        E(
+            fork,
+            "joint",
+            name=f"hand{h}_extend",
+            type="slide",
+            axis="1 0 0",
+            armature="20",
+            damping="20",
+            range=_v(-0.02, geo.max_stroke_m + 0.05),
+        )
         tine_l = 0.9 * gl
         for s, sy in enumerate((-1, 1)):
-            E(fork, "geom", name=f"hand{h}_tine{s}", type="box", material="robot_mat", mass="3",
-              size=_v(tine_l / 2, 0.03, 0.005), pos=_v(0, sy * tine_y, -2 * PAD_RADIUS_M))
-        E(fork, "geom", name=f"hand{h}_bridge", type="box", material="robot_mat", mass="2", contype="0",
-          conaffinity="0", size=_v(0.03, tine_y + 0.03, 0.005), pos=_v(-tine_l / 2, 0, -2 * PAD_RADIUS_M))
+            E(
+                fork,
+                "geom",
+                name=f"hand{h}_tine{s}",
+                type="box",
+                material="robot_mat",
+                mass="3",
+                size=_v(tine_l / 2, 0.03, 0.005),
+                pos=_v(0, sy * tine_y, -2 * PAD_RADIUS_M),
+            )
+        E(
+            fork,
+            "geom",
+            name=f"hand{h}_bridge",
+            type="box",
+            material="robot_mat",
+            mass="2",
+            contype="0",
+            conaffinity="0",
+            size=_v(0.03, tine_y + 0.03, 0.005),
+            pos=_v(-tine_l / 2, 0, -2 * PAD_RADIUS_M),
+        )
         k = 0
         for sx in (-1, 1):
             for sy in (-1, 1):
-                E(fork, "geom", name=f"hand{h}_pad{k}", type="sphere", material="pad_mat", mass="0.05",
-                  size=_f(PAD_RADIUS_M), pos=_v(sx * 0.35 * gl, sy * tine_y, -PAD_RADIUS_M))
+                E(
+                    fork,
+                    "geom",
+                    name=f"hand{h}_pad{k}",
+                    type="sphere",
+                    material="pad_mat",
+                    mass="0.05",
+                    size=_f(PAD_RADIUS_M),
+                    pos=_v(sx * 0.35 * gl, sy * tine_y, -PAD_RADIUS_M),
+                )
                 k += 1
         guide = [(sx * (gl / 2 + clear + GUIDE_PIN_RADIUS_M), sy * tine_y) for sx in (-1, 1) for sy in (-1, 1)]
         guide += [(sx * 0.3 * gl, sy * (gw / 2 + clear + GUIDE_PIN_RADIUS_M)) for sx in (-1, 1) for sy in (-1, 1)]
         for k, (x, y) in enumerate(guide):
-            E(fork, "geom", name=f"hand{h}_guide{k}", type="capsule", material="pin_mat", mass="0.02",
-              fromto=_v(x, y, -0.012, x, y, GUIDE_PIN_HEIGHT_M), size=_f(GUIDE_PIN_RADIUS_M))
+            E(
+                fork,
+                "geom",
+                name=f"hand{h}_guide{k}",
+                type="capsule",
+                material="pin_mat",
+                mass="0.02",
+                fromto=_v(x, y, -0.012, x, y, GUIDE_PIN_HEIGHT_M),
+                size=_f(GUIDE_PIN_RADIUS_M),
+            )
         E(fork, "site", name=f"hand{h}_presence_site", pos=_v(0, 0, -0.02), size="0.02", rgba="1 1 0 0.6")
         E(fork, "site", name=f"hand{h}_center", pos="0 0 0", size="0.01", rgba="0 0 0 0")
 
@@ -256,8 +416,17 @@ def _add_glass_pool(world: etree._Element, recipe: Recipe, geo: CellGeometry) ->
     for g in range(pool_size(recipe)):
         body = E(world, "body", name=f"glass{g}", pos=_v(*park_position(geo, g)), gravcomp="1")
         E(body, "freejoint", name=f"glass{g}_joint")
-        E(body, "geom", name=f"glass{g}_sheet", type="box", material="glass_mat", contype="1", conaffinity="1",
-          size=_v(geo.glass_l_m / 2, geo.glass_w_m / 2, geo.glass_t_m / 2), mass=_f(recipe.glass.mass_kg))
+        E(
+            body,
+            "geom",
+            name=f"glass{g}_sheet",
+            type="box",
+            material="glass_mat",
+            contype="1",
+            conaffinity="1",
+            size=_v(geo.glass_l_m / 2, geo.glass_w_m / 2, geo.glass_t_m / 2),
+            mass=_f(recipe.glass.mass_kg),
+        )
 
 
 @dataclass
@@ -284,7 +453,12 @@ def summary(scene: CompiledScene) -> dict:
     geo, m, r = scene.geometry, scene.model, scene.recipe
     chambers = []
     for st in geo.stations:
-        item = {"name": st.name, "role": st.role.value, "step": st.step, "radius_mm": round(geo.chamber_radius_m * 1e3, 1)}
+        item = {
+            "name": st.name,
+            "role": st.role.value,
+            "step": st.step,
+            "radius_mm": round(geo.chamber_radius_m * 1e3, 1),
+        }
         if geo.placement is Placement.cluster:
             item["angle_deg"] = round(math.degrees(st.heading_rad), 2)
         else:

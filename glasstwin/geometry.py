@@ -164,8 +164,17 @@ def compute_geometry(recipe: Recipe, lines: dict | None = None) -> CellGeometry:
             sw, sl = stage_sizes[i]
             stations.append(
                 StationGeometry(
-                    c.name, c.role, radius * math.cos(a), radius * math.sin(a), _wrap(a), 0.0, stroke, sw, sl,
-                    float(c.process_time_s or 0.0), _route_step(recipe, i),
+                    c.name,
+                    c.role,
+                    radius * math.cos(a),
+                    radius * math.sin(a),
+                    _wrap(a),
+                    0.0,
+                    stroke,
+                    sw,
+                    sl,
+                    float(c.process_time_s or 0.0),
+                    _route_step(recipe, i),
                 )
             )
         for i in range(n):
@@ -194,8 +203,17 @@ def compute_geometry(recipe: Recipe, lines: dict | None = None) -> CellGeometry:
             sw, sl = stage_sizes[i]
             stations.append(
                 StationGeometry(
-                    c.name, c.role, x, sign * radius, sign * math.pi / 2, x, stroke, sw, sl,
-                    float(c.process_time_s or 0.0), _route_step(recipe, i),
+                    c.name,
+                    c.role,
+                    x,
+                    sign * radius,
+                    sign * math.pi / 2,
+                    x,
+                    stroke,
+                    sw,
+                    sl,
+                    float(c.process_time_s or 0.0),
+                    _route_step(recipe, i),
                 )
             )
         xs = [s.track_m for s in stations]
@@ -219,8 +237,21 @@ def compute_geometry(recipe: Recipe, lines: dict | None = None) -> CellGeometry:
     else:
         yaws, base_z = [0.0], [STAGE_HEIGHT_M]
     return CellGeometry(
-        recipe.placement, gw, gl, gt, r_home, sweep, radius, stations, arms, recipe.robot.hands, yaws, base_z,
-        pitch_m, track_length_m=track_length, problems=problems,
+        recipe.placement,
+        gw,
+        gl,
+        gt,
+        r_home,
+        sweep,
+        radius,
+        stations,
+        arms,
+        recipe.robot.hands,
+        yaws,
+        base_z,
+        pitch_m,
+        track_length_m=track_length,
+        problems=problems,
     )
 
 

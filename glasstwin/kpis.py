@@ -56,7 +56,8 @@ def kpis_from_events(events: Sequence[dict], sim_s: float, chamber_names: Sequen
         "divergences": count("divergence"),
         "mean_flow_time_s": sum(flow) / len(flow) if flow else 0.0,
         "robot_utilisation": busy / sim_s if sim_s > 0 else 0.0,
-        "chamber_utilisation": {name: util.get(name, 0.0) / sim_s if sim_s > 0 else 0.0
-                                for name in chamber_names if name in util or True},
+        "chamber_utilisation": {
+            name: util.get(name, 0.0) / sim_s if sim_s > 0 else 0.0 for name in chamber_names if name in util or True
+        },
         "work_in_process": (sum(flow) / sim_s) if sim_s > 0 else 0.0,
     }

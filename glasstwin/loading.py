@@ -85,7 +85,14 @@ def validation_problems(error: ValidationError, data: Any, lines: dict[PathKey, 
     for err in error.errors():
         loc = _clean_loc(err["loc"])
         # pydantic puts union alternatives ("int", "str") into the location; strip unknown tails.
-        while loc and not isinstance(loc[-1], int) and lines.get(loc) is None and _value_at(data, loc) is None and err["type"] != "missing" and err["type"] != "extra_forbidden":
+        while (
+            loc
+            and not isinstance(loc[-1], int)
+            and lines.get(loc) is None
+            and _value_at(data, loc) is None
+            and err["type"] != "missing"
+            and err["type"] != "extra_forbidden"
+        ):
             loc = loc[:-1]
         line = lines.get(loc) or lines.get(loc[:-1])
         where = format_path(loc) + (f" (line {line})" if line else "")

@@ -28,8 +28,10 @@ Policy = Callable[[CellBatch, int], int]
 def _free_targets(cell: CellBatch, c: int, dest_step: int) -> list[int]:
     """Stations of route step ``dest_step`` that can take a glass now."""
     return [
-        k for k in range(cell.K)
-        if cell.step_of[k] == dest_step and (cell.chamber_glass[c, k] < 0 or cell.geo.stations[k].role is Role.unloader)
+        k
+        for k in range(cell.K)
+        if cell.step_of[k] == dest_step
+        and (cell.chamber_glass[c, k] < 0 or cell.geo.stations[k].role is Role.unloader)
         and not cell.settling[c, k]
     ]
 
@@ -46,12 +48,14 @@ def _go(cell: CellBatch, c: int, k: int) -> int:
 def _soonest(cell: CellBatch, c: int, candidates: list[int]) -> int:
     """The candidate station whose glass will be ready first (remaining process time; arrivals last)."""
     rem = cell.remaining_process_s()[c]
+
     def key(k: int) -> tuple[float, int]:
         if cell.chamber_glass[c, k] >= 0 and np.isfinite(cell.proc_end[c, k]):
             return (float(rem[k]), k)
         if k == cell.loader:
             return (float(cell.time_to_arrival_s()[c]), k)
         return (0.0 if cell.chamber_glass[c, k] >= 0 else 1e9, k)
+
     return min(candidates, key=key)
 
 

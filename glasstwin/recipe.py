@@ -97,9 +97,7 @@ class Robot(_Strict):
         (1700.0, 2000.0),
         description="[width, length] in mm of the largest glass the fork carries between its guide pins.",
     )
-    stack_pitch_mm: PositiveFloat = Field(
-        200.0, description="Vertical distance in mm between stacked hands (stacked only)."
-    )
+    stack_pitch_mm: PositiveFloat = Field(200.0, description="Vertical distance in mm between stacked hands (stacked only).")
     guide_pin_clearance_mm: Annotated[float, Field(ge=0)] = Field(
         8.0, description="Gap in mm between a centred glass edge and the hand's guide pins."
     )
@@ -112,9 +110,7 @@ class Chamber(_Strict):
         description="Unique name; letters, digits, '_' and '-'."
     )
     role: Role = Field(description="'loader', 'process' or 'unloader'.")
-    process_time_s: PositiveFloat | None = Field(
-        None, description="Process time in s (process chambers only; default 30 s)."
-    )
+    process_time_s: PositiveFloat | None = Field(None, description="Process time in s (process chambers only; default 30 s).")
     step: Annotated[int, Field(ge=1)] | None = Field(
         None,
         description="Route step served, 1 for the first process step (process chambers only; default 1). "
@@ -152,9 +148,7 @@ class Rewards(_Strict):
     """Reward terms, defaults from the paper's reward table."""
 
     delivered: float = Field(4.0, description="Processed glass arrives at the unloader.")
-    time_penalty_per_s: float = Field(
-        -0.01, description="Charged per simulated second, so that the return measures throughput."
-    )
+    time_penalty_per_s: float = Field(-0.01, description="Charged per simulated second, so that the return measures throughput.")
     dropped: float = Field(-1.0, description="Glass dropped (no longer supported).")
     broken: float = Field(-1.0, description="Glass broken (a contact force above glass.break_force_n).")
     unprocessed: float = Field(-1.0, description="Glass arrives at the unloader without all its process steps.")

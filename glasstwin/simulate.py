@@ -10,8 +10,15 @@ from glasstwin.kpis import kpis_from_events
 from glasstwin.policies import Policy
 
 
-def run_policy(scene: CompiledScene, policy: Policy, hours: float, seed: int = 0, skip_idle: bool = True,
-               progress: Callable[[float], None] | None = None, max_decisions: int | None = None) -> dict:
+def run_policy(
+    scene: CompiledScene,
+    policy: Policy,
+    hours: float,
+    seed: int = 0,
+    skip_idle: bool = True,
+    progress: Callable[[float], None] | None = None,
+    max_decisions: int | None = None,
+) -> dict:
     """Run one cell for ``hours`` of simulated time; return its KPIs, event log and decision count."""
     cell = CellBatch(scene, 1, nthread=1, skip_idle=skip_idle)
     cell.reset(seed=seed)

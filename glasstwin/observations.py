@@ -1,0 +1,77 @@
+"""Observations of a cell, built from the cell's state for all N cells at once.
+
+Two sets, chosen by the recipe's ``observation`` field:
+
+* ``compact`` (the paper's extension experiment, reduced): per chamber the glass state (one-hot:
+  empty, unprocessed, processing, processed) and the remaining process time (for the loader, the
+  time to the next arrival), per hand whether it holds a glass and how far along its route it is,
+  the station the robot faces, the front hand, and the robot heading.
+* ``full`` (the paper's basic experiment): positions of the chambers, the robot's joints and every
+  glass of the pool, the distances from every glass to every chamber and hand, and each glass's
+  route progress.
+
+Both end with the valid-action mask (1 valid, 0 masked), so the policy sees what it may do.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from glasstwin.cell import CellBatch
+
+N_STATES = 4
+
+
+def observation_size(cell: CellBatch, kind: str) -> int:
+    K, H, G, A = cell.K, cell.H, cell.G, cell.actions.n
+    if kind == "compact":
+        return K * (N_STATES + 1) + H * 2 + K + H + 2 + A
+    return K * 2 + 4 + 2 * H + G * 5 + G * K + G * H + A
+
+
+def observe(cell: CellBatch, kind: str, mask: np.ndarray | None = None) -> np.ndarray:
+    """(N, observation_size) float32 observations of every cell."""
+    mask = cell.valid_mask() if mask is None else mask
+    n, K, H = cell.n, cell.K, cell.H
+    heading = cell.qpos[:, cell.q_theta]
+    parts: list[np.ndarray] = []
+    if kind == "compact":
+        states = cell.chamber_state()
+        parts.append(np.eye(N_STATES)[states].reshape(n, K * N_STATES))
+        p = np.where(cell.process_time > 0, cell.process_time, cell.recipe.line.input_interval_s)
+        timer = cell.remaining_process_s() / p
+        timer[:, cell.loader] = cell.time_to_arrival_s() / cell.recipe.line.input_interval_s
+        parts.append(timer)
+        holds = (cell.hand_glass >= 0).astype(np.float64)
+        progress = np.zeros((n, H))
+        for h in range(H):
+            g = cell.hand_glass[:, h]
+            steps = np.take_along_axis(cell.glass_steps, np.maximum(g, 0)[:, None], axis=1)[:, 0]
+            progress[:, h] = np.where(g >= 0, (steps + 1) / (cell.n_steps + 1), 0.0)
+        parts += [holds, progress, np.eye(K)[cell.station], np.eye(H)[cell.front]]
+        parts.append(np.stack([np.cos(heading), np.sin(heading)], axis=1))
+    else:
+        scale = cell.geo.chamber_radius_m
+        st = np.array([[s.x_m, s.y_m] for s in cell.geo.stations]) / scale
+        parts.append(np.repeat(st.reshape(1, -1), n, axis=0))
+        travel = cell.qpos[:, cell.q_travel] / scale if cell.q_travel is not None else np.zeros(n)
+        parts.append(np.stack([np.cos(heading), np.sin(heading), travel, cell.time_to_arrival_s() / 100.0], axis=1))
+        parts.append(np.stack([cell.qpos[:, a] for a in cell.q_ext] + [cell.qpos[:, a] for a in cell.q_lift], axis=1))
+        pos = np.stack([cell.qpos[:, a : a + 3] for a in cell.glass_qadr], axis=1)  # (n, G, 3)
+        active = cell.glass_where >= 0
+        pos = np.where(active[..., None], pos, 0.0)
+        rel_pos = pos[..., :2] / scale
+        parts += [rel_pos.reshape(n, -1), (pos[..., 2] - cell.geo.stage_z_m).reshape(n, -1), active.astype(float)]
+        parts.append(np.where(active, (cell.glass_steps + 1) / (cell.n_steps + 1), 0.0))
+        d_ch = np.linalg.norm(rel_pos[:, :, None, :] - st[None, None, :, :], axis=-1)
+        parts.append(np.where(active[..., None], d_ch, 0.0).reshape(n, -1))
+        hands = []
+        for h in range(H):
+            ang = heading + cell.geo.hand_yaw_rad[h]
+            r = cell.geo.r_home_m + cell.qpos[:, cell.q_ext[h]]
+            hp = np.stack([travel * scale + r * np.cos(ang), r * np.sin(ang)], axis=1) / scale
+            hands.append(np.linalg.norm(rel_pos - hp[:, None, :], axis=-1))
+        parts.append(np.where(active[..., None], np.stack(hands, axis=-1), 0.0).reshape(n, -1))
+    parts.append(mask.astype(np.float64))
+    obs = np.concatenate(parts, axis=1).astype(np.float32)
+    return obs

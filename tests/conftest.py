@@ -1,0 +1,19 @@
+import os
+from pathlib import Path
+
+import pytest
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+ROOT = Path(__file__).resolve().parents[1]
+LAYOUTS = sorted((ROOT / "layouts").glob("*.yaml"))
+
+
+@pytest.fixture(scope="session")
+def layouts() -> list[Path]:
+    return LAYOUTS
+
+
+def recipe_text(text: str):
+    from glasstwin.loading import parse_recipe_text
+
+    return parse_recipe_text(text)[0]

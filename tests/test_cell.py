@@ -1,0 +1,105 @@
+"""The cell rules: reaching the bound, glass conservation, determinism, losses when driven too hard."""
+
+import numpy as np
+import pytest
+
+from glasstwin.bound import compute_bound
+from glasstwin.cell import CellBatch
+from glasstwin.compiler import compile_recipe
+from glasstwin.loading import load_recipe, parse_recipe_text
+from glasstwin.policies import get_policy
+from glasstwin.simulate import run_policy
+from tests.conftest import LAYOUTS, ROOT
+
+
+def _scene(name):
+    return compile_recipe(load_recipe(ROOT / "layouts" / f"{name}.yaml"))
+
+
+@pytest.mark.parametrize(("layout", "policy"), [("basic", "backward"), ("extension", "swap")])
+def test_scripted_policy_reaches_bound(layout, policy):
+    scene = _scene(layout)
+    b = compute_bound(scene)
+    res = run_policy(scene, get_policy(policy), hours=1.0)
+    k = res["kpis"]
+    assert k["sim_hours"] >= 1.0
+    assert k["broken"] == k["dropped"] == 0
+    assert abs(k["throughput_per_h"] / b["bound_per_h"] - 1.0) < 0.02, (k["throughput_per_h"], b["bound_per_h"])
+
+
+def test_overspeed_loses_glass_and_normal_speed_does_not():
+    fast = parse_recipe_text(
+        "robot: {arms: 1, rotation_speed_dps: 500, rotation_accel_dps2: 2000}\n"
+        "chambers: [{name: LD, role: loader}, {name: ULD, role: unloader}]\n"
+    )[0]
+    k = run_policy(compile_recipe(fast), get_policy("backward"), hours=0.1)["kpis"]
+    assert k["broken"] + k["dropped"] > 0, k
+    # The normal-speed hour is covered by test_scripted_policy_reaches_bound (no loss over 1 h).
+
+
+def test_random_policy_one_hour_accounts_for_every_glass():
+    res = run_policy(_scene("extension"), get_policy("random", seed=3), hours=1.0)
+    k = res["kpis"]
+    assert k["sim_hours"] >= 1.0 and not k["fault"]
+    assert k["entered"] == k["delivered"] + k["unprocessed_at_unloader"] + k["broken"] + k["dropped"] + k["inside"]
+
+
+@pytest.mark.parametrize("path", LAYOUTS, ids=[p.stem for p in LAYOUTS])
+def test_conservation_randomized_batched(path):
+    """Four cells, random valid and invalid actions; the invariant is checked after every step."""
+    cell = CellBatch(compile_recipe(load_recipe(path)), 4, nthread=2)
+    rng = np.random.default_rng(7)
+    for _ in range(60):
+        mask = cell.valid_mask()
+        acts = [int(rng.choice(np.flatnonzero(m))) if rng.random() < 0.9 else int(rng.integers(cell.actions.n)) for m in mask]
+        cell.step(acts)
+        cell.check_conservation()
+        assert (cell.inside_count() <= cell.G).all()
+    assert cell.counters.entered.sum() > 0
+
+
+def test_invalid_action_is_penalised_noop_and_out_of_range_is_error():
+    cell = CellBatch(_scene("extension"), 1, nthread=1)
+    put = cell.actions.put(0)
+    assert not cell.valid_mask()[0, put]
+    res = cell.step([put])
+    assert res.invalid[0] and res.terms["invalid"][0] == cell.recipe.rewards.invalid_action
+    assert cell.hand_glass[0, 0] < 0
+    with pytest.raises(ValueError, match="out of range"):
+        cell.step([cell.actions.n])
+
+
+def test_wait_advances_to_next_event():
+    cell = CellBatch(_scene("extension"), 1, nthread=1)
+    A = cell.actions
+    for a in (A.get(0), A.rotate(1), A.put(0), A.rotate(0)):
+        cell.step([a])
+    t = float(cell.time[0])
+    cell.step([A.wait])
+    assert abs(float(cell.time[0]) - cell.recipe.line.input_interval_s) < 2 * cell.dt, (t, cell.time[0])
+
+
+def test_skipping_idle_physics_gives_the_same_result():
+    logs = []
+    for skip in (True, False):
+        scene = _scene("extension")
+        res = run_policy(scene, get_policy("swap"), hours=0.1, skip_idle=skip)
+        logs.append([(e["event"], e["glass"], e["chamber"], round(e["t"], 3)) for e in res["events"]])
+    assert logs[0] == logs[1]
+
+
+def test_divergence_is_reported_not_reset():
+    cell = CellBatch(_scene("basic"), 1, nthread=1)
+    cell.qvel[0, cell.glass_vadr[0]] = 1e12  # a glass flung at an absurd speed: the state blows up
+    cell.step([cell.actions.wait])
+    assert cell.fault[0]
+    assert any(e["event"] == "divergence" for e in cell.events[0])
+
+
+def test_bound_matches_formula_symbols():
+    b = compute_bound(_scene("extension"))
+    m = b["motion"]
+    p = 30.0
+    assert b["method"] == "swap"
+    assert abs(b["terms_s"]["step1_chamber"] - (p + 2 * m["w_s"] + m["s_s"])) < 1e-9
+    assert b["bound_per_h"] == pytest.approx(3600 / b["cycle_time_s"])

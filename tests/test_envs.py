@@ -1,0 +1,97 @@
+"""The three environments over one cell logic: dm_control, batched, Gymnasium."""
+
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+
+from glasstwin.compiler import compile_recipe
+from glasstwin.envs.batched import BatchedCells
+from glasstwin.envs.dm import make_env
+from glasstwin.envs.gym_env import GlassTwinGymEnv
+from glasstwin.loading import load_recipe
+from tests.conftest import ROOT
+
+
+def _recipe(name="extension", **update):
+    r = load_recipe(ROOT / "layouts" / f"{name}.yaml")
+    return r.model_copy(update=update) if update else r
+
+
+def _rollout(env, seed, steps=25):
+    rng = np.random.default_rng(seed)
+    ts = env.reset()
+    traj = [ts.observation["state"].copy()]
+    rewards = []
+    for _ in range(steps):
+        spec = env.observation_spec()
+        for name, value in ts.observation.items():
+            assert value.shape == spec[name].shape and value.dtype == spec[name].dtype
+            assert np.isfinite(value).all()
+        a = int(rng.choice(np.flatnonzero(ts.observation["action_mask"])))
+        ts = env.step(a)
+        assert sum(env.task.last_terms.values()) == pytest.approx(ts.reward)
+        assert env.task.last_duration_s > 0
+        traj.append(ts.observation["state"].copy())
+        rewards.append(ts.reward)
+        if ts.last():
+            break
+    return np.array(traj), rewards, list(env.physics.cell.events[0])
+
+
+@pytest.mark.parametrize("observation", ["compact", "full"])
+@pytest.mark.parametrize("layout", ["basic", "extension", "inline"])
+def test_dm_env_spec_determinism_and_reward_terms(layout, observation):
+    r = _recipe(layout, observation=observation)
+    a = _rollout(make_env(r, episode_hours=0.2), seed=5)
+    b = _rollout(make_env(r, episode_hours=0.2), seed=5)
+    assert np.array_equal(a[0], b[0]) and a[1] == b[1] and a[2] == b[2]
+    env = make_env(r)
+    assert env.action_spec().num_values == len(r.chambers) + 2 * r.robot.arms + 1
+
+
+def test_dm_env_truncates_at_episode_end():
+    env = make_env(_recipe(), episode_hours=0.01)
+    ts = env.reset()
+    while not ts.last():
+        ts = env.step(env.physics.cell.actions.wait)
+    assert ts.discount == 1.0
+    assert env.physics.data.time >= 36.0
+
+
+def test_dm_env_named_accessors_see_the_glass():
+    env = make_env(_recipe())
+    env.reset()
+    ld = env.physics.cell.loader
+    assert 0 <= env.physics.chamber_presence()[ld] < 0.1  # the first glass is on the loader
+    env.step(env.physics.cell.actions.get(0))
+    assert 0 <= env.physics.hand_presence()[0] < 0.1
+
+
+def test_out_of_range_action_is_a_clear_error():
+    env = make_env(_recipe())
+    env.reset()
+    with pytest.raises(ValueError, match="out of range"):
+        env.step(99)
+
+
+@pytest.mark.parametrize("observation", ["compact", "full"])
+def test_gymnasium_check_env(observation):
+    env = GlassTwinGymEnv(_recipe(observation=observation), episode_hours=0.02)
+    check_env(env, skip_render_check=True)
+    obs, info = env.reset(seed=0)
+    assert info["action_mask"].shape == (env.action_space.n,)
+    assert env.action_masks().dtype == bool and env.action_masks().any()
+
+
+def test_batched_cells_reset_inside_step_and_conserve_glass():
+    cells = BatchedCells(compile_recipe(_recipe()), 3, episode_hours=0.02, nthread=2)
+    obs, mask = cells.observe()
+    rng = np.random.default_rng(1)
+    truncations = 0
+    for _ in range(40):
+        out = cells.step([int(rng.choice(np.flatnonzero(m))) for m in mask])
+        mask = out["mask"]
+        truncations += int(out["truncated"].sum())
+        assert out["obs"].shape == (3, cells.obs_size) and np.isfinite(out["obs"]).all()
+        cells.cell.check_conservation()
+    assert truncations > 0
