@@ -554,7 +554,8 @@ class CellBatch:
                 invalid[c] = True
                 terms["invalid"][c] += self.rw.invalid_action
                 self._log(c, "invalid_action", action=self.actions.names([x.name for x in self.recipe.chambers])[a])
-                kind = "wait"
+                waits[c] = self.dt  # a no-op: one substep passes, nothing moves
+                continue
             if kind == "wait":
                 waits[c] = self._wait_duration(c)
                 self._log(c, "wait_start", duration_s=round(float(waits[c]), 6))

@@ -170,7 +170,8 @@ class Physics(_Strict):
         10.0, description="Friction-to-normal impedance ratio; higher holds static friction more firmly."
     )
     noslip_iterations: Annotated[int, Field(ge=0, le=100)] = Field(
-        4, description="MuJoCo's no-slip post-solver passes; without them soft contacts creep under static load."
+        0,
+        description="MuJoCo no-slip post-solver passes (measured: no effect on glass creep on a turning hand).",
     )
     sleep: bool = Field(True, description="Freeze resting bodies (MuJoCo sleeping islands) to save time.")
 

@@ -64,6 +64,7 @@ def test_invalid_action_is_penalised_noop_and_out_of_range_is_error():
     assert not cell.valid_mask()[0, put]
     res = cell.step([put])
     assert res.invalid[0] and res.terms["invalid"][0] == cell.recipe.rewards.invalid_action
+    assert res.duration_s[0] == pytest.approx(cell.dt)  # a no-op: one substep
     assert cell.hand_glass[0, 0] < 0
     with pytest.raises(ValueError, match="out of range"):
         cell.step([cell.actions.n])
