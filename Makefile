@@ -19,12 +19,21 @@ $(STAMP): pyproject.toml
 
 install: $(STAMP)
 
+# The main job on the default layout: build, train a short run (warm start + PPO, at most DEMO_MINUTES of
+# PPO wall time), export the brain, evaluate it beside the heuristics, record it, review it, draw the timetable.
+DEMO_MINUTES ?= 3
 demo: $(STAMP)
 	mkdir -p $(OUT)
 	$(VENV)/bin/glasstwin validate $(LAYOUT)
 	$(VENV)/bin/glasstwin build-layout $(LAYOUT) -o $(OUT)/scene.xml --png $(OUT)/scene.png
 	$(VENV)/bin/glasstwin bound $(LAYOUT)
-	$(VENV)/bin/glasstwin run $(LAYOUT) --policy swap --hours 0.5
+	rm -rf $(OUT)/run
+	$(VENV)/bin/glasstwin train $(LAYOUT) --out $(OUT)/run --minutes $(DEMO_MINUTES) --iterations 20
+	$(VENV)/bin/glasstwin eval $(LAYOUT) --policy $(OUT)/run/brain.onnx --hours 0.5 --rrd $(OUT)/eval.rrd
+	$(VENV)/bin/glasstwin review $(OUT)/eval.rrd
+	$(VENV)/bin/glasstwin timetable $(OUT)/eval.rrd -o $(OUT)/timetable.png --start-s 600 --span-s 600
+	@echo "demo outputs in $(OUT): scene.xml scene.png run/ (brain.onnx, tb/) eval.rrd timetable.png"
+	@echo "open the recording with: $(VENV)/bin/rerun $(OUT)/eval.rrd"
 
 test: $(STAMP)
 	$(VENV)/bin/ruff check glasstwin tests bench
@@ -40,6 +49,7 @@ format: $(STAMP)
 
 bench: $(STAMP)
 	$(PY) bench/bench_twin.py
+	$(PY) bench/bench_training.py --layout basic --config train/ppo_basic.yaml --minutes 10
 
 clean:
 	rm -rf $(VENV) out build *.egg-info

@@ -24,6 +24,15 @@ from glasstwin.cell import CellBatch
 from glasstwin.compiler import CompiledScene
 
 
+def _wait_until_valid(cell: CellBatch, action: int, limit: int = 1000) -> None:
+    """Wait (next event) until ``action`` is valid, e.g. a new glass has come to rest on the loader."""
+    for _ in range(limit):
+        if cell.valid_mask()[0, action]:
+            return
+        cell.step([cell.actions.wait])
+    raise RuntimeError(f"measuring the motion: action {action} never became valid")
+
+
 def measure_motion(scene: CompiledScene) -> dict:
     """Time a get, a put, every station-to-station move and (two hands) a swap, in a fresh twin."""
     cell = CellBatch(scene, 1, nthread=1, log_events=False)
@@ -32,6 +41,7 @@ def measure_motion(scene: CompiledScene) -> dict:
     ld, uld = cell.loader, cell.unloader
     first_proc = next((k for k in range(K) if cell.step_of[k] == 1), uld)
     dur = lambda a: float(cell.step([a]).duration_s[0])  # noqa: E731
+    _wait_until_valid(cell, A.get(0))
     w_get = dur(A.get(0))
     v_first = dur(A.rotate(first_proc))
     w_put = dur(A.put(0))
@@ -54,16 +64,15 @@ def measure_motion(scene: CompiledScene) -> dict:
         swap_cell = CellBatch(scene, 1, nthread=1, log_events=False)
         B = swap_cell.actions
         d = lambda a: float(swap_cell.step([a]).duration_s[0])  # noqa: E731
+        _wait_until_valid(swap_cell, B.get(0))
         d(B.get(0))
         d(B.rotate(first_proc))
         d(B.put(0))  # starts processing
         d(B.rotate(ld))
-        while not swap_cell.valid_mask()[0, B.get(0)]:
-            d(B.wait)
+        _wait_until_valid(swap_cell, B.get(0))
         d(B.get(0))
         d(B.rotate(first_proc))
-        while not swap_cell.valid_mask()[0, B.get(1)]:
-            d(B.wait)
+        _wait_until_valid(swap_cell, B.get(1))
         w_swap_get = d(B.get(1))
         w_swap_put = d(B.put(0))
         out["s_s"] = max(w_swap_get + w_swap_put - 2 * out["w_s"], 0.0)

@@ -23,6 +23,7 @@ files are computed from.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import mujoco
@@ -174,7 +175,7 @@ class CellBatch:
         self.park = np.array([park_position(geo, g) for g in range(self.G)])
         # --- speeds -----------------------------------------------------------------------------
         rb = recipe.robot
-        self.rot_v, self.rot_a = math.radians(rb.rotation_speed_dps), math.radians(rb.rotation_accel_dps2)
+        self.rot_v, self.rot_a = math.radians(rb.rotation_speed_dps), math.radians(rb.rotation_accel_effective_dps2)
         self.ext_v, self.ext_a = rb.extension_speed_mm_s * 1e-3, rb.extension_accel_mm_s2 * 1e-3
         self.lift_v, self.lift_a = rb.lift_speed_mm_s * 1e-3, rb.lift_accel_mm_s2 * 1e-3
         self.trv_v, self.trv_a = rb.travel_speed_mm_s * 1e-3, rb.travel_accel_mm_s2 * 1e-3
@@ -188,6 +189,8 @@ class CellBatch:
         self.ctrl = self.batch.bind("ctrl")
         self.time = self.batch.bind("time")
         self.gravcomp = self.batch.expand("body_gravcomp")
+        # Optional observer of every substep: trace(cell_index, times_s, qpos) (the Rerun recorder).
+        self.trace: Callable[[int, np.ndarray, np.ndarray], None] | None = None
         self.reset()
 
     # ------------------------------------------------------------------------------------------
@@ -218,7 +221,9 @@ class CellBatch:
             self.fault = np.zeros(n, dtype=bool)
             self.events: list[list[dict]] = [[] for _ in range(n)]
             self.target = np.zeros((n, self.model.nu))
-            self.rng = np.random.default_rng(seed)
+        if seed is not None or not hasattr(self, "rngs"):
+            # One stream per cell, so a cell's arrivals do not depend on how many cells run beside it.
+            self.rngs = [np.random.default_rng((seed or 0, c)) for c in range(self.n)]
         self.batch.reset(ids)
         for c in ids:
             self.station[c] = self.loader
@@ -345,10 +350,16 @@ class CellBatch:
                 continue
             if self.time[c] + 1e-9 >= self.next_arrival[c]:
                 self._spawn(c, self.loader)
-                self.next_arrival[c] = float(self.time[c]) + self.recipe.line.input_interval_s
+                self.next_arrival[c] = float(self.time[c]) + self._interval_s(c)
                 spawned.append(c)
         if spawned:
             self.batch.forward(spawned)
+
+    def _interval_s(self, c: int) -> float:
+        line = self.recipe.line
+        if line.input_jitter_s <= 0:
+            return line.input_interval_s
+        return line.input_interval_s + float(self.rngs[c].uniform(-line.input_jitter_s, line.input_jitter_s))
 
     def _process_clock(self, c: int) -> None:
         """Flip finished processing to processed, at the exact time it ended."""
@@ -471,13 +482,16 @@ class CellBatch:
             seg.move(self.a_travel, st.track_m, self.trv_v, self.trv_a)
         return seg if seg.moves else None
 
-    def _lift_segment(self, c: int, hand: int, level: str) -> Segment | None:
+    def _lift_segment(self, c: int, hand: int, level: str, target: np.ndarray | None = None) -> Segment | None:
+        """Move the lift(s) to ``level``, from ``target`` (the plan's running target; default the cell's)."""
+        target = self.target[c] if target is None else target
         value = self._lift_value(hand, level)
         seg = Segment()
         lifts = range(self.H) if self.stacked else [hand]
         for h in lifts:
-            if abs(self.target[c, self.a_lift[h]] - value) > 1e-9:
+            if abs(target[self.a_lift[h]] - value) > 1e-9:
                 seg.move(self.a_lift[h], value, self.lift_v, self.lift_a)
+                target[self.a_lift[h]] = value
         return seg if seg.moves else None
 
     def _plan(self, c: int, kind: str, arg: int) -> list[Segment]:
@@ -491,9 +505,12 @@ class CellBatch:
                 segs.append(self._turn_segment(c, k, h))
             stroke = self.geo.stations[k].stroke_m
             first, second = ("low", "high") if kind == "get" else ("high", "low")
-            segs.append(self._lift_segment(c, h, first))
+            # Plan each segment from where the previous one ends, not from where the hand is now:
+            # a get that starts with the hand already high (its glass lost on the way) must still lift.
+            running = self.target[c].copy()
+            segs.append(self._lift_segment(c, h, first, running))
             segs.append(Segment().move(self.a_ext[h], stroke, self.ext_v, self.ext_a))
-            segs.append(self._lift_segment(c, h, second))
+            segs.append(self._lift_segment(c, h, second, running))
             segs.append(Segment().move(self.a_ext[h], 0.0, self.ext_v, self.ext_a))
         return [s for s in segs if s is not None]
 
@@ -509,6 +526,10 @@ class CellBatch:
         self.level_high[c] = (kind == "get") if not self.stacked else self.level_high[c]
         if kind == "get":
             g = self.chamber_glass[c, k]
+            if g >= 0 and self.glass_where[c, g] == k and not self._lifted(c, g):
+                # The hand came back without the glass: say so rather than book a transfer that did not happen.
+                self._log(c, "get_missed", g, k, h)
+                return
             if g >= 0 and self.glass_where[c, g] == k:
                 self.chamber_glass[c, k] = -1
                 self.ready_since[c, k] = np.inf
@@ -526,6 +547,11 @@ class CellBatch:
                 self.glass_where[c, g] = k
                 self.settling[c, k] = True
                 self._log(c, "put_end", g, k, h)
+
+    def _lifted(self, c: int, g: int) -> bool:
+        """Glass g is off its stage's pins (at least 10 mm above where it rests on them)."""
+        z = float(self.qpos[c, self.glass_qadr[g] + 2])
+        return z > self.geo.stage_z_m + self.geo.glass_t_m / 2 + 0.010
 
     # ------------------------------------------------------------------------------------------
     # One decision step
@@ -657,6 +683,10 @@ class CellBatch:
                 ids=active,
             )
             self._detect(active, rec, terms)
+            if self.trace is not None:
+                offsets = self.dt * np.arange(chunk - 1, -1, -1)
+                for i, c in enumerate(active):
+                    self.trace(int(c), float(self.time[c]) - offsets, rec["qpos"][i])
             for c in active:
                 c = int(c)
                 p = plans[c]

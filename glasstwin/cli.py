@@ -28,8 +28,9 @@ app = typer.Typer(
     add_completion=False,
     pretty_exceptions_enable=False,
 )
-err = Console(stderr=True)
-out = Console()
+_WIDTH = None if sys.stdout.isatty() else 132  # pipes and CI logs get wide tables, not 80 columns
+err = Console(stderr=True, soft_wrap=True, width=_WIDTH)
+out = Console(soft_wrap=True, width=_WIDTH)
 
 RecipeArg = Annotated[Path, typer.Argument(help="Recipe YAML file (see docs/recipes.md).", show_default=False)]
 JsonOpt = Annotated[bool, typer.Option("--json", help="Print the figures as JSON on stdout.")]
@@ -158,27 +159,15 @@ def bound(recipe: RecipeArg, json_out: JsonOpt = False) -> None:
     out.print(f"  measured: get {m['w_get_s']:.2f} s, put {m['w_put_s']:.2f} s{swap_s}")
 
 
-@app.command()
-def run(
-    recipe: RecipeArg,
-    policy: Annotated[str, typer.Option(help="fab-rule, backward, swap or random.")] = "swap",
-    hours: Annotated[float, typer.Option(help="Simulated hours to run.", min=0.001)] = 1.0,
-    seed: Annotated[int, typer.Option(help="Seed of the random policy.")] = 0,
-    json_out: JsonOpt = False,
-) -> None:
-    """Run the cell under a scripted policy and print its KPIs against the bound."""
-    from glasstwin.bound import compute_bound
-    from glasstwin.policies import get_policy
-    from glasstwin.simulate import run_policy
+PolicyOpt = Annotated[
+    str,
+    typer.Option(help="fab-rule, backward, swap, random, or a brain file (runs/NAME/brain.onnx) or run folder."),
+]
+RrdOpt = Annotated[Path | None, typer.Option("--rrd", help="Write a Rerun recording of the run to this .rrd file.")]
 
-    scene = _compile(recipe)
-    try:
-        pol = get_policy(policy, seed)
-    except GlasstwinError as exc:
-        _fail(exc)
-    b = compute_bound(scene)
-    horizon = hours * 3600.0
-    with Progress(
+
+def _progress(json_out: bool) -> Progress:
+    return Progress(
         TextColumn("[bold]{task.description}"),
         BarColumn(),
         TextColumn("{task.completed:.0f}/{task.total:.0f} sim s"),
@@ -186,23 +175,358 @@ def run(
         TimeRemainingColumn(),
         console=err,
         disable=json_out or not err.is_terminal,
-    ) as prog:
-        task = prog.add_task(f"{scene.recipe.name} / {policy}", total=horizon)
-        res = run_policy(scene, pol, hours, seed=seed, progress=lambda t: prog.update(task, completed=t))
+    )
+
+
+def _run_one(scene, policy: str, hours: float, seed: int, rrd: Path | None, json_out: bool, bound: dict) -> dict:
+    """Run a policy or brain in one cell with a progress bar; record it if asked; KPIs against the bound."""
+    from glasstwin.simulate import run_spec
+
+    recorder = None
+    if rrd is not None:
+        from glasstwin.recording import RerunRecorder
+
+        try:
+            recorder = RerunRecorder(rrd, scene, Path(policy).name if Path(policy).exists() else policy)
+        except OSError as exc:
+            _fail(GlasstwinError(f"--rrd: cannot write {rrd}: {exc}"))
+    horizon = hours * 3600.0
+    with _progress(json_out) as prog:
+        task = prog.add_task(f"{scene.recipe.name} / {Path(policy).name}", total=horizon)
+        res = run_spec(scene, policy, hours, seed=seed, progress=lambda t: prog.update(task, completed=t), recorder=recorder)
         prog.update(task, completed=horizon)
+    for w in res["warnings"]:
+        err.print(f"[yellow]warning:[/yellow] {w}", highlight=False)
     k = res["kpis"]
     k.update(
-        bound_per_h=b["bound_per_h"],
-        fraction_of_bound=k["throughput_per_h"] / b["bound_per_h"],
+        bound_per_h=bound["bound_per_h"],
+        fraction_of_bound=k["throughput_per_h"] / bound["bound_per_h"],
         policy=policy,
         recipe=scene.recipe.name,
-        motion=b["motion"],
-        bound_cycle_time_s=b["cycle_time_s"],
+        bound_cycle_time_s=bound["cycle_time_s"],
     )
+    if recorder is not None:
+        from glasstwin.recording import recording_summary
+
+        recorder.close(recording_summary(scene, policy, res["cell"], k, bound["bound_per_h"]))
+        k["rrd"] = str(rrd)
+    return k
+
+
+@app.command()
+def run(
+    recipe: RecipeArg,
+    policy: PolicyOpt = "swap",
+    hours: Annotated[float, typer.Option(help="Simulated hours to run.", min=0.001)] = 1.0,
+    seed: Annotated[int, typer.Option(help="Seed of the run (arrival jitter, the random policy).")] = 0,
+    rrd: RrdOpt = None,
+    json_out: JsonOpt = False,
+) -> None:
+    """Run the cell under a scripted policy or a brain and print its KPIs against the bound."""
+    from glasstwin.bound import compute_bound
+
+    scene = _compile(recipe)
+    try:
+        b = compute_bound(scene)
+        k = _run_one(scene, policy, hours, seed, rrd, json_out, b)
+    except GlasstwinError as exc:
+        _fail(exc)
+    k["motion"] = b["motion"]
     if json_out:
         _emit_json(k)
         return
     _print_kpis(k)
+    if rrd is not None:
+        out.print(f"wrote {rrd} (open it with: rerun {rrd})")
+
+
+@app.command("eval")
+def eval_(
+    recipe: RecipeArg,
+    policy: Annotated[Path, typer.Option(help="The brain: runs/NAME/brain.onnx, or the run folder.")],
+    hours: Annotated[float, typer.Option(help="Simulated hours per policy.", min=0.001)] = 1.0,
+    baselines: Annotated[bool, typer.Option(help="Also run the scripted heuristics for comparison.")] = True,
+    seed: Annotated[int, typer.Option(help="Seed of the run (arrival jitter, the random policy).")] = 0,
+    rrd: RrdOpt = None,
+    json_out: JsonOpt = False,
+) -> None:
+    """Run a trained brain in the twin (onnxruntime, no torch) beside the scripted heuristics and the bound."""
+    from glasstwin.bound import compute_bound
+
+    scene = _compile(recipe)
+    try:
+        b = compute_bound(scene)
+        rows = [_run_one(scene, str(policy), hours, seed, rrd, json_out, b)]
+        rows[0]["policy"] = f"brain ({policy})"
+        if baselines:
+            for name in ("fab-rule", "backward", "swap"):
+                if name == "swap" and scene.recipe.robot.arms < 2:
+                    continue  # swap is backward on one hand
+                rows.append(_run_one(scene, name, hours, seed, None, json_out, b))
+    except GlasstwinError as exc:
+        _fail(exc)
+    best_scripted = max((r["throughput_per_h"] for r in rows[1:] if r["lost"] == 0), default=None)
+    result = {
+        "recipe": scene.recipe.name,
+        "hours": hours,
+        "bound_per_h": b["bound_per_h"],
+        "brain": rows[0],
+        "baselines": rows[1:],
+        "best_scripted_per_h": best_scripted,
+        "brain_vs_best_scripted": rows[0]["throughput_per_h"] / best_scripted if best_scripted else None,
+    }
+    if json_out:
+        _emit_json(result)
+        return
+    table = Table(title=f"{scene.recipe.name}: {hours:g} simulated h per policy, bound {b['bound_per_h']:.2f} glass/h")
+    for col in ("policy", "glass/h", "of bound", "delivered", "lost", "slipped", "invalid", "robot util."):
+        table.add_column(col, justify="right" if col != "policy" else "left")
+    for r in rows:
+        table.add_row(
+            r["policy"],
+            f"{r['throughput_per_h']:.2f}",
+            f"{100 * r['fraction_of_bound']:.1f} %",
+            str(r["delivered"]),
+            str(r["lost"]),
+            str(r["slipped"]),
+            str(r["invalid_actions"]),
+            f"{100 * r['robot_utilisation']:.1f} %",
+        )
+    out.print(table)
+    if rrd is not None:
+        out.print(f"wrote {rrd} (open it with: rerun {rrd})")
+
+
+@app.command()
+def train(
+    recipe: RecipeArg,
+    config: Annotated[Path | None, typer.Option(help="Training configuration YAML (train/*.yaml).")] = None,
+    out_dir: Annotated[Path | None, typer.Option("--out", help="Run folder (default runs/<recipe name>).")] = None,
+    iterations: Annotated[int | None, typer.Option(help="PPO iterations in total (default: the config's).", min=0)] = None,
+    minutes: Annotated[float | None, typer.Option(help="Stop cleanly after this much wall time.", min=0)] = None,
+    resume: Annotated[bool, typer.Option(help="Continue the run in --out from its last checkpoint.")] = False,
+    seed: Annotated[int, typer.Option(help="Seed of the networks and the sampling.")] = 0,
+    cells: Annotated[int | None, typer.Option(help="Override env.n_cells of the config.", min=1)] = None,
+    json_out: JsonOpt = False,
+) -> None:
+    """Train the dispatching policy with PPO (rsl-rl) in the twin; write checkpoints, logs and the brain.
+
+    The run folder gets config.yaml, recipe.yaml, checkpoints/{last,best}.pt, tb/ (TensorBoard:
+    tensorboard --logdir runs), history.json, brain.onnx, brain.pt, brain.json and summary.json.
+    """
+    from glasstwin.training.trainer import Trainer
+
+    r = _load(recipe)
+    out_path = out_dir or Path("runs") / r.name
+    try:
+        trainer = Trainer(recipe, out_path, config, seed=seed, resume=resume, n_cells=cells)
+    except GlasstwinError as exc:
+        _fail(exc)
+    total = iterations if iterations is not None else trainer.cfg.runner.iterations
+    if not json_out:
+        start = f"resuming at iteration {trainer.iteration}" if resume else "starting"
+        out.print(
+            f"[bold]{r.name}[/bold]: {start}, {trainer.cfg.env.n_cells} cells, observation {trainer.observation} "
+            f"({trainer.env.obs_size}), {trainer.env.n_choices} actions, bound {trainer.bound['bound_per_h']:.2f} glass/h "
+            f"-> {out_path}"
+        )
+    with Progress(
+        TextColumn("[bold]{task.description}"),
+        BarColumn(),
+        TextColumn("{task.completed:.0f}/{task.total:.0f}"),
+        TextColumn("{task.fields[info]}"),
+        TimeElapsedColumn(),
+        console=err,
+        disable=json_out or not err.is_terminal,
+    ) as prog:
+        im = trainer.cfg.imitation
+        task = prog.add_task("imitation" if im.teacher and trainer.imitation is None else "ppo", total=im.decisions, info="")
+
+        def report(d: dict) -> None:
+            if d["phase"] == "imitation":
+                prog.update(task, completed=d["decisions"], info=f"teacher {im.teacher}")
+                return
+            best = d.get("best") or {}
+            info = (
+                f"sim {d['sim_hours']:.1f} h | best {best.get('throughput_per_h', 0):.1f}/h "
+                f"({100 * best.get('fraction_of_bound', 0):.1f} %) lost {best.get('lost', 0)} | "
+                f"r {d['reward_per_decision']:+.3f} | v {d['loss_value']:.3f} H {d['loss_entropy']:.2f}"
+            )
+            prog.update(task, description="ppo", total=d["total"], completed=d["iteration"], info=info)
+            if not err.is_terminal and not json_out and "eval" in d:
+                ev = d["eval"]
+                err.print(
+                    f"it {d['iteration']}/{d['total']} sim {d['sim_hours']:.1f} h: greedy {ev['throughput_per_h']:.1f}/h "
+                    f"({100 * ev['fraction_of_bound']:.1f} % of bound), lost {ev['lost']}"
+                )
+
+        summary = trainer.train(iterations=total, minutes=minutes, report=report)
+    if json_out:
+        _emit_json(summary)
+        return
+    best = summary["best"]
+    out.print(
+        f"stopped after {summary['iterations']} iterations ({summary['stopped']}), {summary['sim_hours_trained']:.1f} "
+        f"simulated h in {summary['wall_s'] / 60:.1f} min; best greedy evaluation: {best['throughput_per_h']:.2f} glass/h "
+        f"= {100 * best['fraction_of_bound']:.1f} % of the bound, {best['lost']} lost (iteration {best['iteration']})"
+    )
+    out.print(
+        f"brain: {summary['brain']} (+ brain.pt, brain.json); evaluate: glasstwin eval {recipe} --policy {summary['brain']}"
+    )
+
+
+@app.command("export-brain")
+def export_brain_cmd(
+    checkpoint: Annotated[Path, typer.Argument(help="A checkpoint: runs/NAME/checkpoints/last.pt or best.pt.")],
+    out_dir: Annotated[Path | None, typer.Option("--out", help="Folder for the brain files (default: beside the run).")] = None,
+    json_out: JsonOpt = False,
+) -> None:
+    """Write the brain (ONNX, TorchScript, JSON) from any checkpoint of a run."""
+    from glasstwin.training.trainer import export_from_checkpoint
+
+    try:
+        sidecar = export_from_checkpoint(checkpoint, out_dir)
+    except GlasstwinError as exc:
+        _fail(exc)
+    if json_out:
+        _emit_json({"out": str(sidecar["out"]), "iteration": sidecar["trained"]["iteration"]})
+        return
+    out.print(f"wrote {sidecar['out']}/brain.onnx, brain.pt and brain.json (iteration {sidecar['trained']['iteration']})")
+
+
+@app.command()
+def review(
+    recording: Annotated[Path, typer.Argument(help="A .rrd file written with --rrd.", show_default=False)],
+    json_out: JsonOpt = False,
+) -> None:
+    """Summarise a Rerun recording: layout, policy, duration, KPIs and every lost glass."""
+    from glasstwin.review import review as do_review
+
+    try:
+        r = do_review(recording)
+    except GlasstwinError as exc:
+        _fail(exc)
+    if json_out:
+        _emit_json(r)
+        return
+    k = r["kpis"]
+    out.print(f"[bold]{r['file']}[/bold]: layout {r['layout']}, policy {r['policy']}, {r['sim_hours']:.2f} simulated h")
+    frac = f" = {100 * k['throughput_per_h'] / r['bound_per_h']:.1f} % of the bound" if r.get("bound_per_h") else ""
+    out.print(
+        f"throughput {k['throughput_per_h']:.2f} glass/h{frac}; entered {k['entered']}, delivered {k['delivered']}, "
+        f"unprocessed {k['unprocessed_at_unloader']}, broken {k['broken']}, dropped {k['dropped']}, slipped "
+        f"{k['slipped']}, inside {k['inside']}; {r['events']} events"
+    )
+    if r["lost_glass"]:
+        table = Table(title="lost glass")
+        for col in ("t (s)", "glass", "cause", "where"):
+            table.add_column(col)
+        for g in r["lost_glass"]:
+            where = g.get("chamber") or (f"hand {g['hand']}" if g.get("hand") is not None else "")
+            table.add_row(f"{g['t']:.2f}", str(g["glass"]), g["cause"], where)
+        out.print(table)
+    else:
+        out.print("no glass lost")
+    for d in r["divergences"]:
+        err.print(f"[red]divergence at {d['t']:.2f} s: {d.get('message')}[/red]")
+
+
+@app.command()
+def timetable(
+    source: Annotated[Path, typer.Argument(help="A recipe YAML (with --policy) or a .rrd recording.", show_default=False)],
+    policy: PolicyOpt = "swap",
+    output: Annotated[Path, typer.Option("-o", "--output", help="PNG to write.")] = Path("timetable.png"),
+    start_s: Annotated[float, typer.Option(help="Start of the window, simulated s.", min=0)] = 0.0,
+    span_s: Annotated[float, typer.Option(help="Width of the window, simulated s.", min=1)] = 600.0,
+    json_out: JsonOpt = False,
+) -> None:
+    """Draw the equipment timetable (Gantt chart): a row per chamber and per hand, time across."""
+    from glasstwin.timetable import plot_timetable
+
+    try:
+        if source.suffix == ".rrd":
+            from glasstwin.review import read_recording
+
+            rec = read_recording(source)
+            s = rec["summary"]
+            events, chambers, hands, title = rec["events"], s["chambers"], s["hands"], f"{s['recipe']} / {s['policy']}"
+        else:
+            from glasstwin.simulate import run_spec
+
+            scene = _compile(source)
+            res = run_spec(scene, policy, (start_s + span_s) / 3600.0)
+            for w in res["warnings"]:
+                err.print(f"[yellow]warning:[/yellow] {w}", highlight=False)
+            events, chambers, hands = res["events"], [c.name for c in scene.recipe.chambers], res["cell"].H
+            title = f"{scene.recipe.name} / {Path(policy).name}"
+        info = plot_timetable(events, chambers, hands, output, start_s, span_s, title=title)
+    except GlasstwinError as exc:
+        _fail(exc)
+    except OSError as exc:
+        _fail(GlasstwinError(f"-o: cannot write {output}: {exc}"))
+    if json_out:
+        _emit_json(info)
+        return
+    out.print(f"wrote {output}: rows {', '.join(info['rows'])}, {start_s:g} to {start_s + span_s:g} s")
+
+
+@app.command()
+def sweep(
+    recipe: RecipeArg,
+    set_: Annotated[
+        list[str],
+        typer.Option(
+            "--set",
+            help="FIELD=V1,V2,... or FIELD=start:stop:step (inclusive); FIELD a dotted recipe path such as "
+            "robot.rotation_speed_dps, glass.friction or chambers.PC1.process_time_s. Repeat for a grid.",
+        ),
+    ],
+    policy: PolicyOpt = "swap",
+    hours: Annotated[float, typer.Option(help="Simulated hours per point and seed.", min=0.001)] = 0.25,
+    seeds: Annotated[int, typer.Option(help="Seeds per point (they matter with line.input_jitter_s > 0 or random).")] = 1,
+    out_dir: Annotated[Path | None, typer.Option("--out", help="Sweep folder (default sweeps/<recipe>-<fields>).")] = None,
+    workers: Annotated[int | None, typer.Option(help="Worker processes (default: one per CPU core).", min=1)] = None,
+    best: Annotated[bool, typer.Option("--best", help="Write best.yaml: the best point with no glass lost.")] = False,
+    json_out: JsonOpt = False,
+) -> None:
+    """Split test: run the recipe over a grid of parameter values and seeds, in parallel, with tables and plots.
+
+    Started again with the same --out, a killed sweep continues: finished points are kept, none runs twice.
+    """
+    from glasstwin.sweep import plan_sweep, run_sweep, write_best
+
+    try:
+        plan = plan_sweep(recipe, set_, policy, hours, seeds)
+    except GlasstwinError as exc:
+        _fail(exc)
+    name = f"{_load(recipe).name}-" + "-".join(a.field.split(".")[-1] for a in plan.axes)
+    out_path = out_dir or Path("sweeps") / name
+    with Progress(
+        TextColumn("[bold]sweep"),
+        BarColumn(),
+        TextColumn("{task.completed:.0f}/{task.total:.0f} runs"),
+        TimeElapsedColumn(),
+        TimeRemainingColumn(),
+        console=err,
+        disable=json_out or not err.is_terminal,
+    ) as prog:
+        task = prog.add_task("sweep", total=len(plan.points) * seeds)
+        try:
+            res = run_sweep(plan, out_path, workers, progress=lambda n, total: prog.update(task, completed=n, total=total))
+        except GlasstwinError as exc:
+            _fail(exc)
+    if best:
+        path = write_best(plan, res["rows"], out_path)
+        res["best_yaml"] = str(path) if path else None
+        if path is None:
+            err.print("[yellow]warning:[/yellow] every point lost glass: no best.yaml written", highlight=False)
+    if json_out:
+        _emit_json(res)
+        return
+    out.print((out_path / "results.md").read_text())
+    out.print(f"wrote {out_path}/results.csv, results.md and plots/ ({res['ran']} runs this time, {len(plan.points)} points)")
+    if res.get("best_yaml"):
+        out.print(f"best recipe: {res['best_yaml']}")
 
 
 def _print_kpis(k: dict) -> None:

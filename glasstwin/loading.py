@@ -46,9 +46,9 @@ def format_path(loc: PathKey) -> str:
     return text or "(recipe)"
 
 
-def _model_at(loc: PathKey) -> type[BaseModel] | None:
+def _model_at(loc: PathKey, root: type[BaseModel] = Recipe) -> type[BaseModel] | None:
     """The pydantic model class that validates the mapping at ``loc`` (for 'did you mean')."""
-    model: Any = Recipe
+    model: Any = root
     for part in loc:
         if isinstance(part, int):
             continue
@@ -79,7 +79,9 @@ def _clean_loc(loc: tuple[Any, ...]) -> PathKey:
     return tuple(p for p in loc if isinstance(p, int) or not str(p).startswith(("function-", "tagged-union")))
 
 
-def validation_problems(error: ValidationError, data: Any, lines: dict[PathKey, int]) -> list[str]:
+def validation_problems(
+    error: ValidationError, data: Any, lines: dict[PathKey, int], root: type[BaseModel] = Recipe
+) -> list[str]:
     """Turn a pydantic ValidationError into one readable line per problem."""
     problems = []
     for err in error.errors():
@@ -98,7 +100,7 @@ def validation_problems(error: ValidationError, data: Any, lines: dict[PathKey, 
         where = format_path(loc) + (f" (line {line})" if line else "")
         msg = err["msg"].removeprefix("Value error, ")
         if err["type"] == "extra_forbidden":
-            model = _model_at(loc[:-1])
+            model = _model_at(loc[:-1], root)
             hint = ""
             if model is not None:
                 close = difflib.get_close_matches(str(loc[-1]), list(model.model_fields), n=1, cutoff=0.5)
@@ -118,8 +120,8 @@ def validation_problems(error: ValidationError, data: Any, lines: dict[PathKey, 
     return problems
 
 
-def parse_recipe_text(text: str, source: str = "<recipe>") -> tuple[Recipe, dict[PathKey, int]]:
-    """Parse and validate recipe YAML text; raise RecipeError with every problem found."""
+def parse_yaml_mapping(text: str, source: str, what: str) -> tuple[dict, dict[PathKey, int]]:
+    """YAML text to a mapping and its line map; RecipeError (one line, with the position) if it is not one."""
     try:
         node = yaml.compose(text, Loader=yaml.SafeLoader)
         data = yaml.safe_load(text)
@@ -131,8 +133,34 @@ def parse_recipe_text(text: str, source: str = "<recipe>") -> tuple[Recipe, dict
     if data is None:
         data = {}
     if not isinstance(data, dict):
-        raise RecipeError(f"a recipe must be a YAML mapping of fields, got a {type(data).__name__}", source)
-    lines = _line_map(node) if node is not None else {}
+        raise RecipeError(f"{what} must be a YAML mapping of fields, got a {type(data).__name__}", source)
+    return data, (_line_map(node) if node is not None else {})
+
+
+def validate_yaml_model(text: str, source: str, model: type[BaseModel], what: str) -> BaseModel:
+    """Parse YAML text into ``model``; raise RecipeError with one line per problem (field, line, rule)."""
+    data, lines = parse_yaml_mapping(text, source, what)
+    try:
+        return model.model_validate(data)
+    except ValidationError as exc:
+        raise RecipeError(validation_problems(exc, data, lines, model), source) from None
+
+
+def read_text_file(path: str | Path, what: str) -> str:
+    p = Path(path)
+    if not p.exists():
+        raise RecipeError(f"{what} file not found: {p}")
+    if p.is_dir():
+        raise RecipeError(f"{what} path is a folder, not a file: {p}")
+    try:
+        return p.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as exc:
+        raise RecipeError(f"cannot read {what}: {exc}", str(p)) from None
+
+
+def parse_recipe_text(text: str, source: str = "<recipe>") -> tuple[Recipe, dict[PathKey, int]]:
+    """Parse and validate recipe YAML text; raise RecipeError with every problem found."""
+    data, lines = parse_yaml_mapping(text, source, "a recipe")
     try:
         recipe = Recipe.model_validate(data)
     except ValidationError as exc:
@@ -147,14 +175,6 @@ def parse_recipe_text(text: str, source: str = "<recipe>") -> tuple[Recipe, dict
 
 def load_recipe(path: str | Path) -> Recipe:
     """Read and validate a recipe file. Raises RecipeError (never a traceback) on any problem."""
-    p = Path(path)
-    if not p.exists():
-        raise RecipeError(f"recipe file not found: {p}")
-    if p.is_dir():
-        raise RecipeError(f"recipe path is a folder, not a file: {p}")
-    try:
-        text = p.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as exc:
-        raise RecipeError(f"cannot read recipe: {exc}", str(p)) from None
-    recipe, _ = parse_recipe_text(text, str(p))
+    text = read_text_file(path, "recipe")
+    recipe, _ = parse_recipe_text(text, str(path))
     return recipe

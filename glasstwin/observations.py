@@ -75,3 +75,41 @@ def observe(cell: CellBatch, kind: str, mask: np.ndarray | None = None) -> np.nd
     parts.append(mask.astype(np.float64))
     obs = np.concatenate(parts, axis=1).astype(np.float32)
     return obs
+
+
+def observation_layout(cell: CellBatch, kind: str) -> list[dict]:
+    """Named segments of the observation vector, in order (for the brain's JSON sidecar)."""
+    K, H, G, A = cell.K, cell.H, cell.G, cell.actions.n
+    names = [c.name for c in cell.recipe.chambers]
+    if kind == "compact":
+        seg = [
+            (
+                "chamber_state_onehot",
+                K * N_STATES,
+                f"per chamber ({', '.join(names)}): empty, unprocessed, processing, processed",
+            ),
+            ("chamber_timer", K, "remaining process time / process time; loader: time to next arrival / input interval"),
+            ("hand_holds", H, "1 if the hand holds a glass"),
+            ("hand_route_progress", H, "(route steps done + 1) / (steps + 1) of the held glass, 0 if empty"),
+            ("facing_station_onehot", K, "station the robot faces"),
+            ("front_hand_onehot", H, "hand in front (stacked hands)"),
+            ("heading_cos_sin", 2, "robot heading"),
+        ]
+    else:
+        seg = [
+            ("station_xy", K * 2, "station positions / chamber radius"),
+            ("robot", 4, "cos heading, sin heading, travel / chamber radius, time to arrival / 100 s"),
+            ("hand_joints", 2 * H, "extension (m) per hand, then lift (m) per hand"),
+            ("glass_xy", G * 2, "pool glass positions / chamber radius (0 if not in the cell)"),
+            ("glass_z", G, "glass height above the stages (m)"),
+            ("glass_active", G, "1 if the pool glass is in the cell"),
+            ("glass_route_progress", G, "(route steps done + 1) / (steps + 1)"),
+            ("glass_chamber_distance", G * K, "distance of each glass to each station / chamber radius"),
+            ("glass_hand_distance", G * H, "distance of each glass to each hand / chamber radius"),
+        ]
+    seg.append(("action_mask", A, "1 if the action is valid now"))
+    out, start = [], 0
+    for name, size, meaning in seg:
+        out.append({"name": name, "start": start, "size": size, "meaning": meaning})
+        start += size
+    return out

@@ -45,6 +45,20 @@ class Line(_Strict):
         description="Seconds between glass arrivals at the loader. While the loader is occupied, "
         "input stops; the next glass comes once the current one is taken (the paper's rule).",
     )
+    input_jitter_s: float = Field(
+        0.0,
+        ge=0.0,
+        description="Each interval between arrivals is input_interval_s plus a uniform draw in "
+        "[-input_jitter_s, +input_jitter_s], from the run's seed (0: periodic input, every seed alike).",
+    )
+
+    @model_validator(mode="after")
+    def _jitter_below_interval(self) -> Line:
+        if self.input_jitter_s >= self.input_interval_s:
+            raise ValueError(
+                f"input_jitter_s ({self.input_jitter_s:g}) must be smaller than input_interval_s ({self.input_interval_s:g})"
+            )
+        return self
 
 
 class Glass(_Strict):
@@ -84,6 +98,12 @@ class Robot(_Strict):
     )
     rotation_speed_dps: PositiveFloat = Field(90.0, description="Cruise rotation speed in deg/s.")
     rotation_accel_dps2: PositiveFloat = Field(180.0, description="Rotation acceleration limit in deg/s^2.")
+    rotation_ramp_s: PositiveFloat | None = Field(
+        None,
+        description="If set, the rotation accelerates to cruise speed in this many seconds (the acceleration "
+        "limit becomes rotation_speed_dps / rotation_ramp_s, replacing rotation_accel_dps2), as a robot "
+        "controller's speed override scales both; a speed sweep then keeps the profile's shape.",
+    )
     extension_speed_mm_s: PositiveFloat = Field(1000.0, description="Hand extension cruise speed in mm/s.")
     extension_accel_mm_s2: PositiveFloat = Field(2000.0, description="Hand extension acceleration limit in mm/s^2.")
     lift_speed_mm_s: PositiveFloat = Field(150.0, description="Hand lift cruise speed in mm/s.")
@@ -101,6 +121,13 @@ class Robot(_Strict):
     guide_pin_clearance_mm: Annotated[float, Field(ge=0)] = Field(
         8.0, description="Gap in mm between a centred glass edge and the hand's guide pins."
     )
+
+    @property
+    def rotation_accel_effective_dps2(self) -> float:
+        """The rotation acceleration limit the motion planner uses (see rotation_ramp_s)."""
+        if self.rotation_ramp_s is not None:
+            return self.rotation_speed_dps / self.rotation_ramp_s
+        return self.rotation_accel_dps2
 
 
 class Chamber(_Strict):

@@ -104,3 +104,24 @@ def test_bound_matches_formula_symbols():
     assert b["method"] == "swap"
     assert abs(b["terms_s"]["step1_chamber"] - (p + 2 * m["w_s"] + m["s_s"])) < 1e-9
     assert b["bound_per_h"] == pytest.approx(3600 / b["cycle_time_s"])
+
+
+def test_input_jitter_follows_the_seed():
+    from glasstwin.errors import RecipeError
+
+    jit = parse_recipe_text(
+        "line: {input_interval_s: 20, input_jitter_s: 5}\n"
+        "robot: {arms: 1}\nchambers: [{name: LD, role: loader}, {name: ULD, role: unloader}]\n"
+    )[0]
+    scene = compile_recipe(jit)
+
+    def arrivals(seed):
+        res = run_policy(scene, get_policy("backward"), hours=0.05, seed=seed)
+        return [e["t"] for e in res["events"] if e["event"] == "arrive"]
+
+    a, b, c = arrivals(1), arrivals(1), arrivals(2)
+    assert a == b and a != c
+    gaps = np.diff(a)
+    assert gaps.min() >= 15.0 - 1e-6 and gaps.max() <= 25.0 + 1e-6 and gaps.std() > 0.5
+    with pytest.raises(RecipeError, match="input_jitter_s"):
+        parse_recipe_text("line: {input_interval_s: 10, input_jitter_s: 10}\n")

@@ -1,7 +1,10 @@
 """The user's commands, through their --json output."""
 
 import json
+import subprocess
+import sys
 
+import yaml
 from typer.testing import CliRunner
 
 from glasstwin.cli import app
@@ -41,6 +44,105 @@ def test_run_unknown_policy_is_exit_2():
 
 
 def test_help_on_every_command():
-    for cmd in ("validate", "schema", "build-layout", "bound", "run"):
+    commands = (
+        "validate",
+        "schema",
+        "build-layout",
+        "bound",
+        "run",
+        "train",
+        "eval",
+        "review",
+        "timetable",
+        "export-brain",
+        "sweep",
+    )
+    for cmd in commands:
         result = CliRunner().invoke(app, [cmd, "--help"])
         assert result.exit_code == 0 and "Usage" in result.output
+
+
+def test_train_eval_review_timetable_through_the_cli(tmp_path):
+    """The user's path: train a few iterations, export, evaluate with a recording, review, timetable."""
+    cfg = tmp_path / "cfg.yaml"
+    cfg.write_text(
+        yaml.safe_dump(
+            {
+                "env": {"n_cells": 8},
+                "imitation": {"teacher": None},
+                "runner": {"num_steps_per_env": 16, "eval_interval": 1, "eval_hours": 0.05, "eval_cells": 1},
+            }
+        )
+    )
+    basic = str(ROOT / "layouts/basic.yaml")
+    run_dir = tmp_path / "run"
+    r = CliRunner().invoke(app, ["train", basic, "--config", str(cfg), "--out", str(run_dir), "--iterations", "2", "--json"])
+    assert r.exit_code == 0, r.output
+    summary = json.loads(r.output)
+    assert summary["iterations"] == 2 and summary["best"]["lost"] == 0
+    r = CliRunner().invoke(app, ["train", basic, "--out", str(run_dir), "--resume", "--iterations", "3", "--json"])
+    assert r.exit_code == 0, r.output
+    assert json.loads(r.output)["iterations"] == 3
+    r = CliRunner().invoke(app, ["export-brain", str(run_dir / "checkpoints/last.pt"), "--out", str(tmp_path / "b"), "--json"])
+    assert r.exit_code == 0 and json.loads(r.output)["iteration"] == 3, r.output
+    rrd = tmp_path / "eval.rrd"
+    r = CliRunner().invoke(
+        app, ["eval", basic, "--policy", str(run_dir / "brain.onnx"), "--hours", "0.05", "--rrd", str(rrd), "--json"]
+    )
+    assert r.exit_code == 0, r.output
+    ev = json.loads(r.output)
+    assert ev["brain"]["delivered"] > 0 and {b["policy"] for b in ev["baselines"]} == {"fab-rule", "backward"}
+    r = CliRunner().invoke(app, ["review", str(rrd), "--json"])
+    assert r.exit_code == 0, r.output
+    rv = json.loads(r.output)
+    assert rv["kpis"]["delivered"] == ev["brain"]["delivered"] and rv["layout"] == "basic"
+    png = tmp_path / "tt.png"
+    r = CliRunner().invoke(app, ["timetable", str(rrd), "-o", str(png), "--span-s", "120", "--json"])
+    assert r.exit_code == 0 and png.exists(), r.output
+    assert json.loads(r.output)["rows"] == ["LD", "ULD", "hand 0"]
+
+
+def test_eval_runs_without_torch(tmp_path):
+    """glasstwin eval drives a brain through onnxruntime: torch is never imported."""
+    from glasstwin.training.trainer import Trainer
+
+    tr = Trainer(ROOT / "layouts/basic.yaml", tmp_path / "run", None, n_cells=4)
+    tr.finish("test")
+    code = (
+        "import sys; from glasstwin.cli import app; from typer.testing import CliRunner; "
+        f"r = CliRunner().invoke(app, ['eval', {str(ROOT / 'layouts/basic.yaml')!r}, '--policy', "
+        f"{str(tmp_path / 'run/brain.onnx')!r}, '--hours', '0.02', '--no-baselines', '--json']); "
+        "assert r.exit_code == 0, r.output; assert 'torch' not in sys.modules, 'torch was imported'"
+    )
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr[-2000:]
+
+
+def test_training_input_errors_are_exit_2(tmp_path):
+    basic = str(ROOT / "layouts/basic.yaml")
+    r = CliRunner().invoke(app, ["train", basic, "--out", str(tmp_path / "none"), "--resume"])
+    assert r.exit_code == 2 and "no checkpoint to resume" in r.output
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("runner: {iterations: -1}\n")
+    r = CliRunner().invoke(app, ["train", basic, "--config", str(bad), "--out", str(tmp_path / "x")])
+    assert r.exit_code == 2 and "runner.iterations (line 1)" in r.output
+    r = CliRunner().invoke(app, ["eval", basic, "--policy", str(tmp_path / "missing.onnx")])
+    assert r.exit_code == 2 and "not found" in r.output
+    r = CliRunner().invoke(app, ["review", str(tmp_path / "missing.rrd")])
+    assert r.exit_code == 2 and "recording not found" in r.output
+    r = CliRunner().invoke(app, ["export-brain", str(bad)])
+    assert r.exit_code == 2 and "cannot read the checkpoint" in r.output
+
+
+def test_sweep_through_the_cli(tmp_path):
+    basic = str(ROOT / "layouts/basic.yaml")
+    out = tmp_path / "sw"
+    args = ["sweep", basic, "--set", "robot.rotation_speed_dps=60,90", "--policy", "backward", "--hours", "0.01"]
+    r = CliRunner().invoke(app, [*args, "--out", str(out), "--workers", "2", "--best", "--json"])
+    assert r.exit_code == 0, r.output
+    res = json.loads(r.output)
+    assert res["complete"] and len(res["rows"]) == 2 and res["best_yaml"].endswith("best.yaml")
+    assert (out / "plots/robot.rotation_speed_dps.png").exists()
+    r = CliRunner().invoke(app, ["sweep", basic, "--set", "robot.speed=1", "--out", str(tmp_path / "bad")])
+    assert r.exit_code == 2 and "unknown field 'speed' in robot" in r.output
+    assert not (tmp_path / "bad").exists()

@@ -1,0 +1,69 @@
+"""Running a learned policy (any ``choose(obs, mask) -> actions``) in the twin over N cells.
+
+The same loop serves the greedy evaluations during training (torch) and ``glasstwin eval``
+(onnxruntime), so both measure the same thing. Cells act in lock step until each has run its
+simulated hours; the glass count is checked after every step.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import numpy as np
+
+from glasstwin.cell import CellBatch
+from glasstwin.compiler import CompiledScene
+from glasstwin.kpis import kpis_from_events
+from glasstwin.observations import observe
+
+Chooser = Callable[[np.ndarray, np.ndarray], np.ndarray]
+
+
+def mean_kpis(per_cell: list[dict]) -> dict:
+    """Averages of the per-cell KPIs (losses summed), for one line of a table."""
+    n = len(per_cell)
+    mean = {k: sum(p[k] for p in per_cell) / n for k in ("throughput_per_h", "robot_utilisation", "mean_flow_time_s")}
+    for k in ("entered", "delivered", "broken", "dropped", "lost", "slipped", "invalid_actions", "divergences", "inside"):
+        mean[k] = sum(p[k] for p in per_cell)
+    mean["sim_hours"] = sum(p["sim_hours"] for p in per_cell)
+    mean["cells"] = n
+    return mean
+
+
+def run_chooser(
+    scene: CompiledScene,
+    choose: Chooser,
+    hours: float,
+    n_cells: int = 1,
+    seed: int = 0,
+    nthread: int = 0,
+    observation: str | None = None,
+    on_step: Callable[[CellBatch], None] | None = None,
+    progress: Callable[[float], None] | None = None,
+) -> dict:
+    cell = CellBatch(scene, n_cells, nthread=nthread)
+    cell.reset(seed=seed)
+    kind = observation or scene.recipe.observation
+    horizon_s = hours * 3600.0
+    decisions = 0
+    while True:
+        active = np.flatnonzero((cell.time < horizon_s) & ~cell.fault)
+        if len(active) == 0:
+            break
+        mask = cell.valid_mask()
+        obs = observe(cell, kind, mask)
+        actions = np.asarray(choose(obs[active], mask[active]), dtype=np.int64).reshape(-1)
+        cell.step(actions, ids=active)
+        cell.check_conservation()
+        decisions += len(active)
+        if on_step is not None:
+            on_step(cell)
+        if progress is not None:
+            progress(float(np.minimum(cell.time, horizon_s).min()))
+    names = [c.name for c in scene.recipe.chambers]
+    per_cell = []
+    for c in range(n_cells):
+        k = kpis_from_events(cell.events[c], float(cell.time[c]), names, cell.H)
+        k["fault"] = bool(cell.fault[c])
+        per_cell.append(k)
+    return {"per_cell": per_cell, "mean": mean_kpis(per_cell), "decisions": decisions, "cell": cell}

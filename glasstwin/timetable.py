@@ -1,0 +1,130 @@
+"""The equipment timetable: a Gantt chart of the run, one row per chamber and per robot hand.
+
+The rows are built from the event log only (see :func:`timetable_rows`), like the paper's figure
+of a real fab timetable:
+
+* a chamber row shows the robot getting and putting there, processing, and the glass waiting
+  for the robot (a processed glass, or an arrival at the loader); blank is idle (empty);
+* a hand row shows robot moves, the hand's gets and puts, and the time it holds a glass while
+  the robot stands still; blank is idle.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+KIND_COLORS = {
+    "processing": "#f0962a",
+    "waiting": "#d9534f",
+    "get": "#2f7ed8",
+    "put": "#3cbf5a",
+    "move": "#9b9b9b",
+    "holding": "#a4c8f0",
+    "robot wait": "#e8e8e8",
+}
+
+Interval = tuple[float, float, str]
+
+
+def timetable_rows(events: list[dict], chambers: list[str], n_hands: int, end_s: float) -> dict[str, list[Interval]]:
+    rows: dict[str, list[Interval]] = {name: [] for name in chambers}
+    rows |= {f"hand {h}": [] for h in range(n_hands)}
+    waiting_since: dict[str, float] = {}
+    process_since: dict[str, float] = {}
+    open_action: tuple[str, float, str | None, int | None] | None = None
+    holding_since: dict[int, float] = {}
+    for e in sorted(events, key=lambda e: e["t"]):
+        t, ev, ch, hand = e["t"], e["event"], e.get("chamber"), e.get("hand")
+        if ev == "arrive" and ch in rows:
+            waiting_since[ch] = t
+        elif ev == "process_start":
+            process_since[ch] = t
+        elif ev == "process_end" and ch in process_since:
+            rows[ch].append((process_since.pop(ch), t, "processing"))
+            waiting_since[ch] = t
+        elif ev.endswith("_start") and ev[:-6] in ("rotate", "get", "put"):
+            open_action = (ev[:-6], t, ch, hand)
+            if ev == "get_start" and ch in waiting_since:
+                rows[ch].append((waiting_since.pop(ch), t, "waiting"))
+        elif ev.endswith("_end") and ev[:-4] in ("rotate", "get", "put") and open_action is not None:
+            kind, t0, ch0, hand0 = open_action
+            open_action = None
+            if kind == "rotate":
+                for h in range(n_hands):
+                    rows[f"hand {h}"].append((t0, t, "move"))
+                continue
+            if ch0 in rows:
+                rows[ch0].append((t0, t, kind))
+            if hand0 is not None:
+                rows[f"hand {hand0}"].append((t0, t, kind))
+                if kind == "get":
+                    holding_since[hand0] = t
+                else:
+                    start = holding_since.pop(hand0, None)
+                    if start is not None:
+                        rows[f"hand {hand0}"].append((start, t0, "holding"))
+    for ch, t0 in process_since.items():
+        rows[ch].append((t0, end_s, "processing"))
+    for ch, t0 in waiting_since.items():
+        rows[ch].append((t0, end_s, "waiting"))
+    for h, t0 in holding_since.items():
+        rows[f"hand {h}"].append((t0, end_s, "holding"))
+    # "holding" spans under the moves and actions: draw it first so they stay visible on top.
+    for name in rows:
+        rows[name].sort(key=lambda iv: (iv[2] != "holding", iv[0]))
+    return rows
+
+
+def plot_timetable(
+    events: list[dict],
+    chambers: list[str],
+    n_hands: int,
+    out: str | Path,
+    start_s: float = 0.0,
+    span_s: float = 600.0,
+    title: str = "",
+) -> dict:
+    """Render the Gantt chart for [start_s, start_s + span_s] to a PNG; return the rows drawn."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.patches import Patch
+
+    end_s = start_s + span_s
+    rows = timetable_rows(events, chambers, n_hands, end_s)
+    names = list(rows)
+    fig, ax = plt.subplots(figsize=(14, 0.55 * len(names) + 1.6))
+    for i, name in enumerate(names):
+        y = len(names) - 1 - i
+        for t0, t1, kind in rows[name]:
+            a, b = max(t0, start_s), min(t1, end_s)
+            if b <= a:
+                continue
+            h = 0.5 if kind == "holding" else 0.8
+            ax.broken_barh([(a, b - a)], (y - h / 2, h), facecolors=KIND_COLORS[kind], edgecolor="none")
+    ax.set_yticks(range(len(names)))
+    ax.set_yticklabels(list(reversed(names)))
+    ax.set_xlim(start_s, end_s)
+    ax.set_xlabel("simulated time (s)")
+    ax.set_title(title or "equipment timetable")
+    ax.grid(axis="x", alpha=0.3)
+    used = sorted({k for r in rows.values() for _, _, k in r}, key=list(KIND_COLORS).index)
+    ax.legend(
+        handles=[Patch(color=KIND_COLORS[k], label=k) for k in used],
+        loc="upper center",
+        bbox_to_anchor=(0.5, -0.18),
+        ncol=len(used),
+        frameon=False,
+    )
+    fig.tight_layout()
+    Path(out).parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
+    return {
+        "png": str(out),
+        "rows": names,
+        "start_s": start_s,
+        "span_s": span_s,
+        "intervals": {n: sum(1 for t0, t1, _ in r if t1 > start_s and t0 < end_s) for n, r in rows.items()},
+    }

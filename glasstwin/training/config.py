@@ -1,0 +1,122 @@
+"""The training configuration: one YAML file in ``train/``, validated field by field.
+
+Each section is a documented pydantic model, so a typo or a bad value is reported with its field
+and line (exit code 2) like a recipe. :func:`rsl_rl_config` turns it into the nested dictionary
+rsl-rl expects, with the project's own components picked by ``class_name``.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Literal
+
+from pydantic import BaseModel, ConfigDict, Field
+
+from glasstwin.loading import read_text_file, validate_yaml_model
+
+
+class _Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+
+
+class EnvConfig(_Strict):
+    n_cells: int = Field(32, gt=0, description="Cells simulated side by side (one PPO environment each).")
+    episode_hours: float = Field(0.25, gt=0, description="Simulated hours per episode; the end is a truncation.")
+    nthread: int = Field(0, ge=0, description="Native threads for the physics (0: one per CPU core).")
+    masked: bool = Field(
+        True,
+        description="Give invalid actions zero probability. False is the paper's set-up: every action may "
+        "be chosen and invalid ones cost rewards.invalid_action.",
+    )
+    observation: Literal["compact", "full"] | None = Field(
+        None, description="Override the recipe's observation set (null: the recipe's)."
+    )
+
+
+class AlgorithmConfig(_Strict):
+    learning_rate: float = Field(1e-4, gt=0, description="Adam step size (adapted when schedule is adaptive).")
+    num_learning_epochs: int = Field(5, gt=0, description="Passes over each rollout.")
+    num_mini_batches: int = Field(4, gt=0, description="Minibatches per pass (rollout size / minibatch size).")
+    clip_param: float = Field(0.2, gt=0, description="PPO ratio clip (the paper's epsilon).")
+    gamma: float = Field(
+        0.99,
+        gt=0,
+        le=1,
+        description="Discount per decision, or per discount_unit_s of simulated time when that is set.",
+    )
+    discount_unit_s: float | None = Field(
+        10.0, gt=0, description="Semi-Markov discount: gamma ** (step duration / this). Null: per decision."
+    )
+    lam: float = Field(0.95, ge=0, le=1, description="GAE lambda.")
+    value_loss_coef: float = Field(1.0, ge=0, description="Weight of the value loss.")
+    entropy_coef: float = Field(0.002, ge=0, description="Entropy bonus (the paper's beta).")
+    max_grad_norm: float = Field(1.0, gt=0, description="Gradient clip.")
+    schedule: Literal["adaptive", "fixed"] = Field("adaptive", description="Learning-rate schedule.")
+    desired_kl: float = Field(0.01, gt=0, description="Target KL for the adaptive schedule.")
+
+
+class NetworkConfig(_Strict):
+    hidden_dims: list[int] = Field([128, 128], min_length=1, description="MLP hidden layer widths.")
+    activation: Literal["elu", "relu", "tanh", "selu", "gelu"] = Field("elu", description="MLP activation.")
+    obs_normalization: bool = Field(True, description="Normalise observations with running statistics.")
+
+
+class ImitationConfig(_Strict):
+    teacher: Literal["backward", "swap", "fab-rule"] | None = Field(
+        "swap",
+        description="Warm start: clone a scripted dispatcher before PPO (swap falls back to backward on one "
+        "hand). Null: PPO from random weights.",
+    )
+    decisions: int = Field(8192, gt=0, description="Teacher decisions collected in the twin.")
+    epochs: int = Field(20, gt=0, description="Passes over the demonstrations.")
+    batch_size: int = Field(512, gt=0, description="Minibatch size for the cloning loss.")
+    learning_rate: float = Field(1e-3, gt=0, description="Adam step size for cloning.")
+
+
+class RunnerConfig(_Strict):
+    iterations: int = Field(60, gt=0, description="PPO iterations (overridden by --iterations).")
+    num_steps_per_env: int = Field(32, gt=0, description="Decisions per cell per iteration.")
+    save_interval: int = Field(5, gt=0, description="Iterations between checkpoints.")
+    eval_interval: int = Field(5, gt=0, description="Iterations between greedy evaluations.")
+    eval_hours: float = Field(0.25, gt=0, description="Simulated hours per evaluation cell.")
+    eval_cells: int = Field(2, gt=0, description="Cells per evaluation.")
+
+
+class TrainConfig(_Strict):
+    description: str = Field("", description="What this configuration is for.")
+    env: EnvConfig = EnvConfig()
+    algorithm: AlgorithmConfig = AlgorithmConfig()
+    actor: NetworkConfig = NetworkConfig()
+    critic: NetworkConfig = NetworkConfig()
+    imitation: ImitationConfig = ImitationConfig()
+    runner: RunnerConfig = RunnerConfig()
+
+
+def load_train_config(path: str | Path | None) -> TrainConfig:
+    """The configuration in ``path``; without one, the defaults (the same as train/recommended.yaml)."""
+    if path is None:
+        return TrainConfig()
+    text = read_text_file(path, "training configuration")
+    return validate_yaml_model(text, str(path), TrainConfig, "a training configuration")  # type: ignore[return-value]
+
+
+def rsl_rl_config(cfg: TrainConfig, n_choices: int) -> dict:
+    """The nested dictionary rsl-rl's PPO is built from; our pieces are picked by ``class_name``."""
+    alg = cfg.algorithm.model_dump()
+    return {
+        "algorithm": {"class_name": "glasstwin.training.ppo:SemiMarkovPPO", **alg, "rnd_cfg": None, "symmetry_cfg": None},
+        "actor": {
+            "class_name": "glasstwin.training.model:MaskedMLPModel",
+            **cfg.actor.model_dump(),
+            "masked": cfg.env.masked,
+            "distribution_cfg": {
+                "class_name": "glasstwin.training.distribution:MaskedCategorical",
+                "num_choices": n_choices,
+            },
+        },
+        "critic": {"class_name": "rsl_rl.models:MLPModel", **cfg.critic.model_dump()},
+        "obs_groups": {"actor": ["policy"], "critic": ["policy"]},
+        "num_steps_per_env": cfg.runner.num_steps_per_env,
+        "save_interval": cfg.runner.save_interval,
+        "multi_gpu": None,
+    }

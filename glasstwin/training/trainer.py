@@ -1,0 +1,392 @@
+"""The training loop: rsl-rl PPO over the batched twin, with checkpoints, evaluations and logs.
+
+The loop is rsl-rl's ``OnPolicyRunner.learn`` written out (collect ``num_steps_per_env`` decisions
+per cell, compute returns, update), so that it can stop cleanly after ``--minutes`` of wall time,
+checkpoint atomically, evaluate the greedy policy in fresh cells, keep the best brain, and report
+simulated hours, throughput and glass lost instead of robot-locomotion figures.
+
+A run folder holds:
+
+* ``config.yaml`` and ``recipe.yaml``: what the run was started with (``--resume`` reuses them);
+* ``checkpoints/last.pt`` (every ``save_interval`` iterations and at the end) and
+  ``checkpoints/best.pt`` (the best greedy evaluation), each written to a temporary file first and
+  renamed, so a run killed while saving keeps its previous checkpoint;
+* ``tb/``: TensorBoard logs; ``history.json``: the evaluations;
+* ``brain.onnx``, ``brain.pt``, ``brain.json``: the brain (from the best checkpoint);
+* ``summary.json``: the final figures.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import json
+import os
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+import torch
+import yaml
+
+from glasstwin.bound import compute_bound
+from glasstwin.brain import recipe_fingerprint
+from glasstwin.compiler import CompiledScene, compile_recipe
+from glasstwin.errors import GlasstwinError
+from glasstwin.evaluate import run_chooser
+from glasstwin.loading import load_recipe
+from glasstwin.training.config import TrainConfig, load_train_config, rsl_rl_config
+from glasstwin.training.export import export_brain
+from glasstwin.training.imitation import clone, collect_demonstrations
+from glasstwin.training.model import MASK_GROUP
+from glasstwin.training.ppo import SemiMarkovPPO
+from glasstwin.training.vecenv import CellVecEnv
+
+CHECKPOINT_FORMAT = "glasstwin-checkpoint/1"
+
+
+def atomic_torch_save(obj: dict, path: Path) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(path.name + ".tmp")
+    torch.save(obj, tmp)
+    os.replace(tmp, path)
+
+
+def _atomic_text(path: Path, text: str) -> None:
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(text, encoding="utf-8")
+    os.replace(tmp, path)
+
+
+def torch_chooser(actor) -> Callable[[np.ndarray, np.ndarray], np.ndarray]:
+    """Greedy actions of a torch actor, as a chooser for :func:`glasstwin.evaluate.run_chooser`."""
+    from tensordict import TensorDict
+
+    def choose(obs: np.ndarray, mask: np.ndarray) -> np.ndarray:
+        with torch.inference_mode():
+            td = TensorDict(
+                {"policy": torch.from_numpy(obs), MASK_GROUP: torch.from_numpy(mask.astype(np.float32))},
+                batch_size=[len(obs)],
+            )
+            return actor.logits(td).argmax(-1).numpy()
+
+    return choose
+
+
+class Trainer:
+    """One training run in one folder; see the module docstring for what the folder holds."""
+
+    def __init__(
+        self,
+        recipe_path: str | Path,
+        out_dir: str | Path,
+        config_path: str | Path | None = None,
+        seed: int = 0,
+        resume: bool = False,
+        n_cells: int | None = None,
+    ) -> None:
+        self.out = Path(out_dir)
+        self.ckpt_dir = self.out / "checkpoints"
+        last = self.ckpt_dir / "last.pt"
+        if resume:
+            if not last.exists():
+                raise GlasstwinError(f"--resume: no checkpoint to resume in {self.out} (expected {last})")
+        elif last.exists():
+            raise GlasstwinError(
+                f"--out: {self.out} already holds a training run; pass --resume to continue it or choose another --out"
+            )
+        self.recipe = load_recipe(recipe_path)
+        self.cfg: TrainConfig = load_train_config(config_path)
+        if resume:
+            ck = torch.load(last, weights_only=False, map_location="cpu")
+            stored = TrainConfig.model_validate(ck["config"])
+            if config_path is not None and stored != self.cfg:
+                raise GlasstwinError(
+                    f"--config: {config_path} differs from the configuration {self.out} was started with; "
+                    "resume without --config, or start a new run"
+                )
+            self.cfg = stored
+            seed = int(ck["seed"])
+        if n_cells is not None:
+            self.cfg.env.n_cells = n_cells
+        self.seed = seed
+        if self.cfg.env.observation is not None:
+            self.recipe = self.recipe.model_copy(update={"observation": self.cfg.env.observation})
+        self.observation = self.recipe.observation
+        self.scene: CompiledScene = compile_recipe(self.recipe)
+        torch.manual_seed(seed)
+        self.env = CellVecEnv(self.scene, self.cfg.env.n_cells, self.cfg.env.episode_hours, self.cfg.env.nthread, seed)
+        self.fingerprint = {
+            **{k: v for k, v in recipe_fingerprint(self.recipe).items() if k != "recipe"},
+            "observation": self.observation,
+            "obs_size": self.env.obs_size,
+            "n_actions": self.env.n_choices,
+            "masked": self.cfg.env.masked,
+        }
+        self.rsl_cfg = rsl_rl_config(self.cfg, self.env.n_choices)
+        with contextlib.redirect_stdout(io.StringIO()):  # rsl-rl prints the models
+            self.alg: SemiMarkovPPO = SemiMarkovPPO.construct_algorithm(
+                self.env.get_observations(), self.env, self.rsl_cfg, "cpu"
+            )
+        self.iteration = 0
+        self.wall_s = 0.0
+        self.history: list[dict] = []
+        self.best: dict | None = None
+        self.imitation: dict | None = None
+        self.bound = compute_bound(self.scene)
+        if resume:
+            self._restore(ck)
+        else:
+            self.out.mkdir(parents=True, exist_ok=True)
+            _atomic_text(self.out / "config.yaml", yaml.safe_dump(self.cfg.model_dump(), sort_keys=False))
+            _atomic_text(self.out / "recipe.yaml", yaml.safe_dump(self.recipe.model_dump(mode="json"), sort_keys=False))
+        from torch.utils.tensorboard import SummaryWriter
+
+        self.writer = SummaryWriter(str(self.out / "tb"), purge_step=self.iteration if resume else None)
+
+    # -- checkpoints ---------------------------------------------------------------------------
+    def _state(self) -> dict:
+        return {
+            "format": CHECKPOINT_FORMAT,
+            "alg": self.alg.save(),
+            "iteration": self.iteration,
+            "seed": self.seed,
+            "fingerprint": self.fingerprint,
+            "config": self.cfg.model_dump(),
+            "counters": {
+                "sim_s": self.env.sim_s_total,
+                "decisions": self.env.decisions_total,
+                "wall_s": self.wall_s,
+            },
+            "history": self.history,
+            "best": self.best,
+            "imitation": self.imitation,
+            "rng": {"torch": torch.get_rng_state()},
+        }
+
+    def save(self, name: str = "last.pt") -> Path:
+        path = self.ckpt_dir / name
+        atomic_torch_save(self._state(), path)
+        return path
+
+    def _restore(self, ck: dict) -> None:
+        if ck.get("format") != CHECKPOINT_FORMAT:
+            raise GlasstwinError("not a glasstwin checkpoint", str(self.ckpt_dir / "last.pt"))
+        diff = [
+            f"{k}: checkpoint {ck['fingerprint'].get(k)!r}, now {v!r}"
+            for k, v in self.fingerprint.items()
+            if ck["fingerprint"].get(k) != v
+        ]
+        if diff:
+            raise GlasstwinError(
+                ["the checkpoint does not match this recipe (start a new run with another --out):", *diff],
+                str(self.ckpt_dir / "last.pt"),
+            )
+        self.alg.load(ck["alg"], None, strict=True)
+        self.iteration = int(ck["iteration"])
+        self.env.sim_s_total = float(ck["counters"]["sim_s"])
+        self.env.decisions_total = int(ck["counters"]["decisions"])
+        self.wall_s = float(ck["counters"]["wall_s"])
+        self.history = list(ck["history"])
+        self.best = ck["best"]
+        self.imitation = ck["imitation"]
+        torch.set_rng_state(ck["rng"]["torch"])
+
+    # -- evaluation ------------------------------------------------------------------------------
+    def evaluate(self) -> dict:
+        r = self.cfg.runner
+        self.alg.eval_mode()
+        res = run_chooser(
+            self.scene,
+            torch_chooser(self.alg.actor),
+            r.eval_hours,
+            n_cells=r.eval_cells,
+            seed=self.seed + 1000,
+            observation=self.observation,
+        )
+        self.alg.train_mode()
+        m = res["mean"]
+        return {
+            "iteration": self.iteration,
+            "sim_hours_trained": self.env.sim_s_total / 3600.0,
+            "wall_s": self.wall_s,
+            "throughput_per_h": m["throughput_per_h"],
+            "fraction_of_bound": m["throughput_per_h"] / self.bound["bound_per_h"],
+            "lost": m["lost"],
+            "invalid_actions": m["invalid_actions"],
+        }
+
+    def _record_eval(self, ev: dict) -> None:
+        self.history.append(ev)
+        for k in ("throughput_per_h", "fraction_of_bound", "lost"):
+            self.writer.add_scalar(f"eval/{k}", ev[k], self.iteration)
+        better = self.best is None or (ev["lost"], -ev["throughput_per_h"]) < (self.best["lost"], -self.best["throughput_per_h"])
+        if better:
+            self.best = ev
+            self.save("best.pt")
+        _atomic_text(self.out / "history.json", json.dumps(self.history, indent=2))
+
+    # -- the loop --------------------------------------------------------------------------------
+    def warm_start(self, report: Callable[[dict], None] | None = None) -> None:
+        im = self.cfg.imitation
+        if im.teacher is None or self.imitation is not None:
+            return
+        t0 = time.perf_counter()
+        demo = collect_demonstrations(
+            self.env,
+            im.teacher,
+            im.decisions,
+            None if report is None else lambda n: report({"phase": "imitation", "decisions": n}),
+        )
+        a = self.cfg.algorithm
+        self.imitation = clone(self.alg, demo, im, a.gamma, a.discount_unit_s, self.seed)
+        self.imitation["teacher"] = im.teacher
+        self.imitation["wall_s"] = time.perf_counter() - t0
+        self._record_eval(self.evaluate())
+        self.wall_s += time.perf_counter() - t0
+        self.save()
+
+    def train(
+        self,
+        iterations: int | None = None,
+        minutes: float | None = None,
+        report: Callable[[dict], None] | None = None,
+    ) -> dict:
+        """Run until ``iterations`` in total are done or ``minutes`` of wall time pass; export the brain."""
+        total = iterations if iterations is not None else self.cfg.runner.iterations
+        deadline = None if minutes is None else time.perf_counter() + 60.0 * minutes
+        self.warm_start(report)
+        r = self.cfg.runner
+        stopped = "iterations"
+        obs = self.env.get_observations()
+        self.alg.train_mode()
+        ep_delivered: list[float] = []
+        ep_lost: list[float] = []
+        while self.iteration < total:
+            if deadline is not None and time.perf_counter() >= deadline:
+                stopped = "minutes"
+                break
+            t0 = time.perf_counter()
+            rewards, lost = [], 0
+            with torch.inference_mode():
+                for _ in range(r.num_steps_per_env):
+                    actions = self.alg.act(obs)
+                    obs, rew, dones, extras = self.env.step(actions)
+                    self.alg.process_env_step(obs, rew, dones, extras)
+                    rewards.append(float(rew.mean()))
+                    lost += int((extras["terms"]["broken"] < 0).sum() + (extras["terms"]["dropped"] < 0).sum())
+                    log = extras["log"]
+                    if log:
+                        ep_delivered.append(log["/episode/delivered_per_h"])
+                        ep_lost.append(log["/episode/lost"])
+                self.alg.compute_returns(obs)
+            collect_s = time.perf_counter() - t0
+            losses = self.alg.update()
+            self.iteration += 1
+            step_s = time.perf_counter() - t0
+            stats = {
+                "phase": "ppo",
+                "iteration": self.iteration,
+                "total": total,
+                "sim_hours": self.env.sim_s_total / 3600.0,
+                "decisions": self.env.decisions_total,
+                "reward_per_decision": float(np.mean(rewards)),
+                "lost_in_rollout": lost,
+                "episode_delivered_per_h": ep_delivered[-1] if ep_delivered else None,
+                "collect_s": collect_s,
+                "learn_s": step_s - collect_s,
+                "learning_rate": self.alg.learning_rate,
+                **{f"loss_{k}": v for k, v in losses.items()},
+            }
+            for k, v in stats.items():
+                if isinstance(v, int | float) and k not in ("phase", "total"):
+                    self.writer.add_scalar(f"train/{k}", v, self.iteration)
+            if self.iteration % r.eval_interval == 0 or self.iteration == total:
+                ev = self.evaluate()
+                self._record_eval(ev)
+                stats["eval"] = ev
+            self.wall_s += time.perf_counter() - t0  # collection, update and evaluation
+            if self.iteration % r.save_interval == 0:
+                self.save()
+            if report is not None:
+                stats["best"] = self.best
+                report(stats)
+        if not self.history or self.history[-1]["iteration"] != self.iteration:
+            self._record_eval(self.evaluate())
+        self.save()
+        self.writer.flush()
+        return self.finish(stopped)
+
+    def finish(self, stopped: str) -> dict:
+        """Export the brain from the best checkpoint and write summary.json."""
+        best_path = self.ckpt_dir / "best.pt"
+        src = torch.load(best_path, weights_only=False, map_location="cpu") if best_path.exists() else self._state()
+        current = self.alg.save()
+        self.alg.load(src["alg"], {"actor": True}, strict=True)
+        info = {
+            "iteration": src["iteration"],
+            "selected_by": "best greedy evaluation (fewest glass lost, then highest throughput)",
+            "evaluation": src["best"],
+            "config": self.cfg.model_dump(),
+            "imitation": self.imitation,
+            "sim_hours_trained": src["counters"]["sim_s"] / 3600.0,
+            "wall_s": src["counters"]["wall_s"],
+        }
+        sidecar = export_brain(self.alg.actor, self.scene, self.observation, self.out, info)
+        self.alg.load(current, {"actor": True}, strict=True)
+        summary = {
+            "recipe": self.recipe.name,
+            "out": str(self.out),
+            "stopped": stopped,
+            "iterations": self.iteration,
+            "sim_hours_trained": self.env.sim_s_total / 3600.0,
+            "decisions": self.env.decisions_total,
+            "wall_s": self.wall_s,
+            "bound_per_h": self.bound["bound_per_h"],
+            "best": self.best,
+            "imitation": self.imitation,
+            "brain": str(self.out / sidecar["files"]["onnx"]),
+        }
+        _atomic_text(self.out / "summary.json", json.dumps(summary, indent=2))
+        self.writer.close()
+        return summary
+
+
+def export_from_checkpoint(checkpoint: str | Path, out_dir: str | Path | None = None) -> dict:
+    """Rebuild the actor of any checkpoint of a run and write its brain (default: into the run folder)."""
+    from glasstwin.recipe import Recipe
+
+    ck_path = Path(checkpoint)
+    if not ck_path.exists():
+        raise GlasstwinError(f"checkpoint not found: {ck_path}")
+    try:
+        ck = torch.load(ck_path, weights_only=False, map_location="cpu")
+    except Exception as exc:  # a truncated or foreign file
+        raise GlasstwinError(f"cannot read the checkpoint: {exc}", str(ck_path)) from None
+    if not isinstance(ck, dict) or ck.get("format") != CHECKPOINT_FORMAT:
+        raise GlasstwinError("not a glasstwin checkpoint", str(ck_path))
+    run_dir = ck_path.parent.parent
+    recipe_file = run_dir / "recipe.yaml"
+    if not recipe_file.exists():
+        raise GlasstwinError(f"the run's recipe.yaml is missing (expected {recipe_file})", str(ck_path))
+    recipe = Recipe.model_validate(yaml.safe_load(recipe_file.read_text()))
+    cfg = TrainConfig.model_validate(ck["config"])
+    scene = compile_recipe(recipe)
+    env = CellVecEnv(scene, 1, cfg.env.episode_hours, 1, 0)
+    with contextlib.redirect_stdout(io.StringIO()):
+        alg = SemiMarkovPPO.construct_algorithm(env.get_observations(), env, rsl_rl_config(cfg, env.n_choices), "cpu")
+    alg.load(ck["alg"], {"actor": True}, strict=True)
+    info = {
+        "iteration": ck["iteration"],
+        "selected_by": f"exported from {ck_path.name}",
+        "evaluation": ck["history"][-1] if ck["history"] else None,
+        "config": ck["config"],
+        "imitation": ck["imitation"],
+        "sim_hours_trained": ck["counters"]["sim_s"] / 3600.0,
+        "wall_s": ck["counters"]["wall_s"],
+    }
+    dest = Path(out_dir) if out_dir is not None else run_dir
+    sidecar = export_brain(alg.actor, scene, recipe.observation, dest, info)
+    sidecar["out"] = str(dest)
+    return sidecar

@@ -1,0 +1,95 @@
+"""Split tests: the rotation-speed threshold, resuming a killed sweep, errors before any point runs."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from glasstwin.errors import GlasstwinError
+from glasstwin.loading import parse_recipe_text
+from glasstwin.sweep import parse_values, plan_sweep, run_sweep, write_best
+
+# Basic layout; the rotation ramps to speed in 0.5 s (so a speed sweep scales the acceleration too) and the
+# guide pins stand 300 mm off the glass, so friction alone holds it until it slides into them.
+LOOSE = """
+name: basic-loose-pins
+glass: {friction: 0.6}
+robot: {arms: 1, rotation_speed_dps: 90, rotation_ramp_s: 0.5, guide_pin_clearance_mm: 300}
+chambers: [{name: LD, role: loader}, {name: ULD, role: unloader}]
+"""
+
+
+@pytest.fixture
+def loose(tmp_path):
+    p = tmp_path / "loose.yaml"
+    p.write_text(LOOSE)
+    return p
+
+
+def _threshold(rows, friction):
+    lossy = [r["robot.rotation_speed_dps"] for r in rows if r["glass.friction"] == friction and r["lost_max"] > 0]
+    return min(lossy) if lossy else None
+
+
+def test_rotation_speed_sweep_finds_a_loss_threshold_that_rises_with_friction(loose, tmp_path):
+    plan = plan_sweep(loose, ["robot.rotation_speed_dps=60:240:60", "glass.friction=0.3,0.9"], "backward", 0.012, 1)
+    res = run_sweep(plan, tmp_path / "sw", workers=2)
+    rows = res["rows"]
+    assert res["complete"] and len(rows) == 8
+    slow = [r for r in rows if r["robot.rotation_speed_dps"] == 60]
+    assert all(r["lost_max"] == 0 and r["delivered_mean"] > 0 for r in slow)
+    low, high = _threshold(rows, 0.3), _threshold(rows, 0.9)
+    assert low is not None and high is not None, rows
+    assert high > low
+    assert (tmp_path / "sw/results.csv").exists() and (tmp_path / "sw/results.md").exists()
+    assert {p.split("/")[-1] for p in res["plots"]} == {"robot.rotation_speed_dps.png", "glass.friction.png"}
+    best = write_best(plan, rows, tmp_path / "sw")
+    text = best.read_text()
+    assert text.startswith("# Written by `glasstwin sweep`") and "no glass lost" in text
+    recipe, _ = parse_recipe_text(text)
+    chosen = [r for r in rows if r["lost_max"] == 0]
+    assert recipe.robot.rotation_speed_dps in {r["robot.rotation_speed_dps"] for r in chosen}
+
+
+def test_killed_sweep_resumes_without_losing_or_repeating_points(loose, tmp_path):
+    plan = plan_sweep(loose, ["robot.rotation_speed_dps=60,90,120"], "backward", 0.005, 2)
+    out = tmp_path / "sw"
+    first = run_sweep(plan, out, workers=2, max_new=4)  # "killed" after 4 of 6 runs
+    assert first["ran"] == 4 and not first["complete"] and not (out / "results.csv").exists()
+    before = {p.name: p.stat().st_mtime_ns for p in (out / "points").glob("*.json")}
+    (out / "points" / "p0002_s1.json.tmp").write_text("{half a result")  # a write cut short by the kill
+    second = run_sweep(plan, out, workers=2)
+    assert second["ran"] == 2 and second["complete"]
+    after = {p.name: p.stat().st_mtime_ns for p in (out / "points").glob("*.json")}
+    assert len(after) == 6 and all(after[n] == t for n, t in before.items())
+    records = [json.loads((out / "points" / n).read_text()) for n in sorted(after)]
+    assert sorted((r["index"], r["seed"]) for r in records) == [(i, s) for i in range(3) for s in range(2)]
+    third = run_sweep(plan, out, workers=2)
+    assert third["ran"] == 0
+    other = plan_sweep(loose, ["robot.rotation_speed_dps=60,90"], "backward", 0.005, 2)
+    with pytest.raises(GlasstwinError, match="different sweep"):
+        run_sweep(other, out)
+
+
+def test_sweep_errors_name_the_field_before_running(loose, tmp_path):
+    with pytest.raises(GlasstwinError, match="unknown field 'rotation_sped_dps' in robot; did you mean 'rotation_speed_dps'"):
+        plan_sweep(loose, ["robot.rotation_sped_dps=1,2"], "backward", 0.01, 1)
+    with pytest.raises(GlasstwinError) as exc:
+        plan_sweep(loose, ["robot.arms=1,3"], "backward", 0.01, 1)
+    assert "--set robot.arms=3: robot.arms" in "\n".join(exc.value.lines())
+    with pytest.raises(GlasstwinError, match="no chamber named 'PM9'"):
+        plan_sweep(loose, ["chambers.PM9.process_time_s=10"], "backward", 0.01, 1)
+    with pytest.raises(GlasstwinError, match="unknown policy"):
+        plan_sweep(loose, ["glass.friction=0.5"], "smart", 0.01, 1)
+    assert not (tmp_path / "sweeps").exists()
+    assert parse_values("x", "60:120:30") == (60, 90, 120)
+    assert parse_values("x", "0.3,0.6") == (0.3, 0.6)
+    assert parse_values("x", "[1000,1000],[1500,1850]") == ([1000, 1000], [1500, 1850])
+
+
+def test_chamber_field_by_name(tmp_path):
+    p = tmp_path / "ext.yaml"
+    p.write_text("chambers: [{name: LD, role: loader}, {name: PC1, role: process}, {name: ULD, role: unloader}]\n")
+    plan = plan_sweep(p, ["chambers.PC1.process_time_s=20,40"], "swap", 0.01, 1)
+    assert [parse_recipe_text(t)[0].chambers[1].process_time_s for t in plan.texts] == [20, 40]

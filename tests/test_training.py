@@ -1,0 +1,172 @@
+"""Training: the masked distribution, the semi-Markov returns, a short run that learns, resume, export."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+import yaml
+
+from glasstwin.errors import GlasstwinError
+from glasstwin.training.distribution import MaskedCategorical
+from glasstwin.training.model import apply_mask
+from tests.conftest import ROOT
+
+SMALL = {
+    "env": {"n_cells": 16, "episode_hours": 0.25, "nthread": 2},
+    "runner": {"num_steps_per_env": 32, "save_interval": 1, "eval_interval": 2, "eval_hours": 0.1, "eval_cells": 1},
+    "algorithm": {"discount_unit_s": 10.0, "entropy_coef": 0.005, "learning_rate": 3e-4},
+    "imitation": {"teacher": None},
+}
+
+
+@pytest.fixture
+def small_config(tmp_path):
+    p = tmp_path / "small.yaml"
+    p.write_text(yaml.safe_dump(SMALL))
+    return p
+
+
+def test_masked_categorical_never_samples_an_invalid_action():
+    dist = MaskedCategorical(1, 5)
+    logits = torch.randn(2000, 5)
+    mask = torch.tensor([1, 0, 1, 0, 1], dtype=torch.float32).expand(2000, 5)
+    dist.update(apply_mask(logits, mask))
+    a = dist.sample()
+    assert a.shape == (2000, 1)
+    assert set(a.squeeze(-1).long().tolist()) <= {0, 2, 4}
+    assert torch.isfinite(dist.log_prob(a)).all() and torch.isfinite(dist.entropy).all()
+    assert float(dist.entropy.max()) <= np.log(3) + 1e-5  # only three actions carry probability
+    kl = dist.kl_divergence(dist.params, dist.params)
+    assert torch.allclose(kl, torch.zeros_like(kl), atol=1e-6)
+
+
+def test_semi_markov_discount_follows_step_durations(small_config):
+    from glasstwin.training.trainer import Trainer
+
+    tr = Trainer(ROOT / "layouts/basic.yaml", small_config.parent / "run", small_config)
+    alg, st = tr.alg, tr.alg.storage
+    T = st.num_transitions_per_env
+    st.rewards.zero_()
+    st.values.zero_()
+    st.dones.zero_()
+    st.rewards[-1] = 1.0  # one reward at the end of the rollout
+    st.step = T
+    durations = torch.linspace(1.0, 20.0, T)
+    alg.step_discount[:] = (alg.gamma ** (durations / alg.discount_unit_s)).view(T, 1, 1)
+    alg.lam = 1.0
+    alg.critic = lambda obs: torch.zeros(st.num_envs, 1)  # noqa: E731  zero bootstrap
+    alg.normalize_advantage_per_mini_batch = True  # keep raw advantages
+    alg.compute_returns(None)
+    # The return at step 0 is gamma ** (sum of the durations of steps 0..T-2 / unit).
+    expected = alg.gamma ** (float(durations[:-1].sum()) / alg.discount_unit_s)
+    assert float(st.returns[0, 0, 0]) == pytest.approx(expected, rel=1e-5)
+
+
+def test_short_training_beats_random(small_config, tmp_path):
+    from glasstwin.bound import compute_bound
+    from glasstwin.compiler import compile_recipe
+    from glasstwin.loading import load_recipe
+    from glasstwin.policies import get_policy
+    from glasstwin.simulate import run_policy
+    from glasstwin.training.trainer import Trainer
+
+    tr = Trainer(ROOT / "layouts/basic.yaml", tmp_path / "run", small_config, seed=1)
+    summary = tr.train(iterations=4)
+    assert summary["iterations"] == 4 and (tmp_path / "run/brain.onnx").exists()
+    scene = compile_recipe(load_recipe(ROOT / "layouts/basic.yaml"))
+    random_thr = run_policy(scene, get_policy("random", seed=0), hours=0.1)["kpis"]["throughput_per_h"]
+    learned = summary["best"]
+    assert learned["lost"] == 0
+    assert learned["throughput_per_h"] > random_thr + 10.0
+    assert learned["throughput_per_h"] <= compute_bound(scene)["bound_per_h"] * 1.01
+
+
+def test_resume_gives_same_parameters_and_actions(small_config, tmp_path):
+    from glasstwin.training.trainer import Trainer, torch_chooser
+
+    out = tmp_path / "run"
+    first = Trainer(ROOT / "layouts/basic.yaml", out, small_config, seed=3)
+    first.train(iterations=2)
+    obs, mask = first.env._obs, first.env._mask
+    params = {k: v.clone() for k, v in first.alg.actor.state_dict().items()}
+    actions = torch_chooser(first.alg.actor)(obs, mask)
+    with pytest.raises(GlasstwinError, match="--resume"):
+        Trainer(ROOT / "layouts/basic.yaml", out, small_config)  # refuses to overwrite a run
+    again = Trainer(ROOT / "layouts/basic.yaml", out, resume=True)
+    assert again.iteration == 2 and again.seed == 3
+    for k, v in again.alg.actor.state_dict().items():
+        assert torch.equal(v, params[k]), k
+    assert np.array_equal(torch_chooser(again.alg.actor)(obs, mask), actions)
+    assert again.alg.learning_rate == first.alg.learning_rate
+    again.train(iterations=3)
+    assert again.iteration == 3
+    with pytest.raises(GlasstwinError, match="does not match this recipe"):
+        Trainer(ROOT / "layouts/extension.yaml", out, resume=True)
+
+
+def test_onnx_torchscript_and_pytorch_choose_the_same_actions(small_config, tmp_path):
+    from glasstwin.brain import load_brain
+    from glasstwin.training.trainer import Trainer, torch_chooser
+
+    tr = Trainer(ROOT / "layouts/extension.yaml", tmp_path / "run", small_config, seed=2)
+    tr.train(iterations=1)
+    tr.finish("test")
+    rng = np.random.default_rng(0)
+    obs_list, mask_list = [], []
+    for _ in range(20):  # states along a random rollout
+        obs_list.append(tr.env._obs.copy())
+        mask_list.append(tr.env._mask.copy())
+        m = tr.env._mask
+        tr.env.step(torch.tensor([[rng.choice(np.flatnonzero(r))] for r in m], dtype=torch.float32))
+    obs, mask = np.concatenate(obs_list), np.concatenate(mask_list).astype(np.float32)
+    # The exported actor is the best checkpoint's; load it back to compare like with like.
+    best = torch.load(tmp_path / "run/checkpoints/best.pt", weights_only=False)
+    tr.alg.load(best["alg"], {"actor": True}, strict=True)
+    torch_actions = torch_chooser(tr.alg.actor)(obs, mask)
+    brain = load_brain(tmp_path / "run/brain.onnx")
+    assert np.array_equal(brain.choose(obs, mask), torch_actions)
+    scripted = torch.jit.load(str(tmp_path / "run/brain.pt"))
+    a, logits = scripted(torch.from_numpy(obs), torch.from_numpy(mask))
+    assert np.array_equal(a.numpy(), torch_actions)
+    np.testing.assert_allclose(brain.logits(obs, mask), logits.detach().numpy(), rtol=1e-4, atol=1e-4)
+    assert all(mask[np.arange(len(a)), a.numpy()] == 1)  # masked: always a valid action
+    side = brain.sidecar
+    assert side["inputs"]["obs"]["shape"][1] == obs.shape[1] and len(side["actions"]) == mask.shape[1]
+    assert side["recipe"]["name"] == "extension"
+
+
+def test_bad_training_config_names_the_field(tmp_path):
+    from glasstwin.training.config import load_train_config
+
+    p = tmp_path / "bad.yaml"
+    p.write_text("env:\n  n_cels: 4\nalgorithm:\n  gamma: 2\n")
+    with pytest.raises(GlasstwinError) as exc:
+        load_train_config(p)
+    text = "\n".join(exc.value.lines())
+    assert "env.n_cels (line 2): unknown key 'n_cels'; did you mean 'n_cells'?" in text
+    assert "algorithm.gamma (line 4)" in text
+
+
+def test_shipped_training_configs_load_and_recommended_is_the_default():
+    from glasstwin.training.config import TrainConfig, load_train_config
+
+    for p in sorted((ROOT / "train").glob("*.yaml")):
+        load_train_config(p)
+    assert load_train_config(ROOT / "train/recommended.yaml").model_dump(exclude={"description"}) == TrainConfig().model_dump(
+        exclude={"description"}
+    )
+
+
+def test_warm_start_clones_the_teacher(tmp_path):
+    """Behaviour cloning from the swap sequence gives a greedy policy that moves glass like its teacher."""
+    from glasstwin.training.trainer import Trainer
+
+    cfg = dict(SMALL, imitation={"teacher": "swap", "decisions": 1024, "epochs": 30})
+    p = tmp_path / "bc.yaml"
+    p.write_text(yaml.safe_dump(cfg))
+    tr = Trainer(ROOT / "layouts/extension.yaml", tmp_path / "run", p)
+    tr.warm_start()
+    assert tr.imitation["demonstrations"] == 1024 and tr.imitation["teacher_agreement"] > 0.9
+    ev = tr.history[-1]
+    assert ev["iteration"] == 0 and ev["lost"] == 0 and ev["fraction_of_bound"] > 0.5
