@@ -19,9 +19,9 @@ $(STAMP): pyproject.toml
 
 install: $(STAMP)
 
-# The main job on the default layout: build, train a short run (warm start + PPO, at most DEMO_MINUTES of
-# PPO wall time), export the brain, evaluate it beside the heuristics, record it, review it, draw the timetable.
-DEMO_MINUTES ?= 3
+# The main job on the default layout: build, train a short run (warm start + PPO, DEMO_MINUTES of wall time
+# in all), export the brain, evaluate it beside the heuristics, record it, review it, draw the timetable.
+DEMO_MINUTES ?= 4
 demo: $(STAMP)
 	mkdir -p $(OUT)
 	$(VENV)/bin/glasstwin validate $(LAYOUT)

@@ -482,9 +482,8 @@ class CellBatch:
             seg.move(self.a_travel, st.track_m, self.trv_v, self.trv_a)
         return seg if seg.moves else None
 
-    def _lift_segment(self, c: int, hand: int, level: str, target: np.ndarray | None = None) -> Segment | None:
-        """Move the lift(s) to ``level``, from ``target`` (the plan's running target; default the cell's)."""
-        target = self.target[c] if target is None else target
+    def _lift_segment(self, hand: int, level: str, target: np.ndarray) -> Segment | None:
+        """Move the lift(s) to ``level`` from ``target``, the plan's running target (updated in place)."""
         value = self._lift_value(hand, level)
         seg = Segment()
         lifts = range(self.H) if self.stacked else [hand]
@@ -508,9 +507,9 @@ class CellBatch:
             # Plan each segment from where the previous one ends, not from where the hand is now:
             # a get that starts with the hand already high (its glass lost on the way) must still lift.
             running = self.target[c].copy()
-            segs.append(self._lift_segment(c, h, first, running))
+            segs.append(self._lift_segment(h, first, running))
             segs.append(Segment().move(self.a_ext[h], stroke, self.ext_v, self.ext_a))
-            segs.append(self._lift_segment(c, h, second, running))
+            segs.append(self._lift_segment(h, second, running))
             segs.append(Segment().move(self.a_ext[h], 0.0, self.ext_v, self.ext_a))
         return [s for s in segs if s is not None]
 

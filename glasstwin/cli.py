@@ -163,6 +163,7 @@ PolicyOpt = Annotated[
     str,
     typer.Option(help="fab-rule, backward, swap, random, or a brain file (runs/NAME/brain.onnx) or run folder."),
 ]
+SeedOpt = Annotated[int, typer.Option(help="Seed of the run (arrival jitter, the random policy).")]
 RrdOpt = Annotated[Path | None, typer.Option("--rrd", help="Write a Rerun recording of the run to this .rrd file.")]
 
 
@@ -218,7 +219,7 @@ def run(
     recipe: RecipeArg,
     policy: PolicyOpt = "swap",
     hours: Annotated[float, typer.Option(help="Simulated hours to run.", min=0.001)] = 1.0,
-    seed: Annotated[int, typer.Option(help="Seed of the run (arrival jitter, the random policy).")] = 0,
+    seed: SeedOpt = 0,
     rrd: RrdOpt = None,
     json_out: JsonOpt = False,
 ) -> None:
@@ -246,7 +247,7 @@ def eval_(
     policy: Annotated[Path, typer.Option(help="The brain: runs/NAME/brain.onnx, or the run folder.")],
     hours: Annotated[float, typer.Option(help="Simulated hours per policy.", min=0.001)] = 1.0,
     baselines: Annotated[bool, typer.Option(help="Also run the scripted heuristics for comparison.")] = True,
-    seed: Annotated[int, typer.Option(help="Seed of the run (arrival jitter, the random policy).")] = 0,
+    seed: SeedOpt = 0,
     rrd: RrdOpt = None,
     json_out: JsonOpt = False,
 ) -> None:

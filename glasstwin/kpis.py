@@ -53,6 +53,7 @@ def kpis_from_events(events: Sequence[dict], sim_s: float, chamber_names: Sequen
         "lost": lost,
         "inside": entered - finished,
         "invalid_actions": count("invalid_action"),
+        "missed_gets": count("get_missed"),
         "divergences": count("divergence"),
         "mean_flow_time_s": sum(flow) / len(flow) if flow else 0.0,
         "robot_utilisation": busy / sim_s if sim_s > 0 else 0.0,

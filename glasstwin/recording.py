@@ -38,7 +38,14 @@ COLORS = {
     "processed": (60, 190, 90, 255),
     "hidden": (0, 0, 0, 0),
 }
-LEVEL = {"broken": "ERROR", "dropped": "ERROR", "divergence": "ERROR", "slipped": "WARN", "invalid_action": "WARN"}
+LEVEL = {
+    "broken": "ERROR",
+    "dropped": "ERROR",
+    "divergence": "ERROR",
+    "slipped": "WARN",
+    "invalid_action": "WARN",
+    "get_missed": "WARN",
+}
 STATE_NAMES = {0: "empty", UNPROCESSED: "unprocessed", PROCESSING: "processing", PROCESSED: "processed"}
 
 

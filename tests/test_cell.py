@@ -125,3 +125,20 @@ def test_input_jitter_follows_the_seed():
     assert gaps.min() >= 15.0 - 1e-6 and gaps.max() <= 25.0 + 1e-6 and gaps.std() > 0.5
     with pytest.raises(RecipeError, match="input_jitter_s"):
         parse_recipe_text("line: {input_interval_s: 10, input_jitter_s: 10}\n")
+
+
+def test_every_glass_is_lifted_after_one_was_lost_on_the_hand():
+    """A get that starts with the hand still high (its last glass broke on the way) must lift the next one.
+
+    Regression: the get's lift segments were planned from where the hand stood, so the second lift was
+    skipped, the glass stayed on the loader, and the twin booked a delivery that never happened.
+    """
+    fast = parse_recipe_text(
+        "robot: {arms: 1, rotation_speed_dps: 480, rotation_ramp_s: 0.5}\nglass: {friction: 0.3}\n"
+        "chambers: [{name: LD, role: loader}, {name: ULD, role: unloader}]\n"
+    )[0]
+    res = run_policy(compile_recipe(fast), get_policy("backward"), hours=0.02)
+    k = res["kpis"]
+    assert k["entered"] >= 3 and k["broken"] >= 3
+    assert k["delivered"] == 0, "a glass that never left the loader was counted as delivered"
+    assert not any(e["event"] == "get_missed" for e in res["events"])
