@@ -40,9 +40,13 @@ def run_chooser(
     observation: str | None = None,
     on_step: Callable[[CellBatch], None] | None = None,
     progress: Callable[[float], None] | None = None,
+    recorder=None,
 ) -> dict:
+    """Run ``choose`` greedily in ``n_cells`` cells; ``recorder`` (a RerunRecorder) records cell 0."""
     cell = CellBatch(scene, n_cells, nthread=nthread)
     cell.reset(seed=seed)
+    if recorder is not None:
+        recorder.attach(cell)
     kind = observation or scene.recipe.observation
     horizon_s = hours * 3600.0
     decisions = 0
@@ -53,8 +57,10 @@ def run_chooser(
         mask = cell.valid_mask()
         obs = observe(cell, kind, mask)
         actions = np.asarray(choose(obs[active], mask[active]), dtype=np.int64).reshape(-1)
-        cell.step(actions, ids=active)
+        res = cell.step(actions, ids=active)
         cell.check_conservation()
+        if recorder is not None and recorder.c in active:
+            recorder.on_step(cell, float(res.reward[recorder.c]))
         decisions += len(active)
         if on_step is not None:
             on_step(cell)

@@ -70,7 +70,13 @@ def test_train_eval_review_timetable_through_the_cli(tmp_path):
             {
                 "env": {"n_cells": 8},
                 "imitation": {"teacher": None},
-                "runner": {"num_steps_per_env": 16, "eval_interval": 1, "eval_hours": 0.05, "eval_cells": 1},
+                "runner": {
+                    "num_steps_per_env": 16,
+                    "eval_interval": 1,
+                    "eval_hours": 0.05,
+                    "eval_cells": 1,
+                    "record_evals": True,
+                },
             }
         )
     )
@@ -100,6 +106,19 @@ def test_train_eval_review_timetable_through_the_cli(tmp_path):
     r = CliRunner().invoke(app, ["timetable", str(rrd), "-o", str(png), "--span-s", "120", "--json"])
     assert r.exit_code == 0 and png.exists(), r.output
     assert json.loads(r.output)["rows"] == ["LD", "ULD", "hand 0"]
+    # The periodic training evaluations were recorded too.
+    recs = sorted((run_dir / "recordings").glob("iter_*.rrd"))
+    assert [p.name for p in recs] == ["iter_0001.rrd", "iter_0002.rrd", "iter_0003.rrd"]
+    r = CliRunner().invoke(app, ["review", str(recs[-1]), "--json"])
+    assert r.exit_code == 0 and json.loads(r.output)["kpis"]["delivered"] > 0, r.output
+    # A sweep can drive the brain as well as a heuristic.
+    r = CliRunner().invoke(
+        app,
+        ["sweep", basic, "--set", "line.input_interval_s=20,25", "--policy", str(run_dir / "brain.onnx"), "--hours", "0.02"]
+        + ["--out", str(tmp_path / "bsw"), "--workers", "2", "--json"],
+    )
+    assert r.exit_code == 0, r.output
+    assert all(row["delivered_mean"] > 0 for row in json.loads(r.output)["rows"])
 
 
 def test_eval_runs_without_torch(tmp_path):

@@ -170,3 +170,17 @@ def test_warm_start_clones_the_teacher(tmp_path):
     assert tr.imitation["demonstrations"] == 1024 and tr.imitation["teacher_agreement"] > 0.9
     ev = tr.history[-1]
     assert ev["iteration"] == 0 and ev["lost"] == 0 and ev["fraction_of_bound"] > 0.5
+
+
+def test_unmasked_actor_leaves_invalid_actions_to_the_penalty(tmp_path):
+    """env.masked: false is the paper's set-up: every action keeps a probability; the twin charges invalid ones."""
+    from glasstwin.training.trainer import Trainer
+
+    cfg = dict(SMALL, env=dict(SMALL["env"], masked=False, n_cells=4))
+    p = tmp_path / "unmasked.yaml"
+    p.write_text(yaml.safe_dump(cfg))
+    tr = Trainer(ROOT / "layouts/basic.yaml", tmp_path / "run", p)
+    logits = tr.alg.actor.logits(tr.env.get_observations())
+    assert (tr.env._mask == 0).any() and bool((logits > -1e6).all())
+    obs, rew, dones, extras = tr.env.step(torch.tensor([[float(tr.env._mask[c].argmin())] for c in range(4)]))
+    assert (extras["terms"]["invalid"] < 0).all()  # an invalid action costs rewards.invalid_action

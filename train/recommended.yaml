@@ -45,3 +45,4 @@ runner:
   eval_interval: 5
   eval_hours: 0.25
   eval_cells: 2
+  record_evals: false

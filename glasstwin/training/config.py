@@ -80,6 +80,9 @@ class RunnerConfig(_Strict):
     eval_interval: int = Field(5, gt=0, description="Iterations between greedy evaluations.")
     eval_hours: float = Field(0.25, gt=0, description="Simulated hours per evaluation cell.")
     eval_cells: int = Field(2, gt=0, description="Cells per evaluation.")
+    record_evals: bool = Field(
+        False, description="Write a Rerun recording of each evaluation's first cell to recordings/iter_NNNN.rrd."
+    )
 
 
 class TrainConfig(_Strict):

@@ -197,6 +197,12 @@ class Trainer:
     def evaluate(self) -> dict:
         r = self.cfg.runner
         self.alg.eval_mode()
+        recorder = None
+        if r.record_evals:
+            from glasstwin.recording import RerunRecorder
+
+            rrd = self.out / "recordings" / f"iter_{self.iteration:04d}.rrd"
+            recorder = RerunRecorder(rrd, self.scene, f"training iteration {self.iteration} (greedy)")
         res = run_chooser(
             self.scene,
             torch_chooser(self.alg.actor),
@@ -204,9 +210,15 @@ class Trainer:
             n_cells=r.eval_cells,
             seed=self.seed + 1000,
             observation=self.observation,
+            recorder=recorder,
         )
         self.alg.train_mode()
         m = res["mean"]
+        if recorder is not None:
+            from glasstwin.recording import recording_summary
+
+            k0 = dict(res["per_cell"][0], fraction_of_bound=res["per_cell"][0]["throughput_per_h"] / self.bound["bound_per_h"])
+            recorder.close(recording_summary(self.scene, recorder.policy, res["cell"], k0, self.bound["bound_per_h"]))
         return {
             "iteration": self.iteration,
             "sim_hours_trained": self.env.sim_s_total / 3600.0,
