@@ -187,7 +187,12 @@ class Rewards(_Strict):
 class Physics(_Strict):
     """Simulation settings. The defaults hold a 0.5 mm glass on pins without drift or warnings."""
 
-    timestep_s: Annotated[float, Field(gt=0, le=0.02)] = Field(0.005, description="Physics substep in s.")
+    timestep_s: Annotated[float, Field(gt=0, le=0.02)] = Field(
+        0.005,
+        description="Physics substep in s. 0.005 holds glass on a turning hand without rattle; 0.01 runs "
+        "about 1.6 x faster, but the glass rattles against the guide pins and some layouts report "
+        "slips that are not there (docs/benchmarks.md).",
+    )
     solver: Literal["Newton", "CG", "PGS"] = Field("Newton", description="MuJoCo constraint solver.")
     iterations: Annotated[int, Field(ge=1, le=1000)] = Field(50, description="Solver iterations.")
     cone: Literal["elliptic", "pyramidal"] = Field(
