@@ -95,3 +95,25 @@ def test_batched_cells_reset_inside_step_and_conserve_glass():
         assert out["obs"].shape == (3, cells.obs_size) and np.isfinite(out["obs"]).all()
         cells.cell.check_conservation()
     assert truncations > 0
+
+
+def test_random_starts_begin_mid_run_and_count_from_there():
+    cells = BatchedCells(compile_recipe(_recipe()), 4, episode_hours=0.01, nthread=1, random_start_decisions=12)
+    assert (cells.start_s > 0).any(), "some cells start after a random prefix"
+    assert (cells.cell.inside_count() > 0).all(), "a new arrival at least is inside every cell"
+    np.testing.assert_array_equal(cells.start_delivered, cells.cell.counters.delivered)
+    first_start = cells.start_s.copy()
+    finished = []
+    mask = cells.observe()[1]
+    for _ in range(200):
+        out = cells.step([int(np.flatnonzero(m)[-1]) for m in mask])  # wait whenever possible
+        mask = out["mask"]
+        cells.cell.check_conservation()
+        if out["truncated"].any():
+            finished.append(out["finished"])
+            break
+    assert finished, "an episode ended"
+    # The episode's length is measured from the end of its prefix, not from the reset.
+    assert (finished[0]["sim_s"] >= 0.01 * 3600 - 1e-6).all()
+    assert (finished[0]["sim_s"] < 0.01 * 3600 + 60).all()
+    assert not np.array_equal(cells.start_s, first_start)

@@ -5,6 +5,12 @@
 durations, and resets the cells whose episode ended inside the same call, as rsl-rl expects. The
 observation returned for a reset cell is its fresh first observation; the reward and flags belong
 to the step that ended the episode.
+
+With ``random_start_decisions = N > 0`` every fresh episode begins from a mid-run state: after the
+reset each cell plays between 0 and N uniformly random valid actions (their rewards are not
+returned), so the learner also sees glass already in chambers and on hands, states an empty cell
+reaches only once a policy is good. Episode length, deliveries and losses count from the end of
+that prefix.
 """
 
 from __future__ import annotations
@@ -25,6 +31,7 @@ class BatchedCells:
         nthread: int = 0,
         seed: int = 0,
         skip_idle: bool = True,
+        random_start_decisions: int = 0,
     ) -> None:
         self.scene = scene
         self.cell = CellBatch(scene, n_cells, nthread=nthread, skip_idle=skip_idle, log_events=True)
@@ -35,6 +42,29 @@ class BatchedCells:
         self.obs_size = observation_size(self.cell, self.kind)
         self.n_actions = self.cell.actions.n
         self.episode_steps = np.zeros(n_cells, dtype=np.int64)
+        self.random_start_decisions = random_start_decisions
+        self.rng = np.random.default_rng((seed, 1))
+        self.start_s = np.zeros(n_cells)
+        self.start_delivered = np.zeros(n_cells, dtype=np.int64)
+        self.start_lost = np.zeros(n_cells, dtype=np.int64)
+        self._start_mid_run(np.arange(n_cells))
+
+    def _lost(self) -> np.ndarray:
+        return self.cell.counters.broken + self.cell.counters.dropped
+
+    def _start_mid_run(self, ids: np.ndarray) -> None:
+        """Play 0..N random valid actions in the freshly reset cells ``ids``; mark where their episodes start."""
+        left = {int(c): int(self.rng.integers(0, self.random_start_decisions + 1)) for c in ids}
+        left = {c: n for c, n in left.items() if n > 0}
+        while left:
+            act = np.array(sorted(left), dtype=np.int64)
+            mask = self.cell.valid_mask()
+            self.cell.step([int(self.rng.choice(np.flatnonzero(mask[c]))) for c in act], ids=act)
+            left = {c: n - 1 for c, n in left.items() if n > 1 and not self.cell.fault[c]}
+        # A cell that diverged in the prefix stays faulted: its next step reports the termination.
+        self.start_s[ids] = self.cell.time[ids]
+        self.start_delivered[ids] = self.cell.counters.delivered[ids]
+        self.start_lost[ids] = self._lost()[ids]
 
     def observe(self) -> tuple[np.ndarray, np.ndarray]:
         mask = self.cell.valid_mask()
@@ -44,16 +74,18 @@ class BatchedCells:
         res = self.cell.step(np.asarray(actions, dtype=np.int64))
         self.episode_steps += 1
         terminated = res.fault.copy()
-        truncated = (self.cell.time >= self.episode_s) & ~terminated
+        truncated = (self.cell.time - self.start_s >= self.episode_s) & ~terminated
         done = terminated | truncated
         finished = {
-            "delivered": self.cell.counters.delivered[done].copy(),
-            "lost": (self.cell.counters.broken + self.cell.counters.dropped)[done].copy(),
-            "sim_s": self.cell.time[done].copy(),
+            "delivered": (self.cell.counters.delivered - self.start_delivered)[done],
+            "lost": (self._lost() - self.start_lost)[done],
+            "sim_s": (self.cell.time - self.start_s)[done],
         }
         if done.any():
             self.cell.check_conservation()
-            self.cell.reset(np.flatnonzero(done))
+            ids = np.flatnonzero(done)
+            self.cell.reset(ids)
+            self._start_mid_run(ids)
             self.episode_steps[done] = 0
         obs, mask = self.observe()
         return {

@@ -28,6 +28,12 @@ class EnvConfig(_Strict):
         description="Give invalid actions zero probability. False is the paper's set-up: every action may "
         "be chosen and invalid ones cost rewards.invalid_action.",
     )
+    random_start_decisions: int = Field(
+        0,
+        ge=0,
+        description="Begin each episode after 0..N uniformly random valid actions (a mid-run state with "
+        "glass already in the cell) instead of from the empty cell. 0: always start empty.",
+    )
     observation: Literal["compact", "full"] | None = Field(
         None, description="Override the recipe's observation set (null: the recipe's)."
     )

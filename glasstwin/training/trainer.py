@@ -116,7 +116,14 @@ class Trainer:
         self.observation = self.recipe.observation
         self.scene: CompiledScene = compile_recipe(self.recipe)
         torch.manual_seed(seed)
-        self.env = CellVecEnv(self.scene, self.cfg.env.n_cells, self.cfg.env.episode_hours, self.cfg.env.nthread, seed)
+        self.env = CellVecEnv(
+            self.scene,
+            self.cfg.env.n_cells,
+            self.cfg.env.episode_hours,
+            self.cfg.env.nthread,
+            seed,
+            random_start_decisions=self.cfg.env.random_start_decisions,
+        )
         self.fingerprint = {
             **{k: v for k, v in recipe_fingerprint(self.recipe).items() if k != "recipe"},
             "observation": self.observation,

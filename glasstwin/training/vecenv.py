@@ -28,8 +28,16 @@ class CellVecEnv(VecEnv):
         nthread: int = 0,
         seed: int = 0,
         device: str = "cpu",
+        random_start_decisions: int = 0,
     ) -> None:
-        self.cells = BatchedCells(scene, n_cells, episode_hours=episode_hours, nthread=nthread, seed=seed)
+        self.cells = BatchedCells(
+            scene,
+            n_cells,
+            episode_hours=episode_hours,
+            nthread=nthread,
+            seed=seed,
+            random_start_decisions=random_start_decisions,
+        )
         self.num_envs = n_cells
         self.num_actions = 1
         self.n_choices = self.cells.n_actions
