@@ -173,7 +173,7 @@ def main() -> None:
     out["timesteps"] = []
     for ts in [dt, *[t for t in args.timesteps if abs(t - dt) > 1e-12]]:
         sc = scene if ts == dt else with_timestep(path, ts)
-        row = {"timestep_s": ts, "idle_step_us": step_floor_us(sc), **hand_probe(sc)}
+        row = {"timestep_s": ts, "idle_step_us": floor if ts == dt else step_floor_us(sc), **hand_probe(sc)}
         row.update({f"swap_{k}": v for k, v in (out["speed"] if ts == dt else sim_speed(sc, args.hours)).items()})
         out["timesteps"].append(row)
     if args.json:
