@@ -23,11 +23,12 @@ import time
 import mujoco
 import numpy as np
 
-from glasstwin.cell import SLIP_SPEED_M_S, CellBatch
 from glasstwin.compiler import CompiledScene, compile_recipe
 from glasstwin.loading import load_recipe
 from glasstwin.policies import get_policy
 from glasstwin.simulate import run_policy
+from glasstwin.twin.engines.physics import SLIP_SPEED_M_S
+from glasstwin.twin.engines.physics import PhysicsCell as CellBatch
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 

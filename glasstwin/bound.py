@@ -20,11 +20,12 @@ import itertools
 
 import numpy as np
 
-from glasstwin.cell import CellBatch
 from glasstwin.compiler import CompiledScene
+from glasstwin.twin import make_cell
+from glasstwin.twin.model import CellModel
 
 
-def _wait_until_valid(cell: CellBatch, action: int, limit: int = 1000) -> None:
+def _wait_until_valid(cell: CellModel, action: int, limit: int = 1000) -> None:
     """Wait (next event) until ``action`` is valid, e.g. a new glass has come to rest on the loader."""
     for _ in range(limit):
         if cell.valid_mask()[0, action]:
@@ -33,9 +34,9 @@ def _wait_until_valid(cell: CellBatch, action: int, limit: int = 1000) -> None:
     raise RuntimeError(f"measuring the motion: action {action} never became valid")
 
 
-def measure_motion(scene: CompiledScene) -> dict:
+def measure_motion(scene: CompiledScene, engine: str = "physics") -> dict:
     """Time a get, a put, every station-to-station move and (two hands) a swap, in a fresh twin."""
-    cell = CellBatch(scene, 1, nthread=1, log_events=False)
+    cell = make_cell(scene, 1, engine=engine, nthread=1, log_events=False)
     A = cell.actions
     K = cell.K
     ld, uld = cell.loader, cell.unloader
@@ -47,10 +48,7 @@ def measure_motion(scene: CompiledScene) -> dict:
     w_put = dur(A.put(0))
     moves = np.zeros((K, K))
     for i, j in itertools.permutations(range(K), 2):
-        cell.station[0] = i
-        cell.target[0, cell.a_theta] = cell.geo.stations[i].heading_rad - cell.geo.hand_yaw_rad[int(cell.front[0])]
-        if cell.a_travel is not None:
-            cell.target[0, cell.a_travel] = cell.geo.stations[i].track_m
+        cell.place_robot(0, i)
         moves[i, j] = dur(A.rotate(j))
     out = {
         "w_get_s": w_get,
@@ -59,9 +57,10 @@ def measure_motion(scene: CompiledScene) -> dict:
         "v_matrix_s": moves.tolist(),
         "v_first_move_s": v_first,
         "s_s": None,
+        "engine": engine,
     }
     if cell.H == 2 and first_proc != uld:
-        swap_cell = CellBatch(scene, 1, nthread=1, log_events=False)
+        swap_cell = make_cell(scene, 1, engine=engine, nthread=1, log_events=False)
         B = swap_cell.actions
         d = lambda a: float(swap_cell.step([a]).duration_s[0])  # noqa: E731
         _wait_until_valid(swap_cell, B.get(0))
@@ -80,9 +79,9 @@ def measure_motion(scene: CompiledScene) -> dict:
     return out
 
 
-def compute_bound(scene: CompiledScene, motion: dict | None = None) -> dict:
-    """The cycle-time bound and throughput limit of the recipe's cell."""
-    motion = motion or measure_motion(scene)
+def compute_bound(scene: CompiledScene, motion: dict | None = None, engine: str = "physics") -> dict:
+    """The cycle-time bound and throughput limit of the recipe's cell, with motion timed on ``engine``."""
+    motion = motion or measure_motion(scene, engine)
     r = scene.recipe
     geo = scene.geometry
     n = r.n_steps
@@ -124,6 +123,7 @@ def compute_bound(scene: CompiledScene, motion: dict | None = None) -> dict:
         "cycle_time_s": cycle,
         "bound_per_h": 3600.0 / cycle,
         "bottleneck": max(terms, key=terms.get),
+        "engine": motion.get("engine", engine),
         "terms_s": terms,
         "motion": motion,
     }

@@ -34,6 +34,14 @@ out = Console(soft_wrap=True, width=_WIDTH)
 
 RecipeArg = Annotated[Path, typer.Argument(help="Recipe YAML file (see docs/recipes.md).", show_default=False)]
 JsonOpt = Annotated[bool, typer.Option("--json", help="Print the figures as JSON on stdout.")]
+EngineOpt = Annotated[
+    str,
+    typer.Option(
+        help="physics: contact physics (the default and the truth). timed: every action takes the duration measured "
+        "for it on the physics engine (calibrated once per recipe and cached); microseconds per decision, and it "
+        "never breaks or drops glass, so its figures are reported as engine: timed."
+    ),
+]
 
 
 def _fail(exc: GlasstwinError) -> None:
@@ -59,6 +67,21 @@ def _compile(recipe: Path):
         return compile_recipe(r)
     except ValueError as exc:  # MuJoCo refused the scene: a compiler bug or an extreme recipe
         _fail(GlasstwinError(f"MuJoCo could not compile the scene: {exc}", str(recipe)))
+
+
+def _engine(engine: str, scene=None, json_out: bool = False) -> str:
+    """Check the engine name; for the timed engine, calibrate the recipe now (with a message) if not cached."""
+    from glasstwin.twin import check_engine
+
+    try:
+        check_engine(engine)
+    except GlasstwinError as exc:
+        _fail(GlasstwinError(f"--{exc}"))
+    if engine == "timed" and scene is not None:
+        from glasstwin.twin.calibration import load_or_measure
+
+        load_or_measure(scene, progress=None if json_out else lambda msg: err.print(f"[dim]{msg}[/dim]", highlight=False))
+    return engine
 
 
 def _emit_json(data: dict) -> None:
@@ -140,11 +163,12 @@ def build_layout(
 
 
 @app.command()
-def bound(recipe: RecipeArg, json_out: JsonOpt = False) -> None:
+def bound(recipe: RecipeArg, engine: EngineOpt = "physics", json_out: JsonOpt = False) -> None:
     """The cyclic lower bound on cycle time and the throughput limit, with w, v and s measured on the twin."""
     from glasstwin.bound import compute_bound
 
-    b = compute_bound(_compile(recipe))
+    scene = _compile(recipe)
+    b = compute_bound(scene, engine=_engine(engine, scene, json_out))
     if json_out:
         _emit_json(b)
         return
@@ -156,7 +180,7 @@ def bound(recipe: RecipeArg, json_out: JsonOpt = False) -> None:
     for k, v in b["terms_s"].items():
         out.print(f"  {k:>16}: {v:8.2f} s")
     swap_s = f", s (hand switch) {m['s_s']:.2f} s" if m.get("s_s") is not None else ""
-    out.print(f"  measured: get {m['w_get_s']:.2f} s, put {m['w_put_s']:.2f} s{swap_s}")
+    out.print(f"  measured on the {b['engine']} engine: get {m['w_get_s']:.2f} s, put {m['w_put_s']:.2f} s{swap_s}")
 
 
 PolicyOpt = Annotated[
@@ -179,8 +203,11 @@ def _progress(json_out: bool) -> Progress:
     )
 
 
-def _run_one(scene, policy: str, hours: float, seed: int, rrd: Path | None, json_out: bool, bound: dict) -> dict:
+def _run_one(
+    scene, policy: str, hours: float, seed: int, rrd: Path | None, json_out: bool, bound: dict, engine: str = "physics"
+) -> dict:
     """Run a policy or brain in one cell with a progress bar; record it if asked; KPIs against the bound."""
+    from glasstwin.kpis import against_bound
     from glasstwin.simulate import run_spec
 
     recorder = None
@@ -194,18 +221,14 @@ def _run_one(scene, policy: str, hours: float, seed: int, rrd: Path | None, json
     horizon = hours * 3600.0
     with _progress(json_out) as prog:
         task = prog.add_task(f"{scene.recipe.name} / {Path(policy).name}", total=horizon)
-        res = run_spec(scene, policy, hours, seed=seed, progress=lambda t: prog.update(task, completed=t), recorder=recorder)
+        res = run_spec(
+            scene, policy, hours, seed=seed, progress=lambda t: prog.update(task, completed=t), recorder=recorder, engine=engine
+        )
         prog.update(task, completed=horizon)
     for w in res["warnings"]:
         err.print(f"[yellow]warning:[/yellow] {w}", highlight=False)
-    k = res["kpis"]
-    k.update(
-        bound_per_h=bound["bound_per_h"],
-        fraction_of_bound=k["throughput_per_h"] / bound["bound_per_h"],
-        policy=policy,
-        recipe=scene.recipe.name,
-        bound_cycle_time_s=bound["cycle_time_s"],
-    )
+    k = against_bound(res["kpis"], bound)
+    k.update(policy=policy, recipe=scene.recipe.name)
     if recorder is not None:
         from glasstwin.recording import recording_summary
 
@@ -221,15 +244,17 @@ def run(
     hours: Annotated[float, typer.Option(help="Simulated hours to run.", min=0.001)] = 1.0,
     seed: SeedOpt = 0,
     rrd: RrdOpt = None,
+    engine: EngineOpt = "physics",
     json_out: JsonOpt = False,
 ) -> None:
     """Run the cell under a scripted policy or a brain and print its KPIs against the bound."""
     from glasstwin.bound import compute_bound
 
     scene = _compile(recipe)
+    engine = _engine(engine, scene, json_out)
     try:
-        b = compute_bound(scene)
-        k = _run_one(scene, policy, hours, seed, rrd, json_out, b)
+        b = compute_bound(scene, engine=engine)
+        k = _run_one(scene, policy, hours, seed, rrd, json_out, b, engine)
     except GlasstwinError as exc:
         _fail(exc)
     k["motion"] = b["motion"]
@@ -249,27 +274,30 @@ def eval_(
     baselines: Annotated[bool, typer.Option(help="Also run the scripted heuristics for comparison.")] = True,
     seed: SeedOpt = 0,
     rrd: RrdOpt = None,
+    engine: EngineOpt = "physics",
     json_out: JsonOpt = False,
 ) -> None:
     """Run a trained brain in the twin (onnxruntime, no torch) beside the scripted heuristics and the bound."""
     from glasstwin.bound import compute_bound
 
     scene = _compile(recipe)
+    engine = _engine(engine, scene, json_out)
     try:
-        b = compute_bound(scene)
-        rows = [_run_one(scene, str(policy), hours, seed, rrd, json_out, b)]
+        b = compute_bound(scene, engine=engine)
+        rows = [_run_one(scene, str(policy), hours, seed, rrd, json_out, b, engine)]
         rows[0]["policy"] = f"brain ({policy})"
         if baselines:
             for name in ("fab-rule", "backward", "swap"):
                 if name == "swap" and scene.recipe.robot.arms < 2:
                     continue  # swap is backward on one hand
-                rows.append(_run_one(scene, name, hours, seed, None, json_out, b))
+                rows.append(_run_one(scene, name, hours, seed, None, json_out, b, engine))
     except GlasstwinError as exc:
         _fail(exc)
     best_scripted = max((r["throughput_per_h"] for r in rows[1:] if r["lost"] == 0), default=None)
     result = {
         "recipe": scene.recipe.name,
         "hours": hours,
+        "engine": engine,
         "bound_per_h": b["bound_per_h"],
         "brain": rows[0],
         "baselines": rows[1:],
@@ -279,7 +307,10 @@ def eval_(
     if json_out:
         _emit_json(result)
         return
-    table = Table(title=f"{scene.recipe.name}: {hours:g} simulated h per policy, bound {b['bound_per_h']:.2f} glass/h")
+    table = Table(
+        title=f"{scene.recipe.name}: {hours:g} simulated h per policy on the {engine} engine, "
+        f"bound {b['bound_per_h']:.2f} glass/h"
+    )
     for col in ("policy", "glass/h", "of bound", "delivered", "lost", "slipped", "invalid", "robot util."):
         table.add_column(col, justify="right" if col != "policy" else "left")
     for r in rows:
@@ -308,6 +339,13 @@ def train(
     resume: Annotated[bool, typer.Option(help="Continue the run in --out from its last checkpoint.")] = False,
     seed: Annotated[int, typer.Option(help="Seed of the networks and the sampling.")] = 0,
     cells: Annotated[int | None, typer.Option(help="Override env.n_cells of the config.", min=1)] = None,
+    engine: Annotated[
+        str | None,
+        typer.Option(
+            help="Override env.engine of the config: physics or timed (e.g. --resume a run trained on timed, on physics). "
+            "Greedy evaluations run on runner.eval_engine (physics by default)."
+        ),
+    ] = None,
     json_out: JsonOpt = False,
 ) -> None:
     """Train the dispatching policy with PPO (rsl-rl) in the twin; write checkpoints, logs and the brain.
@@ -319,15 +357,18 @@ def train(
 
     r = _load(recipe)
     out_path = out_dir or Path("runs") / r.name
+    if engine is not None:
+        _engine(engine)
     try:
-        trainer = Trainer(recipe, out_path, config, seed=seed, resume=resume, n_cells=cells)
+        trainer = Trainer(recipe, out_path, config, seed=seed, resume=resume, n_cells=cells, engine=engine)
     except GlasstwinError as exc:
         _fail(exc)
     total = iterations if iterations is not None else trainer.cfg.runner.iterations
     if not json_out:
         start = f"resuming at iteration {trainer.iteration}" if resume else "starting"
         out.print(
-            f"[bold]{r.name}[/bold]: {start}, {trainer.cfg.env.n_cells} cells, observation {trainer.observation} "
+            f"[bold]{r.name}[/bold]: {start}, {trainer.cfg.env.n_cells} cells on the {trainer.cfg.env.engine} engine, "
+            f"observation {trainer.observation} "
             f"({trainer.env.obs_size}), {trainer.env.n_choices} actions, bound {trainer.bound['bound_per_h']:.2f} glass/h "
             f"-> {out_path}"
         )
@@ -401,6 +442,7 @@ def review(
     json_out: JsonOpt = False,
 ) -> None:
     """Summarise a Rerun recording: layout, policy, duration, KPIs and every lost glass."""
+    from glasstwin.kpis import fraction_of_bound
     from glasstwin.review import review as do_review
 
     try:
@@ -412,7 +454,11 @@ def review(
         return
     k = r["kpis"]
     out.print(f"[bold]{r['file']}[/bold]: layout {r['layout']}, policy {r['policy']}, {r['sim_hours']:.2f} simulated h")
-    frac = f" = {100 * k['throughput_per_h'] / r['bound_per_h']:.1f} % of the bound" if r.get("bound_per_h") else ""
+    frac = (
+        f" = {100 * fraction_of_bound(k['throughput_per_h'], r['bound_per_h']):.1f} % of the bound"
+        if r.get("bound_per_h")
+        else ""
+    )
     out.print(
         f"throughput {k['throughput_per_h']:.2f} glass/h{frac}; entered {k['entered']}, delivered {k['delivered']}, "
         f"unprocessed {k['unprocessed_at_unloader']}, broken {k['broken']}, dropped {k['dropped']}, slipped "
@@ -488,6 +534,7 @@ def sweep(
     out_dir: Annotated[Path | None, typer.Option("--out", help="Sweep folder (default sweeps/<recipe>-<fields>).")] = None,
     workers: Annotated[int | None, typer.Option(help="Worker processes (default: one per CPU core).", min=1)] = None,
     best: Annotated[bool, typer.Option("--best", help="Write best.yaml: the best point with no glass lost.")] = False,
+    engine: EngineOpt = "physics",
     json_out: JsonOpt = False,
 ) -> None:
     """Split test: run the recipe over a grid of parameter values and seeds, in parallel, with tables and plots.
@@ -497,7 +544,7 @@ def sweep(
     from glasstwin.sweep import plan_sweep, run_sweep, write_best
 
     try:
-        plan = plan_sweep(recipe, set_, policy, hours, seeds)
+        plan = plan_sweep(recipe, set_, policy, hours, seeds, _engine(engine, _compile(recipe), json_out))
     except GlasstwinError as exc:
         _fail(exc)
     name = f"{_load(recipe).name}-" + "-".join(a.field.split(".")[-1] for a in plan.axes)
@@ -531,7 +578,7 @@ def sweep(
 
 
 def _print_kpis(k: dict) -> None:
-    table = Table(title=f"{k['recipe']} / {k['policy']}: {k['sim_hours']:.2f} simulated h")
+    table = Table(title=f"{k['recipe']} / {k['policy']}: {k['sim_hours']:.2f} simulated h on the {k['engine']} engine")
     table.add_column("KPI")
     table.add_column("value", justify="right")
     rows = [

@@ -11,10 +11,11 @@ from collections.abc import Callable
 
 import numpy as np
 
-from glasstwin.cell import CellBatch
 from glasstwin.compiler import CompiledScene
 from glasstwin.kpis import kpis_from_events
 from glasstwin.observations import observe
+from glasstwin.twin import make_cell
+from glasstwin.twin.model import CellModel
 
 Chooser = Callable[[np.ndarray, np.ndarray], np.ndarray]
 
@@ -38,12 +39,13 @@ def run_chooser(
     seed: int = 0,
     nthread: int = 0,
     observation: str | None = None,
-    on_step: Callable[[CellBatch], None] | None = None,
+    on_step: Callable[[CellModel], None] | None = None,
     progress: Callable[[float], None] | None = None,
     recorder=None,
+    engine: str = "physics",
 ) -> dict:
     """Run ``choose`` greedily in ``n_cells`` cells; ``recorder`` (a RerunRecorder) records cell 0."""
-    cell = CellBatch(scene, n_cells, nthread=nthread)
+    cell = make_cell(scene, n_cells, engine=engine, nthread=nthread)
     cell.reset(seed=seed)
     if recorder is not None:
         recorder.attach(cell)

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
+from glasstwin.twin.events import EXITS, count_lost
+
 
 def steady_throughput_per_h(delivery_times_s: Sequence[float]) -> float:
     """Deliveries per hour between the first and the last delivery (warm-up excluded)."""
@@ -18,7 +20,7 @@ def kpis_from_events(events: Sequence[dict], sim_s: float, chamber_names: Sequen
     deliveries = [e["t"] for e in events if e["event"] == "delivered"]
     count = lambda name: sum(1 for e in events if e["event"] == name)  # noqa: E731
     entered = count("arrive")
-    lost = count("broken") + count("dropped")
+    lost = count_lost(events)
     thr = steady_throughput_per_h(deliveries)
     # Robot utilisation: time spent in motion actions.
     busy = 0.0
@@ -39,7 +41,7 @@ def kpis_from_events(events: Sequence[dict], sim_s: float, chamber_names: Sequen
     # Flow time (cycle time of a glass): arrival to delivery.
     arrive = {e["glass"]: e["t"] for e in events if e["event"] == "arrive"}
     flow = [e["t"] - arrive[e["glass"]] for e in events if e["event"] == "delivered" and e["glass"] in arrive]
-    finished = count("delivered") + count("unprocessed") + lost
+    finished = sum(count(name) for name in EXITS)
     return {
         "sim_hours": sim_s / 3600.0,
         "throughput_per_h": thr,
@@ -57,8 +59,21 @@ def kpis_from_events(events: Sequence[dict], sim_s: float, chamber_names: Sequen
         "divergences": count("divergence"),
         "mean_flow_time_s": sum(flow) / len(flow) if flow else 0.0,
         "robot_utilisation": busy / sim_s if sim_s > 0 else 0.0,
-        "chamber_utilisation": {
-            name: util.get(name, 0.0) / sim_s if sim_s > 0 else 0.0 for name in chamber_names if name in util or True
-        },
+        "chamber_utilisation": {name: util.get(name, 0.0) / sim_s if sim_s > 0 else 0.0 for name in chamber_names},
         "work_in_process": (sum(flow) / sim_s) if sim_s > 0 else 0.0,
     }
+
+
+def fraction_of_bound(throughput_per_h: float, bound_per_h: float | None) -> float:
+    """Throughput as a fraction of the bound (0 where there is no bound)."""
+    return throughput_per_h / bound_per_h if bound_per_h else 0.0
+
+
+def against_bound(kpis: dict, bound: dict) -> dict:
+    """The KPIs with the bound and the fraction of it added (in place; also returned)."""
+    kpis.update(
+        bound_per_h=bound["bound_per_h"],
+        fraction_of_bound=fraction_of_bound(kpis["throughput_per_h"], bound["bound_per_h"]),
+        bound_cycle_time_s=bound["cycle_time_s"],
+    )
+    return kpis

@@ -17,23 +17,24 @@ from __future__ import annotations
 
 import numpy as np
 
-from glasstwin.cell import CellBatch
+from glasstwin.errors import GlasstwinError
+from glasstwin.twin.model import CellModel
 
 N_STATES = 4
 
 
-def observation_size(cell: CellBatch, kind: str) -> int:
+def observation_size(cell: CellModel, kind: str) -> int:
     K, H, G, A = cell.K, cell.H, cell.G, cell.actions.n
     if kind == "compact":
         return K * (N_STATES + 1) + H * 2 + K + H + 2 + A
     return K * 2 + 4 + 2 * H + G * 5 + G * K + G * H + A
 
 
-def observe(cell: CellBatch, kind: str, mask: np.ndarray | None = None) -> np.ndarray:
+def observe(cell: CellModel, kind: str, mask: np.ndarray | None = None) -> np.ndarray:
     """(N, observation_size) float32 observations of every cell."""
     mask = cell.valid_mask() if mask is None else mask
     n, K, H = cell.n, cell.K, cell.H
-    heading = cell.qpos[:, cell.q_theta]
+    heading = cell.heading_rad()
     parts: list[np.ndarray] = []
     if kind == "compact":
         states = cell.chamber_state()
@@ -51,6 +52,11 @@ def observe(cell: CellBatch, kind: str, mask: np.ndarray | None = None) -> np.nd
         parts += [holds, progress, np.eye(K)[cell.station], np.eye(H)[cell.front]]
         parts.append(np.stack([np.cos(heading), np.sin(heading)], axis=1))
     else:
+        if not hasattr(cell, "qpos"):
+            raise GlasstwinError(
+                f"observation: 'full' reads glass and joint positions, which only the physics engine has "
+                f"(this cell runs on '{cell.engine}'); use observation: compact or engine: physics"
+            )
         scale = cell.geo.chamber_radius_m
         st = np.array([[s.x_m, s.y_m] for s in cell.geo.stations]) / scale
         parts.append(np.repeat(st.reshape(1, -1), n, axis=0))
@@ -77,7 +83,7 @@ def observe(cell: CellBatch, kind: str, mask: np.ndarray | None = None) -> np.nd
     return obs
 
 
-def observation_layout(cell: CellBatch, kind: str) -> list[dict]:
+def observation_layout(cell: CellModel, kind: str) -> list[dict]:
     """Named segments of the observation vector, in order (for the brain's JSON sidecar)."""
     K, H, G, A = cell.K, cell.H, cell.G, cell.actions.n
     names = [c.name for c in cell.recipe.chambers]

@@ -1,6 +1,6 @@
 """Scripted dispatchers, through the same action interface as a learned policy.
 
-Every policy is a callable ``policy(cell, c) -> action`` over a :class:`~glasstwin.cell.CellBatch`
+Every policy is a callable ``policy(cell, c) -> action`` over a :class:`~glasstwin.twin.model.CellModel`
 and a cell index; it reads the same state the observation is made of and returns one of the
 paper's actions. They serve as baselines and as the proof that the twin reaches the analytic bound.
 
@@ -19,33 +19,28 @@ from collections.abc import Callable
 
 import numpy as np
 
-from glasstwin.cell import PROCESSED, CellBatch
 from glasstwin.recipe import Role
+from glasstwin.twin import rules
+from glasstwin.twin.model import CellModel
 
-Policy = Callable[[CellBatch, int], int]
-
-
-def _free_targets(cell: CellBatch, c: int, dest_step: int) -> list[int]:
-    """Stations of route step ``dest_step`` that can take a glass now."""
-    return [
-        k
-        for k in range(cell.K)
-        if cell.step_of[k] == dest_step
-        and (cell.chamber_glass[c, k] < 0 or cell.geo.stations[k].role is Role.unloader)
-        and not cell.settling[c, k]
-    ]
+Policy = Callable[[CellModel, int], int]
 
 
-def _stations_of(cell: CellBatch, step: int) -> list[int]:
+def _free_targets(cell: CellModel, c: int, dest_step: int) -> list[int]:
+    """Stations of route step ``dest_step`` that can take a glass now (:func:`glasstwin.twin.rules.route_targets`)."""
+    return np.flatnonzero(rules.route_targets(cell, np.full(cell.n, dest_step))[c]).tolist()
+
+
+def _stations_of(cell: CellModel, step: int) -> list[int]:
     return [k for k in range(cell.K) if cell.step_of[k] == step]
 
 
-def _go(cell: CellBatch, c: int, k: int) -> int:
+def _go(cell: CellModel, c: int, k: int) -> int:
     """Rotate to k, or wait if already there."""
     return cell.actions.rotate(k) if cell.station[c] != k else cell.actions.wait
 
 
-def _soonest(cell: CellBatch, c: int, candidates: list[int]) -> int:
+def _soonest(cell: CellModel, c: int, candidates: list[int]) -> int:
     """The candidate station whose glass will be ready first (remaining process time; arrivals last)."""
     rem = cell.remaining_process_s()[c]
 
@@ -59,22 +54,13 @@ def _soonest(cell: CellBatch, c: int, candidates: list[int]) -> int:
     return min(candidates, key=key)
 
 
-def _ready_to_take(cell: CellBatch, c: int) -> list[int]:
+def _ready_to_take(cell: CellModel, c: int) -> list[int]:
     """Stations holding a glass that may be taken now and whose next station has room."""
-    states = cell.chamber_state()[c]
-    out = []
-    for k in range(cell.K):
-        g = cell.chamber_glass[c, k]
-        if g < 0 or cell.settling[c, k]:
-            continue
-        role = cell.geo.stations[k].role
-        if role is Role.loader or (role is Role.process and states[k] == PROCESSED):
-            if _free_targets(cell, c, cell.destination_step(c, g)):
-                out.append(k)
-    return out
+    takeable = rules.takeable(cell)[c]
+    return [k for k in np.flatnonzero(takeable) if _free_targets(cell, c, cell.destination_step(c, cell.chamber_glass[c, k]))]
 
 
-def _deliver(cell: CellBatch, c: int, h: int, mask: np.ndarray) -> int:
+def _deliver(cell: CellModel, c: int, h: int, mask: np.ndarray) -> int:
     """Hand h holds a glass: put it where the route sends it, going there first, waiting if it is busy."""
     A = cell.actions
     if mask[A.put(h)]:
@@ -86,7 +72,7 @@ def _deliver(cell: CellBatch, c: int, h: int, mask: np.ndarray) -> int:
     return _go(cell, c, _soonest(cell, c, _stations_of(cell, dest)))
 
 
-def backward(cell: CellBatch, c: int) -> int:
+def backward(cell: CellModel, c: int) -> int:
     """One-hand pull sequence (uses hand 0)."""
     A = cell.actions
     mask = cell.valid_mask()[c]
@@ -103,7 +89,7 @@ def backward(cell: CellBatch, c: int) -> int:
     return _go(cell, c, _soonest(cell, c, blocked_ok))
 
 
-def fab_rule(cell: CellBatch, c: int) -> int:
+def fab_rule(cell: CellModel, c: int) -> int:
     """Earliest ready signal first, one glass at a time, with whichever hand is free."""
     A = cell.actions
     mask = cell.valid_mask()[c]
@@ -119,7 +105,7 @@ def fab_rule(cell: CellBatch, c: int) -> int:
     return A.wait
 
 
-def swap(cell: CellBatch, c: int) -> int:
+def swap(cell: CellModel, c: int) -> int:
     """Two-hand swap sequence; falls back to the backward sequence on one hand."""
     if cell.H < 2:
         return backward(cell, c)
@@ -170,7 +156,7 @@ def swap(cell: CellBatch, c: int) -> int:
 def make_random(seed: int | None = None) -> Policy:
     rng = np.random.default_rng(seed)
 
-    def random_policy(cell: CellBatch, c: int) -> int:
+    def random_policy(cell: CellModel, c: int) -> int:
         valid = np.flatnonzero(cell.valid_mask()[c])
         return int(rng.choice(valid))
 

@@ -27,8 +27,12 @@ import rerun as rr
 import rerun.blueprint as rrb
 import yaml
 
-from glasstwin.cell import PROCESSED, PROCESSING, UNPROCESSED, CellBatch
 from glasstwin.compiler import CompiledScene
+from glasstwin.errors import GlasstwinError
+from glasstwin.twin import rules
+from glasstwin.twin.events import LOST_EVENTS
+from glasstwin.twin.model import CellModel
+from glasstwin.twin.rules import PROCESSED, PROCESSING, UNPROCESSED
 
 TIMELINE = "sim_time"
 COLORS = {
@@ -54,7 +58,7 @@ def _rgba(rgba: np.ndarray) -> tuple[int, int, int, int]:
 
 
 class RerunRecorder:
-    """Record cell ``c`` of a :class:`CellBatch` to an ``.rrd`` file while it runs."""
+    """Record cell ``c`` of a :class:`CellModel` to an ``.rrd`` file while it runs."""
 
     def __init__(self, path: str | Path, scene: CompiledScene, policy: str, cell_index: int = 0, hz: float = 10.0):
         self.path = Path(path)
@@ -180,7 +184,12 @@ class RerunRecorder:
         return R.reshape(3, 3)[:, 2] * self.model.geom_size[g][1]
 
     # -- hooks -----------------------------------------------------------------------------------
-    def attach(self, cell: CellBatch) -> None:
+    def attach(self, cell: CellModel) -> None:
+        if cell.engine != "physics":
+            raise GlasstwinError(
+                f"--rrd: a recording shows the bodies' motion, which only the physics engine simulates "
+                f"(this run uses '{cell.engine}'); record with --engine physics"
+            )
         cell.trace = self.trace
         self.sample(float(cell.time[self.c]), cell.qpos[self.c].copy())
         self.on_step(cell)
@@ -216,7 +225,7 @@ class RerunRecorder:
             )
             self.samples[b] = ([], [], [])
 
-    def on_step(self, cell: CellBatch, reward: float = 0.0) -> None:
+    def on_step(self, cell: CellModel, reward: float = 0.0) -> None:
         """After each decision: new events, state colours and KPI scalars."""
         c, rec = self.c, self.rec
         t = float(cell.time[c])
@@ -235,6 +244,7 @@ class RerunRecorder:
                 rec.log(f"cell/status/{name}", rr.Boxes3D.from_fields(colors=[COLORS[colors[k]]]))
             self.chamber_color = colors
         glass = []
+        route_done = rules.route_done(cell, c)
         for g in range(cell.G):
             where = int(cell.glass_where[c, g])
             if where < 0:
@@ -242,8 +252,7 @@ class RerunRecorder:
             elif where < cell.K and states[where] in (PROCESSING, PROCESSED):
                 glass.append(STATE_NAMES[int(states[where])])
             else:
-                done = cell.glass_steps[c, g] >= cell.n_steps
-                glass.append("processed" if done else "unprocessed")
+                glass.append("processed" if route_done[g] else "unprocessed")
         if glass != self.glass_color:
             for g, body in enumerate(cell.scene.names.glass_bodies):
                 rec.log(f"cell/bodies/{body}/boxes", rr.Boxes3D.from_fields(colors=[COLORS[glass[g]]]))
@@ -252,7 +261,7 @@ class RerunRecorder:
         rec.log("kpi/delivered_per_h", rr.Scalars(3600.0 * delivered / t if t > 0 else 0.0))
         rec.log("kpi/reward", rr.Scalars(self.reward))
         rec.log("kpi/work_in_process", rr.Scalars(float(cell.inside_count()[c])))
-        rec.log("kpi/lost", rr.Scalars(float(cell.counters.broken[c] + cell.counters.dropped[c])))
+        rec.log("kpi/lost", rr.Scalars(float(cell.counters.lost()[c])))
 
     def close(self, summary: dict) -> None:
         """Write the summary (KPIs and every lost glass) and close the file."""
@@ -262,13 +271,13 @@ class RerunRecorder:
         self.rec.disconnect()
 
 
-def recording_summary(scene: CompiledScene, policy: str, cell: CellBatch, kpis: dict, bound_per_h: float | None) -> dict:
+def recording_summary(scene: CompiledScene, policy: str, cell: CellModel, kpis: dict, bound_per_h: float | None) -> dict:
     """What ``meta/summary`` holds: enough to review the run without the recipe or the twin."""
     c = 0
     lost = [
         {"t": e["t"], "glass": e["glass"], "cause": e["event"], "chamber": e.get("chamber"), "hand": e.get("hand")}
         for e in cell.events[c]
-        if e["event"] in ("broken", "dropped")
+        if e["event"] in LOST_EVENTS
     ]
     return {
         "format": "glasstwin-recording/1",

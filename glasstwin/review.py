@@ -12,6 +12,7 @@ from pathlib import Path
 
 from glasstwin.errors import GlasstwinError
 from glasstwin.kpis import kpis_from_events
+from glasstwin.twin.events import LOST_EVENTS
 
 
 def _texts(rb, column: str) -> list[str]:
@@ -57,7 +58,7 @@ def review(path: str | Path) -> dict:
         {"t": e["t"], "glass": e["glass"], "cause": e["event"], "chamber": e.get("chamber"), "hand": e.get("hand")}
         | ({"force_n": e["force_n"]} if "force_n" in e else {})
         for e in rec["events"]
-        if e["event"] in ("broken", "dropped")
+        if e["event"] in LOST_EVENTS
     ]
     return {
         "file": str(path),

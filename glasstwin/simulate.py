@@ -11,12 +11,13 @@ from __future__ import annotations
 from collections.abc import Callable
 from pathlib import Path
 
-from glasstwin.cell import CellBatch, StepResult
 from glasstwin.compiler import CompiledScene
 from glasstwin.kpis import kpis_from_events
 from glasstwin.policies import SCRIPTED, Policy, get_policy
+from glasstwin.twin import make_cell
+from glasstwin.twin.model import CellModel, StepResult
 
-StepHook = Callable[[CellBatch, StepResult], None]
+StepHook = Callable[[CellModel, StepResult], None]
 
 
 def run_policy(
@@ -28,11 +29,12 @@ def run_policy(
     progress: Callable[[float], None] | None = None,
     max_decisions: int | None = None,
     on_step: StepHook | None = None,
-    cell: CellBatch | None = None,
+    cell: CellModel | None = None,
+    engine: str = "physics",
 ) -> dict:
     """Run one cell for ``hours`` of simulated time; return its KPIs, event log and decision count."""
     if cell is None:
-        cell = CellBatch(scene, 1, nthread=1, skip_idle=skip_idle)
+        cell = make_cell(scene, 1, engine=engine, nthread=1, skip_idle=skip_idle)
         cell.reset(seed=seed)
     horizon_s = hours * 3600.0
     decisions = 0
@@ -52,6 +54,7 @@ def run_policy(
     k = kpis_from_events(cell.events[0], sim_s, [c.name for c in scene.recipe.chambers], cell.H)
     k["decisions"] = decisions
     k["fault"] = bool(cell.fault[0])
+    k["engine"] = cell.engine
     return {"kpis": k, "events": cell.events[0], "cell": cell}
 
 
@@ -65,10 +68,10 @@ def brain_policy(scene: CompiledScene, spec: str) -> tuple[Policy, list[str], st
     from glasstwin.observations import observation_size, observe
 
     brain = load_brain(spec)
-    probe = CellBatch(scene, 1, nthread=1, log_events=False)
+    probe = CellModel(scene, 1, log_events=False)
     warnings = brain.check(scene.recipe, observation_size(probe, brain.observation), probe.actions.n)
 
-    def policy(cell: CellBatch, c: int) -> int:
+    def policy(cell: CellModel, c: int) -> int:
         mask = cell.valid_mask()
         obs = observe(cell, brain.observation, mask)
         return int(brain.choose(obs[c : c + 1], mask[c : c + 1])[0])
@@ -91,10 +94,11 @@ def run_spec(
     seed: int = 0,
     progress: Callable[[float], None] | None = None,
     recorder=None,
+    engine: str = "physics",
 ) -> dict:
     """Run a named policy or a brain in one cell; optionally record it (a :class:`RerunRecorder`)."""
     policy, warnings = resolve_policy(scene, spec, seed)
-    cell = CellBatch(scene, 1, nthread=1)
+    cell = make_cell(scene, 1, engine=engine, nthread=1)
     cell.reset(seed=seed)
     hook = None
     if recorder is not None:

@@ -41,8 +41,10 @@ import yaml
 from pydantic import BaseModel
 
 from glasstwin.errors import GlasstwinError, RecipeError
+from glasstwin.io import atomic_write_text
 from glasstwin.loading import parse_recipe_text, parse_yaml_mapping
 from glasstwin.recipe import Chamber, Recipe
+from glasstwin.twin import check_engine
 
 KPIS = ("throughput_per_h", "fraction_of_bound", "delivered", "broken", "dropped", "slipped", "lost", "cycle_time_s")
 SWEEP_FORMAT = "glasstwin-sweep/1"
@@ -194,6 +196,7 @@ class SweepPlan:
     seeds: int
     points: list[dict]  # field -> value
     texts: list[str]  # recipe YAML per point
+    engine: str = "physics"
 
     def spec(self) -> dict:
         return {
@@ -204,10 +207,13 @@ class SweepPlan:
             "policy": self.policy,
             "hours": self.hours,
             "seeds": self.seeds,
+            "engine": self.engine,
         }
 
 
-def plan_sweep(recipe_path: str | Path, sets: list[str], policy: str, hours: float, seeds: int) -> SweepPlan:
+def plan_sweep(
+    recipe_path: str | Path, sets: list[str], policy: str, hours: float, seeds: int, engine: str = "physics"
+) -> SweepPlan:
     """Parse and validate every point before any runs; RecipeError names the field and value."""
     from glasstwin.loading import read_text_file
 
@@ -248,31 +254,24 @@ def plan_sweep(recipe_path: str | Path, sets: list[str], policy: str, hours: flo
         get_policy(policy)  # unknown names fail here, before any point runs
     elif not Path(policy).exists():
         raise GlasstwinError(f"--policy: brain not found: {policy}")
-    return SweepPlan(text, str(recipe_path), axes, policy, hours, seeds, points, texts)
+    check_engine(engine)
+    return SweepPlan(text, str(recipe_path), axes, policy, hours, seeds, points, texts, engine)
 
 
 # -- running ---------------------------------------------------------------------------------------
-def run_point(recipe_text: str, policy: str, hours: float, seed: int) -> dict:
+def run_point(recipe_text: str, policy: str, hours: float, seed: int, engine: str = "physics") -> dict:
     """One (point, seed) in a worker process: the twin with one cell on one thread."""
     from glasstwin.bound import compute_bound
     from glasstwin.compiler import compile_recipe
+    from glasstwin.kpis import against_bound
     from glasstwin.simulate import run_spec
 
     recipe, _ = parse_recipe_text(recipe_text, "point")
     scene = compile_recipe(recipe)
-    res = run_spec(scene, policy, hours, seed=seed)
-    k = res["kpis"]
-    b = compute_bound(scene)
-    k["bound_per_h"] = b["bound_per_h"]
-    k["fraction_of_bound"] = k["throughput_per_h"] / b["bound_per_h"] if b["bound_per_h"] > 0 else 0.0
+    res = run_spec(scene, policy, hours, seed=seed, engine=engine)
+    k = against_bound(res["kpis"], compute_bound(scene, engine=engine))
     k["warnings"] = res["warnings"]
     return {key: v for key, v in k.items() if key != "chamber_utilisation"}
-
-
-def _atomic_write(path: Path, text: str) -> None:
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(text, encoding="utf-8")
-    os.replace(tmp, path)
 
 
 def run_sweep(
@@ -296,7 +295,7 @@ def run_sweep(
             diff = [k for k in spec if old.get(k) != spec[k]]
             raise GlasstwinError(f"--out: {out} holds a different sweep (differs in: {', '.join(diff)}); choose another --out")
     else:
-        _atomic_write(spec_file, json.dumps(spec, indent=2))
+        atomic_write_text(spec_file, json.dumps(spec, indent=2))
     tasks = [(i, s) for i in range(len(plan.points)) for s in range(plan.seeds)]
     done = {t for t in tasks if (out / "points" / f"p{t[0]:04d}_s{t[1]}.json").exists()}
     todo = [t for t in tasks if t not in done]
@@ -309,12 +308,12 @@ def run_sweep(
     ran = 0
     if todo:
         with ProcessPoolExecutor(max_workers=workers, mp_context=get_context("spawn")) as pool:
-            futures = {pool.submit(run_point, plan.texts[i], plan.policy, plan.hours, s): (i, s) for i, s in todo}
+            futures = {pool.submit(run_point, plan.texts[i], plan.policy, plan.hours, s, plan.engine): (i, s) for i, s in todo}
             for fut in as_completed(futures):
                 i, s = futures[fut]
                 kpis = fut.result()
                 record = {"point": plan.points[i], "index": i, "seed": s, "kpis": kpis}
-                _atomic_write(out / "points" / f"p{i:04d}_s{s}.json", json.dumps(record, indent=2))
+                atomic_write_text(out / "points" / f"p{i:04d}_s{s}.json", json.dumps(record, indent=2))
                 n_done += 1
                 ran += 1
                 if progress:
@@ -371,7 +370,7 @@ def write_tables(plan: SweepPlan, rows: list[dict], out: Path) -> None:
     w.writeheader()
     for r in rows:
         w.writerow({c: (json.dumps(r[c]) if isinstance(r[c], list) else r[c]) for c in cols})
-    _atomic_write(out / "results.csv", buf.getvalue())
+    atomic_write_text(out / "results.csv", buf.getvalue())
     head = [*fields, "glass/h", "of bound", "delivered", "broken", "dropped", "slipped", "cycle s"]
     lines = [
         f"# Sweep of {plan.source}: policy {plan.policy}, {plan.hours:g} h x {plan.seeds} seed(s)",
@@ -400,7 +399,7 @@ def write_tables(plan: SweepPlan, rows: list[dict], out: Path) -> None:
         else "",
         "",
     ]
-    _atomic_write(out / "results.md", "\n".join(lines))
+    atomic_write_text(out / "results.md", "\n".join(lines))
 
 
 def plot_sweep(plan: SweepPlan, rows: list[dict], out: Path) -> list[str]:
@@ -463,5 +462,5 @@ def write_best(plan: SweepPlan, rows: list[dict], out: Path) -> Path | None:
         f"{b['bound_per_h']:.2f}), slipped {b['slipped_mean']:.1f}.",
     ]
     path = out / "best.yaml"
-    _atomic_write(path, "\n".join(header) + "\n" + text)
+    atomic_write_text(path, "\n".join(header) + "\n" + text)
     return path

@@ -4,11 +4,11 @@ import numpy as np
 import pytest
 
 from glasstwin.bound import compute_bound
-from glasstwin.cell import CellBatch
 from glasstwin.compiler import compile_recipe
 from glasstwin.loading import load_recipe, parse_recipe_text
 from glasstwin.policies import get_policy
 from glasstwin.simulate import run_policy
+from glasstwin.twin.engines.physics import PhysicsCell as CellBatch
 from tests.conftest import LAYOUTS, ROOT
 
 

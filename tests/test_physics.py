@@ -5,9 +5,9 @@ import math
 import numpy as np
 import pytest
 
-from glasstwin.cell import CellBatch
 from glasstwin.compiler import compile_recipe
 from glasstwin.loading import load_recipe, parse_recipe_text
+from glasstwin.twin.engines.physics import PhysicsCell as CellBatch
 from tests.conftest import ROOT
 
 BASIC = (
@@ -19,7 +19,7 @@ BASIC = (
 def _hold(cell: CellBatch, seconds: float) -> None:
     n = int(seconds / cell.dt)
     cell._run_plans(
-        {0: __import__("glasstwin.cell", fromlist=["_Plan"])._Plan(np.repeat(cell.target[0][None], n, 0))},
+        {0: __import__("glasstwin.twin.engines.physics", fromlist=["_Plan"])._Plan(np.repeat(cell.target[0][None], n, 0))},
         cell._new_terms(),
     )
 
@@ -30,7 +30,7 @@ def test_glass_settles_on_every_stage_and_hand(name):
     cell = CellBatch(scene, 1, nthread=1, skip_idle=False)
     for k in range(cell.K):
         if cell.chamber_glass[0, k] < 0:
-            cell._spawn(0, k)
+            cell.enter([0], k)
     cell.batch.forward()
     _hold(cell, 0.5)
     slots = np.flatnonzero(cell.glass_where[0] >= 0)

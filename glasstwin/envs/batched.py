@@ -17,9 +17,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from glasstwin.cell import CellBatch
 from glasstwin.compiler import CompiledScene
+from glasstwin.envs.episode import episode_end
 from glasstwin.observations import observation_size, observe
+from glasstwin.twin import make_cell
 
 
 class BatchedCells:
@@ -32,10 +33,13 @@ class BatchedCells:
         seed: int = 0,
         skip_idle: bool = True,
         random_start_decisions: int = 0,
+        engine: str = "physics",
+        log_events: bool = False,
     ) -> None:
         self.scene = scene
-        self.cell = CellBatch(scene, n_cells, nthread=nthread, skip_idle=skip_idle, log_events=True)
+        self.cell = make_cell(scene, n_cells, engine=engine, nthread=nthread, skip_idle=skip_idle, log_events=log_events)
         self.cell.reset(seed=seed)
+        self.engine = engine
         self.kind = scene.recipe.observation
         self.episode_s = episode_hours * 3600.0
         self.n = n_cells
@@ -49,9 +53,6 @@ class BatchedCells:
         self.start_lost = np.zeros(n_cells, dtype=np.int64)
         self._start_mid_run(np.arange(n_cells))
 
-    def _lost(self) -> np.ndarray:
-        return self.cell.counters.broken + self.cell.counters.dropped
-
     def _start_mid_run(self, ids: np.ndarray) -> None:
         """Play 0..N random valid actions in the freshly reset cells ``ids``; mark where their episodes start."""
         left = {int(c): int(self.rng.integers(0, self.random_start_decisions + 1)) for c in ids}
@@ -64,21 +65,22 @@ class BatchedCells:
         # A cell that diverged in the prefix stays faulted: its next step reports the termination.
         self.start_s[ids] = self.cell.time[ids]
         self.start_delivered[ids] = self.cell.counters.delivered[ids]
-        self.start_lost[ids] = self._lost()[ids]
+        self.start_lost[ids] = self.cell.lost()[ids]
 
     def observe(self) -> tuple[np.ndarray, np.ndarray]:
         mask = self.cell.valid_mask()
         return observe(self.cell, self.kind, mask), mask
 
     def step(self, actions: np.ndarray) -> dict[str, np.ndarray]:
+        lost_before = self.cell.lost()
         res = self.cell.step(np.asarray(actions, dtype=np.int64))
+        lost_now = self.cell.lost() - lost_before
         self.episode_steps += 1
-        terminated = res.fault.copy()
-        truncated = (self.cell.time - self.start_s >= self.episode_s) & ~terminated
+        terminated, truncated = episode_end(self.cell, self.episode_s, self.start_s)
         done = terminated | truncated
         finished = {
             "delivered": (self.cell.counters.delivered - self.start_delivered)[done],
-            "lost": (self._lost() - self.start_lost)[done],
+            "lost": (self.cell.lost() - self.start_lost)[done],
             "sim_s": (self.cell.time - self.start_s)[done],
         }
         if done.any():
@@ -96,5 +98,6 @@ class BatchedCells:
             "terminated": terminated,
             "truncated": truncated,
             "duration_s": res.duration_s,
+            "lost": lost_now,
             "finished": finished,
         }

@@ -5,8 +5,9 @@ accessors) and a :class:`GlassFlowTask` (``initialize_episode``, ``get_observati
 ``get_reward``), joined by ``control.Environment(..., legacy_step=False)``.
 
 A decision step is a macro action of variable length: ``Physics.step`` runs the pending action
-through the shared cell logic (N = 1 of :class:`~glasstwin.cell.CellBatch`) and then mirrors the
-cell's state into dm_control's ``MjData`` so that its renderer and named indexing show the truth.
+through the shared cell model on the physics engine (N = 1 of
+:class:`~glasstwin.twin.engines.physics.PhysicsCell`) and then mirrors the cell's state into
+dm_control's ``MjData`` so that its renderer and named indexing show the truth.
 The simulated seconds of each step are in ``task.last_duration_s``; its reward terms in
 ``task.last_terms`` (they sum to the reward).
 
@@ -24,21 +25,23 @@ from dm_control.rl import control
 from dm_control.suite import base
 from dm_env import specs
 
-from glasstwin.cell import CellBatch, StepResult
 from glasstwin.compiler import CompiledScene, compile_recipe
+from glasstwin.envs.episode import episode_end
 from glasstwin.observations import observation_size, observe
 from glasstwin.recipe import Recipe
+from glasstwin.twin.engines.physics import PhysicsCell
+from glasstwin.twin.model import StepResult
 
 
 class CellPhysics(dm_mujoco.Physics):
     """dm_control Physics whose ``step`` is one macro action of the shared cell logic."""
 
-    cell: CellBatch
+    cell: PhysicsCell
     pending_action: int | None = None
     last_result: StepResult | None = None
 
     def attach(self, scene: CompiledScene, skip_idle: bool = True) -> None:
-        self.cell = CellBatch(scene, 1, nthread=1, skip_idle=skip_idle)
+        self.cell = PhysicsCell(scene, 1, nthread=1, skip_idle=skip_idle)
         self.scene = scene
 
     def step(self, nstep: int = 1) -> None:  # noqa: ARG002 - a decision step is one macro action
@@ -125,9 +128,10 @@ class GlassFlowTask(base.Task):
         return float(physics.last_result.reward[0]) if physics.last_result is not None else 0.0
 
     def get_termination(self, physics: CellPhysics) -> float | None:
-        if physics.cell.fault[0]:
+        terminated, truncated = episode_end(physics.cell, self.episode_s)
+        if terminated[0]:
             return 0.0
-        if physics.cell.time[0] >= self.episode_s:
+        if truncated[0]:
             return 1.0
         return None
 

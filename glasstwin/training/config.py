@@ -23,6 +23,12 @@ class EnvConfig(_Strict):
     n_cells: int = Field(32, gt=0, description="Cells simulated side by side (one PPO environment each).")
     episode_hours: float = Field(0.25, gt=0, description="Simulated hours per episode; the end is a truncation.")
     nthread: int = Field(0, ge=0, description="Native threads for the physics (0: one per CPU core).")
+    engine: Literal["physics", "timed"] = Field(
+        "physics",
+        description="Engine of the training cells: 'physics' (contact physics, the truth) or 'timed' (each action "
+        "takes the duration measured on the physics engine; microseconds per decision, never loses glass). "
+        "Greedy evaluations run on runner.eval_engine.",
+    )
     masked: bool = Field(
         True,
         description="Give invalid actions zero probability. False is the paper's set-up: every action may "
@@ -86,6 +92,9 @@ class RunnerConfig(_Strict):
     eval_interval: int = Field(5, gt=0, description="Iterations between greedy evaluations.")
     eval_hours: float = Field(0.25, gt=0, description="Simulated hours per evaluation cell.")
     eval_cells: int = Field(2, gt=0, description="Cells per evaluation.")
+    eval_engine: Literal["physics", "timed"] = Field(
+        "physics", description="Engine of the greedy evaluations (and so of the best checkpoint's figures)."
+    )
     record_evals: bool = Field(
         False, description="Write a Rerun recording of each evaluation's first cell to recordings/iter_NNNN.rrd."
     )

@@ -15,22 +15,17 @@ from pathlib import Path
 import torch
 
 from glasstwin.brain import BRAIN_FORMAT, recipe_fingerprint
-from glasstwin.cell import CellBatch
 from glasstwin.compiler import CompiledScene
+from glasstwin.io import atomic_write, atomic_write_bytes
 from glasstwin.observations import observation_layout
 from glasstwin.training.model import BrainModule, MaskedMLPModel
-
-
-def _atomic_write_bytes(path: Path, data: bytes) -> None:
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_bytes(data)
-    os.replace(tmp, path)
+from glasstwin.twin.model import CellModel
 
 
 def export_brain(actor: MaskedMLPModel, scene: CompiledScene, observation: str, out_dir: Path, info: dict) -> dict:
     """Write brain.onnx, brain.pt (TorchScript) and brain.json into ``out_dir``; return the sidecar."""
     out_dir.mkdir(parents=True, exist_ok=True)
-    cell = CellBatch(scene, 1, nthread=1, log_events=False)
+    cell = CellModel(scene, 1, log_events=False)
     layout = observation_layout(cell, observation)
     obs_size = layout[-1]["start"] + layout[-1]["size"]
     n_actions = cell.actions.n
@@ -51,9 +46,7 @@ def export_brain(actor: MaskedMLPModel, scene: CompiledScene, observation: str, 
         )
         os.replace(tmp, out_dir / "brain.onnx")
         scripted = torch.jit.script(module)
-        tmp_pt = out_dir / "brain.pt.tmp"
-        scripted.save(str(tmp_pt))
-        os.replace(tmp_pt, out_dir / "brain.pt")
+        atomic_write(out_dir / "brain.pt", lambda p: scripted.save(str(p)))
     sidecar = {
         "format": BRAIN_FORMAT,
         "files": {"onnx": "brain.onnx", "torchscript": "brain.pt"},
@@ -71,5 +64,5 @@ def export_brain(actor: MaskedMLPModel, scene: CompiledScene, observation: str, 
         "recipe": recipe_fingerprint(scene.recipe),
         "trained": info,
     }
-    _atomic_write_bytes(out_dir / "brain.json", json.dumps(sidecar, indent=2).encode())
+    atomic_write_bytes(out_dir / "brain.json", json.dumps(sidecar, indent=2).encode())
     return sidecar

@@ -21,7 +21,6 @@ from __future__ import annotations
 import contextlib
 import io
 import json
-import os
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -35,6 +34,8 @@ from glasstwin.brain import recipe_fingerprint
 from glasstwin.compiler import CompiledScene, compile_recipe
 from glasstwin.errors import GlasstwinError
 from glasstwin.evaluate import run_chooser
+from glasstwin.io import atomic_write, atomic_write_text
+from glasstwin.kpis import against_bound, fraction_of_bound
 from glasstwin.loading import load_recipe
 from glasstwin.training.config import TrainConfig, load_train_config, rsl_rl_config
 from glasstwin.training.export import export_brain
@@ -42,21 +43,13 @@ from glasstwin.training.imitation import clone, collect_demonstrations
 from glasstwin.training.model import MASK_GROUP
 from glasstwin.training.ppo import SemiMarkovPPO
 from glasstwin.training.vecenv import CellVecEnv
+from glasstwin.twin import check_engine
 
 CHECKPOINT_FORMAT = "glasstwin-checkpoint/1"
 
 
 def atomic_torch_save(obj: dict, path: Path) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.name + ".tmp")
-    torch.save(obj, tmp)
-    os.replace(tmp, path)
-
-
-def _atomic_text(path: Path, text: str) -> None:
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(text, encoding="utf-8")
-    os.replace(tmp, path)
+    atomic_write(path, lambda tmp: torch.save(obj, tmp))
 
 
 def torch_chooser(actor) -> Callable[[np.ndarray, np.ndarray], np.ndarray]:
@@ -85,6 +78,7 @@ class Trainer:
         seed: int = 0,
         resume: bool = False,
         n_cells: int | None = None,
+        engine: str | None = None,
     ) -> None:
         self.out = Path(out_dir)
         self.ckpt_dir = self.out / "checkpoints"
@@ -110,6 +104,8 @@ class Trainer:
             seed = int(ck["seed"])
         if n_cells is not None:
             self.cfg.env.n_cells = n_cells
+        if engine is not None:  # e.g. continue on physics a run that trained on the timed engine
+            self.cfg.env.engine = check_engine(engine)
         self.seed = seed
         if self.cfg.env.observation is not None:
             self.recipe = self.recipe.model_copy(update={"observation": self.cfg.env.observation})
@@ -123,6 +119,7 @@ class Trainer:
             self.cfg.env.nthread,
             seed,
             random_start_decisions=self.cfg.env.random_start_decisions,
+            engine=self.cfg.env.engine,
         )
         self.fingerprint = {
             **{k: v for k, v in recipe_fingerprint(self.recipe).items() if k != "recipe"},
@@ -146,8 +143,8 @@ class Trainer:
             self._restore(ck)
         else:
             self.out.mkdir(parents=True, exist_ok=True)
-            _atomic_text(self.out / "config.yaml", yaml.safe_dump(self.cfg.model_dump(), sort_keys=False))
-            _atomic_text(self.out / "recipe.yaml", yaml.safe_dump(self.recipe.model_dump(mode="json"), sort_keys=False))
+            atomic_write_text(self.out / "config.yaml", yaml.safe_dump(self.cfg.model_dump(), sort_keys=False))
+            atomic_write_text(self.out / "recipe.yaml", yaml.safe_dump(self.recipe.model_dump(mode="json"), sort_keys=False))
         from torch.utils.tensorboard import SummaryWriter
 
         self.writer = SummaryWriter(str(self.out / "tb"), purge_step=self.iteration if resume else None)
@@ -218,22 +215,24 @@ class Trainer:
             seed=self.seed + 1000,
             observation=self.observation,
             recorder=recorder,
+            engine=r.eval_engine,
         )
         self.alg.train_mode()
         m = res["mean"]
         if recorder is not None:
             from glasstwin.recording import recording_summary
 
-            k0 = dict(res["per_cell"][0], fraction_of_bound=res["per_cell"][0]["throughput_per_h"] / self.bound["bound_per_h"])
+            k0 = against_bound(dict(res["per_cell"][0]), self.bound)
             recorder.close(recording_summary(self.scene, recorder.policy, res["cell"], k0, self.bound["bound_per_h"]))
         return {
             "iteration": self.iteration,
             "sim_hours_trained": self.env.sim_s_total / 3600.0,
             "wall_s": self.wall_s,
             "throughput_per_h": m["throughput_per_h"],
-            "fraction_of_bound": m["throughput_per_h"] / self.bound["bound_per_h"],
+            "fraction_of_bound": fraction_of_bound(m["throughput_per_h"], self.bound["bound_per_h"]),
             "lost": m["lost"],
             "invalid_actions": m["invalid_actions"],
+            "engine": r.eval_engine,
         }
 
     def _record_eval(self, ev: dict) -> None:
@@ -244,7 +243,7 @@ class Trainer:
         if better:
             self.best = ev
             self.save("best.pt")
-        _atomic_text(self.out / "history.json", json.dumps(self.history, indent=2))
+        atomic_write_text(self.out / "history.json", json.dumps(self.history, indent=2))
 
     # -- the loop --------------------------------------------------------------------------------
     def warm_start(self, report: Callable[[dict], None] | None = None) -> None:
@@ -294,7 +293,7 @@ class Trainer:
                     obs, rew, dones, extras = self.env.step(actions)
                     self.alg.process_env_step(obs, rew, dones, extras)
                     rewards.append(float(rew.mean()))
-                    lost += int((extras["terms"]["broken"] < 0).sum() + (extras["terms"]["dropped"] < 0).sum())
+                    lost += int(extras["lost"].sum())
                     log = extras["log"]
                     if log:
                         ep_delivered.append(log["/episode/delivered_per_h"])
@@ -367,7 +366,7 @@ class Trainer:
             "imitation": self.imitation,
             "brain": str(self.out / sidecar["files"]["onnx"]),
         }
-        _atomic_text(self.out / "summary.json", json.dumps(summary, indent=2))
+        atomic_write_text(self.out / "summary.json", json.dumps(summary, indent=2))
         self.writer.close()
         return summary
 

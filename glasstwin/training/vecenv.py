@@ -29,6 +29,7 @@ class CellVecEnv(VecEnv):
         seed: int = 0,
         device: str = "cpu",
         random_start_decisions: int = 0,
+        engine: str = "physics",
     ) -> None:
         self.cells = BatchedCells(
             scene,
@@ -37,15 +38,17 @@ class CellVecEnv(VecEnv):
             nthread=nthread,
             seed=seed,
             random_start_decisions=random_start_decisions,
+            engine=engine,
         )
         self.num_envs = n_cells
         self.num_actions = 1
         self.n_choices = self.cells.n_actions
         self.obs_size = self.cells.obs_size
         self.device = device
-        self.cfg = {"recipe": scene.recipe.name, "n_cells": n_cells, "episode_hours": episode_hours}
-        # Episodes end on simulated time, not on a decision count; this is an upper bound for rsl-rl.
-        self.max_episode_length = int(episode_hours * 3600.0 / 0.005)
+        self.cfg = {"recipe": scene.recipe.name, "n_cells": n_cells, "episode_hours": episode_hours, "engine": engine}
+        # Episodes end on simulated time, not on a decision count; this is an upper bound for rsl-rl
+        # (every decision lasts at least one physics substep).
+        self.max_episode_length = int(episode_hours * 3600.0 / self.cells.cell.dt)
         self.episode_length_buf = torch.zeros(n_cells, dtype=torch.long)
         self.sim_s_total = 0.0
         self.decisions_total = 0
@@ -79,6 +82,7 @@ class CellVecEnv(VecEnv):
         extras = {
             "time_outs": torch.from_numpy(out["truncated"].astype(np.float32)),
             "duration_s": torch.from_numpy(out["duration_s"].astype(np.float32)),
+            "lost": out["lost"],
             "log": log,
             "finished": fin,
             "terms": out["terms"],

@@ -1,0 +1,54 @@
+"""The cell: one model of the rules (:mod:`.model`, :mod:`.rules`, :mod:`.events`) over two engines.
+
+``make_cell(scene, n, engine="physics")`` gives N cells on contact physics (the default and the truth);
+``engine="timed"`` gives the same model with each action timed by a calibration measured on the
+physics engine (microseconds per decision, no glass ever lost).
+"""
+
+from __future__ import annotations
+
+from glasstwin.compiler import CompiledScene
+from glasstwin.errors import GlasstwinError
+from glasstwin.twin.actions import ActionSpace
+from glasstwin.twin.model import CellModel, StepResult
+from glasstwin.twin.rules import EMPTY, PROCESSED, PROCESSING, UNPROCESSED
+
+ENGINES = ("physics", "timed")
+
+__all__ = [
+    "ENGINES",
+    "EMPTY",
+    "PROCESSED",
+    "PROCESSING",
+    "UNPROCESSED",
+    "ActionSpace",
+    "CellModel",
+    "StepResult",
+    "check_engine",
+    "make_cell",
+]
+
+
+def check_engine(engine: str) -> str:
+    if engine not in ENGINES:
+        raise GlasstwinError(f"engine: unknown engine '{engine}'; choose one of: {', '.join(ENGINES)}")
+    return engine
+
+
+def make_cell(
+    scene: CompiledScene,
+    n_cells: int = 1,
+    engine: str = "physics",
+    nthread: int = 0,
+    skip_idle: bool = True,
+    log_events: bool = True,
+) -> CellModel:
+    """N cells of the scene's recipe on the named engine (``physics`` or ``timed``)."""
+    check_engine(engine)
+    if engine == "timed":
+        from glasstwin.twin.engines.timed import TimedCell
+
+        return TimedCell(scene, n_cells, log_events=log_events)
+    from glasstwin.twin.engines.physics import PhysicsCell
+
+    return PhysicsCell(scene, n_cells, nthread=nthread, skip_idle=skip_idle, log_events=log_events)

@@ -1,0 +1,281 @@
+"""The timed engine's calibration: how long each macro action takes, measured on the physics engine.
+
+An action's duration depends only on the motion state it starts from, which a :class:`MotionKey`
+names: for a rotate the stations it turns between, the hand in front and whether a glass is on
+board; for a get or a put the station, the hand, the hand in front and where the lifts stand. The
+table holds, per key, the duration the physics engine measured for it while running the scripted
+dispatchers and a random one on the recipe; keys no run met keep the duration the physics engine's
+motion planner gives them (``planned_s``), and the timed engine counts each use of one. A put ends
+when its glass rests on the stage: if the physics showed a glass still settling after a put, the
+mean delay is added to that station's puts.
+
+Tables are cached by the recipe's content hash under ``$GLASSTWIN_CACHE`` (default
+``~/.cache/glasstwin``), so each recipe is measured once.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+from dataclasses import dataclass
+from pathlib import Path
+
+import mujoco
+import numpy as np
+
+from glasstwin.compiler import CompiledScene
+from glasstwin.io import atomic_write_text
+from glasstwin.motion import plan_controls
+from glasstwin.twin.actions import GET, PUT, ROTATE, WAIT
+from glasstwin.twin.model import CellModel
+
+CALIBRATION_FORMAT = "glasstwin-calibration/1"
+DEFAULT_HOURS_PER_RUN = 0.25
+DEFAULT_RANDOM_SEEDS = (1, 2, 3)
+
+
+@dataclass(frozen=True)
+class MotionKey:
+    """Flat indices of the motion states of a cell with K stations, H hands and L lift values."""
+
+    K: int
+    H: int
+    L: int
+
+    @property
+    def n_rotate(self) -> int:
+        return self.K * self.K * self.H * 2
+
+    @property
+    def n_lift(self) -> int:
+        return self.L**self.H
+
+    @property
+    def size(self) -> int:
+        return self.n_rotate + 2 * self.K * self.H * self.H * self.n_lift
+
+    def rotate(self, src, dst, front, loaded):
+        return ((np.asarray(src) * self.K + dst) * self.H + front) * 2 + np.asarray(loaded, dtype=np.int64)
+
+    def hand(self, is_put, station, hand, front, lift):
+        return (
+            self.n_rotate
+            + (((np.asarray(is_put, dtype=np.int64) * self.K + station) * self.H + hand) * self.H + front) * self.n_lift
+            + lift
+        )
+
+    def decode(self, key: int) -> tuple[int, int, int, int, tuple[int, ...]]:
+        """(kind, station-or-source, destination-or-hand, front, loaded-or-lift codes) of a flat key."""
+        if key < self.n_rotate:
+            rest, loaded = divmod(key, 2)
+            rest, front = divmod(rest, self.H)
+            src, dst = divmod(rest, self.K)
+            return ROTATE, src, dst, front, (loaded,)
+        rest, lift = divmod(key - self.n_rotate, self.n_lift)
+        rest, front = divmod(rest, self.H)
+        rest, hand = divmod(rest, self.H)
+        is_put, station = divmod(rest, self.K)
+        codes = tuple((lift // self.L**h) % self.L for h in range(self.H))
+        return (PUT if is_put else GET), station, hand, front, codes
+
+
+def motion_key_space(cell: CellModel) -> MotionKey:
+    return MotionKey(cell.K, cell.H, len(cell.lift_values_m))
+
+
+def motion_keys(cell: CellModel, ids: np.ndarray, kind: np.ndarray, arg: np.ndarray) -> np.ndarray:
+    """The flat motion key of each cell's action (-1 for waits)."""
+    space = motion_key_space(cell)
+    ids = np.asarray(ids, dtype=np.int64)
+    st, fr = cell.station[ids], cell.front[ids]
+    loaded = (cell.hand_glass[ids] >= 0).any(axis=1)
+    lift = (cell.lift_code[ids] * (space.L ** np.arange(cell.H))[None, :]).sum(axis=1)
+    rot = space.rotate(st, np.where(kind == ROTATE, arg, 0), fr, loaded)
+    hand = space.hand(kind == PUT, st, np.maximum(arg, 0), fr, lift)
+    return np.where(kind == ROTATE, rot, np.where(kind == WAIT, -1, hand))
+
+
+def planned_durations(scene: CompiledScene) -> np.ndarray:
+    """Every key's duration as the physics engine's motion planner lays it out (no physics)."""
+    from glasstwin.twin.engines.physics import actuators_of, plan_segments
+
+    cell = CellModel(scene, 1, log_events=False)
+    act = actuators_of(scene)
+    space = motion_key_space(cell)
+    dt = cell.dt
+    out = np.zeros(space.size)
+    for key in range(space.size):
+        kind, a, b, front, extra = space.decode(key)
+        station = a
+        target = np.zeros(scene.model.nu)
+        target[act.theta] = float(cell.station_heading_rad(np.array([station]), np.array([front]))[0])
+        if act.travel is not None:
+            target[act.travel] = cell.geo.stations[station].track_m
+        codes = extra if kind != ROTATE else tuple(cell.lift_level_code[h, 0] for h in range(cell.H))
+        for h in range(cell.H):
+            target[act.lift[h]] = cell.lift_values_m[codes[h]]
+        if kind == ROTATE and a == b:
+            continue
+        segs = plan_segments(cell, act, target.copy(), station, front, kind, b)
+        out[key] = len(plan_controls(target, segs, dt)) * dt
+    return out
+
+
+def recipe_hash(scene: CompiledScene) -> str:
+    """Content hash of everything a duration depends on: the recipe, the compiled scene, the MuJoCo version."""
+    h = hashlib.sha256()
+    h.update(CALIBRATION_FORMAT.encode())
+    h.update(mujoco.__version__.encode())
+    h.update(scene.recipe.model_dump_json().encode())
+    h.update(scene.xml.encode())
+    return h.hexdigest()[:20]
+
+
+@dataclass
+class Calibration:
+    """Measured durations per motion key, with the planner's where nothing was measured."""
+
+    recipe: str
+    recipe_hash: str
+    measured_s: np.ndarray  # NaN where no physics run met the key
+    planned_s: np.ndarray
+    samples: np.ndarray
+    spread_s: np.ndarray  # max - min of the measurements per key
+    settle_delay_s: np.ndarray  # (K,) mean time from a put's end to its glass resting, added to puts
+    physics_hours: float
+    policies: list[str]
+
+    @property
+    def duration_s(self) -> np.ndarray:
+        return np.where(np.isnan(self.measured_s), self.planned_s, self.measured_s)
+
+    def coverage(self) -> dict:
+        reach = self.planned_s > 0
+        seen = ~np.isnan(self.measured_s) & reach
+        return {
+            "keys": int(reach.sum()),
+            "measured": int(seen.sum()),
+            "max_spread_s": float(np.nanmax(self.spread_s, initial=0.0)),
+        }
+
+    def to_json(self) -> str:
+        nan = lambda a: [None if np.isnan(x) else float(x) for x in a]  # noqa: E731
+        return json.dumps(
+            {
+                "format": CALIBRATION_FORMAT,
+                "recipe": self.recipe,
+                "recipe_hash": self.recipe_hash,
+                "measured_s": nan(self.measured_s),
+                "planned_s": self.planned_s.tolist(),
+                "samples": self.samples.tolist(),
+                "spread_s": nan(self.spread_s),
+                "settle_delay_s": self.settle_delay_s.tolist(),
+                "physics_hours": self.physics_hours,
+                "policies": self.policies,
+            }
+        )
+
+    @classmethod
+    def from_json(cls, text: str) -> Calibration:
+        d = json.loads(text)
+        if d.get("format") != CALIBRATION_FORMAT:
+            raise ValueError(f"not a {CALIBRATION_FORMAT} file")
+        arr = lambda k: np.array([np.nan if x is None else x for x in d[k]], dtype=float)  # noqa: E731
+        return cls(
+            d["recipe"],
+            d["recipe_hash"],
+            arr("measured_s"),
+            arr("planned_s"),
+            np.array(d["samples"], dtype=np.int64),
+            arr("spread_s"),
+            arr("settle_delay_s"),
+            float(d["physics_hours"]),
+            list(d["policies"]),
+        )
+
+
+def _settle_delays(events: list[dict], chamber_names: list[str]) -> dict[str, list[float]]:
+    """Per station, the time from each put's end to its glass coming to rest (process start or count)."""
+    out: dict[str, list[float]] = {n: [] for n in chamber_names}
+    open_puts: dict[int, dict] = {}
+    for e in events:
+        if e["event"] == "put_end":
+            open_puts[e["glass"]] = e
+        elif e["event"] in ("process_start", "delivered", "unprocessed") and e["glass"] in open_puts:
+            put = open_puts.pop(e["glass"])
+            out[put["chamber"]].append(e["t"] - put["t"])
+    return out
+
+
+def measure_calibration(
+    scene: CompiledScene, hours_per_run: float = DEFAULT_HOURS_PER_RUN, random_seeds: tuple[int, ...] = DEFAULT_RANDOM_SEEDS
+) -> Calibration:
+    """Run the scripted dispatchers and random ones side by side on the physics engine; time every action."""
+    from glasstwin.policies import SCRIPTED, make_random
+    from glasstwin.twin.engines.physics import PhysicsCell
+
+    policies = [(name, SCRIPTED[name]) for name in SCRIPTED] + [(f"random:{s}", make_random(s)) for s in random_seeds]
+    n = len(policies)
+    cell = PhysicsCell(scene, n, nthread=0)
+    cell.reset(seed=0)
+    space = motion_key_space(cell)
+    total = np.zeros(space.size)
+    count = np.zeros(space.size, dtype=np.int64)
+    lo = np.full(space.size, np.inf)
+    hi = np.full(space.size, -np.inf)
+    horizon = hours_per_run * 3600.0
+    while True:
+        ids = np.flatnonzero((cell.time < horizon) & ~cell.fault)
+        if len(ids) == 0:
+            break
+        actions = np.array([policies[c][1](cell, int(c)) for c in ids])
+        kind, arg = cell.actions.decode_many(actions)
+        valid = cell.valid_mask()[ids, actions]
+        keys = motion_keys(cell, ids, kind, arg)
+        res = cell.step(actions, ids=ids)
+        # Only actions that ran whole: valid motions in cells that did not lose glass or diverge on the way.
+        ok = valid & (keys >= 0) & ~res.fault[ids] & (res.terms["broken"][ids] == 0) & (res.terms["dropped"][ids] == 0)
+        d = res.duration_s[ids]
+        np.add.at(total, keys[ok], d[ok])
+        np.add.at(count, keys[ok], 1)
+        np.minimum.at(lo, keys[ok], d[ok])
+        np.maximum.at(hi, keys[ok], d[ok])
+    measured = np.where(count > 0, total / np.maximum(count, 1), np.nan)
+    spread = np.where(count > 0, hi - lo, np.nan)
+    delays = np.zeros(cell.K)
+    for c in range(n):
+        for name, ds in _settle_delays(cell.events[c], cell.chamber_names).items():
+            if ds:
+                k = cell.chamber_names.index(name)
+                delays[k] = max(delays[k], float(np.mean(ds)))
+    return Calibration(
+        recipe=scene.recipe.name,
+        recipe_hash=recipe_hash(scene),
+        measured_s=measured,
+        planned_s=planned_durations(scene),
+        samples=count,
+        spread_s=spread,
+        settle_delay_s=delays,
+        physics_hours=float(cell.time.sum() / 3600.0),
+        policies=[p for p, _ in policies],
+    )
+
+
+def cache_dir() -> Path:
+    return Path(os.environ.get("GLASSTWIN_CACHE", Path.home() / ".cache" / "glasstwin")) / "calibration"
+
+
+def load_or_measure(scene: CompiledScene, progress=None) -> Calibration:
+    """The recipe's calibration from the cache, measured (and cached) the first time."""
+    path = cache_dir() / f"{recipe_hash(scene)}.json"
+    if path.exists():
+        try:
+            return Calibration.from_json(path.read_text(encoding="utf-8"))
+        except (ValueError, KeyError, json.JSONDecodeError):
+            pass  # a stale or damaged cache entry is measured again
+    if progress is not None:
+        progress(f"calibrating the timed engine on the physics engine (once per recipe, cached in {path.parent})")
+    cal = measure_calibration(scene)
+    atomic_write_text(path, cal.to_json())
+    return cal

@@ -1,0 +1,1 @@
+"""The engines that carry out a cell's macro actions: ``physics`` (contact physics) and ``timed``."""

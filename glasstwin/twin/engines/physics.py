@@ -1,0 +1,402 @@
+"""The physics engine: N cells of one recipe on ``mujoco.batch``, contact physics and loss detection.
+
+Each cell's macro action becomes acceleration-limited joint profiles (position-actuator controls
+sampled per substep, :mod:`glasstwin.motion`) and the cells are stepped together in chunks, each
+cell until its own action ends, so cells never idle inside each other's actions. Between chunks
+the model's rules run (arrivals, process ends, settling) and the physics is read from every
+substep's records:
+
+* a contact force above ``glass.break_force_n`` breaks a glass,
+* a glass that falls below every support is dropped,
+* a glass sliding on a hand faster than ``SLIP_SPEED_M_S`` has slipped,
+* divergence: MuJoCo's warning counters stop the cell; it reports a ``divergence`` and ends.
+
+Waits advance to the next event; once everything rests the clocks advance without physics.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import mujoco
+import mujoco.batch
+import numpy as np
+
+from glasstwin.compiler import CompiledScene, park_position
+from glasstwin.motion import Segment, plan_controls, shortest_angle
+from glasstwin.twin.actions import GET, PUT, ROTATE, WAIT
+from glasstwin.twin.model import EPS_S, CellModel
+
+SLIP_SPEED_M_S = 0.05  # relative glass-on-hand speed that counts as slipping (friction creep is ~5 mm/s)
+DROP_DEPTH_M = 0.15  # a glass this far below the stage height has left every support
+SETTLE_SPEED_M_S = 0.02
+MAX_CHUNK_S = 0.5
+REST_SPEED = 2e-3
+WAIT_SETTLE_S = 0.5
+
+WARNING_NAMES = [w for w in mujoco.mjtWarning.__members__ if w != "mjNWARNING"]
+
+
+@dataclass
+class _Plan:
+    controls: np.ndarray
+    done_step: int = 0
+    action: tuple[int, int] | None = None  # (kind, arg) to finish when the controls have run
+
+
+@dataclass
+class Actuators:
+    """Actuator indices of the robot's joints and the recipe's speed limits (SI units)."""
+
+    theta: int
+    travel: int | None
+    lift: list[int]
+    extend: list[int]
+    limits: dict[str, tuple[float, float]] = field(default_factory=dict)  # joint kind -> (v_max, a_max)
+
+
+def plan_segments(
+    cell: CellModel, act: Actuators, target: np.ndarray, station: int, front: int, kind: int, arg: int
+) -> list[Segment]:
+    """The motion of one macro action, planned from the commanded ``target`` (updated in place).
+
+    A rotate turns the turret (and moves the track) to put the front hand before a station; a get
+    lowers the lift(s), extends, lifts and retracts; a put the reverse. Each segment is planned from
+    where the previous one ends, not from where the hand is now: a get that starts with the hand
+    already high (its glass lost on the way) must still lift.
+    """
+    geo = cell.geo
+    segs: list[Segment] = []
+
+    def turn(k: int, hand: int) -> None:
+        st = geo.stations[k]
+        cur = target[act.theta]
+        goal = cur + shortest_angle(st.heading_rad - geo.hand_yaw_rad[hand] - cur)
+        seg = Segment()
+        if abs(goal - cur) > 1e-9:
+            seg.move(act.theta, goal, *act.limits["rotation"])
+            target[act.theta] = goal
+        if act.travel is not None and abs(target[act.travel] - st.track_m) > 1e-9:
+            seg.move(act.travel, st.track_m, *act.limits["travel"])
+            target[act.travel] = st.track_m
+        if seg.moves:
+            segs.append(seg)
+
+    def lift(hand: int, level: str) -> None:
+        value = geo.lift_target_m(hand, level)
+        seg = Segment()
+        for h in range(cell.H) if cell.stacked else [hand]:
+            if abs(target[act.lift[h]] - value) > 1e-9:
+                seg.move(act.lift[h], value, *act.limits["lift"])
+                target[act.lift[h]] = value
+        if seg.moves:
+            segs.append(seg)
+
+    def extend(hand: int, value: float) -> None:
+        segs.append(Segment().move(act.extend[hand], value, *act.limits["extension"]))
+        target[act.extend[hand]] = value
+
+    if kind == ROTATE:
+        turn(arg, front)
+    elif kind in (GET, PUT):
+        h = arg
+        if cell.opposed and front != h:
+            turn(station, h)
+        first, second = ("low", "high") if kind == GET else ("high", "low")
+        lift(h, first)
+        extend(h, geo.stations[station].stroke_m)
+        lift(h, second)
+        extend(h, 0.0)
+    return segs
+
+
+def home_target(cell: CellModel, act: Actuators, nu: int) -> np.ndarray:
+    """The commanded pose at an episode start: facing the loader with hand 0, lifts low, hands retracted."""
+    target = np.zeros(nu)
+    st = cell.geo.stations[cell.loader]
+    target[act.theta] = st.heading_rad - cell.geo.hand_yaw_rad[0]
+    if act.travel is not None:
+        target[act.travel] = st.track_m
+    for h in range(cell.H):
+        target[act.lift[h]] = cell.geo.lift_target_m(0 if cell.stacked else h, "low")
+    return target
+
+
+def actuators_of(scene: CompiledScene) -> Actuators:
+    m, rb, H = scene.model, scene.recipe.robot, scene.recipe.robot.arms
+    act = {m.actuator(i).name: i for i in range(m.nu)}
+    return Actuators(
+        theta=act["theta"],
+        travel=act.get("travel"),
+        lift=[act[f"hand{h}_lift"] for h in range(H)],
+        extend=[act[f"hand{h}_extend"] for h in range(H)],
+        limits={
+            "rotation": (math.radians(rb.rotation_speed_dps), math.radians(rb.rotation_accel_effective_dps2)),
+            "extension": (rb.extension_speed_mm_s * 1e-3, rb.extension_accel_mm_s2 * 1e-3),
+            "lift": (rb.lift_speed_mm_s * 1e-3, rb.lift_accel_mm_s2 * 1e-3),
+            "travel": (rb.travel_speed_mm_s * 1e-3, rb.travel_accel_mm_s2 * 1e-3),
+        },
+    )
+
+
+class PhysicsCell(CellModel):
+    """N cells of one recipe in contact physics, stepped together in native threads."""
+
+    engine = "physics"
+
+    def __init__(
+        self, scene: CompiledScene, n_cells: int = 1, nthread: int = 0, skip_idle: bool = True, log_events: bool = True
+    ) -> None:
+        super().__init__(scene, n_cells, log_events)
+        self.model = m = scene.model
+        self.skip_idle = skip_idle
+        self.batch = mujoco.batch.Batch(m, n_cells, nthread=nthread, persistent=True)
+        self.act = actuators_of(scene)
+        jq = lambda name: int(m.jnt_qposadr[m.joint(name).id])  # noqa: E731
+        jv = lambda name: int(m.jnt_dofadr[m.joint(name).id])  # noqa: E731
+        has_travel = self.act.travel is not None
+        self.q_theta, self.v_theta = jq("theta"), jv("theta")
+        self.q_travel = jq("travel") if has_travel else None
+        self.v_travel = jv("travel") if has_travel else None
+        self.q_ext = [jq(f"hand{h}_extend") for h in range(self.H)]
+        self.v_ext = [jv(f"hand{h}_extend") for h in range(self.H)]
+        self.q_lift = [jq(f"hand{h}_lift") for h in range(self.H)]
+        self.glass_body = np.array([m.body(b).id for b in scene.names.glass_bodies])
+        self.glass_qadr = np.array([jq(f"glass{g}_joint") for g in range(self.G)])
+        self.glass_vadr = np.array([jv(f"glass{g}_joint") for g in range(self.G)])
+        self.robot_dofs = np.array([jv(j) for j in scene.names.joints])
+        self.contact_adr = np.array([int(m.sensor(s).adr[0]) for s in scene.names.contact_sensors])  # found, normal, ...
+        self.chamber_sensor_adr = np.array([int(m.sensor(s).adr[0]) for s in scene.names.chamber_sensors])
+        self.hand_sensor_adr = np.array([int(m.sensor(s).adr[0]) for s in scene.names.hand_sensors])
+        self.park = np.array([park_position(self.geo, g) for g in range(self.G)])
+        self.break_force = self.recipe.glass.break_force_n
+        lowest_hand = min(self.geo.hand_base_z_m) + self.geo.lift_range_m[0]
+        self.drop_z = min(self.geo.stage_z_m, lowest_hand) - DROP_DEPTH_M
+        self.rest_z = self.geo.stage_z_m + self.geo.glass_t_m / 2  # a glass resting on a stage's pins
+        # Live views of the batch's state.
+        self.qpos = self.batch.bind("qpos")
+        self.qvel = self.batch.bind("qvel")
+        self.ctrl = self.batch.bind("ctrl")
+        self.time = self.batch.bind("time")
+        self.gravcomp = self.batch.expand("body_gravcomp")
+        self.target = np.zeros((n_cells, m.nu))  # the commanded pose at the end of each cell's last plan
+        # Optional observer of every substep: trace(cell_index, times_s, qpos) (the Rerun recorder).
+        self.trace: Callable[[int, np.ndarray, np.ndarray], None] | None = None
+        self.reset()
+
+    # ------------------------------------------------------------------------------------------
+    # Engine hooks
+    # ------------------------------------------------------------------------------------------
+    def heading_rad(self) -> np.ndarray:
+        return self.qpos[:, self.q_theta].copy()
+
+    def _reset_engine(self, ids: np.ndarray) -> None:
+        self.batch.reset(ids)
+        home = home_target(self, self.act, self.model.nu)
+        for c in ids:
+            self.target[c] = home
+            q = self.qpos[c]
+            q[self.q_theta] = home[self.act.theta]
+            if self.q_travel is not None:
+                q[self.q_travel] = home[self.act.travel]
+            for h in range(self.H):
+                q[self.q_lift[h]] = home[self.act.lift[h]]
+            self.ctrl[c] = home
+            self._park_glass(np.array([c]), np.arange(self.G))
+        self.batch.forward(ids)
+
+    def _place_glass(self, ids: np.ndarray, slots: np.ndarray, k: int) -> None:
+        st = self.geo.stations[k]
+        yaw = st.heading_rad
+        for c, g in zip(ids, slots, strict=True):
+            a = self.glass_qadr[g]
+            self.qpos[c, a : a + 3] = (st.x_m, st.y_m, self.rest_z + 2e-4)
+            self.qpos[c, a + 3 : a + 7] = (math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2))
+            self.qvel[c, self.glass_vadr[g] : self.glass_vadr[g] + 6] = 0.0
+            self.gravcomp[c, self.glass_body[g]] = 0.0
+        self.batch.forward(np.asarray(ids, dtype=np.int64))
+
+    def _park_glass(self, ids: np.ndarray, slots: np.ndarray) -> None:
+        for c in ids:
+            for g in slots:
+                a = self.glass_qadr[g]
+                self.qpos[c, a : a + 3] = self.park[g]
+                self.qpos[c, a + 3 : a + 7] = (1.0, 0.0, 0.0, 0.0)
+                v = self.glass_vadr[g]
+                self.qvel[c, v : v + 6] = 0.0
+                self.gravcomp[c, self.glass_body[g]] = 1.0
+
+    def place_robot(self, c: int, station: int) -> None:
+        super().place_robot(c, station)
+        self.target[c, self.act.theta] = float(self.station_heading_rad(np.array([station]), self.front[c : c + 1])[0])
+        if self.act.travel is not None:
+            self.target[c, self.act.travel] = self.geo.stations[station].track_m
+
+    # ------------------------------------------------------------------------------------------
+    # Carrying out the actions
+    # ------------------------------------------------------------------------------------------
+    def _execute(self, ids: np.ndarray, kind: np.ndarray, arg: np.ndarray, wait_s: np.ndarray, terms: dict) -> None:
+        plans: dict[int, _Plan] = {}
+        waits: dict[int, float] = {}
+        for i, c in enumerate(ids):
+            c, kd, ag = int(c), int(kind[i]), int(arg[i])
+            if kd == WAIT:
+                waits[c] = float(wait_s[i])
+                continue
+            segs = plan_segments(self, self.act, self.target[c].copy(), int(self.station[c]), int(self.front[c]), kd, ag)
+            controls = plan_controls(self.target[c], segs, self.dt)
+            if len(controls):
+                self.target[c] = controls[-1]
+            plans[c] = _Plan(controls, action=(kd, ag))
+        if waits:
+            self._run_waits(waits, terms)
+        if plans:
+            self._run_plans(plans, terms)
+
+    def _at_rest(self, c: int) -> bool:
+        if self.settling[c].any():
+            return False
+        v = self.qvel[c]
+        if np.abs(v[self.robot_dofs]).max(initial=0.0) > REST_SPEED:
+            return False
+        for g in np.flatnonzero(self.glass_where[c] >= 0):
+            if np.abs(v[self.glass_vadr[g] : self.glass_vadr[g] + 6]).max() > REST_SPEED:
+                return False
+        return True
+
+    def _hold(self, c: int, n: int) -> _Plan:
+        return _Plan(np.repeat(self.target[c][None, :], n, axis=0))
+
+    def _run_waits(self, waits: dict[int, float], terms: dict) -> None:
+        """Hold position until the wait ends; once everything rests, advance the clocks without physics.
+
+        A short stepped settle comes first (the servos and the glass come to rest after a move);
+        skipping is only taken when every robot joint and glass is still, so the result is the one
+        stepping through would give.
+        """
+        total = {c: max(1, int(math.ceil(dur / self.dt - EPS_S))) for c, dur in waits.items()}
+        settle = max(1, int(WAIT_SETTLE_S / self.dt))
+        first = {
+            c: 0 if self.skip_idle and self._at_rest(c) else (min(n, settle) if self.skip_idle else n) for c, n in total.items()
+        }
+        stepped = {c: self._hold(c, n) for c, n in first.items() if n > 0}
+        if stepped:
+            self._run_plans(stepped, terms)
+        rest: dict[int, _Plan] = {}
+        for c, n in total.items():
+            left = n - first[c]
+            if left <= 0 or self.fault[c]:
+                continue
+            if self._at_rest(c):
+                self.time[c] += left * self.dt  # nothing moves: advance the clocks, skip the physics
+            else:
+                rest[c] = self._hold(c, left)
+        if rest:
+            self._run_plans(rest, terms)
+
+    def _run_plans(self, plans: dict[int, _Plan], terms: dict) -> None:
+        """Step the planned cells together, each until its own plan ends, checking every substep."""
+        max_chunk = max(1, int(MAX_CHUNK_S / self.dt))
+        while plans:
+            active = np.array(sorted(plans), dtype=np.int64)
+            remaining = np.array([len(plans[c].controls) - plans[c].done_step for c in active])
+            chunk = int(min(max_chunk, remaining.min()))
+            # End chunks exactly at arrivals so that a glass appears at its scheduled time.
+            waiting = (self.chamber_glass[active, self.loader] < 0) & (self.next_arrival[active] > self.time[active] + EPS_S)
+            if waiting.any():
+                to_arrival = (self.next_arrival[active[waiting]] - self.time[active[waiting]]) / self.dt
+                chunk = max(1, min(chunk, int(math.ceil(to_arrival.min() - EPS_S))))
+            control = np.stack([plans[c].controls[plans[c].done_step : plans[c].done_step + chunk] for c in active])
+            rec = self.batch.rollout(
+                chunk,
+                control=control,
+                control_spec=int(mujoco.mjtState.mjSTATE_CTRL),
+                record=("sensordata", "qpos", "qvel"),
+                ids=active,
+            )
+            self._detect(active, rec, terms)
+            if self.trace is not None:
+                offsets = self.dt * np.arange(chunk - 1, -1, -1)
+                for i, c in enumerate(active):
+                    self.trace(int(c), float(self.time[c]) - offsets, rec["qpos"][i])
+            self._process_clock(active)
+            for c in active:
+                c = int(c)
+                p = plans[c]
+                p.done_step += chunk
+                self._settle(c, terms)
+                if self.fault[c] or p.done_step >= len(p.controls):
+                    if p.action is not None and not self.fault[c]:
+                        kd, ag = p.action
+                        lifted = np.array([kd != GET or self._lifted(c, int(self.chamber_glass[c, self.station[c]]))])
+                        self._finish(np.array([c]), np.array([kd]), np.array([ag]), lifted)
+                    self._settle(c, terms)
+                    del plans[c]
+            self._arrivals(active)
+
+    def _settle(self, c: int, terms: dict) -> None:
+        """A glass put on a stage counts as placed once it rests there."""
+        for k in np.flatnonzero(self.settling[c]):
+            g = self.chamber_glass[c, k]
+            if g >= 0 and float(np.linalg.norm(self.qvel[c, self.glass_vadr[g] : self.glass_vadr[g] + 3])) > SETTLE_SPEED_M_S:
+                continue
+            self._settled(c, int(k), terms)
+
+    def _lifted(self, c: int, g: int) -> bool:
+        """Glass g is off its stage's pins (at least 10 mm above where it rests on them)."""
+        return g < 0 or float(self.qpos[c, self.glass_qadr[g] + 2]) > self.rest_z + 0.010
+
+    def _detect(self, active: np.ndarray, rec: dict[str, np.ndarray], terms: dict) -> None:
+        """Breaks, drops, slips and divergence from the records of every substep of the chunk."""
+        sens, qpos, qvel = rec["sensordata"], rec["qpos"], rec["qvel"]
+        peak = np.abs(sens[:, :, self.contact_adr + 1]).max(axis=1)  # (n, G) peak normal force of the strongest contact
+        warnings = self.batch.warning[active, :, 1]  # (n, mjNWARNING) counters since the last reset
+        for i, c in enumerate(active):
+            c = int(c)
+            err = self.batch.error(c)
+            raised = [WARNING_NAMES[j] for j in np.flatnonzero(warnings[i])]
+            if err or raised or not np.isfinite(qpos[i, -1]).all():
+                self.fault[c] = True
+                self._log(c, "divergence", message=err or ", ".join(raised) or "non-finite state")
+                continue
+            for g in np.flatnonzero(self.glass_where[c] >= 0):
+                g = int(g)
+                if peak[i, g] > self.break_force:
+                    self._exit(c, g, "broken", terms, force_n=round(float(peak[i, g]), 2))
+                    continue
+                if qpos[i, -1, self.glass_qadr[g] + 2] < self.drop_z:
+                    self._exit(c, g, "dropped", terms)
+                    continue
+                where = self.glass_where[c, g]
+                if where >= self.K and not self.glass_slipped[c, g]:
+                    h = int(where - self.K)
+                    speed = self._relative_speed(qpos[i], qvel[i], g, h)
+                    if speed > SLIP_SPEED_M_S:
+                        self.glass_slipped[c, g] = True
+                        self.counters.slipped[c] += 1
+                        self._log(c, "slipped", g, hand=h, speed_m_s=round(speed, 4))
+
+    def _relative_speed(self, qpos: np.ndarray, qvel: np.ndarray, g: int, h: int) -> float:
+        """Peak speed of glass g relative to the fork of hand h over a chunk's substeps (rigid-body kinematics)."""
+        a, v = self.glass_qadr[g], self.glass_vadr[g]
+        p = qpos[:, a : a + 3]
+        vg = qvel[:, v : v + 2]  # horizontal only: a glass set down on pins leaves the hand vertically
+        w = qvel[:, self.v_theta]
+        heading = qpos[:, self.q_theta] + self.geo.hand_yaw_rad[h]
+        ext_dir = np.stack([np.cos(heading), np.sin(heading)], axis=1)
+        base = np.zeros((len(p), 2))
+        hand_v = np.zeros((len(p), 2))
+        if self.q_travel is not None:
+            base[:, 0] = qpos[:, self.q_travel]
+            hand_v[:, 0] = qvel[:, self.v_travel]
+        rel = p[:, :2] - base
+        hand_v[:, 0] += -w * rel[:, 1] + qvel[:, self.v_ext[h]] * ext_dir[:, 0]
+        hand_v[:, 1] += w * rel[:, 0] + qvel[:, self.v_ext[h]] * ext_dir[:, 1]
+        # Only substeps where the glass rests on this hand's pads count (not while set down or picked up).
+        pad_top = self.geo.hand_base_z_m[h] + qpos[:, self.q_lift[h]]
+        on_hand = np.abs(p[:, 2] - self.geo.glass_t_m / 2 - pad_top) < 3e-3
+        if not on_hand.any():
+            return 0.0
+        return float(np.linalg.norm(vg - hand_v, axis=1)[on_hand].max())

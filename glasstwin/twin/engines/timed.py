@@ -1,0 +1,73 @@
+"""The timed engine: the same cell model with no contact physics, every action timed by calibration.
+
+Each macro action takes the duration the physics engine measured for it on the same recipe
+(:mod:`glasstwin.twin.calibration`), so N cells advance with a few numpy operations per decision:
+no Python loop per cell unless the event log is on. It never breaks, drops or slips glass, and
+every report made with it says ``engine: timed`` so that no figure from it is taken for physics.
+
+What happens inside an action is what the physics engine does at the same instants: a glass due
+at the loader appears at its arrival time (rounded up to the substep, as the physics engine ends
+its chunks there), processing ends at its exact time, and the action's own effects come at its
+end, followed by the settling of a put glass and any arrival due then.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from glasstwin.compiler import CompiledScene
+from glasstwin.twin.actions import PUT, WAIT
+from glasstwin.twin.calibration import Calibration, load_or_measure, motion_keys
+from glasstwin.twin.model import EPS_S, CellModel
+
+
+class TimedCell(CellModel):
+    """N cells of one recipe whose actions take their calibrated durations."""
+
+    engine = "timed"
+
+    def __init__(
+        self, scene: CompiledScene, n_cells: int = 1, calibration: Calibration | None = None, log_events: bool = True
+    ) -> None:
+        super().__init__(scene, n_cells, log_events)
+        self.calibration = calibration if calibration is not None else load_or_measure(scene)
+        table = self.calibration.duration_s.copy()
+        self._measured = ~np.isnan(self.calibration.measured_s)
+        self._settle_s = self.calibration.settle_delay_s
+        self._duration_s = table
+        self.time = np.zeros(n_cells)
+        self.uncalibrated = np.zeros(n_cells, dtype=np.int64)  # actions timed by the planner, not by a measurement
+        self.reset()
+
+    def heading_rad(self) -> np.ndarray:
+        return self.station_heading_rad(self.station, self.front)
+
+    def _reset_engine(self, ids: np.ndarray) -> None:
+        self.time[ids] = 0.0
+        self.uncalibrated[ids] = 0
+
+    def _execute(self, ids: np.ndarray, kind: np.ndarray, arg: np.ndarray, wait_s: np.ndarray, terms: dict) -> None:
+        keys = motion_keys(self, ids, kind, arg)
+        motion = kind != WAIT
+        dur = wait_s.copy()
+        dur[motion] = self._duration_s[keys[motion]]
+        puts = kind == PUT
+        if puts.any():
+            dur[puts] += self._settle_s[self.station[ids[puts]]]
+        self.uncalibrated[ids[motion]] += ~self._measured[keys[motion]]
+        t0 = self.time[ids].copy()
+        t1 = t0 + dur
+        # A glass due at an empty loader during the action appears at its arrival time.
+        na = self.next_arrival[ids]
+        ta = t0 + np.ceil((na - t0) / self.dt - EPS_S / self.dt) * self.dt
+        mid = (self.chamber_glass[ids, self.loader] < 0) & (na > t0 + EPS_S) & (ta < t1 - EPS_S) & motion
+        if mid.any():
+            c = ids[mid]
+            self.time[c] = ta[mid]
+            self._process_clock(c)
+            self._arrivals(c)
+        self.time[ids] = t1
+        self._process_clock(ids)
+        put_cells = self._finish(ids, kind, arg)
+        for c in put_cells:
+            self._settled(int(c), int(self.station[c]), terms)

@@ -1,0 +1,437 @@
+"""The cell model: state, glass flow, rewards and the event log of N cells, over an engine.
+
+:class:`CellModel` holds every rule of the cell that does not depend on how motion is simulated:
+
+* arrivals at the loader (every ``input_interval_s`` while it is empty; held while occupied),
+* processing (starts when a glass rests on a process stage, ends after ``process_time_s``),
+* the unloader (a resting glass is counted, processed or not, and leaves the cell),
+* what each finished action does to the glass (who holds which glass now),
+* the waits (until the next arrival, process end or settling), the reward terms, the event log,
+* the queries that masks, observations and scripted policies read (:mod:`glasstwin.twin.rules`).
+
+An engine subclass carries out the motion of a decision's macro action and reports what the
+physics did: :class:`~glasstwin.twin.engines.physics.PhysicsCell` runs contact physics on
+``mujoco.batch`` (the truth), :class:`~glasstwin.twin.engines.timed.TimedCell` takes each action's
+duration from a calibration measured on the physics engine. Both call the same transitions here,
+so the masks, rewards and event logs of the two engines are made by one piece of code.
+
+The event log (``events[cell]``) is the single record that KPIs, timetables and reviews read.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from glasstwin.compiler import CompiledScene
+from glasstwin.recipe import HandLayout, Role
+from glasstwin.twin import rules
+from glasstwin.twin.actions import GET, KIND_NAMES, PUT, ROTATE, WAIT, ActionSpace
+from glasstwin.twin.events import EXITS, REWARD_TERMS, Counters
+
+EPS_S = 1e-6  # time tolerance: far below a substep, above the float drift of an hour of substeps
+SETTLING_RECHECK_S = 0.1  # a wait while a glass is settling lasts this long, then the cell looks again
+LIFT_LEVELS = ("low", "high")
+
+
+@dataclass
+class StepResult:
+    """What one decision step gave each cell."""
+
+    duration_s: np.ndarray
+    reward: np.ndarray
+    terms: dict[str, np.ndarray]
+    invalid: np.ndarray
+    fault: np.ndarray
+
+
+class CellModel:
+    """N cells of one recipe: the rules and the log; an engine subclass supplies the motion."""
+
+    engine = "model"
+
+    def __init__(self, scene: CompiledScene, n_cells: int = 1, log_events: bool = True) -> None:
+        self.scene = scene
+        self.recipe = recipe = scene.recipe
+        self.geo = geo = scene.geometry
+        self.n = n_cells
+        self.log_events = log_events
+        self.dt = float(scene.model.opt.timestep)
+        self.K = len(recipe.chambers)
+        self.H = recipe.robot.arms
+        self.G = len(scene.names.glass_bodies)
+        self.actions = ActionSpace(self.K, self.H)
+        self.chamber_names = [c.name for c in recipe.chambers]
+        self.action_names = self.actions.names(self.chamber_names)
+        self.n_steps = recipe.n_steps
+        self.loader = recipe.loader_index
+        self.unloader = recipe.unloader_index
+        self.step_of = np.array([st.step for st in geo.stations], dtype=np.int64)
+        self.process_time = np.array([st.process_time_s for st in geo.stations])
+        roles = [st.role for st in geo.stations]
+        self.is_loader = np.array([r is Role.loader for r in roles])
+        self.is_process = np.array([r is Role.process for r in roles])
+        self.is_unloader = np.array([r is Role.unloader for r in roles])
+        self.stacked = self.H == 2 and recipe.robot.hands is HandLayout.stacked
+        self.opposed = self.H == 2 and geo.hand_layout is HandLayout.opposed
+        self.rw = recipe.rewards
+        # Lift positions as codes into one sorted list of the values the lifts are ever commanded to.
+        values = sorted({round(geo.lift_target_m(h, lv), 9) for h in range(self.H) for lv in LIFT_LEVELS})
+        self.lift_values_m = np.array(values)
+        self.lift_level_code = np.array(
+            [[values.index(round(geo.lift_target_m(h, lv), 9)) for lv in LIFT_LEVELS] for h in range(self.H)]
+        )  # (H, 2): code of hand h's low / high level
+        n, K, H, G = n_cells, self.K, self.H, self.G
+        self.station = np.zeros(n, dtype=np.int64)
+        self.front = np.zeros(n, dtype=np.int64)
+        self.lift_code = np.zeros((n, H), dtype=np.int64)
+        self.hand_glass = -np.ones((n, H), dtype=np.int64)
+        self.chamber_glass = -np.ones((n, K), dtype=np.int64)
+        self.glass_steps = np.zeros((n, G), dtype=np.int64)
+        self.glass_where = -np.ones((n, G), dtype=np.int64)  # -1 pool, k station, K+h hand
+        self.glass_slipped = np.zeros((n, G), dtype=bool)
+        self.glass_id = -np.ones((n, G), dtype=np.int64)  # serial number of the glass in the slot
+        self.proc_end = np.full((n, K), np.inf)
+        self.settling = np.zeros((n, K), dtype=bool)
+        self.next_arrival = np.zeros(n)
+        self.ready_since = np.full((n, K), np.inf)  # when each station's glass became ready to take
+        self.counters = Counters(n)
+        self.fault = np.zeros(n, dtype=bool)
+        self.events: list[list[dict]] = [[] for _ in range(n)]
+        self.rngs = [np.random.default_rng((0, c)) for c in range(n)]
+
+    # ------------------------------------------------------------------------------------------
+    # What an engine provides
+    # ------------------------------------------------------------------------------------------
+    time: np.ndarray  # (N,) simulated seconds
+
+    def heading_rad(self) -> np.ndarray:
+        """(N,) turret angle."""
+        raise NotImplementedError
+
+    def _reset_engine(self, ids: np.ndarray) -> None:
+        raise NotImplementedError
+
+    def _execute(self, ids: np.ndarray, kind: np.ndarray, arg: np.ndarray, wait_s: np.ndarray, terms: dict) -> None:
+        """Carry out each cell's macro action (waits last ``wait_s``), calling the transitions below."""
+        raise NotImplementedError
+
+    def _place_glass(self, ids: np.ndarray, slots: np.ndarray, k: int) -> None:
+        """A new glass appears on station k (the physics engine places its body)."""
+
+    def _park_glass(self, ids: np.ndarray, slots: np.ndarray) -> None:
+        """A glass left the cell (the physics engine parks its body)."""
+
+    # ------------------------------------------------------------------------------------------
+    # Episode start
+    # ------------------------------------------------------------------------------------------
+    def reset(self, ids: np.ndarray | list[int] | None = None, seed: int | None = None) -> None:
+        """Empty cells, robot at the loader with hand 0 in front, first glass arriving at t = 0.
+
+        ``seed`` re-seeds every cell's arrival stream (one stream per cell, so a cell's arrivals do
+        not depend on how many cells run beside it).
+        """
+        ids = np.arange(self.n) if ids is None else np.asarray(ids, dtype=np.int64)
+        if seed is not None:
+            self.rngs = [np.random.default_rng((seed, c)) for c in range(self.n)]
+        if len(ids) == 0:
+            return
+        self.station[ids] = self.loader
+        self.front[ids] = 0
+        low = self.lift_level_code[:, 0]
+        self.lift_code[ids] = low[0] if self.stacked else low
+        self.hand_glass[ids] = -1
+        self.chamber_glass[ids] = -1
+        self.glass_steps[ids] = 0
+        self.glass_where[ids] = -1
+        self.glass_slipped[ids] = False
+        self.glass_id[ids] = -1
+        self.proc_end[ids] = np.inf
+        self.settling[ids] = False
+        self.next_arrival[ids] = 0.0
+        self.ready_since[ids] = np.inf
+        self.fault[ids] = False
+        self.counters.clear(ids)
+        for c in ids:
+            self.events[c] = []
+        self._reset_engine(ids)
+        self._arrivals(ids)
+
+    # ------------------------------------------------------------------------------------------
+    # The event log
+    # ------------------------------------------------------------------------------------------
+    def _log(
+        self, c: int, event: str, slot: int = -1, chamber: int = -1, hand: int = -1, t: float | None = None, **extra
+    ) -> None:
+        if not self.log_events:
+            return
+        item = {
+            "t": round(float(self.time[c] if t is None else t), 6),
+            "event": event,
+            "glass": int(self.glass_id[c, slot]) if slot >= 0 else -1,
+            "chamber": self.chamber_names[chamber] if chamber >= 0 else None,
+            "hand": hand if hand >= 0 else None,
+        }
+        item.update(extra)
+        self.events[c].append(item)
+
+    # ------------------------------------------------------------------------------------------
+    # Glass flow transitions (vectorized over cells; both engines call them)
+    # ------------------------------------------------------------------------------------------
+    def _arrivals(self, ids: np.ndarray) -> None:
+        """A new glass appears on an empty loader once its arrival time has come."""
+        ids = np.asarray(ids, dtype=np.int64)
+        empty = self.chamber_glass[ids, self.loader] < 0
+        due = ids[~self.fault[ids] & empty & (self.time[ids] + EPS_S >= self.next_arrival[ids])]
+        if len(due) == 0:
+            return
+        self.enter(due, self.loader)
+        for c in due:
+            self.next_arrival[c] = float(self.time[c]) + self._interval_s(int(c))
+
+    def enter(self, ids: np.ndarray, k: int) -> np.ndarray:
+        """A new glass enters cells ``ids`` on (empty) station k; returns the pool slots it took.
+
+        Arrivals enter at the loader; tests and what-if starts may place glass on any stage.
+        """
+        ids = np.asarray(ids, dtype=np.int64)
+        slots = np.argmax(self.glass_where[ids] < 0, axis=1)
+        self.glass_where[ids, slots] = k
+        self.glass_steps[ids, slots] = 0
+        self.glass_slipped[ids, slots] = False
+        self.glass_id[ids, slots] = self.counters.entered[ids]
+        self.counters.entered[ids] += 1
+        self.chamber_glass[ids, k] = slots
+        self.ready_since[ids, k] = self.time[ids]
+        for c, g in zip(ids, slots, strict=True):
+            self._log(int(c), "arrive", int(g), k)
+        self._place_glass(ids, slots, k)
+        return slots
+
+    def _interval_s(self, c: int) -> float:
+        line = self.recipe.line
+        if line.input_jitter_s <= 0:
+            return line.input_interval_s
+        return line.input_interval_s + float(self.rngs[c].uniform(-line.input_jitter_s, line.input_jitter_s))
+
+    def _process_clock(self, ids: np.ndarray) -> None:
+        """Flip finished processing to processed, stamped at the exact time it ended."""
+        ids = np.asarray(ids, dtype=np.int64)
+        done = self.proc_end[ids] <= self.time[ids, None] + EPS_S
+        if not done.any():
+            return
+        for i, k in zip(*np.nonzero(done), strict=True):
+            c = int(ids[i])
+            g = self.chamber_glass[c, k]
+            if g >= 0 and self.glass_steps[c, g] < self.step_of[k]:
+                self.glass_steps[c, g] = self.step_of[k]
+                self.ready_since[c, k] = self.proc_end[c, k]
+                self._log(c, "process_end", int(g), int(k), t=float(self.proc_end[c, k]))
+            self.proc_end[c, k] = np.inf
+
+    def _settled(self, c: int, k: int, terms: dict[str, np.ndarray]) -> None:
+        """A glass put on station k has come to rest: start processing, or count it at the unloader."""
+        self.settling[c, k] = False
+        g = int(self.chamber_glass[c, k])
+        if g < 0:
+            return
+        if self.is_unloader[k]:
+            self._exit(c, g, "delivered" if rules.route_done(self, c, g) else "unprocessed", terms)
+        elif self.is_process[k] and self.glass_steps[c, g] == self.step_of[k] - 1:
+            self.proc_end[c, k] = float(self.time[c]) + self.process_time[k]
+            self._log(c, "process_start", g, k)
+
+    def _exit(self, c: int, g: int, event: str, terms: dict[str, np.ndarray], **extra) -> None:
+        """Glass g leaves cell c by ``event`` (an entry of :data:`~glasstwin.twin.events.EXITS`)."""
+        where = int(self.glass_where[c, g])
+        chamber = hand = -1
+        if 0 <= where < self.K:
+            chamber = where
+            self.chamber_glass[c, where] = -1
+            self.ready_since[c, where] = np.inf
+            self.proc_end[c, where] = np.inf
+            self.settling[c, where] = False
+        elif where >= self.K:
+            hand = where - self.K
+            self.hand_glass[c, hand] = -1
+        self._log(c, event, g, chamber, hand, **extra)
+        ex = EXITS[event]
+        getattr(self.counters, ex.counter)[c] += 1
+        terms[ex.reward][c] += getattr(self.rw, ex.reward)
+        self.glass_where[c, g] = -1
+        self._park_glass(np.array([c]), np.array([g]))
+
+    def _finish(self, ids: np.ndarray, kind: np.ndarray, arg: np.ndarray, lifted: np.ndarray | None = None) -> np.ndarray:
+        """Bookkeeping when each cell's action has run: who holds which glass now, where the robot is.
+
+        ``lifted`` (per cell) says whether a get's glass actually left its stage; a get that comes
+        back empty is logged as ``get_missed`` rather than booked as a transfer. Returns the cells
+        whose put has placed a glass (it settles next).
+        """
+        ids = np.asarray(ids, dtype=np.int64)
+        rot = kind == ROTATE
+        if rot.any():
+            c, k = ids[rot], arg[rot]
+            self.station[c] = k
+            for ci, ki in zip(c, k, strict=True):
+                self._log(int(ci), "rotate_end", chamber=int(ki), hand=int(self.front[ci]))
+        hp = (kind == GET) | (kind == PUT)
+        if not hp.any():
+            return np.zeros(0, dtype=np.int64)
+        c, h, is_get = ids[hp], arg[hp], kind[hp] == GET
+        if self.opposed:
+            self.front[c] = h
+        level = self.lift_level_code[h, is_get.astype(np.int64)]
+        if self.stacked:
+            self.lift_code[c] = level[:, None]
+        else:
+            self.lift_code[c, h] = level
+        k = self.station[c]
+        put_done = []
+        for i in range(len(c)):
+            ci, hi, ki = int(c[i]), int(h[i]), int(k[i])
+            if is_get[i]:
+                g = int(self.chamber_glass[ci, ki])
+                if g < 0:
+                    continue
+                if lifted is not None and not lifted[hp][i]:
+                    self._log(ci, "get_missed", g, ki, hi)
+                    continue
+                self.chamber_glass[ci, ki] = -1
+                self.ready_since[ci, ki] = np.inf
+                self.hand_glass[ci, hi] = g
+                self.glass_where[ci, g] = self.K + hi
+                self._log(ci, "get_end", g, ki, hi)
+                if ki == self.loader:
+                    self.next_arrival[ci] = max(self.next_arrival[ci], float(self.time[ci]))
+            else:
+                g = int(self.hand_glass[ci, hi])
+                if g < 0:
+                    continue
+                self.hand_glass[ci, hi] = -1
+                self.chamber_glass[ci, ki] = g
+                self.glass_where[ci, g] = ki
+                self.settling[ci, ki] = True
+                self._log(ci, "put_end", g, ki, hi)
+                put_done.append(ci)
+        return np.array(put_done, dtype=np.int64)
+
+    def wait_s(self, ids: np.ndarray) -> np.ndarray:
+        """How long a wait lasts: until the next arrival or process end, in whole substeps.
+
+        While a glass is settling the cell looks again after ``SETTLING_RECHECK_S``; with nothing
+        pending a wait lasts one input interval.
+        """
+        ids = np.asarray(ids, dtype=np.int64)
+        t = self.time[ids]
+        pe = self.proc_end[ids]
+        pe = np.where(np.isfinite(pe) & (pe > t[:, None] + EPS_S), pe, np.inf).min(axis=1, initial=np.inf)
+        arrival = np.where(self.chamber_glass[ids, self.loader] < 0, np.maximum(self.next_arrival[ids], t), np.inf)
+        settle = np.where(self.settling[ids].any(axis=1), t + SETTLING_RECHECK_S, np.inf)
+        nxt = np.minimum(np.minimum(pe, arrival), settle)
+        nxt = np.where(np.isfinite(nxt), nxt, t + self.recipe.line.input_interval_s)
+        dur = np.maximum(nxt - t, self.dt)
+        return np.maximum(1, np.ceil(dur / self.dt - EPS_S)) * self.dt
+
+    # ------------------------------------------------------------------------------------------
+    # One decision step
+    # ------------------------------------------------------------------------------------------
+    def _new_terms(self) -> dict[str, np.ndarray]:
+        return {k: np.zeros(self.n) for k in REWARD_TERMS}
+
+    def step(self, actions: np.ndarray | list[int], ids: np.ndarray | None = None) -> StepResult:
+        """Carry out one action per cell (``ids``: the cells that act; the others stay frozen).
+
+        An action the mask forbids is a no-op of one substep with the ``invalid_action`` reward.
+        """
+        ids = np.arange(self.n) if ids is None else np.asarray(ids, dtype=np.int64)
+        actions = np.asarray(actions, dtype=np.int64).reshape(-1)
+        if actions.shape[0] != len(ids):
+            raise ValueError(f"expected {len(ids)} actions, got {actions.shape[0]}")
+        bad = (actions < 0) | (actions >= self.actions.n)
+        if bad.any():
+            self.actions.decode(int(actions[bad][0]))  # raises the clear out-of-range error
+        terms = self._new_terms()
+        start = self.time.copy()
+        mask = self.valid_mask()
+        live = ~self.fault[ids]
+        ids, actions = ids[live], actions[live]
+        kind, arg = self.actions.decode_many(actions)
+        valid = mask[ids, actions]
+        wait_s = np.zeros(len(ids))
+        waits = (kind == WAIT) & valid
+        if waits.any():
+            wait_s[waits] = self.wait_s(ids[waits])
+        if not valid.all():
+            terms["invalid"][ids[~valid]] += self.rw.invalid_action
+            kind = np.where(valid, kind, WAIT)
+            arg = np.where(valid, arg, -1)
+            wait_s[~valid] = self.dt
+        if self.log_events:
+            for i, c in enumerate(ids):
+                c, kd = int(c), int(kind[i])
+                if not valid[i]:
+                    self._log(c, "invalid_action", action=self.action_names[int(actions[i])])
+                elif kd == WAIT:
+                    self._log(c, "wait_start", duration_s=round(float(wait_s[i]), 6))
+                elif kd == ROTATE:
+                    self._log(c, "rotate_start", chamber=int(arg[i]), hand=int(self.front[c]))
+                else:
+                    self._log(c, f"{KIND_NAMES[kd]}_start", chamber=int(self.station[c]), hand=int(arg[i]))
+        if len(ids):
+            self._execute(ids, kind, arg, wait_s, terms)
+            self._process_clock(ids)
+            self._arrivals(ids)
+        duration = self.time - start
+        terms["time"] += self.rw.time_penalty_per_s * duration
+        reward = sum(terms.values())
+        invalid = np.zeros(self.n, dtype=bool)
+        invalid[ids[~valid]] = True
+        return StepResult(duration, reward, terms, invalid, self.fault.copy())
+
+    # ------------------------------------------------------------------------------------------
+    # Queries (masks, observations and scripted policies read these)
+    # ------------------------------------------------------------------------------------------
+    def valid_mask(self) -> np.ndarray:
+        return rules.valid_mask(self)
+
+    def chamber_state(self) -> np.ndarray:
+        return rules.chamber_state(self)
+
+    def remaining_process_s(self) -> np.ndarray:
+        rem = self.proc_end - self.time[:, None]
+        return np.where(np.isfinite(rem), np.maximum(rem, 0.0), 0.0)
+
+    def time_to_arrival_s(self) -> np.ndarray:
+        occupied = self.chamber_glass[:, self.loader] >= 0
+        return np.where(occupied, 0.0, np.maximum(self.next_arrival - self.time, 0.0))
+
+    def destination_step(self, c: int, g: int) -> int:
+        """The route step a glass goes to next (n + 1 means the unloader)."""
+        return int(self.glass_steps[c, g]) + 1
+
+    def place_robot(self, c: int, station: int) -> None:
+        """Put cell c's robot before ``station`` as if it had just turned there (to time moves from it)."""
+        self.station[c] = station
+
+    def station_heading_rad(self, station: np.ndarray, front: np.ndarray) -> np.ndarray:
+        """Turret angle that puts hand ``front`` in front of ``station`` (mod 2 pi)."""
+        headings = np.array([st.heading_rad for st in self.geo.stations])
+        return headings[station] - np.asarray(self.geo.hand_yaw_rad)[front]
+
+    # ------------------------------------------------------------------------------------------
+    # Accounting
+    # ------------------------------------------------------------------------------------------
+    def lost(self) -> np.ndarray:
+        return self.counters.lost()
+
+    def inside_count(self) -> np.ndarray:
+        """Glass tracked inside each cell (on stages and hands)."""
+        return (self.glass_where >= 0).sum(axis=1)
+
+    def check_conservation(self) -> None:
+        """Every glass that entered is delivered, unprocessed-at-unloader, broken, dropped or inside."""
+        diff = self.counters.inside() - self.inside_count()
+        if np.any(diff != 0):
+            raise AssertionError(f"glass unaccounted for in cells {np.flatnonzero(diff).tolist()}: {diff.tolist()}")

@@ -1,0 +1,97 @@
+"""The glass-flow rules as predicates over N cells: what a station holds, what may be taken and put.
+
+One source for every consumer: the action mask, the scripted policies, the observations and the
+recording all read these, so "processed", "may be taken" and "may be put" cannot disagree.
+Each function takes a :class:`~glasstwin.twin.model.CellModel` and returns arrays over all cells.
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+if TYPE_CHECKING:
+    from glasstwin.twin.model import CellModel
+
+# Glass state of a station, as seen by observations and the recording.
+EMPTY, UNPROCESSED, PROCESSING, PROCESSED = 0, 1, 2, 3
+
+
+def glass_steps_at(m: CellModel) -> np.ndarray:
+    """(N, K) route steps done by the glass on each station; -1 where the station is empty."""
+    g = m.chamber_glass
+    steps = np.take_along_axis(m.glass_steps, np.maximum(g, 0), axis=1)
+    return np.where(g >= 0, steps, -1)
+
+
+def processing(m: CellModel) -> np.ndarray:
+    """(N, K) a process chamber's timer is running."""
+    return np.isfinite(m.proc_end)
+
+
+def processed(m: CellModel) -> np.ndarray:
+    """(N, K) a process chamber holds a glass that has finished its step there."""
+    return m.is_process[None, :] & (glass_steps_at(m) >= m.step_of[None, :]) & ~processing(m) & (m.chamber_glass >= 0)
+
+
+def route_done(m: CellModel, cells=slice(None), slots=slice(None)) -> np.ndarray:
+    """The glass in each pool slot (default (N, G), or the indexed ones) has been through every process step."""
+    return m.glass_steps[cells, slots] >= m.n_steps
+
+
+def chamber_state(m: CellModel) -> np.ndarray:
+    """(N, K) EMPTY, UNPROCESSED, PROCESSING or PROCESSED per station."""
+    full = m.chamber_glass >= 0
+    return np.where(~full, EMPTY, np.where(processing(m), PROCESSING, np.where(processed(m), PROCESSED, UNPROCESSED)))
+
+
+def takeable(m: CellModel) -> np.ndarray:
+    """(N, K) a glass rests on the station and may be taken: a new glass at the loader or a processed one."""
+    full = (m.chamber_glass >= 0) & ~m.settling
+    return full & (m.is_loader[None, :] | processed(m))
+
+
+def accepts(m: CellModel) -> np.ndarray:
+    """(N, K) the station is free to receive a glass (empty, nothing settling on it)."""
+    return (m.chamber_glass < 0) & ~m.settling
+
+
+def hand_destination(m: CellModel) -> np.ndarray:
+    """(N, H) the route step each held glass goes to next (n + 1 is the unloader); -1 for an empty hand."""
+    g = m.hand_glass
+    steps = np.take_along_axis(m.glass_steps, np.maximum(g, 0), axis=1)
+    return np.where(g >= 0, steps + 1, -1)
+
+
+def may_put(m: CellModel) -> np.ndarray:
+    """(N, H, K) hand h may put its glass on station k: the next chamber of its route, or the unloader.
+
+    An unprocessed glass may be put on the unloader (it leaves the cell as ``unprocessed``, with its
+    penalty); a swap puts into the chamber the other hand has just emptied.
+    """
+    dest = hand_destination(m)
+    route_ok = m.is_unloader[None, None, :] | (m.is_process[None, None, :] & (m.step_of[None, None, :] == dest[:, :, None]))
+    return (dest[:, :, None] >= 0) & route_ok & accepts(m)[:, None, :]
+
+
+def route_targets(m: CellModel, dest_step: np.ndarray) -> np.ndarray:
+    """(N, K) stations of route step ``dest_step`` (one per cell) that can take a glass now."""
+    return (m.step_of[None, :] == np.asarray(dest_step)[:, None]) & accepts(m)
+
+
+def valid_mask(m: CellModel) -> np.ndarray:
+    """(N, A) the actions that can be carried out now (the observation's action mask)."""
+    A = m.actions
+    n, K, H = m.n, m.K, m.H
+    rows = np.arange(n)
+    mask = np.zeros((n, A.n), dtype=bool)
+    mask[:, :K] = np.arange(K)[None, :] != m.station[:, None]
+    here = takeable(m)[rows, m.station]
+    puts = may_put(m)[rows, :, m.station]  # (N, H)
+    for h in range(H):
+        mask[:, A.get(h)] = here & (m.hand_glass[:, h] < 0)
+        mask[:, A.put(h)] = puts[:, h]
+    mask[m.fault, :] = False
+    mask[:, A.wait] = True
+    return mask
