@@ -27,7 +27,7 @@ from glasstwin.compiler import CompiledScene, compile_recipe
 from glasstwin.loading import load_recipe
 from glasstwin.policies import get_policy
 from glasstwin.simulate import run_policy
-from glasstwin.twin.engines.physics import SLIP_SPEED_M_S
+from glasstwin.twin.engines.physics import SLIP_SPEED_M_S, plan_segments
 from glasstwin.twin.engines.physics import PhysicsCell as CellBatch
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -62,8 +62,8 @@ def physics_ratio(scene, n_cells: int, nthread: int) -> dict:
     cell2 = CellBatch(scene, 1, nthread=1, log_events=False)
     cell2.step([A.get(0)])
     for a in plan:
-        kind, arg = cell2.actions.decode(a)
-        segs = cell2._plan(0, kind, arg)
+        kind, arg = (int(x[0]) for x in cell2.actions.decode_many(np.array([a])))
+        segs = plan_segments(cell2, cell2.act, cell2.target[0].copy(), int(cell2.station[0]), int(cell2.front[0]), kind, arg)
         ctrl = plan_controls(cell2.target[0], segs, cell2.dt)
         cell2.target[0] = ctrl[-1]
         cell2.station[0] = arg
@@ -144,7 +144,7 @@ def hand_probe(scene: CompiledScene) -> dict:
         "slip_threshold_m_s": SLIP_SPEED_M_S,
         "bounce_mm": 1e3 * float(q[0, a + 2] - q[:, a + 2].min()),
         "slipped": int(cell.counters.slipped[0]),
-        "lost": int(cell.counters.broken[0] + cell.counters.dropped[0]),
+        "lost": int(cell.lost()[0]),
     }
 
 

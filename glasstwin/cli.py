@@ -212,8 +212,9 @@ def _run_one(
 
     recorder = None
     if rrd is not None:
-        from glasstwin.recording import RerunRecorder
+        from glasstwin.recording import RerunRecorder, check_recordable
 
+        check_recordable(engine)
         try:
             recorder = RerunRecorder(rrd, scene, Path(policy).name if Path(policy).exists() else policy)
         except OSError as exc:
@@ -287,7 +288,9 @@ def eval_(
         rows = [_run_one(scene, str(policy), hours, seed, rrd, json_out, b, engine)]
         rows[0]["policy"] = f"brain ({policy})"
         if baselines:
-            for name in ("fab-rule", "backward", "swap"):
+            from glasstwin.policies import SCRIPTED
+
+            for name in SCRIPTED:
                 if name == "swap" and scene.recipe.robot.arms < 2:
                     continue  # swap is backward on one hand
                 rows.append(_run_one(scene, name, hours, seed, None, json_out, b, engine))

@@ -22,7 +22,3 @@ class GlasstwinError(Exception):
 
 class RecipeError(GlasstwinError):
     """A recipe that does not describe a valid cell."""
-
-
-class PhysicsDivergence(RuntimeError):
-    """MuJoCo's warning counters rose: the simulation diverged. Reported, never silently reset."""

@@ -9,15 +9,11 @@ from __future__ import annotations
 
 from collections.abc import Callable
 
-import numpy as np
-
 from glasstwin.compiler import CompiledScene
 from glasstwin.kpis import kpis_from_events
-from glasstwin.observations import observe
+from glasstwin.rollout import Chooser, from_chooser, rollout
 from glasstwin.twin import make_cell
 from glasstwin.twin.model import CellModel
-
-Chooser = Callable[[np.ndarray, np.ndarray], np.ndarray]
 
 
 def mean_kpis(per_cell: list[dict]) -> dict:
@@ -50,24 +46,14 @@ def run_chooser(
     if recorder is not None:
         recorder.attach(cell)
     kind = observation or scene.recipe.observation
-    horizon_s = hours * 3600.0
-    decisions = 0
-    while True:
-        active = np.flatnonzero((cell.time < horizon_s) & ~cell.fault)
-        if len(active) == 0:
-            break
-        mask = cell.valid_mask()
-        obs = observe(cell, kind, mask)
-        actions = np.asarray(choose(obs[active], mask[active]), dtype=np.int64).reshape(-1)
-        res = cell.step(actions, ids=active)
-        cell.check_conservation()
-        if recorder is not None and recorder.c in active:
+
+    def hook(cell: CellModel, res) -> None:
+        if recorder is not None:
             recorder.on_step(cell, float(res.reward[recorder.c]))
-        decisions += len(active)
         if on_step is not None:
             on_step(cell)
-        if progress is not None:
-            progress(float(np.minimum(cell.time, horizon_s).min()))
+
+    decisions = rollout(cell, from_chooser(choose, kind), hours, on_step=hook, progress=progress)
     names = [c.name for c in scene.recipe.chambers]
     per_cell = []
     for c in range(n_cells):

@@ -74,6 +74,11 @@ class CellGeometry:
         return self.stage_z_m + offset - self.hand_base_z_m[hand]
 
     @property
+    def glass_rest_z_m(self) -> float:
+        """Height of a glass centre resting on a stage's pins."""
+        return self.stage_z_m + self.glass_t_m / 2
+
+    @property
     def lift_range_m(self) -> tuple[float, float]:
         lows = [self.lift_target_m(h, "low") for h in range(self.n_hands)]
         highs = [self.lift_target_m(h, "high") for h in range(self.n_hands)]

@@ -164,6 +164,7 @@ def make_random(seed: int | None = None) -> Policy:
 
 
 SCRIPTED: dict[str, Policy] = {"fab-rule": fab_rule, "backward": backward, "swap": swap}
+POLICY_NAMES: tuple[str, ...] = (*SCRIPTED, "random")  # every policy a user can name (brains are files)
 
 
 def get_policy(name: str, seed: int | None = None) -> Policy:
@@ -172,5 +173,7 @@ def get_policy(name: str, seed: int | None = None) -> Policy:
     if name not in SCRIPTED:
         from glasstwin.errors import GlasstwinError
 
-        raise GlasstwinError(f"--policy: unknown policy '{name}'; choose one of: {', '.join([*SCRIPTED, 'random'])}")
+        raise GlasstwinError(
+            f"--policy: unknown policy '{name}'; choose one of: {', '.join(POLICY_NAMES)}, or a brain file (brain.onnx)"
+        )
     return SCRIPTED[name]

@@ -57,6 +57,15 @@ def _rgba(rgba: np.ndarray) -> tuple[int, int, int, int]:
     return tuple(int(round(255 * float(x))) for x in rgba)  # type: ignore[return-value]
 
 
+def check_recordable(engine: str) -> None:
+    """Recordings need the physics engine: they show the bodies' motion, which only it simulates."""
+    if engine != "physics":
+        raise GlasstwinError(
+            f"--rrd: a recording shows the bodies' motion, which only the physics engine simulates "
+            f"(this run uses '{engine}'); record with --engine physics"
+        )
+
+
 class RerunRecorder:
     """Record cell ``c`` of a :class:`CellModel` to an ``.rrd`` file while it runs."""
 
@@ -185,11 +194,7 @@ class RerunRecorder:
 
     # -- hooks -----------------------------------------------------------------------------------
     def attach(self, cell: CellModel) -> None:
-        if cell.engine != "physics":
-            raise GlasstwinError(
-                f"--rrd: a recording shows the bodies' motion, which only the physics engine simulates "
-                f"(this run uses '{cell.engine}'); record with --engine physics"
-            )
+        check_recordable(cell.engine)
         cell.trace = self.trace
         self.sample(float(cell.time[self.c]), cell.qpos[self.c].copy())
         self.on_step(cell)

@@ -23,7 +23,7 @@ def render_png(scene: CompiledScene, path: str | Path, width: int = 1280, height
     d = mujoco.MjData(m)
     st = scene.geometry.stations[scene.recipe.loader_index]
     adr = m.jnt_qposadr[m.joint("glass0_joint").id]
-    d.qpos[adr : adr + 3] = (st.x_m, st.y_m, scene.geometry.stage_z_m + scene.geometry.glass_t_m / 2)
+    d.qpos[adr : adr + 3] = (st.x_m, st.y_m, scene.geometry.glass_rest_z_m)
     d.qpos[adr + 3 : adr + 7] = (math.cos(st.heading_rad / 2), 0, 0, math.sin(st.heading_rad / 2))
     d.qpos[m.jnt_qposadr[m.joint("theta").id]] = st.heading_rad
     mujoco.mj_forward(m, d)

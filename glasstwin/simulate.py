@@ -13,11 +13,10 @@ from pathlib import Path
 
 from glasstwin.compiler import CompiledScene
 from glasstwin.kpis import kpis_from_events
-from glasstwin.policies import SCRIPTED, Policy, get_policy
+from glasstwin.policies import POLICY_NAMES, Policy, get_policy
+from glasstwin.rollout import StepHook, rollout, scripted
 from glasstwin.twin import make_cell
-from glasstwin.twin.model import CellModel, StepResult
-
-StepHook = Callable[[CellModel, StepResult], None]
+from glasstwin.twin.model import CellModel
 
 
 def run_policy(
@@ -36,22 +35,8 @@ def run_policy(
     if cell is None:
         cell = make_cell(scene, 1, engine=engine, nthread=1, skip_idle=skip_idle)
         cell.reset(seed=seed)
-    horizon_s = hours * 3600.0
-    decisions = 0
-    last = 0.0
-    while float(cell.time[0]) < horizon_s and not cell.fault[0]:
-        res = cell.step([policy(cell, 0)])
-        cell.check_conservation()
-        decisions += 1
-        if on_step is not None:
-            on_step(cell, res)
-        if progress is not None and float(cell.time[0]) - last >= 60.0:
-            progress(min(float(cell.time[0]), horizon_s))
-            last = float(cell.time[0])
-        if max_decisions is not None and decisions >= max_decisions:
-            break
-    sim_s = float(cell.time[0])
-    k = kpis_from_events(cell.events[0], sim_s, [c.name for c in scene.recipe.chambers], cell.H)
+    decisions = rollout(cell, scripted(policy), hours, on_step=on_step, progress=progress, max_decisions=max_decisions)
+    k = kpis_from_events(cell.events[0], float(cell.time[0]), cell.chamber_names, cell.H)
     k["decisions"] = decisions
     k["fault"] = bool(cell.fault[0])
     k["engine"] = cell.engine
@@ -59,7 +44,7 @@ def run_policy(
 
 
 def is_brain_spec(spec: str) -> bool:
-    return spec not in SCRIPTED and spec != "random" and (spec.endswith((".onnx", ".json")) or Path(spec).is_dir())
+    return spec not in POLICY_NAMES and (spec.endswith((".onnx", ".json")) or Path(spec).is_dir())
 
 
 def brain_policy(scene: CompiledScene, spec: str) -> tuple[Policy, list[str], str]:

@@ -1,9 +1,12 @@
 import os
+import tempfile
 from pathlib import Path
 
 import pytest
 
 os.environ.setdefault("MUJOCO_GL", "egl")
+# The timed engine's calibrations: measured within the test session, not read from a user's cache.
+os.environ.setdefault("GLASSTWIN_CACHE", tempfile.mkdtemp(prefix="glasstwin-test-cache-"))
 ROOT = Path(__file__).resolve().parents[1]
 LAYOUTS = sorted((ROOT / "layouts").glob("*.yaml"))
 

@@ -13,6 +13,7 @@ from typing import Literal
 from pydantic import BaseModel, ConfigDict, Field
 
 from glasstwin.loading import read_text_file, validate_yaml_model
+from glasstwin.policies import SCRIPTED
 
 
 class _Strict(BaseModel):
@@ -74,7 +75,7 @@ class NetworkConfig(_Strict):
 
 
 class ImitationConfig(_Strict):
-    teacher: Literal["backward", "swap", "fab-rule"] | None = Field(
+    teacher: Literal[tuple(SCRIPTED)] | None = Field(  # type: ignore[valid-type]
         "swap",
         description="Warm start: clone a scripted dispatcher before PPO (swap falls back to backward on one "
         "hand). Null: PPO from random weights.",

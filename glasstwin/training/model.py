@@ -20,10 +20,16 @@ from glasstwin.training.distribution import MASKED_LOGIT
 MASK_GROUP = "action_mask"
 
 
+def masked_logits(logits: torch.Tensor, mask: torch.Tensor, fill: float = MASKED_LOGIT) -> torch.Tensor:
+    """Invalid actions (mask 0) get the logit ``fill``: zero probability, never the argmax.
+
+    ``fill`` is an argument rather than a global so that TorchScript can compile the exported brain.
+    """
+    return torch.where(mask > 0.5, logits, torch.full_like(logits, fill))
+
+
 def apply_mask(logits: torch.Tensor, mask: torch.Tensor | None) -> torch.Tensor:
-    if mask is None:
-        return logits
-    return torch.where(mask > 0.5, logits, torch.full_like(logits, MASKED_LOGIT))
+    return logits if mask is None else masked_logits(logits, mask)
 
 
 class MaskedMLPModel(MLPModel):
@@ -60,5 +66,5 @@ class BrainModule(nn.Module):
     def forward(self, obs: torch.Tensor, action_mask: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         logits = self.mlp(self.obs_normalizer(obs))
         if self.masked:
-            logits = torch.where(action_mask > 0.5, logits, torch.full_like(logits, -1e9))  # MASKED_LOGIT
+            logits = masked_logits(logits, action_mask)
         return torch.argmax(logits, dim=-1), logits

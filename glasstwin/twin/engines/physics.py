@@ -174,7 +174,7 @@ class PhysicsCell(CellModel):
         self.break_force = self.recipe.glass.break_force_n
         lowest_hand = min(self.geo.hand_base_z_m) + self.geo.lift_range_m[0]
         self.drop_z = min(self.geo.stage_z_m, lowest_hand) - DROP_DEPTH_M
-        self.rest_z = self.geo.stage_z_m + self.geo.glass_t_m / 2  # a glass resting on a stage's pins
+        self.rest_z = self.geo.glass_rest_z_m
         # Live views of the batch's state.
         self.qpos = self.batch.bind("qpos")
         self.qvel = self.batch.bind("qvel")

@@ -1,0 +1,175 @@
+"""The two engines behind one cell model: the timed engine reproduces the physics engine's events.
+
+For every shipped layout under every scripted policy, the action sequence the physics engine chose
+is replayed on the timed engine: the event sequences must be the same and the throughputs agree
+within 0.5 %. The full hour of every pair is marked slow (``pytest -m slow``); ``make test`` runs a
+quarter hour of every pair and the full hour of the default layout under swap.
+"""
+
+import json
+
+import gymnasium
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+import glasstwin  # noqa: F401 - registers glasstwin/Cell-v0
+from glasstwin.cli import app
+from glasstwin.compiler import compile_recipe
+from glasstwin.errors import GlasstwinError
+from glasstwin.kpis import kpis_from_events
+from glasstwin.loading import load_recipe, parse_recipe_text
+from glasstwin.observations import observe
+from glasstwin.policies import SCRIPTED, get_policy
+from glasstwin.twin import make_cell
+from glasstwin.twin.calibration import Calibration, cache_dir, load_or_measure, planned_durations, recipe_hash
+from tests.conftest import LAYOUTS, ROOT
+
+_SCENES: dict = {}
+
+
+def _scene(name: str):
+    if name not in _SCENES:
+        _SCENES[name] = compile_recipe(load_recipe(ROOT / "layouts" / f"{name}.yaml"))
+    return _SCENES[name]
+
+
+def _replay(name: str, policy: str, hours: float):
+    """Physics chooses; timed replays the same actions. Returns both cells."""
+    scene = _scene(name)
+    phys = make_cell(scene, 1, "physics", nthread=1)
+    phys.reset(seed=0)
+    choose = get_policy(policy)
+    actions = []
+    while phys.time[0] < hours * 3600.0:
+        a = choose(phys, 0)
+        actions.append(a)
+        phys.step([a])
+    timed = make_cell(scene, 1, "timed")
+    timed.reset(seed=0)
+    for a in actions:
+        timed.step([a])
+        timed.check_conservation()
+    return phys, timed
+
+
+def _agree(name: str, policy: str, hours: float) -> None:
+    phys, timed = _replay(name, policy, hours)
+    key = lambda e: (e["event"], e["glass"], e["chamber"], e["hand"])  # noqa: E731
+    ep, et = [key(e) for e in phys.events[0]], [key(e) for e in timed.events[0]]
+    first = next((i for i, (x, y) in enumerate(zip(ep, et, strict=False)) if x != y), None)
+    assert ep == et, (len(ep), len(et), first, ep[first : first + 3] if first is not None else None)
+    names = phys.chamber_names
+    kp = kpis_from_events(phys.events[0], float(phys.time[0]), names, phys.H)
+    kt = kpis_from_events(timed.events[0], float(timed.time[0]), names, timed.H)
+    assert kp["delivered"] > 0
+    assert abs(kt["throughput_per_h"] / kp["throughput_per_h"] - 1.0) < 0.005, (kp["throughput_per_h"], kt["throughput_per_h"])
+    assert timed.uncalibrated[0] == 0, "every action of a scripted run was measured in the calibration"
+
+
+PAIRS = [(p.stem, pol) for p in LAYOUTS for pol in SCRIPTED]
+
+
+@pytest.mark.parametrize(("name", "policy"), PAIRS, ids=[f"{n}-{p}" for n, p in PAIRS])
+def test_timed_replays_physics_quarter_hour(name, policy):
+    _agree(name, policy, 0.25)
+
+
+def test_timed_replays_physics_default_layout_one_hour():
+    _agree("extension", "swap", 1.0)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(("name", "policy"), PAIRS, ids=[f"{n}-{p}" for n, p in PAIRS])
+def test_timed_replays_physics_one_hour(name, policy):
+    _agree(name, policy, 1.0)
+
+
+def test_calibration_is_cached_by_content_and_measured_values_match_the_planner():
+    scene = _scene("extension")
+    cal = load_or_measure(scene)
+    path = cache_dir() / f"{recipe_hash(scene)}.json"
+    assert path.exists()
+    again = Calibration.from_json(path.read_text())
+    np.testing.assert_array_equal(again.samples, cal.samples)
+    cov = cal.coverage()
+    assert cov["measured"] > 0 and cov["measured"] <= cov["keys"]
+    # Today an action ends when its motion profile ends, so the physics measures the planned length.
+    seen = ~np.isnan(cal.measured_s)
+    np.testing.assert_allclose(cal.measured_s[seen], planned_durations(scene)[seen], atol=1e-9)
+    # A different recipe is a different entry.
+    faster = scene.recipe.model_copy(update={"robot": scene.recipe.robot.model_copy(update={"rotation_speed_dps": 200.0})})
+    assert recipe_hash(compile_recipe(faster)) != recipe_hash(scene)
+
+
+def test_timed_engine_never_loses_glass_where_physics_does():
+    fast = parse_recipe_text(
+        "robot: {arms: 1, rotation_speed_dps: 500, rotation_accel_dps2: 2000}\n"
+        "chambers: [{name: LD, role: loader}, {name: ULD, role: unloader}]\n"
+    )[0]
+    scene = compile_recipe(fast)
+    from glasstwin.simulate import run_policy
+
+    phys = run_policy(scene, get_policy("backward"), hours=0.05)["kpis"]
+    timed = run_policy(scene, get_policy("backward"), hours=0.05, engine="timed")["kpis"]
+    assert phys["lost"] > 0 and timed["lost"] == 0
+    assert timed["engine"] == "timed" and phys["engine"] == "physics"
+
+
+@pytest.mark.parametrize("path", LAYOUTS, ids=[p.stem for p in LAYOUTS])
+def test_timed_batched_random_conserves_glass_and_observes_finite(path):
+    cell = make_cell(compile_recipe(load_recipe(path)), 64, "timed", log_events=False)
+    rng = np.random.default_rng(0)
+    for _ in range(300):
+        mask = cell.valid_mask()
+        obs = observe(cell, "compact", mask)
+        assert np.isfinite(obs).all()
+        cell.step((rng.random(mask.shape) * mask).argmax(axis=1))
+        cell.check_conservation()
+    assert cell.counters.delivered.sum() > 0 and cell.lost().sum() == 0
+
+
+def test_full_observation_on_timed_is_a_clear_error():
+    cell = make_cell(_scene("basic"), 1, "timed")
+    with pytest.raises(GlasstwinError, match="physics engine"):
+        observe(cell, "full")
+
+
+JITTER = ROOT / "layouts" / "extension.yaml"
+
+
+@pytest.mark.parametrize("engine", ["timed", "physics"])
+def test_gymnasium_registration_and_seeded_resets(engine):
+    recipe = load_recipe(JITTER).model_copy(deep=True)
+    recipe.line.input_jitter_s = 4.0
+    env = gymnasium.make("glasstwin/Cell-v0", recipe=recipe, engine=engine, episode_hours=0.05)
+
+    def trajectory(seed):
+        obs, info = env.reset(seed=seed)
+        rng = np.random.default_rng(0)
+        out = [obs]
+        for _ in range(40 if engine == "timed" else 15):
+            mask = info["action_mask"].astype(bool)
+            obs, r, term, trunc, info = env.step(int(rng.choice(np.flatnonzero(mask))))
+            out.append(np.append(obs, [r, info["duration_s"]]))
+            assert info["engine"] == engine
+            if term or trunc:
+                break
+        return np.concatenate(out)
+
+    a, b, c = trajectory(5), trajectory(5), trajectory(6)
+    np.testing.assert_array_equal(a, b)
+    assert a.shape != c.shape or not np.array_equal(a, c), "another seed gives other arrivals"
+
+
+def test_cli_engine_flag_and_json_key(tmp_path):
+    runner = CliRunner()
+    res = runner.invoke(app, ["run", str(ROOT / "layouts" / "basic.yaml"), "--engine", "timed", "--hours", "0.2", "--json"])
+    assert res.exit_code == 0, res.output
+    k = json.loads(res.stdout)
+    assert k["engine"] == "timed" and k["lost"] == 0 and 0.97 < k["fraction_of_bound"] <= 1.0 + 1e-9
+    bad = runner.invoke(app, ["run", str(ROOT / "layouts" / "basic.yaml"), "--engine", "warp"])
+    assert bad.exit_code == 2 and "engine" in bad.output
+    rrd = tmp_path / "x.rrd"
+    rec = runner.invoke(app, ["run", str(ROOT / "layouts" / "basic.yaml"), "--engine", "timed", "--rrd", str(rrd)])
+    assert rec.exit_code == 2 and "physics" in rec.output and not rrd.exists()
