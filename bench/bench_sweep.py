@@ -19,7 +19,7 @@ import time
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, ROOT)
 
-from glasstwin.sweep import plan_sweep, run_sweep  # noqa: E402
+from glasstwin.runs.sweep import plan_sweep, run_sweep  # noqa: E402
 
 
 def main() -> None:

@@ -30,10 +30,10 @@ import yaml
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, ROOT)
 
-from glasstwin.bound import compute_bound  # noqa: E402
-from glasstwin.compiler import compile_recipe  # noqa: E402
-from glasstwin.loading import load_recipe  # noqa: E402
-from glasstwin.simulate import run_spec  # noqa: E402
+from glasstwin.metrics.bound import compute_bound  # noqa: E402
+from glasstwin.recipe.loading import load_recipe  # noqa: E402
+from glasstwin.runs.simulate import run_spec  # noqa: E402
+from glasstwin.scene.compiler import compile_recipe  # noqa: E402
 from glasstwin.training.trainer import Trainer  # noqa: E402
 
 

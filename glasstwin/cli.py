@@ -51,7 +51,7 @@ def _fail(exc: GlasstwinError) -> None:
 
 
 def _load(recipe: Path):
-    from glasstwin.loading import load_recipe
+    from glasstwin.recipe.loading import load_recipe
 
     try:
         return load_recipe(recipe)
@@ -60,7 +60,7 @@ def _load(recipe: Path):
 
 
 def _compile(recipe: Path):
-    from glasstwin.compiler import compile_recipe
+    from glasstwin.scene.compiler import compile_recipe
 
     r = _load(recipe)
     try:
@@ -126,7 +126,7 @@ def build_layout(
 
     The file opens in MuJoCo's viewer: python -m mujoco.viewer --mjcf scene.xml
     """
-    from glasstwin.compiler import summary
+    from glasstwin.scene.compiler import summary
 
     scene = _compile(recipe)
     try:
@@ -137,7 +137,7 @@ def build_layout(
     info = summary(scene)
     info["scene"] = str(output)
     if png is not None:
-        from glasstwin.render import render_png
+        from glasstwin.scene.render import render_png
 
         try:
             render_png(scene, png)
@@ -165,7 +165,7 @@ def build_layout(
 @app.command()
 def bound(recipe: RecipeArg, engine: EngineOpt = "physics", json_out: JsonOpt = False) -> None:
     """The cyclic lower bound on cycle time and the throughput limit, with w, v and s measured on the twin."""
-    from glasstwin.bound import compute_bound
+    from glasstwin.metrics.bound import compute_bound
 
     scene = _compile(recipe)
     b = compute_bound(scene, engine=_engine(engine, scene, json_out))
@@ -207,12 +207,12 @@ def _run_one(
     scene, policy: str, hours: float, seed: int, rrd: Path | None, json_out: bool, bound: dict, engine: str = "physics"
 ) -> dict:
     """Run a policy or brain in one cell with a progress bar; record it if asked; KPIs against the bound."""
-    from glasstwin.kpis import against_bound
-    from glasstwin.simulate import run_spec
+    from glasstwin.metrics.kpis import against_bound
+    from glasstwin.runs.simulate import run_spec
 
     recorder = None
     if rrd is not None:
-        from glasstwin.recording import RerunRecorder, check_recordable
+        from glasstwin.review.recorder import RerunRecorder, check_recordable
 
         check_recordable(engine)
         try:
@@ -231,7 +231,7 @@ def _run_one(
     k = against_bound(res["kpis"], bound)
     k.update(policy=policy, recipe=scene.recipe.name)
     if recorder is not None:
-        from glasstwin.recording import recording_summary
+        from glasstwin.review.recorder import recording_summary
 
         recorder.close(recording_summary(scene, policy, res["cell"], k, bound["bound_per_h"]))
         k["rrd"] = str(rrd)
@@ -249,7 +249,7 @@ def run(
     json_out: JsonOpt = False,
 ) -> None:
     """Run the cell under a scripted policy or a brain and print its KPIs against the bound."""
-    from glasstwin.bound import compute_bound
+    from glasstwin.metrics.bound import compute_bound
 
     scene = _compile(recipe)
     engine = _engine(engine, scene, json_out)
@@ -279,7 +279,7 @@ def eval_(
     json_out: JsonOpt = False,
 ) -> None:
     """Run a trained brain in the twin (onnxruntime, no torch) beside the scripted heuristics and the bound."""
-    from glasstwin.bound import compute_bound
+    from glasstwin.metrics.bound import compute_bound
 
     scene = _compile(recipe)
     engine = _engine(engine, scene, json_out)
@@ -445,8 +445,8 @@ def review(
     json_out: JsonOpt = False,
 ) -> None:
     """Summarise a Rerun recording: layout, policy, duration, KPIs and every lost glass."""
-    from glasstwin.kpis import fraction_of_bound
-    from glasstwin.review import review as do_review
+    from glasstwin.metrics.kpis import fraction_of_bound
+    from glasstwin.review.read import review as do_review
 
     try:
         r = do_review(recording)
@@ -491,17 +491,17 @@ def timetable(
     json_out: JsonOpt = False,
 ) -> None:
     """Draw the equipment timetable (Gantt chart): a row per chamber and per hand, time across."""
-    from glasstwin.timetable import plot_timetable
+    from glasstwin.review.timetable import plot_timetable
 
     try:
         if source.suffix == ".rrd":
-            from glasstwin.review import read_recording
+            from glasstwin.review.read import read_recording
 
             rec = read_recording(source)
             s = rec["summary"]
             events, chambers, hands, title = rec["events"], s["chambers"], s["hands"], f"{s['recipe']} / {s['policy']}"
         else:
-            from glasstwin.simulate import run_spec
+            from glasstwin.runs.simulate import run_spec
 
             scene = _compile(source)
             res = run_spec(scene, policy, (start_s + span_s) / 3600.0)
@@ -544,7 +544,7 @@ def sweep(
 
     Started again with the same --out, a killed sweep continues: finished points are kept, none runs twice.
     """
-    from glasstwin.sweep import plan_sweep, run_sweep, write_best
+    from glasstwin.runs.sweep import plan_sweep, run_sweep, write_best
 
     try:
         plan = plan_sweep(recipe, set_, policy, hours, seeds, _engine(engine, _compile(recipe), json_out))

@@ -17,6 +17,6 @@ def layouts() -> list[Path]:
 
 
 def recipe_text(text: str):
-    from glasstwin.loading import parse_recipe_text
+    from glasstwin.recipe.loading import parse_recipe_text
 
     return parse_recipe_text(text)[0]

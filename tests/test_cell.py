@@ -3,11 +3,11 @@
 import numpy as np
 import pytest
 
-from glasstwin.bound import compute_bound
-from glasstwin.compiler import compile_recipe
-from glasstwin.loading import load_recipe, parse_recipe_text
+from glasstwin.metrics.bound import compute_bound
 from glasstwin.policies import get_policy
-from glasstwin.simulate import run_policy
+from glasstwin.recipe.loading import load_recipe, parse_recipe_text
+from glasstwin.runs.simulate import run_policy
+from glasstwin.scene.compiler import compile_recipe
 from glasstwin.twin.engines.physics import PhysicsCell as CellBatch
 from tests.conftest import LAYOUTS, ROOT
 

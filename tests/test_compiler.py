@@ -7,8 +7,8 @@ import pytest
 from typer.testing import CliRunner
 
 from glasstwin.cli import app
-from glasstwin.compiler import compile_recipe, pool_size
-from glasstwin.loading import load_recipe
+from glasstwin.recipe.loading import load_recipe
+from glasstwin.scene.compiler import compile_recipe, pool_size
 
 
 @pytest.mark.parametrize("name", ["basic", "extension", "two_step_cluster", "inline", "gen6"])
@@ -66,8 +66,8 @@ def test_schema_is_json_and_documents_fields():
 
 
 def test_recipes_doc_matches_schema():
-    """docs/recipes.md is generated from the schema; regenerate with `python -m glasstwin.docgen`."""
-    from glasstwin.docgen import recipes_markdown
+    """docs/recipes.md is generated from the schema; regenerate with `python -m glasstwin.recipe.docgen`."""
+    from glasstwin.recipe.docgen import recipes_markdown
     from tests.conftest import ROOT
 
     assert (ROOT / "docs" / "recipes.md").read_text() == recipes_markdown()

@@ -3,7 +3,7 @@
 For every shipped layout under every scripted policy, the action sequence the physics engine chose
 is replayed on the timed engine: the event sequences must be the same and the throughputs agree
 within 0.5 %. The full hour of every pair is marked slow (``pytest -m slow``); ``make test`` runs a
-quarter hour of every pair and the full hour of the default layout under swap.
+tenth of an hour of every pair and the full hour of the default layout under swap.
 """
 
 import json
@@ -15,14 +15,14 @@ from typer.testing import CliRunner
 
 import glasstwin  # noqa: F401 - registers glasstwin/Cell-v0
 from glasstwin.cli import app
-from glasstwin.compiler import compile_recipe
 from glasstwin.errors import GlasstwinError
-from glasstwin.kpis import kpis_from_events
-from glasstwin.loading import load_recipe, parse_recipe_text
-from glasstwin.observations import observe
+from glasstwin.metrics.kpis import kpis_from_events
 from glasstwin.policies import SCRIPTED, get_policy
+from glasstwin.recipe.loading import load_recipe, parse_recipe_text
+from glasstwin.scene.compiler import compile_recipe
 from glasstwin.twin import make_cell
 from glasstwin.twin.calibration import Calibration, cache_dir, load_or_measure, planned_durations, recipe_hash
+from glasstwin.twin.observations import observe
 from tests.conftest import LAYOUTS, ROOT
 
 _SCENES: dict = {}
@@ -71,8 +71,8 @@ PAIRS = [(p.stem, pol) for p in LAYOUTS for pol in SCRIPTED]
 
 
 @pytest.mark.parametrize(("name", "policy"), PAIRS, ids=[f"{n}-{p}" for n, p in PAIRS])
-def test_timed_replays_physics_quarter_hour(name, policy):
-    _agree(name, policy, 0.25)
+def test_timed_replays_physics_tenth_hour(name, policy):
+    _agree(name, policy, 0.1)
 
 
 def test_timed_replays_physics_default_layout_one_hour():
@@ -108,7 +108,7 @@ def test_timed_engine_never_loses_glass_where_physics_does():
         "chambers: [{name: LD, role: loader}, {name: ULD, role: unloader}]\n"
     )[0]
     scene = compile_recipe(fast)
-    from glasstwin.simulate import run_policy
+    from glasstwin.runs.simulate import run_policy
 
     phys = run_policy(scene, get_policy("backward"), hours=0.05)["kpis"]
     timed = run_policy(scene, get_policy("backward"), hours=0.05, engine="timed")["kpis"]

@@ -4,11 +4,11 @@ import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env
 
-from glasstwin.compiler import compile_recipe
 from glasstwin.envs.batched import BatchedCells
 from glasstwin.envs.dm import make_env
 from glasstwin.envs.gym_env import GlassTwinGymEnv
-from glasstwin.loading import load_recipe
+from glasstwin.recipe.loading import load_recipe
+from glasstwin.scene.compiler import compile_recipe
 from tests.conftest import ROOT
 
 
@@ -117,3 +117,17 @@ def test_random_starts_begin_mid_run_and_count_from_there():
     assert (finished[0]["sim_s"] >= 0.01 * 3600 - 1e-6).all()
     assert (finished[0]["sim_s"] < 0.01 * 3600 + 60).all()
     assert not np.array_equal(cells.start_s, first_start)
+
+
+def test_headless_import_prints_no_gl_errors():
+    """On a machine with no display, importing glasstwin (and dm_control through it) is silent."""
+    import os
+    import subprocess
+    import sys
+
+    env = {k: v for k, v in os.environ.items() if k not in ("MUJOCO_GL", "PYOPENGL_PLATFORM", "DISPLAY", "WAYLAND_DISPLAY")}
+    code = "import glasstwin, glasstwin.envs.dm, gymnasium; print(glasstwin.os.environ['MUJOCO_GL'])"
+    res = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=120)
+    assert res.returncode == 0, res.stderr
+    assert res.stdout.strip() == "egl"
+    assert "GLFW" not in res.stderr and "error" not in res.stderr.lower(), res.stderr

@@ -5,8 +5,8 @@ import math
 import numpy as np
 import pytest
 
-from glasstwin.compiler import compile_recipe
-from glasstwin.loading import load_recipe, parse_recipe_text
+from glasstwin.recipe.loading import load_recipe, parse_recipe_text
+from glasstwin.scene.compiler import compile_recipe
 from glasstwin.twin.engines.physics import PhysicsCell as CellBatch
 from tests.conftest import ROOT
 

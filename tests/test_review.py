@@ -7,12 +7,12 @@ import subprocess
 import sys
 from pathlib import Path
 
-from glasstwin.compiler import compile_recipe
-from glasstwin.loading import load_recipe
-from glasstwin.recording import RerunRecorder, recording_summary
-from glasstwin.review import read_recording, review
-from glasstwin.simulate import run_spec
-from glasstwin.timetable import plot_timetable, timetable_rows
+from glasstwin.recipe.loading import load_recipe
+from glasstwin.review.read import read_recording, review
+from glasstwin.review.recorder import RerunRecorder, recording_summary
+from glasstwin.review.timetable import plot_timetable, timetable_rows
+from glasstwin.runs.simulate import run_spec
+from glasstwin.scene.compiler import compile_recipe
 from tests.conftest import ROOT
 
 

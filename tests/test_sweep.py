@@ -7,8 +7,8 @@ import json
 import pytest
 
 from glasstwin.errors import GlasstwinError
-from glasstwin.loading import parse_recipe_text
-from glasstwin.sweep import parse_values, plan_sweep, run_sweep, write_best
+from glasstwin.recipe.loading import parse_recipe_text
+from glasstwin.runs.sweep import parse_values, plan_sweep, run_sweep, write_best
 
 # Basic layout; the rotation ramps to speed in 0.5 s (so a speed sweep scales the acceleration too) and the
 # guide pins stand 300 mm off the glass, so friction alone holds it until it slides into them.

@@ -64,11 +64,11 @@ def test_semi_markov_discount_follows_step_durations(small_config):
 
 
 def test_short_training_beats_random(small_config, tmp_path):
-    from glasstwin.bound import compute_bound
-    from glasstwin.compiler import compile_recipe
-    from glasstwin.loading import load_recipe
+    from glasstwin.metrics.bound import compute_bound
     from glasstwin.policies import get_policy
-    from glasstwin.simulate import run_policy
+    from glasstwin.recipe.loading import load_recipe
+    from glasstwin.runs.simulate import run_policy
+    from glasstwin.scene.compiler import compile_recipe
     from glasstwin.training.trainer import Trainer
 
     tr = Trainer(ROOT / "layouts/basic.yaml", tmp_path / "run", small_config, seed=1)
@@ -106,7 +106,7 @@ def test_resume_gives_same_parameters_and_actions(small_config, tmp_path):
 
 
 def test_onnx_torchscript_and_pytorch_choose_the_same_actions(small_config, tmp_path):
-    from glasstwin.brain import load_brain
+    from glasstwin.policies.brain import load_brain
     from glasstwin.training.trainer import Trainer, torch_chooser
 
     tr = Trainer(ROOT / "layouts/extension.yaml", tmp_path / "run", small_config, seed=2)

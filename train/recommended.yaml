@@ -15,6 +15,7 @@ env:
   n_cells: 32
   episode_hours: 0.25
   nthread: 0
+  engine: physics      # or timed: actions take the durations measured on physics (fast; loses no glass)
   masked: true
   observation: null
 algorithm:
@@ -46,3 +47,4 @@ runner:
   eval_hours: 0.25
   eval_cells: 2
   record_evals: false
+  eval_engine: physics  # the figures that count come from the physics engine

@@ -17,10 +17,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from glasstwin.compiler import CompiledScene
 from glasstwin.envs.episode import episode_end
-from glasstwin.observations import observation_size, observe
+from glasstwin.scene.compiler import CompiledScene
 from glasstwin.twin import make_cell
+from glasstwin.twin.observations import observation_size, observe
 
 
 class BatchedCells:

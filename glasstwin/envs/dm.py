@@ -25,12 +25,12 @@ from dm_control.rl import control
 from dm_control.suite import base
 from dm_env import specs
 
-from glasstwin.compiler import CompiledScene, compile_recipe
 from glasstwin.envs.episode import episode_end
-from glasstwin.observations import observation_size, observe
 from glasstwin.recipe import Recipe
+from glasstwin.scene.compiler import CompiledScene, compile_recipe
 from glasstwin.twin.engines.physics import PhysicsCell
 from glasstwin.twin.model import StepResult
+from glasstwin.twin.observations import observation_size, observe
 
 
 class CellPhysics(dm_mujoco.Physics):

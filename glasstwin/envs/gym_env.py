@@ -3,7 +3,7 @@
     import gymnasium, glasstwin
     env = gymnasium.make("glasstwin/Cell-v0", recipe="layouts/extension.yaml", engine="timed")
 
-Observation: the recipe's observation vector (:mod:`glasstwin.observations`, ending with the
+Observation: the recipe's observation vector (:mod:`glasstwin.twin.observations`, ending with the
 action mask). Action: ``Discrete(A)``, the paper's actions (:mod:`glasstwin.twin.actions`).
 ``info["action_mask"]`` and :meth:`GlassTwinGymEnv.action_masks` follow the Gymnasium and
 sb3-contrib MaskablePPO conventions; ``info["reward_terms"]`` and ``info["duration_s"]`` carry the
@@ -23,11 +23,11 @@ import gymnasium as gym
 import numpy as np
 
 from glasstwin import GYM_ENV_ID as ENV_ID  # noqa: F401 - registered on ``import glasstwin``
-from glasstwin.compiler import compile_recipe
 from glasstwin.envs.episode import episode_end
-from glasstwin.observations import observation_size, observe
 from glasstwin.recipe import Recipe
+from glasstwin.scene.compiler import compile_recipe
 from glasstwin.twin import make_cell
+from glasstwin.twin.observations import observation_size, observe
 
 
 class GlassTwinGymEnv(gym.Env):
@@ -41,7 +41,7 @@ class GlassTwinGymEnv(gym.Env):
         engine: str = "physics",
     ) -> None:
         if not isinstance(recipe, Recipe):
-            from glasstwin.loading import load_recipe
+            from glasstwin.recipe.loading import load_recipe
 
             recipe = load_recipe(recipe)
         self.recipe = recipe

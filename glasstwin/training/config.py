@@ -12,8 +12,8 @@ from typing import Literal
 
 from pydantic import BaseModel, ConfigDict, Field
 
-from glasstwin.loading import read_text_file, validate_yaml_model
 from glasstwin.policies import SCRIPTED
+from glasstwin.recipe.loading import read_text_file, validate_yaml_model
 
 
 class _Strict(BaseModel):

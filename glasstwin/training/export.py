@@ -14,12 +14,12 @@ from pathlib import Path
 
 import torch
 
-from glasstwin.brain import BRAIN_FORMAT, recipe_fingerprint
-from glasstwin.compiler import CompiledScene
 from glasstwin.io import atomic_write, atomic_write_bytes
-from glasstwin.observations import observation_layout
+from glasstwin.policies.brain import BRAIN_FORMAT, recipe_fingerprint
+from glasstwin.scene.compiler import CompiledScene
 from glasstwin.training.model import BrainModule, MaskedMLPModel
 from glasstwin.twin.model import CellModel
+from glasstwin.twin.observations import observation_layout
 
 
 def export_brain(actor: MaskedMLPModel, scene: CompiledScene, observation: str, out_dir: Path, info: dict) -> dict:

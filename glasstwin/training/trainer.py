@@ -29,14 +29,14 @@ import numpy as np
 import torch
 import yaml
 
-from glasstwin.bound import compute_bound
-from glasstwin.brain import recipe_fingerprint
-from glasstwin.compiler import CompiledScene, compile_recipe
 from glasstwin.errors import GlasstwinError
-from glasstwin.evaluate import run_chooser
 from glasstwin.io import atomic_write, atomic_write_text
-from glasstwin.kpis import against_bound, fraction_of_bound
-from glasstwin.loading import load_recipe
+from glasstwin.metrics.bound import compute_bound
+from glasstwin.metrics.kpis import against_bound, fraction_of_bound
+from glasstwin.policies.brain import recipe_fingerprint
+from glasstwin.recipe.loading import load_recipe
+from glasstwin.runs.evaluate import run_chooser
+from glasstwin.scene.compiler import CompiledScene, compile_recipe
 from glasstwin.training.config import TrainConfig, load_train_config, rsl_rl_config
 from glasstwin.training.export import export_brain
 from glasstwin.training.imitation import clone, collect_demonstrations
@@ -53,7 +53,7 @@ def atomic_torch_save(obj: dict, path: Path) -> None:
 
 
 def torch_chooser(actor) -> Callable[[np.ndarray, np.ndarray], np.ndarray]:
-    """Greedy actions of a torch actor, as a chooser for :func:`glasstwin.evaluate.run_chooser`."""
+    """Greedy actions of a torch actor, as a chooser for :func:`glasstwin.runs.evaluate.run_chooser`."""
     from tensordict import TensorDict
 
     def choose(obs: np.ndarray, mask: np.ndarray) -> np.ndarray:
@@ -203,7 +203,7 @@ class Trainer:
         self.alg.eval_mode()
         recorder = None
         if r.record_evals:
-            from glasstwin.recording import RerunRecorder
+            from glasstwin.review.recorder import RerunRecorder
 
             rrd = self.out / "recordings" / f"iter_{self.iteration:04d}.rrd"
             recorder = RerunRecorder(rrd, self.scene, f"training iteration {self.iteration} (greedy)")
@@ -220,7 +220,7 @@ class Trainer:
         self.alg.train_mode()
         m = res["mean"]
         if recorder is not None:
-            from glasstwin.recording import recording_summary
+            from glasstwin.review.recorder import recording_summary
 
             k0 = against_bound(dict(res["per_cell"][0]), self.bound)
             recorder.close(recording_summary(self.scene, recorder.policy, res["cell"], k0, self.bound["bound_per_h"]))

@@ -1,6 +1,6 @@
 """The rsl-rl ``VecEnv`` over the batched twin.
 
-Observation groups: ``policy`` (the recipe's observation set, see :mod:`glasstwin.observations`)
+Observation groups: ``policy`` (the recipe's observation set, see :mod:`glasstwin.twin.observations`)
 and ``action_mask`` (1 valid, 0 invalid). One action column holds the chosen action index.
 Finished cells are reset inside :meth:`step`; a time limit is a truncation, reported in
 ``extras["time_outs"]``; each step's simulated duration goes to ``extras["duration_s"]`` for the
@@ -14,8 +14,8 @@ import torch
 from rsl_rl.env import VecEnv
 from tensordict import TensorDict
 
-from glasstwin.compiler import CompiledScene
 from glasstwin.envs.batched import BatchedCells
+from glasstwin.scene.compiler import CompiledScene
 from glasstwin.training.model import MASK_GROUP
 
 

@@ -7,8 +7,8 @@ physics engine (microseconds per decision, no glass ever lost).
 
 from __future__ import annotations
 
-from glasstwin.compiler import CompiledScene
 from glasstwin.errors import GlasstwinError
+from glasstwin.scene.compiler import CompiledScene
 from glasstwin.twin.actions import ActionSpace
 from glasstwin.twin.model import CellModel, StepResult
 from glasstwin.twin.rules import EMPTY, PROCESSED, PROCESSING, UNPROCESSED

@@ -24,9 +24,9 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from glasstwin.compiler import CompiledScene
 from glasstwin.io import atomic_write_text
 from glasstwin.motion import plan_controls
+from glasstwin.scene.compiler import CompiledScene
 from glasstwin.twin.actions import GET, PUT, ROTATE, WAIT
 from glasstwin.twin.model import CellModel
 

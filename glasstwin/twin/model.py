@@ -24,8 +24,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from glasstwin.compiler import CompiledScene
 from glasstwin.recipe import HandLayout, Role
+from glasstwin.scene.compiler import CompiledScene
 from glasstwin.twin import rules
 from glasstwin.twin.actions import GET, KIND_NAMES, PUT, ROTATE, WAIT, ActionSpace
 from glasstwin.twin.events import EXITS, REWARD_TERMS, Counters

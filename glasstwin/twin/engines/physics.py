@@ -24,8 +24,8 @@ import mujoco
 import mujoco.batch
 import numpy as np
 
-from glasstwin.compiler import CompiledScene, park_position
 from glasstwin.motion import Segment, plan_controls, shortest_angle
+from glasstwin.scene.compiler import CompiledScene, park_position
 from glasstwin.twin.actions import GET, PUT, ROTATE, WAIT
 from glasstwin.twin.model import EPS_S, CellModel
 

@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from glasstwin.compiler import CompiledScene
+from glasstwin.scene.compiler import CompiledScene
 from glasstwin.twin.actions import PUT, WAIT
 from glasstwin.twin.calibration import Calibration, load_or_measure, motion_keys
 from glasstwin.twin.model import EPS_S, CellModel

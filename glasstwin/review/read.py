@@ -2,7 +2,7 @@
 
 Uses ``rerun.chunk.RrdReader`` (rerun 0.41). The summary document is the one the recorder wrote at
 the end; the event log is re-read line by line, and the KPIs are recomputed from it with
-:func:`glasstwin.kpis.kpis_from_events`, so a review cannot disagree with the run's own table.
+:func:`glasstwin.metrics.kpis.kpis_from_events`, so a review cannot disagree with the run's own table.
 """
 
 from __future__ import annotations
@@ -11,7 +11,7 @@ import json
 from pathlib import Path
 
 from glasstwin.errors import GlasstwinError
-from glasstwin.kpis import kpis_from_events
+from glasstwin.metrics.kpis import kpis_from_events
 from glasstwin.twin.events import LOST_EVENTS
 
 

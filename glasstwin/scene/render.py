@@ -6,7 +6,7 @@ import math
 import os
 from pathlib import Path
 
-from glasstwin.compiler import CompiledScene
+from glasstwin.scene.compiler import CompiledScene
 
 
 def render_png(scene: CompiledScene, path: str | Path, width: int = 1280, height: int = 960) -> Path:

@@ -20,7 +20,7 @@ import itertools
 
 import numpy as np
 
-from glasstwin.compiler import CompiledScene
+from glasstwin.scene.compiler import CompiledScene
 from glasstwin.twin import make_cell
 from glasstwin.twin.model import CellModel
 

@@ -1,6 +1,6 @@
 """Generate ``docs/recipes.md`` from the recipe models, so the reference cannot drift from the code.
 
-Run ``python -m glasstwin.docgen > docs/recipes.md``; a test checks the file is current.
+Run ``python -m glasstwin.recipe.docgen > docs/recipes.md``; a test checks the file is current.
 """
 
 from __future__ import annotations
@@ -20,7 +20,7 @@ A recipe is a YAML file describing one glass-flow cell. Every field is optional 
 chamber's `name` and `role`; defaults follow the seed paper's process parameters. Units are in the
 field names (`_s` seconds, `_mm` millimetres, `_kg`, `_n` newtons, `_dps` degrees per second).
 Check a recipe with `glasstwin validate RECIPE`; `glasstwin schema` prints the JSON Schema for
-editor completion. This page is generated from the code (`python -m glasstwin.docgen > docs/recipes.md`).
+editor completion. This page is generated from the code (`python -m glasstwin.recipe.docgen > docs/recipes.md`).
 """
 
 BLOCKS: list[tuple[str, type[BaseModel]]] = [

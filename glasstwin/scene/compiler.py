@@ -20,7 +20,8 @@ from dataclasses import dataclass
 import mujoco
 from lxml import etree
 
-from glasstwin.geometry import (
+from glasstwin.recipe import Placement, Recipe, Role
+from glasstwin.scene.geometry import (
     GUIDE_PIN_HEIGHT_M,
     GUIDE_PIN_RADIUS_M,
     PAD_RADIUS_M,
@@ -29,7 +30,6 @@ from glasstwin.geometry import (
     CellGeometry,
     compute_geometry,
 )
-from glasstwin.recipe import Placement, Recipe, Role
 
 ROLE_RGBA = {Role.loader: "0.25 0.55 0.85 1", Role.process: "0.85 0.6 0.2 1", Role.unloader: "0.3 0.7 0.35 1"}
 GLASS_CONTYPE = 'contype="1" conaffinity="1"'

@@ -7,7 +7,7 @@ time, 1000 x 1000 mm glass, cluster placement, a two-hand robot.
 
 Validation happens in two layers: field-level checks (types, ranges, unknown keys) are pydantic's;
 cell-level checks (a loader and an unloader exist, route steps are contiguous, chambers fit) are in
-``Recipe._check_cell`` and in :mod:`glasstwin.geometry`, which knows where things are placed.
+``Recipe._check_cell`` and in :mod:`glasstwin.scene.geometry`, which knows where things are placed.
 """
 
 from __future__ import annotations

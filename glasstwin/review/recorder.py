@@ -9,7 +9,7 @@ What a recording holds (entity paths):
   parked pool glass is hidden) and a status tile per chamber in the same colours;
 * ``kpi/*``: delivered per hour so far, cumulative reward, work in process, glass lost;
 * ``events``: the event log, one JSON object per line (breaks, drops and divergence as errors,
-  slips and invalid actions as warnings), which :mod:`glasstwin.review` reads back;
+  slips and invalid actions as warnings), which :mod:`glasstwin.review.read` reads back;
 * ``meta/summary`` and ``meta/recipe``: the layout, policy, duration, KPIs and every lost glass,
   as JSON and YAML text documents.
 
@@ -27,8 +27,8 @@ import rerun as rr
 import rerun.blueprint as rrb
 import yaml
 
-from glasstwin.compiler import CompiledScene
 from glasstwin.errors import GlasstwinError
+from glasstwin.scene.compiler import CompiledScene
 from glasstwin.twin import rules
 from glasstwin.twin.events import LOST_EVENTS
 from glasstwin.twin.model import CellModel

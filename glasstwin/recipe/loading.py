@@ -165,7 +165,7 @@ def parse_recipe_text(text: str, source: str = "<recipe>") -> tuple[Recipe, dict
         recipe = Recipe.model_validate(data)
     except ValidationError as exc:
         raise RecipeError(validation_problems(exc, data, lines), source) from None
-    from glasstwin.geometry import check_geometry  # geometry needs a valid recipe first
+    from glasstwin.scene.geometry import check_geometry  # geometry needs a valid recipe first
 
     problems = check_geometry(recipe, lines)
     if problems:
