@@ -15,9 +15,8 @@ import yaml
 from pydantic import BaseModel, ValidationError
 
 from glasstwin.errors import RecipeError
-from glasstwin.recipe import Recipe
-
-PathKey = tuple[str | int, ...]
+from glasstwin.recipe.model import Recipe
+from glasstwin.recipe.paths import PathKey, format_path, model_at, value_at
 
 
 def _line_map(node: yaml.Node, path: PathKey = (), out: dict[PathKey, int] | None = None) -> dict[PathKey, int]:
@@ -34,44 +33,6 @@ def _line_map(node: yaml.Node, path: PathKey = (), out: dict[PathKey, int] | Non
             out[path + (i,)] = item.start_mark.line + 1
             _line_map(item, path + (i,), out)
     return out
-
-
-def format_path(loc: PathKey) -> str:
-    text = ""
-    for part in loc:
-        if isinstance(part, int):
-            text += f"[{part}]"
-        else:
-            text += ("." if text else "") + str(part)
-    return text or "(recipe)"
-
-
-def _model_at(loc: PathKey, root: type[BaseModel] = Recipe) -> type[BaseModel] | None:
-    """The pydantic model class that validates the mapping at ``loc`` (for 'did you mean')."""
-    model: Any = root
-    for part in loc:
-        if isinstance(part, int):
-            continue
-        field = model.model_fields.get(part)
-        if field is None:
-            return None
-        annotation = field.annotation
-        args = getattr(annotation, "__args__", ())
-        candidates = [annotation, *args]
-        nxt = next((c for c in candidates if isinstance(c, type) and issubclass(c, BaseModel)), None)
-        if nxt is None:
-            return None
-        model = nxt
-    return model
-
-
-def _value_at(data: Any, loc: PathKey) -> Any:
-    for part in loc:
-        try:
-            data = data[part]
-        except (KeyError, IndexError, TypeError):
-            return None
-    return data
 
 
 def _clean_loc(loc: tuple[Any, ...]) -> PathKey:
@@ -91,7 +52,7 @@ def validation_problems(
             loc
             and not isinstance(loc[-1], int)
             and lines.get(loc) is None
-            and _value_at(data, loc) is None
+            and value_at(data, loc) is None
             and err["type"] != "missing"
             and err["type"] != "extra_forbidden"
         ):
@@ -100,7 +61,7 @@ def validation_problems(
         where = format_path(loc) + (f" (line {line})" if line else "")
         msg = err["msg"].removeprefix("Value error, ")
         if err["type"] == "extra_forbidden":
-            model = _model_at(loc[:-1], root)
+            model = model_at(loc[:-1], root)
             hint = ""
             if model is not None:
                 close = difflib.get_close_matches(str(loc[-1]), list(model.model_fields), n=1, cutoff=0.5)

@@ -112,7 +112,7 @@ def compute_geometry(recipe: Recipe, lines: dict | None = None) -> CellGeometry:
     problems: list[str] = []
 
     def where(*path: str | int) -> str:
-        from glasstwin.recipe.loading import format_path
+        from glasstwin.recipe.paths import format_path
 
         line = lines.get(tuple(path))
         return format_path(tuple(path)) + (f" (line {line})" if line else "")
