@@ -174,11 +174,16 @@ def bound(recipe: RecipeArg, engine: EngineOpt = "physics", json_out: JsonOpt = 
         return
     m = b["motion"]
     out.print(
-        f"[bold]{b['recipe']}[/bold]: {b['method']} bound {b['cycle_time_s']:.2f} s per glass = "
-        f"[bold]{b['bound_per_h']:.2f} glass/h[/bold] (bottleneck: {b['bottleneck']})"
+        f"[bold]{b['recipe']}[/bold]: ceiling {b['cycle_time_s']:.2f} s per glass = "
+        f"[bold]{b['bound_per_h']:.2f} glass/h[/bold] (no policy can do better; bottleneck: {b['bottleneck']})"
     )
     for k, v in b["terms_s"].items():
         out.print(f"  {k:>16}: {v:8.2f} s")
+    for name, seq in b["sequences"].items():
+        out.print(
+            f"  {name} sequence: {seq['cycle_time_s']:.2f} s per glass = {seq['per_h']:.2f} glass/h "
+            f"({100 * seq['per_h'] / b['bound_per_h']:.1f} % of the ceiling; bottleneck {seq['bottleneck']})"
+        )
     swap_s = f", s (hand switch) {m['s_s']:.2f} s" if m.get("s_s") is not None else ""
     out.print(f"  measured on the {b['engine']} engine: get {m['w_get_s']:.2f} s, put {m['w_put_s']:.2f} s{swap_s}")
 

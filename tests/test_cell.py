@@ -24,7 +24,9 @@ def test_scripted_policy_reaches_bound(layout, policy):
     k = res["kpis"]
     assert k["sim_hours"] >= 1.0
     assert k["broken"] == k["dropped"] == 0
-    assert abs(k["throughput_per_h"] / b["bound_per_h"] - 1.0) < 0.02, (k["throughput_per_h"], b["bound_per_h"])
+    cycle = b["sequences"][policy]["per_h"]  # the sequence's own steady-state cycle
+    assert abs(k["throughput_per_h"] / cycle - 1.0) < 0.02, (k["throughput_per_h"], cycle)
+    assert k["throughput_per_h"] <= b["bound_per_h"] * 1.005, "no policy beats the ceiling"
 
 
 def test_overspeed_loses_glass_and_normal_speed_does_not():
@@ -101,9 +103,11 @@ def test_bound_matches_formula_symbols():
     b = compute_bound(_scene("extension"))
     m = b["motion"]
     p = 30.0
-    assert b["method"] == "swap"
-    assert abs(b["terms_s"]["step1_chamber"] - (p + 2 * m["w_s"] + m["s_s"])) < 1e-9
+    swap = b["sequences"]["swap"]
+    assert abs(swap["terms_s"]["step1_chamber"] - (p + 2 * m["w_s"] + m["s_s"])) < 1e-9
     assert b["bound_per_h"] == pytest.approx(3600 / b["cycle_time_s"])
+    # The ceiling counts only what every policy must do, so it is never below a sequence's throughput.
+    assert b["method"] == "ceiling" and b["bound_per_h"] >= swap["per_h"] >= b["sequences"]["backward"]["per_h"]
 
 
 def test_input_jitter_follows_the_seed():

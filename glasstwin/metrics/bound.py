@@ -17,11 +17,14 @@ Two hands, swap sequence::
 from __future__ import annotations
 
 import itertools
+import math
 
 import numpy as np
 
+from glasstwin.motion import shortest_angle
 from glasstwin.scene.compiler import CompiledScene
 from glasstwin.twin import make_cell
+from glasstwin.twin.calibration import motion_key_space, planned_durations
 from glasstwin.twin.model import CellModel
 
 
@@ -79,51 +82,157 @@ def measure_motion(scene: CompiledScene, engine: str = "physics") -> dict:
     return out
 
 
-def compute_bound(scene: CompiledScene, motion: dict | None = None, engine: str = "physics") -> dict:
-    """The cycle-time bound and throughput limit of the recipe's cell, with motion timed on ``engine``."""
-    motion = motion or measure_motion(scene, engine)
-    r = scene.recipe
-    geo = scene.geometry
+def _step_time(times: list[float]) -> float:
+    """Cycle of one route step whose parallel chambers take ``times`` per glass each (capacities add)."""
+    return 1.0 / sum(1.0 / t for t in times)
+
+
+def sequence_cycles(scene: CompiledScene, motion: dict) -> dict:
+    """Steady-state cycles of the backward sequence (and the swap sequence with two hands)."""
+    r, geo = scene.recipe, scene.geometry
     n = r.n_steps
     w = motion["w_s"]
     v = np.array(motion["v_matrix_s"])
-    t_in = r.line.input_interval_s
-    # Route stations by step: 0 loader, 1..n process steps (parallel chambers), n+1 unloader.
     by_step: dict[int, list[int]] = {}
     for k, st in enumerate(geo.stations):
         by_step.setdefault(st.step, []).append(k)
-    rep = {i: by_step[i][0] for i in by_step}  # a representative chamber per step
+    rep = {i: by_step[i][0] for i in by_step}  # a representative station per step for the moves
 
     def mv(i: int, j: int) -> float:
         a, b = rep[max(0, min(i, n + 1))], rep[max(0, min(j, n + 1))]
         return float(v[a, b]) if a != b else 0.0
 
-    terms: dict[str, float] = {"input_interval": t_in}
-    if r.robot.arms == 1 or motion.get("s_s") is None:
-        method = "backward"
-        for i in range(1, n + 1):
-            p = geo.stations[rep[i]].process_time_s
-            m_i = len(by_step[i])
-            terms[f"step{i}_chamber"] = (p + 4 * w + mv(i, i + 1) + mv(i + 1, i - 1) + mv(i - 1, i)) / m_i
-        loaded = sum(mv(i, i + 1) for i in range(n + 1))
-        empty = sum(mv(i + 1, i - 1) for i in range(1, n + 1)) + mv(1, n) if n >= 1 else mv(1, 0)
-        terms["robot"] = (n + 1) * 2 * w + loaded + empty
-    else:
-        method = "swap"
+    def summary(terms: dict[str, float]) -> dict:
+        cycle = max(terms.values())
+        return {"cycle_time_s": cycle, "per_h": 3600.0 / cycle, "bottleneck": max(terms, key=terms.get), "terms_s": terms}
+
+    out = {}
+    terms: dict[str, float] = {"input_interval": r.line.input_interval_s}
+    for i in range(1, n + 1):
+        over = 4 * w + mv(i, i + 1) + mv(i + 1, i - 1) + mv(i - 1, i)
+        terms[f"step{i}_chamber"] = _step_time([geo.stations[k].process_time_s + over for k in by_step[i]])
+    loaded = sum(mv(i, i + 1) for i in range(n + 1))
+    empty = sum(mv(i + 1, i - 1) for i in range(1, n + 1)) + mv(1, n) if n >= 1 else mv(1, 0)
+    terms["robot"] = (n + 1) * 2 * w + loaded + empty
+    out["backward"] = summary(terms)
+    if motion.get("s_s") is not None:
         s = motion["s_s"]
+        terms = {"input_interval": r.line.input_interval_s}
         for i in range(1, n + 1):
-            p = geo.stations[rep[i]].process_time_s
-            terms[f"step{i}_chamber"] = (p + 2 * w + s) / len(by_step[i])
+            terms[f"step{i}_chamber"] = _step_time([geo.stations[k].process_time_s + 2 * w + s for k in by_step[i]])
         route = sum(mv(i, i + 1) for i in range(n + 1)) + mv(n + 1, 0)
         terms["robot"] = 2 * (n + 1) * w + n * s + route
+        out["swap"] = summary(terms)
+    return out
+
+
+def motion_floor(scene: CompiledScene) -> dict:
+    """The shortest time each kind of motion can take, from the physics engine's planner (no physics).
+
+    Per station: the shortest get and put (over hands, the hand in front and where the lifts stand);
+    with two hands the shortest put by one hand right after a get by the other at the same station
+    (the swap, lift move or turn included); per pair of stations the shortest move.
+    """
+    cell = CellModel(scene, 1, log_events=False)
+    space = motion_key_space(cell)
+    planned = planned_durations(scene)
+    K, H, L = cell.K, cell.H, space.L
+    fronts, hands, lifts = range(H), range(H), range(space.n_lift)
+
+    def hand_min(is_put: bool, k: int, hs=hands, fs=fronts, ls=lifts) -> float:
+        return min(float(planned[space.hand(is_put, k, h, f, lc)]) for h in hs for f in fs for lc in ls)
+
+    get_s = [hand_min(False, k) for k in range(K)]
+    put_s = [hand_min(True, k) for k in range(K)]
+    move_s = np.zeros((K, K))
+    for i, j in itertools.permutations(range(K), 2):
+        move_s[i, j] = min(float(planned[space.rotate(i, j, f, ld)]) for f in fronts for ld in (0, 1))
+    swap_put_s = None
+    if H == 2:
+        swap_put_s = []
+        for k in range(K):
+            best = np.inf
+            for a in hands:
+                b = 1 - a
+                high = cell.lift_level_code[a, 1]
+                # The state a get by hand a leaves: a in front (opposed), its lift(s) high.
+                fs = [a] if cell.opposed else list(fronts)
+                if cell.stacked:
+                    codes = [high + high * L]
+                else:
+                    codes = [lc for lc in lifts if (lc // L**a) % L == high]
+                best = min(best, hand_min(True, k, [b], fs, codes))
+            swap_put_s.append(best)
+    return {"get_s": get_s, "put_s": put_s, "move_s": move_s.tolist(), "swap_put_s": swap_put_s}
+
+
+def ceiling(scene: CompiledScene, floor: dict | None = None) -> dict:
+    """An upper bound on throughput that holds for every policy (see docs/bound.md for the proof)."""
+    floor = floor or motion_floor(scene)
+    r, geo = scene.recipe, scene.geometry
+    n, H = r.n_steps, r.robot.arms
+    get_s, put_s, swap_put_s = floor["get_s"], floor["put_s"], floor["swap_put_s"]
+    v = np.array(floor["move_s"])
+    K = len(geo.stations)
+    by_step: dict[int, list[int]] = {}
+    for k, st in enumerate(geo.stations):
+        by_step.setdefault(st.step, []).append(k)
+    unloader = r.unloader_index
+    terms: dict[str, float] = {"input_interval": r.line.input_interval_s}
+    for i in range(1, n + 1):
+        per_glass = []
+        for j in by_step[i]:
+            # Between a glass's process end and the next glass's process start in chamber j.
+            if H == 1:
+                downs = sorted(set(by_step[i + 1]) | {unloader})
+                away = min(v[j, d] + put_s[d] + v[d, u] + get_s[u] + v[u, j] for d in downs for u in by_step[i - 1])
+                turn = get_s[j] + away + put_s[j]
+            else:
+                leave = put_s[j] + min(v[j, x] + v[x, j] for x in range(K) if x != j)
+                turn = get_s[j] + min(swap_put_s[j], leave)
+            per_glass.append(geo.stations[j].process_time_s + turn)
+        terms[f"step{i}_chamber"] = _step_time(per_glass)
+    # The robot: one get and one put per route step, and the route's turning and travel shared by H hands.
+    handling = sum(min(get_s[k] for k in by_step[i]) for i in range(n + 1))
+    handling += sum(min(put_s[k] for k in by_step[i]) for i in range(1, n + 2))
+    turn_rad, travel_m = _route_distance(geo, by_step, n)
+    rb = r.robot
+    move_floor = max(turn_rad / math.radians(rb.rotation_speed_dps), travel_m / (rb.travel_speed_mm_s * 1e-3)) / H
+    terms["robot"] = handling + move_floor
     cycle = max(terms.values())
+    return {"cycle_time_s": cycle, "per_h": 3600.0 / cycle, "bottleneck": max(terms, key=terms.get), "terms_s": terms}
+
+
+def _route_distance(geo, by_step: dict[int, list[int]], n: int) -> tuple[float, float]:
+    """The least turning (rad) and travel (m) a glass needs from the loader through each step to the unloader."""
+    best: dict[int, tuple[float, float]] = {k: (0.0, 0.0) for k in by_step[0]}
+    for i in range(1, n + 2):
+        nxt = {}
+        for b in by_step[i]:
+            sb = geo.stations[b]
+            options = []
+            for a, (ang, trv) in best.items():
+                sa = geo.stations[a]
+                options.append((ang + abs(shortest_angle(sb.heading_rad - sa.heading_rad)), trv + abs(sb.track_m - sa.track_m)))
+            nxt[b] = (min(o[0] for o in options), min(o[1] for o in options))
+        best = nxt
+    return min(a for a, _ in best.values()), min(t for _, t in best.values())
+
+
+def compute_bound(scene: CompiledScene, motion: dict | None = None, engine: str = "physics") -> dict:
+    """The ceiling (``bound_per_h``) and the scripted sequences' cycles, with motion timed on ``engine``."""
+    motion = motion or measure_motion(scene, engine)
+    floor = motion_floor(scene)
+    top = ceiling(scene, floor)
     return {
-        "recipe": r.name,
-        "method": method,
-        "cycle_time_s": cycle,
-        "bound_per_h": 3600.0 / cycle,
-        "bottleneck": max(terms, key=terms.get),
+        "recipe": scene.recipe.name,
+        "method": "ceiling",
+        "cycle_time_s": top["cycle_time_s"],
+        "bound_per_h": top["per_h"],
+        "bottleneck": top["bottleneck"],
+        "terms_s": top["terms_s"],
+        "sequences": sequence_cycles(scene, motion),
         "engine": motion.get("engine", engine),
-        "terms_s": terms,
         "motion": motion,
+        "motion_floor": floor,
     }

@@ -1,0 +1,94 @@
+"""Running a policy in the twin for a span of simulated time, and summarising it against the bound.
+
+A policy is named by a string: a scripted dispatcher (``fab-rule``, ``backward``, ``swap``,
+``random``) or a brain file (``runs/NAME/brain.onnx``, or its run folder), run through
+onnxruntime. :func:`run_spec` runs either in one cell, with the same hooks for progress and for
+a Rerun recording.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from pathlib import Path
+
+from glasstwin.scene.compiler import CompiledScene
+from glasstwin.metrics.kpis import kpis_from_events
+from glasstwin.policies import POLICY_NAMES, Policy, get_policy
+from glasstwin.runs.rollout import StepHook, rollout, scripted
+from glasstwin.twin import make_cell
+from glasstwin.twin.model import CellModel
+
+
+def run_policy(
+    scene: CompiledScene,
+    policy: Policy,
+    hours: float,
+    seed: int = 0,
+    skip_idle: bool = True,
+    progress: Callable[[float], None] | None = None,
+    max_decisions: int | None = None,
+    on_step: StepHook | None = None,
+    cell: CellModel | None = None,
+    engine: str = "physics",
+) -> dict:
+    """Run one cell for ``hours`` of simulated time; return its KPIs, event log and decision count."""
+    if cell is None:
+        cell = make_cell(scene, 1, engine=engine, nthread=1, skip_idle=skip_idle)
+        cell.reset(seed=seed)
+    decisions = rollout(cell, scripted(policy), hours, on_step=on_step, progress=progress, max_decisions=max_decisions)
+    k = kpis_from_events(cell.events[0], float(cell.time[0]), cell.chamber_names, cell.H)
+    k["decisions"] = decisions
+    k["fault"] = bool(cell.fault[0])
+    k["engine"] = cell.engine
+    return {"kpis": k, "events": cell.events[0], "cell": cell}
+
+
+def is_brain_spec(spec: str) -> bool:
+    return spec not in POLICY_NAMES and (spec.endswith((".onnx", ".json")) or Path(spec).is_dir())
+
+
+def brain_policy(scene: CompiledScene, spec: str) -> tuple[Policy, list[str], str]:
+    """A loaded brain as a ``policy(cell, c)``; also its warnings and its observation set."""
+    from glasstwin.policies.brain import load_brain
+    from glasstwin.twin.observations import observation_size, observe
+
+    brain = load_brain(spec)
+    probe = CellModel(scene, 1, log_events=False)
+    warnings = brain.check(scene.recipe, observation_size(probe, brain.observation), probe.actions.n)
+
+    def policy(cell: CellModel, c: int) -> int:
+        mask = cell.valid_mask()
+        obs = observe(cell, brain.observation, mask)
+        return int(brain.choose(obs[c : c + 1], mask[c : c + 1])[0])
+
+    return policy, warnings, brain.observation
+
+
+def resolve_policy(scene: CompiledScene, spec: str, seed: int = 0) -> tuple[Policy, list[str]]:
+    """A scripted policy by name or a brain by path; warnings (e.g. a brain trained on another recipe)."""
+    if is_brain_spec(spec):
+        policy, warnings, _ = brain_policy(scene, spec)
+        return policy, warnings
+    return get_policy(spec, seed), []
+
+
+def run_spec(
+    scene: CompiledScene,
+    spec: str,
+    hours: float,
+    seed: int = 0,
+    progress: Callable[[float], None] | None = None,
+    recorder=None,
+    engine: str = "physics",
+) -> dict:
+    """Run a named policy or a brain in one cell; optionally record it (a :class:`RerunRecorder`)."""
+    policy, warnings = resolve_policy(scene, spec, seed)
+    cell = make_cell(scene, 1, engine=engine, nthread=1)
+    cell.reset(seed=seed)
+    hook = None
+    if recorder is not None:
+        recorder.attach(cell)
+        hook = lambda cell, res: recorder.on_step(cell, float(res.reward[0]))  # noqa: E731
+    res = run_policy(scene, policy, hours, seed=seed, progress=progress, on_step=hook, cell=cell)
+    res["warnings"] = warnings
+    return res

@@ -1,0 +1,444 @@
+"""Process-parameter split tests: run a recipe over a grid of field values and seeds, in parallel.
+
+The paper's first use of its simulator: change one process parameter at a time (rotation speed,
+glass size and mass, chambers, hands, process time, input interval) and find the values that move
+the most glass without losing any. A sweep folder holds:
+
+* ``sweep.json``: what was asked (recipe text, fields and values, policy, hours, seeds); a sweep
+  started again with the same ``--out`` must ask the same thing, and then continues;
+* ``points/p0003_s1.json``: one finished (point, seed), written to a temporary file and renamed,
+  so a killed sweep never leaves a half-written result and never runs a finished one twice;
+* ``results.csv``, ``results.md``: one row per point, KPIs averaged over seeds with their spread;
+* ``plots/<field>.png``: each KPI against each swept field (lost glass against rotation speed is
+  the paper's figure); ``best.yaml`` with ``--best``.
+
+Fields are dotted recipe paths (``robot.rotation_speed_dps``, ``glass.friction``,
+``chambers.PC1.process_time_s`` or ``chambers[1].process_time_s``, ``placement``); values are a
+comma list or ``start:stop:step`` (inclusive).
+"""
+
+from __future__ import annotations
+
+import copy
+import csv
+import difflib
+import hashlib
+import io
+import itertools
+import json
+import math
+import os
+from collections.abc import Callable
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import dataclass
+from datetime import date
+from multiprocessing import get_context
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+from pydantic import BaseModel
+
+from glasstwin.errors import GlasstwinError, RecipeError
+from glasstwin.io import atomic_write_text
+from glasstwin.recipe.paths import parse_path, set_at, submodel
+from glasstwin.recipe.loading import parse_recipe_text, parse_yaml_mapping
+from glasstwin.recipe import Chamber, Recipe
+from glasstwin.twin import check_engine
+
+KPIS = ("throughput_per_h", "fraction_of_bound", "delivered", "broken", "dropped", "slipped", "lost", "cycle_time_s")
+SWEEP_FORMAT = "glasstwin-sweep/1"
+
+
+@dataclass(frozen=True)
+class Axis:
+    field: str
+    values: tuple
+
+
+def _parse_scalar(text: str) -> Any:
+    try:
+        return yaml.safe_load(text)
+    except yaml.YAMLError:
+        return text
+
+
+def parse_values(field: str, text: str) -> tuple:
+    """'60,90,120' or '60:120:30' (inclusive) to a tuple of values."""
+    text = text.strip()
+    if not text:
+        raise GlasstwinError(f"--set {field}=: no values given")
+    if ":" in text and "," not in text and not text.startswith("["):
+        parts = text.split(":")
+        if len(parts) != 3:
+            raise GlasstwinError(f"--set {field}={text}: a range is start:stop:step")
+        try:
+            start, stop, step = (float(p) for p in parts)
+        except ValueError:
+            raise GlasstwinError(f"--set {field}={text}: start, stop and step of a range must be numbers") from None
+        if step <= 0 or stop < start:
+            raise GlasstwinError(f"--set {field}={text}: a range needs step > 0 and stop >= start")
+        n = int(math.floor((stop - start) / step + 1e-9)) + 1
+        vals = [round(start + i * step, 10) for i in range(n)]
+        if all(float(p).is_integer() for p in parts):
+            vals = [int(v) for v in vals]
+        return tuple(vals)
+    return tuple(_parse_scalar(v.strip()) for v in _split_top_level(text))
+
+
+def _split_top_level(text: str) -> list[str]:
+    """Split on commas outside brackets, so '[1000,1000],[1500,1850]' gives two sizes."""
+    out, depth, cur = [], 0, ""
+    for ch in text:
+        if ch == "[":
+            depth += 1
+        elif ch == "]":
+            depth -= 1
+        if ch == "," and depth == 0:
+            out.append(cur)
+            cur = ""
+        else:
+            cur += ch
+    out.append(cur)
+    return [p for p in out if p.strip()]
+
+
+def parse_set(spec: str) -> Axis:
+    if "=" not in spec:
+        raise GlasstwinError(f"--set {spec}: expected FIELD=V1,V2,... or FIELD=start:stop:step")
+    field, values = spec.split("=", 1)
+    return Axis(field.strip(), parse_values(field.strip(), values))
+
+
+def _field_parts(field: str) -> list[str | int]:
+    try:
+        return parse_path(field)
+    except ValueError as exc:
+        raise GlasstwinError(f"--set {field}: {exc}") from None
+
+
+def _resolve(field: str, data: dict) -> list[str | int]:
+    """Check a dotted field against the recipe models; chamber names become list indices."""
+    parts = _field_parts(field)
+    model: type[BaseModel] = Recipe
+    out: list[str | int] = []
+    i = 0
+    while i < len(parts):
+        part = parts[i]
+        if not isinstance(part, str) or part not in model.model_fields:
+            allowed = list(model.model_fields)
+            close = difflib.get_close_matches(str(part), allowed, n=1, cutoff=0.5)
+            hint = f"; did you mean '{close[0]}'?" if close else f"; fields here: {', '.join(allowed)}"
+            where = ".".join(str(p) for p in out) or "the recipe"
+            raise GlasstwinError(f"--set {field}: unknown field '{part}' in {where}{hint}")
+        out.append(part)
+        if part == "chambers":
+            if i + 1 >= len(parts):
+                raise GlasstwinError(f"--set {field}: name a chamber (chambers.NAME.field or chambers[i].field)")
+            sel = parts[i + 1]
+            chambers = data.get("chambers") or []
+            if isinstance(sel, int):
+                if not 0 <= sel < len(chambers):
+                    raise GlasstwinError(f"--set {field}: chamber index {sel} out of range (0..{len(chambers) - 1})")
+                out.append(sel)
+            else:
+                names = [c.get("name") for c in chambers if isinstance(c, dict)]
+                if sel not in names:
+                    close = difflib.get_close_matches(str(sel), [str(n) for n in names], n=1)
+                    hint = f"; did you mean '{close[0]}'?" if close else f"; chambers: {', '.join(map(str, names))}"
+                    raise GlasstwinError(f"--set {field}: no chamber named '{sel}'{hint}")
+                out.append(names.index(sel))
+            model = Chamber
+            i += 2
+            continue
+        sub = submodel(model, part)
+        if sub is None:
+            if i != len(parts) - 1:
+                raise GlasstwinError(f"--set {field}: '{part}' is a value, it has no fields")
+            break
+        model = sub
+        i += 1
+    if isinstance(out[-1], int) or (len(out) and out[-1] in ("chambers",)):
+        raise GlasstwinError(f"--set {field}: name a field of the chamber, e.g. {field}.process_time_s")
+    return out
+
+
+@dataclass
+class SweepPlan:
+    recipe_text: str
+    source: str
+    axes: list[Axis]
+    policy: str
+    hours: float
+    seeds: int
+    points: list[dict]  # field -> value
+    texts: list[str]  # recipe YAML per point
+    engine: str = "physics"
+
+    def spec(self) -> dict:
+        return {
+            "format": SWEEP_FORMAT,
+            "recipe": self.source,
+            "recipe_sha256": hashlib.sha256(self.recipe_text.encode()).hexdigest(),
+            "fields": {a.field: list(a.values) for a in self.axes},
+            "policy": self.policy,
+            "hours": self.hours,
+            "seeds": self.seeds,
+            "engine": self.engine,
+        }
+
+
+def plan_sweep(
+    recipe_path: str | Path, sets: list[str], policy: str, hours: float, seeds: int, engine: str = "physics"
+) -> SweepPlan:
+    """Parse and validate every point before any runs; RecipeError names the field and value."""
+    from glasstwin.recipe.loading import read_text_file
+
+    text = read_text_file(recipe_path, "recipe")
+    parse_recipe_text(text, str(recipe_path))  # the base recipe itself must be valid
+    data, _ = parse_yaml_mapping(text, str(recipe_path), "a recipe")
+    if not sets:
+        raise GlasstwinError("--set: give at least one FIELD=V1,V2,...")
+    if seeds < 1:
+        raise GlasstwinError("--seeds: must be at least 1")
+    axes = [parse_set(s) for s in sets]
+    fields = [a.field for a in axes]
+    if len(set(fields)) != len(fields):
+        raise GlasstwinError(f"--set: a field is given twice: {', '.join(f for f in fields if fields.count(f) > 1)}")
+    paths = [_resolve(a.field, data) for a in axes]
+    points, texts, problems = [], [], []
+    for combo in itertools.product(*(a.values for a in axes)):
+        d = copy.deepcopy(data)
+        for path, v in zip(paths, combo, strict=True):
+            set_at(d, path, v)
+        point = {a.field: v for a, v in zip(axes, combo, strict=True)}
+        t = yaml.safe_dump(d, sort_keys=False)
+        try:
+            parse_recipe_text(t, "point")
+        except RecipeError as exc:
+            label = ", ".join(f"{k}={v}" for k, v in point.items())
+            problems += [f"--set {label}: {p}" for p in exc.problems]
+            continue
+        points.append(point)
+        texts.append(t)
+    if problems:
+        raise RecipeError(problems, str(recipe_path))
+    from glasstwin.runs.simulate import is_brain_spec
+
+    if not is_brain_spec(policy):
+        from glasstwin.policies import get_policy
+
+        get_policy(policy)  # unknown names fail here, before any point runs
+    elif not Path(policy).exists():
+        raise GlasstwinError(f"--policy: brain not found: {policy}")
+    check_engine(engine)
+    return SweepPlan(text, str(recipe_path), axes, policy, hours, seeds, points, texts, engine)
+
+
+# -- running ---------------------------------------------------------------------------------------
+def run_point(recipe_text: str, policy: str, hours: float, seed: int, engine: str = "physics") -> dict:
+    """One (point, seed) in a worker process: the twin with one cell on one thread."""
+    from glasstwin.metrics.bound import compute_bound
+    from glasstwin.scene.compiler import compile_recipe
+    from glasstwin.metrics.kpis import against_bound
+    from glasstwin.runs.simulate import run_spec
+
+    recipe, _ = parse_recipe_text(recipe_text, "point")
+    scene = compile_recipe(recipe)
+    res = run_spec(scene, policy, hours, seed=seed, engine=engine)
+    k = against_bound(res["kpis"], compute_bound(scene, engine=engine))
+    k["warnings"] = res["warnings"]
+    return {key: v for key, v in k.items() if key != "chamber_utilisation"}
+
+
+def run_sweep(
+    plan: SweepPlan,
+    out: str | Path,
+    workers: int | None = None,
+    progress: Callable[[int, int], None] | None = None,
+    max_new: int | None = None,
+) -> dict:
+    """Run the missing (point, seed) pairs; keep finished ones; write the tables and plots.
+
+    ``max_new`` stops after that many new results (used to test resuming after a kill).
+    """
+    out = Path(out)
+    (out / "points").mkdir(parents=True, exist_ok=True)
+    spec = plan.spec()
+    spec_file = out / "sweep.json"
+    if spec_file.exists():
+        old = json.loads(spec_file.read_text())
+        if old != spec:
+            diff = [k for k in spec if old.get(k) != spec[k]]
+            raise GlasstwinError(f"--out: {out} holds a different sweep (differs in: {', '.join(diff)}); choose another --out")
+    else:
+        atomic_write_text(spec_file, json.dumps(spec, indent=2))
+    tasks = [(i, s) for i in range(len(plan.points)) for s in range(plan.seeds)]
+    done = {t for t in tasks if (out / "points" / f"p{t[0]:04d}_s{t[1]}.json").exists()}
+    todo = [t for t in tasks if t not in done]
+    if max_new is not None:
+        todo = todo[:max_new]
+    n_done = len(done)
+    if progress:
+        progress(n_done, len(tasks))
+    workers = max(1, min(workers or os.cpu_count() or 1, len(todo) or 1))
+    ran = 0
+    if todo:
+        with ProcessPoolExecutor(max_workers=workers, mp_context=get_context("spawn")) as pool:
+            futures = {pool.submit(run_point, plan.texts[i], plan.policy, plan.hours, s, plan.engine): (i, s) for i, s in todo}
+            for fut in as_completed(futures):
+                i, s = futures[fut]
+                kpis = fut.result()
+                record = {"point": plan.points[i], "index": i, "seed": s, "kpis": kpis}
+                atomic_write_text(out / "points" / f"p{i:04d}_s{s}.json", json.dumps(record, indent=2))
+                n_done += 1
+                ran += 1
+                if progress:
+                    progress(n_done, len(tasks))
+    complete = n_done == len(tasks)
+    rows = aggregate(plan, out)
+    result = {"out": str(out), "points": len(plan.points), "seeds": plan.seeds, "ran": ran, "complete": complete, "rows": rows}
+    if complete:
+        write_tables(plan, rows, out)
+        result["plots"] = plot_sweep(plan, rows, out)
+    return result
+
+
+def aggregate(plan: SweepPlan, out: Path) -> list[dict]:
+    """Mean and spread (standard deviation) over seeds of each point's KPIs."""
+    rows = []
+    for i, point in enumerate(plan.points):
+        recs = []
+        for s in range(plan.seeds):
+            f = out / "points" / f"p{i:04d}_s{s}.json"
+            if f.exists():
+                recs.append(json.loads(f.read_text())["kpis"])
+        if not recs:
+            continue
+        row: dict[str, Any] = {"index": i, **point, "seeds_done": len(recs)}
+        for k in KPIS:
+            vals = np.array([r[k] if r[k] is not None else np.inf for r in recs], dtype=float)
+            if np.isinf(vals).any():  # a cycle time with nothing delivered is infinite: no spread to give
+                row[f"{k}_mean"], row[f"{k}_std"] = float(np.mean(vals)), 0.0
+            else:
+                row[f"{k}_mean"], row[f"{k}_std"] = float(np.mean(vals)), float(np.std(vals))
+        row["lost_max"] = int(max(r["lost"] for r in recs))
+        row["bound_per_h"] = recs[0]["bound_per_h"]
+        rows.append(row)
+    return rows
+
+
+def best_row(rows: list[dict]) -> dict | None:
+    """Highest mean throughput among the points that lost no glass under any seed."""
+    safe = [r for r in rows if r["lost_max"] == 0]
+    # Ties on throughput (an input-bound cell) go to the point whose glass slipped least.
+    return max(safe, key=lambda r: (round(r["throughput_per_h_mean"], 6), -r["slipped_mean"])) if safe else None
+
+
+def _fmt(v: Any) -> str:
+    return f"{v:g}" if isinstance(v, float) else str(v)
+
+
+def write_tables(plan: SweepPlan, rows: list[dict], out: Path) -> None:
+    fields = [a.field for a in plan.axes]
+    cols = ["index", *fields, "seeds_done", *[f"{k}_{s}" for k in KPIS for s in ("mean", "std")], "lost_max", "bound_per_h"]
+    buf = io.StringIO()
+    w = csv.DictWriter(buf, fieldnames=cols, extrasaction="ignore")
+    w.writeheader()
+    for r in rows:
+        w.writerow({c: (json.dumps(r[c]) if isinstance(r[c], list) else r[c]) for c in cols})
+    atomic_write_text(out / "results.csv", buf.getvalue())
+    head = [*fields, "glass/h", "of bound", "delivered", "broken", "dropped", "slipped", "cycle s"]
+    lines = [
+        f"# Sweep of {plan.source}: policy {plan.policy}, {plan.hours:g} h x {plan.seeds} seed(s)",
+        "",
+        "| " + " | ".join(head) + " |",
+        "|" + "---|" * len(head),
+    ]
+    pm = lambda r, k, f="{:.2f}": f"{f.format(r[k + '_mean'])} ± {f.format(r[k + '_std'])}"  # noqa: E731
+    for r in rows:
+        cells = [_fmt(r[f]) for f in fields] + [
+            pm(r, "throughput_per_h"),
+            f"{100 * r['fraction_of_bound_mean']:.1f} %",
+            pm(r, "delivered", "{:.1f}"),
+            pm(r, "broken", "{:.1f}"),
+            pm(r, "dropped", "{:.1f}"),
+            pm(r, "slipped", "{:.1f}"),
+            f"{r['cycle_time_s_mean']:.2f}",
+        ]
+        lines.append("| " + " | ".join(cells) + " |")
+    b = best_row(rows)
+    lines += [
+        "",
+        f"Best point with no glass lost: {', '.join(f'{f}={_fmt(b[f])}' for f in fields)}, "
+        f"{b['throughput_per_h_mean']:.2f} glass/h."
+        if b
+        else "",
+        "",
+    ]
+    atomic_write_text(out / "results.md", "\n".join(lines))
+
+
+def plot_sweep(plan: SweepPlan, rows: list[dict], out: Path) -> list[str]:
+    """One PNG per swept field: each KPI against the field, one line per setting of the other fields."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fields = [a.field for a in plan.axes]
+    shown = ["throughput_per_h", "fraction_of_bound", "lost", "broken", "dropped", "slipped", "cycle_time_s"]
+    (out / "plots").mkdir(exist_ok=True)
+    written = []
+    for f in fields:
+        # Numbers on a numeric axis; anything else (a placement, a size) as categories.
+        xs_label = not all(isinstance(r[f], int | float) and not isinstance(r[f], bool) for r in rows)
+        others = [g for g in fields if g != f]
+        groups: dict[tuple, list[dict]] = {}
+        for r in rows:
+            groups.setdefault(tuple(_fmt(r[g]) for g in others), []).append(r)
+        fig, axes = plt.subplots(1, len(shown), figsize=(3.2 * len(shown), 3.2))
+        for ax, k in zip(axes, shown, strict=True):
+            for key, rs in groups.items():
+                rs = sorted(rs, key=lambda r: plan.axes[fields.index(f)].values.index(r[f]))
+                xs = [str(r[f]) if xs_label else r[f] for r in rs]
+                label = ", ".join(f"{g}={v}" for g, v in zip(others, key, strict=True)) or None
+                ax.errorbar(
+                    xs, [r[f"{k}_mean"] for r in rs], yerr=[r[f"{k}_std"] for r in rs], marker="o", capsize=3, label=label
+                )
+            ax.set_title(k.replace("_", " "), fontsize=9)
+            ax.set_xlabel(f, fontsize=8)
+            ax.tick_params(labelsize=7)
+            ax.grid(alpha=0.3)
+        if others:
+            axes[0].legend(fontsize=7)
+        fig.suptitle(
+            f"{Path(plan.source).name}: sweep of {f} ({plan.policy}, {plan.hours:g} h x {plan.seeds} seeds)", fontsize=10
+        )
+        fig.tight_layout()
+        path = out / "plots" / f"{f.replace('/', '_')}.png"
+        fig.savefig(path, dpi=100)
+        plt.close(fig)
+        written.append(str(path))
+    return written
+
+
+def write_best(plan: SweepPlan, rows: list[dict], out: Path) -> Path | None:
+    """The best point's recipe as YAML, with a comment saying how it was found."""
+    b = best_row(rows)
+    if b is None:
+        return None
+    text = plan.texts[b["index"]]
+    fields = [a.field for a in plan.axes]
+    header = [
+        f"# Written by `glasstwin sweep` on {date.today().isoformat()} from {plan.source}.",
+        f"# Swept: {'; '.join(f'{a.field} over {list(a.values)}' for a in plan.axes)}.",
+        f"# Policy {plan.policy}, {plan.hours:g} simulated h x {plan.seeds} seed(s) per point.",
+        f"# Chosen: {', '.join(f'{f}={_fmt(b[f])}' for f in fields)}: the highest throughput with no glass lost under any",
+        f"# seed: {b['throughput_per_h_mean']:.2f} glass/h ({100 * b['fraction_of_bound_mean']:.1f} % of the bound "
+        f"{b['bound_per_h']:.2f}), slipped {b['slipped_mean']:.1f}.",
+    ]
+    path = out / "best.yaml"
+    atomic_write_text(path, "\n".join(header) + "\n" + text)
+    return path
