@@ -109,8 +109,11 @@ def sequence_cycles(scene: CompiledScene, motion: dict) -> dict:
     out = {}
     terms: dict[str, float] = {"input_interval": r.line.input_interval_s}
     for i in range(1, n + 1):
-        over = 4 * w + mv(i, i + 1) + mv(i + 1, i - 1) + mv(i - 1, i)
-        terms[f"step{i}_chamber"] = _step_time([geo.stations[k].process_time_s + over for k in by_step[i]])
+        down, up = rep[i + 1], rep[i - 1]  # each parallel chamber with its own moves to and from them
+        over = [4 * w + v[k, down] + v[down, up] + v[up, k] for k in by_step[i]]
+        terms[f"step{i}_chamber"] = _step_time(
+            [geo.stations[k].process_time_s + o for k, o in zip(by_step[i], over, strict=True)]
+        )
     loaded = sum(mv(i, i + 1) for i in range(n + 1))
     empty = sum(mv(i + 1, i - 1) for i in range(1, n + 1)) + mv(1, n) if n >= 1 else mv(1, 0)
     terms["robot"] = (n + 1) * 2 * w + loaded + empty

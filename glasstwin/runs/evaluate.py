@@ -9,9 +9,9 @@ from __future__ import annotations
 
 from collections.abc import Callable
 
-from glasstwin.scene.compiler import CompiledScene
 from glasstwin.metrics.kpis import kpis_from_events
 from glasstwin.runs.rollout import Chooser, from_chooser, rollout
+from glasstwin.scene.compiler import CompiledScene
 from glasstwin.twin import make_cell
 from glasstwin.twin.model import CellModel
 

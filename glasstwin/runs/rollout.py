@@ -15,8 +15,8 @@ from collections.abc import Callable
 import numpy as np
 
 from glasstwin.envs.episode import episode_end
-from glasstwin.twin.observations import observe
 from glasstwin.twin.model import CellModel, StepResult
+from glasstwin.twin.observations import observe
 
 Decide = Callable[[CellModel, np.ndarray], np.ndarray]
 Chooser = Callable[[np.ndarray, np.ndarray], np.ndarray]

@@ -11,10 +11,10 @@ from __future__ import annotations
 from collections.abc import Callable
 from pathlib import Path
 
-from glasstwin.scene.compiler import CompiledScene
 from glasstwin.metrics.kpis import kpis_from_events
 from glasstwin.policies import POLICY_NAMES, Policy, get_policy
 from glasstwin.runs.rollout import StepHook, rollout, scripted
+from glasstwin.scene.compiler import CompiledScene
 from glasstwin.twin import make_cell
 from glasstwin.twin.model import CellModel
 

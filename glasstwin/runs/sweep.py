@@ -42,9 +42,9 @@ from pydantic import BaseModel
 
 from glasstwin.errors import GlasstwinError, RecipeError
 from glasstwin.io import atomic_write_text
-from glasstwin.recipe.paths import parse_path, set_at, submodel
-from glasstwin.recipe.loading import parse_recipe_text, parse_yaml_mapping
 from glasstwin.recipe import Chamber, Recipe
+from glasstwin.recipe.loading import parse_recipe_text, parse_yaml_mapping
+from glasstwin.recipe.paths import parse_path, set_at, submodel
 from glasstwin.twin import check_engine
 
 KPIS = ("throughput_per_h", "fraction_of_bound", "delivered", "broken", "dropped", "slipped", "lost", "cycle_time_s")
@@ -240,9 +240,9 @@ def plan_sweep(
 def run_point(recipe_text: str, policy: str, hours: float, seed: int, engine: str = "physics") -> dict:
     """One (point, seed) in a worker process: the twin with one cell on one thread."""
     from glasstwin.metrics.bound import compute_bound
-    from glasstwin.scene.compiler import compile_recipe
     from glasstwin.metrics.kpis import against_bound
     from glasstwin.runs.simulate import run_spec
+    from glasstwin.scene.compiler import compile_recipe
 
     recipe, _ = parse_recipe_text(recipe_text, "point")
     scene = compile_recipe(recipe)

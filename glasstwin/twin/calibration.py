@@ -146,6 +146,20 @@ class Calibration:
     physics_hours: float
     policies: list[str]
 
+    @classmethod
+    def from_planner(cls, scene: CompiledScene) -> Calibration:
+        """A table with no physics measurement: every action takes its planned profile length.
+
+        Today that is also what the physics engine measures; searches over many generated layouts use
+        it to avoid a physics calibration per layout.
+        """
+        planned = planned_durations(scene)
+        nan = np.full_like(planned, np.nan)
+        K = len(scene.recipe.chambers)
+        return cls(
+            scene.recipe.name, recipe_hash(scene), nan, planned, np.zeros(len(planned), np.int64), nan, np.zeros(K), 0.0, []
+        )
+
     @property
     def duration_s(self) -> np.ndarray:
         return np.where(np.isnan(self.measured_s), self.planned_s, self.measured_s)

@@ -420,6 +420,28 @@ class CellModel:
         headings = np.array([st.heading_rad for st in self.geo.stations])
         return headings[station] - np.asarray(self.geo.hand_yaw_rad)[front]
 
+    def copy_cells(self, src: np.ndarray, dst: np.ndarray) -> None:
+        """Make cells ``dst`` exact copies of cells ``src`` (state, counters, log, arrival streams).
+
+        For searches over schedules; an engine with state of its own extends it.
+        """
+        src, dst = np.asarray(src, dtype=np.int64), np.asarray(dst, dtype=np.int64)
+        for name in self.CELL_STATE:
+            value = getattr(self, name)
+            value[dst] = value[src]
+        for name in vars(self.counters):
+            getattr(self.counters, name)[dst] = getattr(self.counters, name)[src]
+        for s, d in zip(src, dst, strict=True):
+            self.events[d] = list(self.events[s])
+            self.rngs[d] = np.random.default_rng()
+            self.rngs[d].bit_generator.state = self.rngs[s].bit_generator.state
+
+    # The per-cell state arrays (first dimension: the cell), as copy_cells copies them.
+    CELL_STATE: tuple[str, ...] = (
+        "time", "station", "front", "lift_code", "hand_glass", "chamber_glass", "glass_steps", "glass_where",
+        "glass_slipped", "glass_id", "proc_end", "settling", "next_arrival", "ready_since", "fault",
+    )  # fmt: skip
+
     # ------------------------------------------------------------------------------------------
     # Accounting
     # ------------------------------------------------------------------------------------------

@@ -25,6 +25,7 @@ class TimedCell(CellModel):
     """N cells of one recipe whose actions take their calibrated durations."""
 
     engine = "timed"
+    CELL_STATE = (*CellModel.CELL_STATE, "uncalibrated")
 
     def __init__(
         self, scene: CompiledScene, n_cells: int = 1, calibration: Calibration | None = None, log_events: bool = True

@@ -1,0 +1,82 @@
+"""Searching schedules on the timed engine: a beam search over macro actions.
+
+Used to check the ceiling (no searched schedule may beat it) and to see how far a scripted
+sequence is from the best schedule a search finds. Each beam is a cell of one
+:class:`~glasstwin.twin.engines.timed.TimedCell`; every step expands each beam by every valid action
+(copying the cell), steps all children at once and keeps the ``width`` best by a score that
+credits deliveries and route progress and charges elapsed time at the ceiling's rate.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from glasstwin.metrics.kpis import kpis_from_events
+from glasstwin.scene.compiler import CompiledScene
+from glasstwin.twin import rules
+from glasstwin.twin.calibration import Calibration
+from glasstwin.twin.engines.timed import TimedCell
+
+
+def _score(cell: TimedCell, rows: np.ndarray, cycle_s: float) -> np.ndarray:
+    """Route progress (a delivered glass counts n + 1; processing counts as it runs; a held glass a quarter
+    step) minus elapsed time at the rate a schedule at the ceiling would make progress."""
+    n1 = cell.n_steps + 1
+    where = cell.glass_where[rows]
+    on_hand = where >= cell.K
+    value = np.where(where >= 0, cell.glass_steps[rows] + 0.25 * on_hand, 0.0)
+    p = np.where(cell.process_time > 0, cell.process_time, 1.0)
+    running = np.isfinite(cell.proc_end[rows])
+    done_frac = np.where(running, 0.5 + 0.5 * (1.0 - np.clip((cell.proc_end[rows] - cell.time[rows, None]) / p, 0.0, 1.0)), 0.0)
+    score = n1 * cell.counters.delivered[rows] + value.sum(axis=1) + done_frac.sum(axis=1) - n1 * cell.time[rows] / cycle_s
+    # Every hand full and no held glass with a free next station: only dumping a glass can go on.
+    dest = rules.hand_destination(cell)[rows]
+    free_next = (cell.step_of[None, None, :] == dest[:, :, None]) & rules.accepts(cell)[rows][:, None, :]
+    stuck = (cell.hand_glass[rows] >= 0).all(axis=1) & ~free_next.any(axis=(1, 2))
+    return score - 10.0 * n1 * stuck
+
+
+def beam_search(
+    scene: CompiledScene,
+    hours: float,
+    cycle_s: float,
+    width: int = 16,
+    calibration: Calibration | None = None,
+    seed: int = 0,
+    window_s: float = 2.0,
+) -> dict:
+    """The best schedule a beam search finds over ``hours``; its actions and KPIs (replayed with the log on)."""
+    cal = calibration or Calibration.from_planner(scene)
+    A = TimedCell(scene, 1, calibration=cal, log_events=False).actions.n
+    # Rows [0, width) hold the beams, rows [width, 2 width + width * A) the candidates of a step.
+    cell = TimedCell(scene, 2 * width + width * A, calibration=cal, log_events=False)
+    cell.reset(seed=seed)
+    horizon = hours * 3600.0
+    beams: list[list[int]] = [[]]  # the action sequence of each beam; beam b lives in cell row b
+    while not (cell.time[: len(beams)] >= horizon).all():
+        rows = np.arange(len(beams))
+        t = cell.time[rows]
+        # Expand the beams that lag in simulated time (the rest wait their turn), so that candidates
+        # compared with each other are at nearly the same time.
+        lagging = (t < horizon) & (t <= t[t < horizon].min() + window_s)
+        mask = cell.valid_mask()[rows] & lagging[:, None]
+        parent, action = np.nonzero(mask)
+        carried = rows[~lagging]
+        children = width + np.arange(len(parent) + len(carried))
+        cell.copy_cells(np.concatenate([rows[parent], carried]), children)
+        cell.step(action, ids=children[: len(parent)])
+        best = np.argsort(-_score(cell, children, cycle_s), kind="stable")[:width]
+        history = [*(beams[p] + [int(a)] for p, a in zip(parent, action, strict=True)), *(beams[c] for c in carried)]
+        beams = [history[i] for i in best]
+        cell.copy_cells(children[best], np.arange(len(best)))
+    rows = np.arange(len(beams))
+    best = int(np.argmax(cell.counters.delivered[rows]))
+    replay = TimedCell(scene, 1, calibration=cal, log_events=True)
+    replay.reset(seed=seed)
+    for a in beams[best]:
+        if replay.time[0] >= horizon:
+            break
+        replay.step([a])
+        replay.check_conservation()
+    k = kpis_from_events(replay.events[0], float(replay.time[0]), replay.chamber_names, replay.H)
+    return {"actions": beams[best], "kpis": k, "width": width}
