@@ -168,7 +168,10 @@ def bound(recipe: RecipeArg, engine: EngineOpt = "physics", json_out: JsonOpt = 
     from glasstwin.metrics.bound import compute_bound
 
     scene = _compile(recipe)
-    b = compute_bound(scene, engine=_engine(engine, scene, json_out))
+    try:
+        b = compute_bound(scene, engine=_engine(engine, scene, json_out))
+    except GlasstwinError as exc:
+        _fail(exc)
     if json_out:
         _emit_json(b)
         return

@@ -34,8 +34,18 @@ def test_overspeed_loses_glass_and_normal_speed_does_not():
         "robot: {arms: 1, rotation_speed_dps: 500, rotation_accel_dps2: 2000}\n"
         "chambers: [{name: LD, role: loader}, {name: ULD, role: unloader}]\n"
     )[0]
-    k = run_policy(compile_recipe(fast), get_policy("backward"), hours=0.1)["kpis"]
+    res = run_policy(compile_recipe(fast), get_policy("backward"), hours=0.1)
+    k = res["kpis"]
     assert k["broken"] + k["dropped"] > 0, k
+    # Each loss is stamped at the substep it happened, inside its action, not at the end of a chunk.
+    ev, dt = res["events"], res["cell"].dt
+    for i, e in enumerate(ev):
+        if e["event"] in ("broken", "dropped"):
+            start = next(x for x in reversed(ev[:i]) if x["event"].endswith("_start"))
+            end = next(x for x in ev[i:] if x["event"].endswith("_end"))
+            assert start["t"] < e["t"] < end["t"], (start, e, end)
+            steps = (e["t"] - start["t"]) / dt
+            assert abs(steps - round(steps)) < 1e-3
     # The normal-speed hour is covered by test_scripted_policy_reaches_bound (no loss over 1 h).
 
 

@@ -21,6 +21,7 @@ import math
 
 import numpy as np
 
+from glasstwin.errors import GlasstwinError
 from glasstwin.motion import shortest_angle
 from glasstwin.scene.compiler import CompiledScene
 from glasstwin.twin import make_cell
@@ -28,23 +29,65 @@ from glasstwin.twin.calibration import motion_key_space, planned_durations
 from glasstwin.twin.model import CellModel
 
 
+class _LostWhileMeasuring(Exception):
+    """A glass broke, dropped or the physics diverged while the motion was being timed."""
+
+
+def _timed(cell: CellModel, action: int) -> float:
+    """The duration of one action; a clear error if the cell cannot carry it out."""
+    res = cell.step([action])
+    if res.fault[0] or cell.lost()[0] > 0:
+        raise _LostWhileMeasuring
+    if res.invalid[0]:
+        raise GlasstwinError(
+            f"recipe: measuring the motion, '{cell.action_names[action]}' could not be carried out "
+            "(a get before it came back without its glass); the robot cannot run this cell as written "
+            "(check glass mass and size, strokes and speeds)"
+        )
+    return float(res.duration_s[0])
+
+
 def _wait_until_valid(cell: CellModel, action: int, limit: int = 1000) -> None:
     """Wait (next event) until ``action`` is valid, e.g. a new glass has come to rest on the loader."""
     for _ in range(limit):
         if cell.valid_mask()[0, action]:
             return
-        cell.step([cell.actions.wait])
-    raise RuntimeError(f"measuring the motion: action {action} never became valid")
+        _timed(cell, cell.actions.wait)
+    raise GlasstwinError(
+        f"recipe: measuring the motion, '{cell.action_names[action]}' never became possible after {limit} waits "
+        "(a glass the hand cannot take from its stage, or a route the robot cannot serve); run the recipe with "
+        "glasstwin run --json to see its events"
+    )
 
 
 def measure_motion(scene: CompiledScene, engine: str = "physics") -> dict:
-    """Time a get, a put, every station-to-station move and (two hands) a swap, in a fresh twin."""
-    cell = make_cell(scene, 1, engine=engine, nthread=1, log_events=False)
+    """Time a get, a put, every station-to-station move and (two hands) a swap, in a fresh twin.
+
+    A recipe whose glass breaks or drops while it is being timed (an overspeed point of a split test)
+    is timed on the physics engine's planner instead, which is what the physics measures today for
+    actions that run whole; ``source`` says which.
+    """
+    try:
+        out = _measure(lambda: make_cell(scene, 1, engine=engine, nthread=1, log_events=False))
+        out["source"] = engine
+    except _LostWhileMeasuring:
+        from glasstwin.twin.calibration import Calibration
+        from glasstwin.twin.engines.timed import TimedCell
+
+        cal = Calibration.from_planner(scene)
+        out = _measure(lambda: TimedCell(scene, 1, calibration=cal, log_events=False))
+        out["source"] = "planner (glass was lost while timing the motion on the physics engine)"
+    out["engine"] = engine
+    return out
+
+
+def _measure(new_cell) -> dict:
+    cell = new_cell()
     A = cell.actions
     K = cell.K
     ld, uld = cell.loader, cell.unloader
     first_proc = next((k for k in range(K) if cell.step_of[k] == 1), uld)
-    dur = lambda a: float(cell.step([a]).duration_s[0])  # noqa: E731
+    dur = lambda a: _timed(cell, a)  # noqa: E731
     _wait_until_valid(cell, A.get(0))
     w_get = dur(A.get(0))
     v_first = dur(A.rotate(first_proc))
@@ -60,12 +103,11 @@ def measure_motion(scene: CompiledScene, engine: str = "physics") -> dict:
         "v_matrix_s": moves.tolist(),
         "v_first_move_s": v_first,
         "s_s": None,
-        "engine": engine,
     }
     if cell.H == 2 and first_proc != uld:
-        swap_cell = make_cell(scene, 1, engine=engine, nthread=1, log_events=False)
+        swap_cell = new_cell()
         B = swap_cell.actions
-        d = lambda a: float(swap_cell.step([a]).duration_s[0])  # noqa: E731
+        d = lambda a: _timed(swap_cell, a)  # noqa: E731
         _wait_until_valid(swap_cell, B.get(0))
         d(B.get(0))
         d(B.rotate(first_proc))
@@ -84,7 +126,7 @@ def measure_motion(scene: CompiledScene, engine: str = "physics") -> dict:
 
 def _step_time(times: list[float]) -> float:
     """Cycle of one route step whose parallel chambers take ``times`` per glass each (capacities add)."""
-    return 1.0 / sum(1.0 / t for t in times)
+    return float(1.0 / sum(1.0 / t for t in times))
 
 
 def sequence_cycles(scene: CompiledScene, motion: dict) -> dict:
@@ -116,7 +158,7 @@ def sequence_cycles(scene: CompiledScene, motion: dict) -> dict:
         )
     loaded = sum(mv(i, i + 1) for i in range(n + 1))
     empty = sum(mv(i + 1, i - 1) for i in range(1, n + 1)) + mv(1, n) if n >= 1 else mv(1, 0)
-    terms["robot"] = (n + 1) * 2 * w + loaded + empty
+    terms["robot"] = float((n + 1) * 2 * w + loaded + empty)
     out["backward"] = summary(terms)
     if motion.get("s_s") is not None:
         s = motion["s_s"]
@@ -124,7 +166,7 @@ def sequence_cycles(scene: CompiledScene, motion: dict) -> dict:
         for i in range(1, n + 1):
             terms[f"step{i}_chamber"] = _step_time([geo.stations[k].process_time_s + 2 * w + s for k in by_step[i]])
         route = sum(mv(i, i + 1) for i in range(n + 1)) + mv(n + 1, 0)
-        terms["robot"] = 2 * (n + 1) * w + n * s + route
+        terms["robot"] = float(2 * (n + 1) * w + n * s + route)
         out["swap"] = summary(terms)
     return out
 
@@ -201,7 +243,7 @@ def ceiling(scene: CompiledScene, floor: dict | None = None) -> dict:
     turn_rad, travel_m = _route_distance(geo, by_step, n)
     rb = r.robot
     move_floor = max(turn_rad / math.radians(rb.rotation_speed_dps), travel_m / (rb.travel_speed_mm_s * 1e-3)) / H
-    terms["robot"] = handling + move_floor
+    terms["robot"] = float(handling + move_floor)
     cycle = max(terms.values())
     return {"cycle_time_s": cycle, "per_h": 3600.0 / cycle, "bottleneck": max(terms, key=terms.get), "terms_s": terms}
 

@@ -7,12 +7,17 @@ from collections.abc import Sequence
 from glasstwin.twin.events import EXITS, count_lost
 
 
-def steady_throughput_per_h(delivery_times_s: Sequence[float]) -> float:
-    """Deliveries per hour between the first and the last delivery (warm-up excluded)."""
+def steady_throughput_per_h(delivery_times_s: Sequence[float], sim_s: float) -> float:
+    """Deliveries per hour over the window from the first delivery (the end of the warm-up) to the run's end.
+
+    The deliveries after the first all fall inside that window, so a cell that cannot deliver more
+    than one glass per c seconds never shows more than 3600 / c (the first-to-last estimator could:
+    180.3/h on a cell fed one glass per 20 s). It reads low by at most one cycle over the window.
+    """
     t = sorted(delivery_times_s)
-    if len(t) < 2 or t[-1] <= t[0]:
+    if len(t) < 2 or sim_s <= t[0]:
         return 0.0
-    return 3600.0 * (len(t) - 1) / (t[-1] - t[0])
+    return 3600.0 * (len(t) - 1) / (sim_s - t[0])
 
 
 def kpis_from_events(events: Sequence[dict], sim_s: float, chamber_names: Sequence[str], n_hands: int) -> dict:
@@ -21,7 +26,7 @@ def kpis_from_events(events: Sequence[dict], sim_s: float, chamber_names: Sequen
     count = lambda name: sum(1 for e in events if e["event"] == name)  # noqa: E731
     entered = count("arrive")
     lost = count_lost(events)
-    thr = steady_throughput_per_h(deliveries)
+    thr = steady_throughput_per_h(deliveries, sim_s)
     # Robot utilisation: time spent in motion actions.
     busy = 0.0
     starts: dict[str, float] = {}

@@ -92,7 +92,7 @@ def parse_yaml_mapping(text: str, source: str, what: str) -> tuple[dict, dict[Pa
         problem = getattr(exc, "problem", None) or str(exc)
         raise RecipeError(f"not valid YAML: {where}{problem}", source) from None
     if data is None:
-        data = {}
+        raise RecipeError(f"the file is empty (or holds only comments): {what} needs its fields", source)
     if not isinstance(data, dict):
         raise RecipeError(f"{what} must be a YAML mapping of fields, got a {type(data).__name__}", source)
     return data, (_line_map(node) if node is not None else {})

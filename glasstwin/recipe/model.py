@@ -23,7 +23,7 @@ PositiveFloat = Annotated[float, Field(gt=0)]
 class _Strict(BaseModel):
     """Base for every recipe block: unknown keys are errors, so typos never pass silently."""
 
-    model_config = ConfigDict(extra="forbid", validate_assignment=True)
+    model_config = ConfigDict(extra="forbid", validate_assignment=True, allow_inf_nan=False)
 
 
 class Placement(str, Enum):

@@ -305,8 +305,24 @@ def run_sweep(
     return result
 
 
+_T95 = {
+    1: 12.706,
+    2: 4.303,
+    3: 3.182,
+    4: 2.776,
+    5: 2.571,
+    6: 2.447,
+    7: 2.365,
+    8: 2.306,
+    9: 2.262,
+    10: 2.228,
+    20: 2.086,
+    30: 2.042,
+}
+
+
 def aggregate(plan: SweepPlan, out: Path) -> list[dict]:
-    """Mean and spread (standard deviation) over seeds of each point's KPIs."""
+    """Mean, spread (standard deviation) and the 95 % interval of the mean over seeds of each point's KPIs."""
     rows = []
     for i, point in enumerate(plan.points):
         recs = []
@@ -320,9 +336,12 @@ def aggregate(plan: SweepPlan, out: Path) -> list[dict]:
         for k in KPIS:
             vals = np.array([r[k] if r[k] is not None else np.inf for r in recs], dtype=float)
             if np.isinf(vals).any():  # a cycle time with nothing delivered is infinite: no spread to give
-                row[f"{k}_mean"], row[f"{k}_std"] = float(np.mean(vals)), 0.0
+                row[f"{k}_mean"], row[f"{k}_std"], row[f"{k}_ci95"] = float(np.mean(vals)), 0.0, 0.0
             else:
                 row[f"{k}_mean"], row[f"{k}_std"] = float(np.mean(vals)), float(np.std(vals))
+                # Student's t half-width of the 95 % interval of the mean (0 with one seed).
+                n = len(vals)
+                row[f"{k}_ci95"] = float(_T95.get(n - 1, 1.96) * np.std(vals, ddof=1) / np.sqrt(n)) if n > 1 else 0.0
         row["lost_max"] = int(max(r["lost"] for r in recs))
         row["bound_per_h"] = recs[0]["bound_per_h"]
         rows.append(row)
@@ -342,7 +361,14 @@ def _fmt(v: Any) -> str:
 
 def write_tables(plan: SweepPlan, rows: list[dict], out: Path) -> None:
     fields = [a.field for a in plan.axes]
-    cols = ["index", *fields, "seeds_done", *[f"{k}_{s}" for k in KPIS for s in ("mean", "std")], "lost_max", "bound_per_h"]
+    cols = [
+        "index",
+        *fields,
+        "seeds_done",
+        *[f"{k}_{s}" for k in KPIS for s in ("mean", "std", "ci95")],
+        "lost_max",
+        "bound_per_h",
+    ]
     buf = io.StringIO()
     w = csv.DictWriter(buf, fieldnames=cols, extrasaction="ignore")
     w.writeheader()

@@ -17,7 +17,7 @@ from glasstwin.recipe.loading import read_text_file, validate_yaml_model
 
 
 class _Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid")
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
 
 
 class EnvConfig(_Strict):

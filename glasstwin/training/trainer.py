@@ -48,6 +48,19 @@ from glasstwin.twin import check_engine
 CHECKPOINT_FORMAT = "glasstwin-checkpoint/1"
 
 
+def read_checkpoint(path: Path) -> dict:
+    """A glasstwin checkpoint, or a GlasstwinError naming the file (missing, truncated or foreign)."""
+    if not path.exists():
+        raise GlasstwinError(f"checkpoint not found: {path}")
+    try:
+        ck = torch.load(path, weights_only=False, map_location="cpu")
+    except Exception as exc:  # torch raises several types for a truncated or foreign file
+        raise GlasstwinError(f"cannot read the checkpoint (truncated, or not a checkpoint): {exc}", str(path)) from None
+    if not isinstance(ck, dict) or ck.get("format") != CHECKPOINT_FORMAT:
+        raise GlasstwinError("not a glasstwin checkpoint", str(path))
+    return ck
+
+
 def atomic_torch_save(obj: dict, path: Path) -> None:
     atomic_write(path, lambda tmp: torch.save(obj, tmp))
 
@@ -93,7 +106,7 @@ class Trainer:
         self.recipe = load_recipe(recipe_path)
         self.cfg: TrainConfig = load_train_config(config_path)
         if resume:
-            ck = torch.load(last, weights_only=False, map_location="cpu")
+            ck = read_checkpoint(last)
             stored = TrainConfig.model_validate(ck["config"])
             if config_path is not None and stored != self.cfg:
                 raise GlasstwinError(
@@ -376,14 +389,7 @@ def export_from_checkpoint(checkpoint: str | Path, out_dir: str | Path | None = 
     from glasstwin.recipe import Recipe
 
     ck_path = Path(checkpoint)
-    if not ck_path.exists():
-        raise GlasstwinError(f"checkpoint not found: {ck_path}")
-    try:
-        ck = torch.load(ck_path, weights_only=False, map_location="cpu")
-    except Exception as exc:  # a truncated or foreign file
-        raise GlasstwinError(f"cannot read the checkpoint: {exc}", str(ck_path)) from None
-    if not isinstance(ck, dict) or ck.get("format") != CHECKPOINT_FORMAT:
-        raise GlasstwinError("not a glasstwin checkpoint", str(ck_path))
+    ck = read_checkpoint(ck_path)
     run_dir = ck_path.parent.parent
     recipe_file = run_dir / "recipe.yaml"
     if not recipe_file.exists():

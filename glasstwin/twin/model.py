@@ -242,7 +242,7 @@ class CellModel:
             self.proc_end[c, k] = float(self.time[c]) + self.process_time[k]
             self._log(c, "process_start", g, k)
 
-    def _exit(self, c: int, g: int, event: str, terms: dict[str, np.ndarray], **extra) -> None:
+    def _exit(self, c: int, g: int, event: str, terms: dict[str, np.ndarray], t: float | None = None, **extra) -> None:
         """Glass g leaves cell c by ``event`` (an entry of :data:`~glasstwin.twin.events.EXITS`)."""
         where = int(self.glass_where[c, g])
         chamber = hand = -1
@@ -255,7 +255,7 @@ class CellModel:
         elif where >= self.K:
             hand = where - self.K
             self.hand_glass[c, hand] = -1
-        self._log(c, event, g, chamber, hand, **extra)
+        self._log(c, event, g, chamber, hand, t=t, **extra)
         ex = EXITS[event]
         getattr(self.counters, ex.counter)[c] += 1
         terms[ex.reward][c] += getattr(self.rw, ex.reward)

@@ -349,12 +349,17 @@ class PhysicsCell(CellModel):
         return g < 0 or float(self.qpos[c, self.glass_qadr[g] + 2]) > self.rest_z + 0.010
 
     def _detect(self, active: np.ndarray, rec: dict[str, np.ndarray], terms: dict) -> None:
-        """Breaks, drops, slips and divergence from the records of every substep of the chunk."""
+        """Breaks, drops, slips and divergence from the records of every substep of the chunk.
+
+        Each is stamped with the substep at which it happened, not with the chunk's end.
+        """
         sens, qpos, qvel = rec["sensordata"], rec["qpos"], rec["qvel"]
-        peak = np.abs(sens[:, :, self.contact_adr + 1]).max(axis=1)  # (n, G) peak normal force of the strongest contact
+        steps = qpos.shape[1]
+        normal = np.abs(sens[:, :, self.contact_adr + 1])  # (n, steps, G) normal force of the strongest contact
         warnings = self.batch.warning[active, :, 1]  # (n, mjNWARNING) counters since the last reset
         for i, c in enumerate(active):
             c = int(c)
+            at = lambda step: float(self.time[c]) - (steps - 1 - step) * self.dt  # noqa: B023, E731
             err = self.batch.error(c)
             raised = [WARNING_NAMES[j] for j in np.flatnonzero(warnings[i])]
             if err or raised or not np.isfinite(qpos[i, -1]).all():
@@ -363,23 +368,28 @@ class PhysicsCell(CellModel):
                 continue
             for g in np.flatnonzero(self.glass_where[c] >= 0):
                 g = int(g)
-                if peak[i, g] > self.break_force:
-                    self._exit(c, g, "broken", terms, force_n=round(float(peak[i, g]), 2))
+                over = np.flatnonzero(normal[i, :, g] > self.break_force)
+                if len(over):
+                    force = float(normal[i, :, g].max())
+                    self._exit(c, g, "broken", terms, t=at(int(over[0])), force_n=round(force, 2))
                     continue
-                if qpos[i, -1, self.glass_qadr[g] + 2] < self.drop_z:
-                    self._exit(c, g, "dropped", terms)
+                below = np.flatnonzero(qpos[i, :, self.glass_qadr[g] + 2] < self.drop_z)
+                if len(below):
+                    self._exit(c, g, "dropped", terms, t=at(int(below[0])))
                     continue
                 where = self.glass_where[c, g]
                 if where >= self.K and not self.glass_slipped[c, g]:
                     h = int(where - self.K)
                     speed = self._relative_speed(qpos[i], qvel[i], g, h)
-                    if speed > SLIP_SPEED_M_S:
+                    fast = np.flatnonzero(speed > SLIP_SPEED_M_S)
+                    if len(fast):
                         self.glass_slipped[c, g] = True
                         self.counters.slipped[c] += 1
-                        self._log(c, "slipped", g, hand=h, speed_m_s=round(speed, 4))
+                        self._log(c, "slipped", g, hand=h, t=at(int(fast[0])), speed_m_s=round(float(speed.max()), 4))
 
-    def _relative_speed(self, qpos: np.ndarray, qvel: np.ndarray, g: int, h: int) -> float:
-        """Peak speed of glass g relative to the fork of hand h over a chunk's substeps (rigid-body kinematics)."""
+    def _relative_speed(self, qpos: np.ndarray, qvel: np.ndarray, g: int, h: int) -> np.ndarray:
+        """Speed of glass g relative to the fork of hand h at each substep of a chunk (rigid-body kinematics);
+        0 where the glass does not rest on the hand's pads."""
         a, v = self.glass_qadr[g], self.glass_vadr[g]
         p = qpos[:, a : a + 3]
         vg = qvel[:, v : v + 2]  # horizontal only: a glass set down on pins leaves the hand vertically
@@ -397,6 +407,4 @@ class PhysicsCell(CellModel):
         # Only substeps where the glass rests on this hand's pads count (not while set down or picked up).
         pad_top = self.geo.hand_base_z_m[h] + qpos[:, self.q_lift[h]]
         on_hand = np.abs(p[:, 2] - self.geo.glass_t_m / 2 - pad_top) < 3e-3
-        if not on_hand.any():
-            return 0.0
-        return float(np.linalg.norm(vg - hand_v, axis=1)[on_hand].max())
+        return np.where(on_hand, np.linalg.norm(vg - hand_v, axis=1), 0.0)
