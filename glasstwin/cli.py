@@ -545,6 +545,13 @@ def sweep(
     out_dir: Annotated[Path | None, typer.Option("--out", help="Sweep folder (default sweeps/<recipe>-<fields>).")] = None,
     workers: Annotated[int | None, typer.Option(help="Worker processes (default: one per CPU core).", min=1)] = None,
     best: Annotated[bool, typer.Option("--best", help="Write best.yaml: the best point with no glass lost.")] = False,
+    allow_slips: Annotated[
+        bool,
+        typer.Option(
+            "--allow-slips",
+            help="With --best: rank the safe points by throughput first (by default the fewest slips come first).",
+        ),
+    ] = False,
     engine: EngineOpt = "physics",
     json_out: JsonOpt = False,
 ) -> None:
@@ -575,7 +582,7 @@ def sweep(
         except GlasstwinError as exc:
             _fail(exc)
     if best:
-        path = write_best(plan, res["rows"], out_path)
+        path = write_best(plan, res["rows"], out_path, allow_slips)
         res["best_yaml"] = str(path) if path else None
         if path is None:
             err.print("[yellow]warning:[/yellow] every point lost glass: no best.yaml written", highlight=False)

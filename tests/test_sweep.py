@@ -93,3 +93,28 @@ def test_chamber_field_by_name(tmp_path):
     p.write_text("chambers: [{name: LD, role: loader}, {name: PC1, role: process}, {name: ULD, role: unloader}]\n")
     plan = plan_sweep(p, ["chambers.PC1.process_time_s=20,40"], "swap", 0.01, 1)
     assert [parse_recipe_text(t)[0].chambers[1].process_time_s for t in plan.texts] == [20, 40]
+
+
+def test_best_point_prefers_fewer_slips_unless_slips_are_allowed():
+    from glasstwin.runs.sweep import best_row
+
+    rows = [
+        {"index": 0, "lost_max": 1, "throughput_per_h_mean": 99.0, "slipped_mean": 0.0},  # lost glass: never chosen
+        {"index": 1, "lost_max": 0, "throughput_per_h_mean": 90.0, "slipped_mean": 3.0},
+        {"index": 2, "lost_max": 0, "throughput_per_h_mean": 85.0, "slipped_mean": 0.0},
+    ]
+    assert best_row(rows)["index"] == 2
+    assert best_row(rows, allow_slips=True)["index"] == 1
+    assert best_row(rows[:1]) is None
+
+
+def test_timetable_marks_handling_incidents(tmp_path):
+    from glasstwin.review.timetable import plot_timetable
+
+    events = [
+        {"t": 1.0, "event": "get_start", "glass": 0, "chamber": "LD", "hand": 0},
+        {"t": 2.0, "event": "slipped", "glass": 0, "chamber": None, "hand": 0},
+        {"t": 3.0, "event": "broken", "glass": 0, "chamber": None, "hand": 0},
+    ]
+    info = plot_timetable(events, ["LD", "ULD"], 1, tmp_path / "t.png", 0.0, 10.0)
+    assert info["incidents"] == 2 and (tmp_path / "t.png").exists()

@@ -23,6 +23,13 @@ KIND_COLORS = {
     "robot wait": "#e8e8e8",
 }
 
+# Handling incidents drawn as markers (matplotlib line styles): slips are defects, breaks and drops losses.
+INCIDENT_MARKERS = {
+    "slipped": {"marker": "^", "color": "#e6a400", "markersize": 9},
+    "broken": {"marker": "X", "color": "#c0392b", "markersize": 10},
+    "dropped": {"marker": "v", "color": "#7b241c", "markersize": 10},
+}
+
 Interval = tuple[float, float, str]
 
 
@@ -89,6 +96,7 @@ def plot_timetable(
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    from matplotlib.lines import Line2D
     from matplotlib.patches import Patch
 
     end_s = start_s + span_s
@@ -103,6 +111,17 @@ def plot_timetable(
                 continue
             h = 0.5 if kind == "holding" else 0.8
             ax.broken_barh([(a, b - a)], (y - h / 2, h), facecolors=KIND_COLORS[kind], edgecolor="none")
+    # Handling incidents as markers on the row where they happened: slips, breaks and drops.
+    incidents = 0
+    for e in events:
+        style = INCIDENT_MARKERS.get(e["event"])
+        if style is None or not start_s <= e["t"] <= end_s:
+            continue
+        row = f"hand {e['hand']}" if e.get("hand") is not None else e.get("chamber")
+        if row not in names:
+            continue
+        ax.plot([e["t"]], [len(names) - 1 - names.index(row)], linestyle="none", **style)
+        incidents += 1
     ax.set_yticks(range(len(names)))
     ax.set_yticklabels(list(reversed(names)))
     ax.set_xlim(start_s, end_s)
@@ -110,13 +129,10 @@ def plot_timetable(
     ax.set_title(title or "equipment timetable")
     ax.grid(axis="x", alpha=0.3)
     used = sorted({k for r in rows.values() for _, _, k in r}, key=list(KIND_COLORS).index)
-    ax.legend(
-        handles=[Patch(color=KIND_COLORS[k], label=k) for k in used],
-        loc="upper center",
-        bbox_to_anchor=(0.5, -0.18),
-        ncol=len(used),
-        frameon=False,
-    )
+    handles = [Patch(color=KIND_COLORS[k], label=k) for k in used]
+    seen = {e["event"] for e in events if e["event"] in INCIDENT_MARKERS and start_s <= e["t"] <= end_s}
+    handles += [Line2D([], [], linestyle="none", label=k, **INCIDENT_MARKERS[k]) for k in INCIDENT_MARKERS if k in seen]
+    ax.legend(handles=handles, loc="upper center", bbox_to_anchor=(0.5, -0.18), ncol=len(handles), frameon=False)
     fig.tight_layout()
     Path(out).parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(out, dpi=110)
@@ -127,4 +143,5 @@ def plot_timetable(
         "start_s": start_s,
         "span_s": span_s,
         "intervals": {n: sum(1 for t0, t1, _ in r if t1 > start_s and t0 < end_s) for n, r in rows.items()},
+        "incidents": incidents,
     }

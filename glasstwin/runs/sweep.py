@@ -348,11 +348,18 @@ def aggregate(plan: SweepPlan, out: Path) -> list[dict]:
     return rows
 
 
-def best_row(rows: list[dict]) -> dict | None:
-    """Highest mean throughput among the points that lost no glass under any seed."""
+def best_row(rows: list[dict], allow_slips: bool = False) -> dict | None:
+    """The best point that lost no glass under any seed.
+
+    Slips are handling defects: among the safe points the fewest slips come first, then the highest
+    throughput. With ``allow_slips`` throughput comes first and slips only break ties.
+    """
     safe = [r for r in rows if r["lost_max"] == 0]
-    # Ties on throughput (an input-bound cell) go to the point whose glass slipped least.
-    return max(safe, key=lambda r: (round(r["throughput_per_h_mean"], 6), -r["slipped_mean"])) if safe else None
+    if not safe:
+        return None
+    thr = lambda r: round(r["throughput_per_h_mean"], 6)  # noqa: E731
+    key = (lambda r: (thr(r), -r["slipped_mean"])) if allow_slips else (lambda r: (-r["slipped_mean"], thr(r)))
+    return max(safe, key=key)
 
 
 def _fmt(v: Any) -> str:
@@ -450,9 +457,9 @@ def plot_sweep(plan: SweepPlan, rows: list[dict], out: Path) -> list[str]:
     return written
 
 
-def write_best(plan: SweepPlan, rows: list[dict], out: Path) -> Path | None:
+def write_best(plan: SweepPlan, rows: list[dict], out: Path, allow_slips: bool = False) -> Path | None:
     """The best point's recipe as YAML, with a comment saying how it was found."""
-    b = best_row(rows)
+    b = best_row(rows, allow_slips)
     if b is None:
         return None
     text = plan.texts[b["index"]]
@@ -461,8 +468,10 @@ def write_best(plan: SweepPlan, rows: list[dict], out: Path) -> Path | None:
         f"# Written by `glasstwin sweep` on {date.today().isoformat()} from {plan.source}.",
         f"# Swept: {'; '.join(f'{a.field} over {list(a.values)}' for a in plan.axes)}.",
         f"# Policy {plan.policy}, {plan.hours:g} simulated h x {plan.seeds} seed(s) per point.",
-        f"# Chosen: {', '.join(f'{f}={_fmt(b[f])}' for f in fields)}: the highest throughput with no glass lost under any",
-        f"# seed: {b['throughput_per_h_mean']:.2f} glass/h ({100 * b['fraction_of_bound_mean']:.1f} % of the bound "
+        f"# Chosen: {', '.join(f'{f}={_fmt(b[f])}' for f in fields)}: no glass lost under any seed, then "
+        + ("the highest throughput (slips allowed)" if allow_slips else "the fewest slips, then the highest throughput")
+        + ":",
+        f"# {b['throughput_per_h_mean']:.2f} glass/h ({100 * b['fraction_of_bound_mean']:.1f} % of the bound "
         f"{b['bound_per_h']:.2f}), slipped {b['slipped_mean']:.1f}.",
     ]
     path = out / "best.yaml"
