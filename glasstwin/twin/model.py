@@ -288,6 +288,7 @@ class CellModel:
         else:
             self.lift_code[c, h] = level
         k = self.station[c]
+        took = np.ones(len(c), dtype=bool) if lifted is None else np.asarray(lifted)[hp]
         put_done = []
         for i in range(len(c)):
             ci, hi, ki = int(c[i]), int(h[i]), int(k[i])
@@ -295,7 +296,7 @@ class CellModel:
                 g = int(self.chamber_glass[ci, ki])
                 if g < 0:
                     continue
-                if lifted is not None and not lifted[hp][i]:
+                if not took[i]:
                     self._log(ci, "get_missed", g, ki, hi)
                     continue
                 self.chamber_glass[ci, ki] = -1
