@@ -187,8 +187,7 @@ class CellModel:
         if len(due) == 0:
             return
         self.enter(due, self.loader)
-        for c in due:
-            self.next_arrival[c] = float(self.time[c]) + self._interval_s(int(c))
+        self.next_arrival[due] = self.time[due] + self._intervals_s(due)
 
     def enter(self, ids: np.ndarray, k: int) -> np.ndarray:
         """A new glass enters cells ``ids`` on (empty) station k; returns the pool slots it took.
@@ -204,16 +203,19 @@ class CellModel:
         self.counters.entered[ids] += 1
         self.chamber_glass[ids, k] = slots
         self.ready_since[ids, k] = self.time[ids]
-        for c, g in zip(ids, slots, strict=True):
-            self._log(int(c), "arrive", int(g), k)
+        if self.log_events:
+            for c, g in zip(ids, slots, strict=True):
+                self._log(int(c), "arrive", int(g), k)
         self._place_glass(ids, slots, k)
         return slots
 
-    def _interval_s(self, c: int) -> float:
+    def _intervals_s(self, ids: np.ndarray) -> np.ndarray:
+        """The next input interval of each cell; with jitter, drawn from each cell's own stream."""
         line = self.recipe.line
         if line.input_jitter_s <= 0:
-            return line.input_interval_s
-        return line.input_interval_s + float(self.rngs[c].uniform(-line.input_jitter_s, line.input_jitter_s))
+            return np.full(len(ids), line.input_interval_s)
+        j = line.input_jitter_s
+        return line.input_interval_s + np.array([self.rngs[c].uniform(-j, j) for c in ids])
 
     def _process_clock(self, ids: np.ndarray) -> None:
         """Flip finished processing to processed, stamped at the exact time it ended."""
@@ -221,46 +223,68 @@ class CellModel:
         done = self.proc_end[ids] <= self.time[ids, None] + EPS_S
         if not done.any():
             return
-        for i, k in zip(*np.nonzero(done), strict=True):
-            c = int(ids[i])
-            g = self.chamber_glass[c, k]
-            if g >= 0 and self.glass_steps[c, g] < self.step_of[k]:
-                self.glass_steps[c, g] = self.step_of[k]
-                self.ready_since[c, k] = self.proc_end[c, k]
-                self._log(c, "process_end", int(g), int(k), t=float(self.proc_end[c, k]))
-            self.proc_end[c, k] = np.inf
+        i, k = np.nonzero(done)
+        c = ids[i]
+        g = self.chamber_glass[c, k]
+        flip = (g >= 0) & (self.glass_steps[c, np.maximum(g, 0)] < self.step_of[k])
+        cf, kf, gf = c[flip], k[flip], g[flip]
+        self.glass_steps[cf, gf] = self.step_of[kf]
+        self.ready_since[cf, kf] = self.proc_end[cf, kf]
+        if self.log_events:
+            for ci, ki, gi in zip(cf, kf, gf, strict=True):
+                self._log(int(ci), "process_end", int(gi), int(ki), t=float(self.proc_end[ci, ki]))
+        self.proc_end[c, k] = np.inf
 
-    def _settled(self, c: int, k: int, terms: dict[str, np.ndarray]) -> None:
-        """A glass put on station k has come to rest: start processing, or count it at the unloader."""
-        self.settling[c, k] = False
-        g = int(self.chamber_glass[c, k])
-        if g < 0:
+    def _settled(self, cells: np.ndarray | int, ks: np.ndarray | int, terms: dict[str, np.ndarray]) -> None:
+        """Glass put on stations ``ks`` of ``cells`` has come to rest: start processing, or count it at the unloader."""
+        cells, ks = np.atleast_1d(cells).astype(np.int64), np.atleast_1d(ks).astype(np.int64)
+        self.settling[cells, ks] = False
+        g = self.chamber_glass[cells, ks]
+        has = g >= 0
+        unl = has & self.is_unloader[ks]
+        if unl.any():
+            cu, gu = cells[unl], g[unl]
+            done = rules.route_done(self, cu, gu)
+            self._exit(cu[done], gu[done], "delivered", terms)
+            self._exit(cu[~done], gu[~done], "unprocessed", terms)
+        start = has & self.is_process[ks] & (self.glass_steps[cells, np.maximum(g, 0)] == self.step_of[ks] - 1)
+        cs, kst = cells[start], ks[start]
+        self.proc_end[cs, kst] = self.time[cs] + self.process_time[kst]
+        if self.log_events:
+            for ci, ki in zip(cs, kst, strict=True):
+                self._log(int(ci), "process_start", int(self.chamber_glass[ci, ki]), int(ki))
+
+    def _exit(
+        self,
+        cells: np.ndarray | int,
+        slots: np.ndarray | int,
+        event: str,
+        terms: dict[str, np.ndarray],
+        t: float | None = None,
+        **extra,
+    ) -> None:
+        """Glass ``slots`` leave ``cells`` by ``event`` (an entry of :data:`~glasstwin.twin.events.EXITS`)."""
+        cells, slots = np.atleast_1d(cells).astype(np.int64), np.atleast_1d(slots).astype(np.int64)
+        if len(cells) == 0:
             return
-        if self.is_unloader[k]:
-            self._exit(c, g, "delivered" if rules.route_done(self, c, g) else "unprocessed", terms)
-        elif self.is_process[k] and self.glass_steps[c, g] == self.step_of[k] - 1:
-            self.proc_end[c, k] = float(self.time[c]) + self.process_time[k]
-            self._log(c, "process_start", g, k)
-
-    def _exit(self, c: int, g: int, event: str, terms: dict[str, np.ndarray], t: float | None = None, **extra) -> None:
-        """Glass g leaves cell c by ``event`` (an entry of :data:`~glasstwin.twin.events.EXITS`)."""
-        where = int(self.glass_where[c, g])
-        chamber = hand = -1
-        if 0 <= where < self.K:
-            chamber = where
-            self.chamber_glass[c, where] = -1
-            self.ready_since[c, where] = np.inf
-            self.proc_end[c, where] = np.inf
-            self.settling[c, where] = False
-        elif where >= self.K:
-            hand = where - self.K
-            self.hand_glass[c, hand] = -1
-        self._log(c, event, g, chamber, hand, t=t, **extra)
+        where = self.glass_where[cells, slots]
+        on_stage = (where >= 0) & (where < self.K)
+        cs, ws = cells[on_stage], where[on_stage]
+        self.chamber_glass[cs, ws] = -1
+        self.ready_since[cs, ws] = np.inf
+        self.proc_end[cs, ws] = np.inf
+        self.settling[cs, ws] = False
+        on_hand = where >= self.K
+        self.hand_glass[cells[on_hand], where[on_hand] - self.K] = -1
+        if self.log_events:
+            for c, g, w in zip(cells, slots, where, strict=True):
+                chamber, hand = (int(w), -1) if 0 <= w < self.K else (-1, int(w - self.K) if w >= self.K else -1)
+                self._log(int(c), event, int(g), chamber, hand, t=t, **extra)
         ex = EXITS[event]
-        getattr(self.counters, ex.counter)[c] += 1
-        terms[ex.reward][c] += getattr(self.rw, ex.reward)
-        self.glass_where[c, g] = -1
-        self._park_glass(np.array([c]), np.array([g]))
+        np.add.at(getattr(self.counters, ex.counter), cells, 1)
+        np.add.at(terms[ex.reward], cells, getattr(self.rw, ex.reward))
+        self.glass_where[cells, slots] = -1
+        self._park_glass(cells, slots)
 
     def _finish(self, ids: np.ndarray, kind: np.ndarray, arg: np.ndarray, lifted: np.ndarray | None = None) -> np.ndarray:
         """Bookkeeping when each cell's action has run: who holds which glass now, where the robot is.
@@ -274,8 +298,9 @@ class CellModel:
         if rot.any():
             c, k = ids[rot], arg[rot]
             self.station[c] = k
-            for ci, ki in zip(c, k, strict=True):
-                self._log(int(ci), "rotate_end", chamber=int(ki), hand=int(self.front[ci]))
+            if self.log_events:
+                for ci, ki in zip(c, k, strict=True):
+                    self._log(int(ci), "rotate_end", chamber=int(ki), hand=int(self.front[ci]))
         hp = (kind == GET) | (kind == PUT)
         if not hp.any():
             return np.zeros(0, dtype=np.int64)
@@ -289,34 +314,36 @@ class CellModel:
             self.lift_code[c, h] = level
         k = self.station[c]
         took = np.ones(len(c), dtype=bool) if lifted is None else np.asarray(lifted)[hp]
-        put_done = []
-        for i in range(len(c)):
-            ci, hi, ki = int(c[i]), int(h[i]), int(k[i])
-            if is_get[i]:
-                g = int(self.chamber_glass[ci, ki])
-                if g < 0:
-                    continue
-                if not took[i]:
-                    self._log(ci, "get_missed", g, ki, hi)
-                    continue
-                self.chamber_glass[ci, ki] = -1
-                self.ready_since[ci, ki] = np.inf
-                self.hand_glass[ci, hi] = g
-                self.glass_where[ci, g] = self.K + hi
-                self._log(ci, "get_end", g, ki, hi)
-                if ki == self.loader:
-                    self.next_arrival[ci] = max(self.next_arrival[ci], float(self.time[ci]))
-            else:
-                g = int(self.hand_glass[ci, hi])
-                if g < 0:
-                    continue
-                self.hand_glass[ci, hi] = -1
-                self.chamber_glass[ci, ki] = g
-                self.glass_where[ci, g] = ki
-                self.settling[ci, ki] = True
-                self._log(ci, "put_end", g, ki, hi)
-                put_done.append(ci)
-        return np.array(put_done, dtype=np.int64)
+        # Gets: the glass on the stage goes to the hand (unless the hand came back without it).
+        cg, hg, kg, ok_g = c[is_get], h[is_get], k[is_get], took[is_get]
+        g = self.chamber_glass[cg, kg]
+        missed = (g >= 0) & ~ok_g
+        got = (g >= 0) & ok_g
+        cg, hg, kg, g = cg[got], hg[got], kg[got], g[got]
+        self.chamber_glass[cg, kg] = -1
+        self.ready_since[cg, kg] = np.inf
+        self.hand_glass[cg, hg] = g
+        self.glass_where[cg, g] = self.K + hg
+        at_loader = cg[kg == self.loader]
+        self.next_arrival[at_loader] = np.maximum(self.next_arrival[at_loader], self.time[at_loader])
+        # Puts: the glass on the hand goes to the stage, where it settles.
+        cp, hp_, kp = c[~is_get], h[~is_get], k[~is_get]
+        gp = self.hand_glass[cp, hp_]
+        placed = gp >= 0
+        cp, hp_, kp, gp = cp[placed], hp_[placed], kp[placed], gp[placed]
+        self.hand_glass[cp, hp_] = -1
+        self.chamber_glass[cp, kp] = gp
+        self.glass_where[cp, gp] = kp
+        self.settling[cp, kp] = True
+        if self.log_events:
+            mc, mh, mk = c[is_get][missed], h[is_get][missed], k[is_get][missed]
+            for ci, hi, ki in zip(mc, mh, mk, strict=True):
+                self._log(int(ci), "get_missed", int(self.chamber_glass[ci, ki]), int(ki), int(hi))
+            for ci, hi, ki, gi in zip(cg, hg, kg, g, strict=True):
+                self._log(int(ci), "get_end", int(gi), int(ki), int(hi))
+            for ci, hi, ki, gi in zip(cp, hp_, kp, gp, strict=True):
+                self._log(int(ci), "put_end", int(gi), int(ki), int(hi))
+        return cp
 
     def wait_s(self, ids: np.ndarray) -> np.ndarray:
         """How long a wait lasts: until the next arrival or process end, in whole substeps.

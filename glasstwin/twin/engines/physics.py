@@ -204,7 +204,7 @@ class PhysicsCell(CellModel):
             for h in range(self.H):
                 q[self.q_lift[h]] = home[self.act.lift[h]]
             self.ctrl[c] = home
-            self._park_glass(np.array([c]), np.arange(self.G))
+            self._park_glass(np.full(self.G, c), np.arange(self.G))
         self.batch.forward(ids)
 
     def _place_glass(self, ids: np.ndarray, slots: np.ndarray, k: int) -> None:
@@ -219,14 +219,14 @@ class PhysicsCell(CellModel):
         self.batch.forward(np.asarray(ids, dtype=np.int64))
 
     def _park_glass(self, ids: np.ndarray, slots: np.ndarray) -> None:
-        for c in ids:
-            for g in slots:
-                a = self.glass_qadr[g]
-                self.qpos[c, a : a + 3] = self.park[g]
-                self.qpos[c, a + 3 : a + 7] = (1.0, 0.0, 0.0, 0.0)
-                v = self.glass_vadr[g]
-                self.qvel[c, v : v + 6] = 0.0
-                self.gravcomp[c, self.glass_body[g]] = 1.0
+        """Park glass ``slots[i]`` of cell ``ids[i]`` out of the cell, floating (gravity compensated)."""
+        for c, g in zip(ids, slots, strict=True):
+            a = self.glass_qadr[g]
+            self.qpos[c, a : a + 3] = self.park[g]
+            self.qpos[c, a + 3 : a + 7] = (1.0, 0.0, 0.0, 0.0)
+            v = self.glass_vadr[g]
+            self.qvel[c, v : v + 6] = 0.0
+            self.gravcomp[c, self.glass_body[g]] = 1.0
 
     def place_robot(self, c: int, station: int) -> None:
         super().place_robot(c, station)

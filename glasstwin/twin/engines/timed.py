@@ -1,8 +1,9 @@
 """The timed engine: the same cell model with no contact physics, every action timed by calibration.
 
 Each macro action takes the duration the physics engine measured for it on the same recipe
-(:mod:`glasstwin.twin.calibration`), so N cells advance with a few numpy operations per decision:
-no Python loop per cell unless the event log is on. It never breaks, drops or slips glass, and
+(:mod:`glasstwin.twin.calibration`), so N cells advance together with numpy operations over the
+cells: Python loops over cells run only to write the event log (off for training) and to draw
+input jitter from each cell's own stream. It never breaks, drops or slips glass, and
 every report made with it says ``engine: timed`` so that no figure from it is taken for physics.
 
 What happens inside an action is what the physics engine does at the same instants: a glass due
@@ -70,5 +71,4 @@ class TimedCell(CellModel):
         self.time[ids] = t1
         self._process_clock(ids)
         put_cells = self._finish(ids, kind, arg)
-        for c in put_cells:
-            self._settled(int(c), int(self.station[c]), terms)
+        self._settled(put_cells, self.station[put_cells], terms)
