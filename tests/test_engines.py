@@ -21,7 +21,14 @@ from glasstwin.policies import SCRIPTED, get_policy
 from glasstwin.recipe.loading import load_recipe, parse_recipe_text
 from glasstwin.scene.compiler import compile_recipe
 from glasstwin.twin import make_cell
-from glasstwin.twin.calibration import Calibration, cache_dir, load_or_measure, planned_durations, recipe_hash
+from glasstwin.twin.calibration import (
+    Calibration,
+    cache_dir,
+    load_or_measure,
+    motion_key_space,
+    planned_durations,
+    recipe_hash,
+)
 from glasstwin.twin.observations import observe
 from tests.conftest import LAYOUTS, ROOT
 
@@ -85,6 +92,10 @@ def test_timed_replays_physics_one_hour(name, policy):
     _agree(name, policy, 1.0)
 
 
+def cal_dt(scene) -> float:
+    return float(scene.model.opt.timestep)
+
+
 def test_calibration_is_cached_by_content_and_measured_values_match_the_planner():
     scene = _scene("extension")
     cal = load_or_measure(scene)
@@ -94,9 +105,13 @@ def test_calibration_is_cached_by_content_and_measured_values_match_the_planner(
     np.testing.assert_array_equal(again.samples, cal.samples)
     cov = cal.coverage()
     assert cov["measured"] > 0 and cov["measured"] <= cov["keys"]
-    # Today an action ends when its motion profile ends, so the physics measures the planned length.
+    # An action ends when the robot is in position: never before its planned profile ends (the planner is
+    # the floor the ceiling uses), and a turn takes measurably longer than its profile.
     seen = ~np.isnan(cal.measured_s)
-    np.testing.assert_allclose(cal.measured_s[seen], planned_durations(scene)[seen], atol=1e-9)
+    planned = planned_durations(scene)
+    assert (cal.measured_s[seen] >= planned[seen] - 1e-9).all()
+    rotates = np.flatnonzero(seen[: motion_key_space(make_cell(scene, 1, "timed")).n_rotate])
+    assert (cal.measured_s[rotates] > planned[rotates] + cal_dt(scene)).all()
     # A different recipe is a different entry.
     faster = scene.recipe.model_copy(update={"robot": scene.recipe.robot.model_copy(update={"rotation_speed_dps": 200.0})})
     assert recipe_hash(compile_recipe(faster)) != recipe_hash(scene)

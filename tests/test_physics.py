@@ -87,3 +87,21 @@ def test_slip_threshold_follows_friction():
     assert measured[0.5] > measured[0.25], measured
     for mu in measured:
         assert 0.6 * predicted[mu] <= measured[mu] <= 1.6 * predicted[mu], (mu, measured, predicted)
+
+
+@pytest.mark.parametrize(("speed_dps", "accel_dps2"), [(90, 180), (450, 900)])
+def test_a_motion_ends_in_position(speed_dps, accel_dps2):
+    """After every rotate the turret is within its in-position window before the next extension starts."""
+    text = (
+        f"robot: {{arms: 1, rotation_speed_dps: {speed_dps}, rotation_accel_dps2: {accel_dps2}}}\n"
+        "chambers: [{name: LD, role: loader}, {name: P1, role: process, process_time_s: 5}, {name: ULD, role: unloader}]\n"
+    )
+    recipe = parse_recipe_text(text)[0]
+    cell = CellBatch(compile_recipe(recipe), 1, nthread=1)
+    tol_rad = math.radians(recipe.robot.in_position_deg)
+    for k in (1, 2, 0, 2, 1, 0):
+        cell.step([cell.actions.rotate(k)])
+        err = abs(float(cell.qpos[0, cell.q_theta] - cell.target[0, cell.act.theta]))
+        assert err <= tol_rad, (k, err, tol_rad)
+        assert abs(float(cell.qvel[0, cell.v_theta])) * 0.1 <= tol_rad
+    assert not any(e["event"] == "in_position_timeout" for e in cell.events[0])

@@ -121,6 +121,17 @@ class Robot(_Strict):
     guide_pin_clearance_mm: Annotated[float, Field(ge=0)] = Field(
         8.0, description="Gap in mm between a centred glass edge and the hand's guide pins."
     )
+    in_position_mm: PositiveFloat = Field(
+        0.5,
+        description="A motion ends when every linear joint (lift, extension, track) is within this many mm of its "
+        "target and moving slower than this many mm per 0.1 s: the controller's in-position window. A lift's "
+        "window counts from where its servo settles under the glass's weight.",
+    )
+    in_position_deg: PositiveFloat = Field(
+        0.02,
+        description="The turret's in-position window in degrees (0.02 deg is 0.75 mm at a 2.16 m stage), "
+        "with the same rest condition.",
+    )
 
     @property
     def rotation_accel_effective_dps2(self) -> float:

@@ -41,6 +41,7 @@ OTHER_EVENTS = (
     "get_missed",
     "slipped",
     "divergence",
+    "in_position_timeout",
 )
 
 

@@ -35,6 +35,8 @@ SETTLE_SPEED_M_S = 0.02
 MAX_CHUNK_S = 0.5
 REST_SPEED = 2e-3
 WAIT_SETTLE_S = 0.5
+IN_POSITION_HOLD_S = 0.02  # a motion not yet in position holds its target this long, then looks again
+IN_POSITION_MAX_S = 2.0  # after this long a motion ends anyway and says so (an in_position_timeout event)
 
 WARNING_NAMES = [w for w in mujoco.mjtWarning.__members__ if w != "mjNWARNING"]
 
@@ -44,6 +46,7 @@ class _Plan:
     controls: np.ndarray
     done_step: int = 0
     action: tuple[int, int] | None = None  # (kind, arg) to finish when the controls have run
+    held_steps: int = 0  # substeps held after the profile, waiting to be in position
 
 
 @dataclass
@@ -124,6 +127,10 @@ def home_target(cell: CellModel, act: Actuators, nu: int) -> np.ndarray:
     return target
 
 
+def act_index(m: mujoco.MjModel, name: str) -> int:
+    return int(m.actuator(name).id)
+
+
 def actuators_of(scene: CompiledScene) -> Actuators:
     m, rb, H = scene.model, scene.recipe.robot, scene.recipe.robot.arms
     act = {m.actuator(i).name: i for i in range(m.nu)}
@@ -175,6 +182,23 @@ class PhysicsCell(CellModel):
         lowest_hand = min(self.geo.hand_base_z_m) + self.geo.lift_range_m[0]
         self.drop_z = min(self.geo.stage_z_m, lowest_hand) - DROP_DEPTH_M
         self.rest_z = self.geo.glass_rest_z_m
+        # In-position window per robot joint (rad for the turret, m for the rest), in qpos order of joints.
+        rb = self.recipe.robot
+        self.joint_q = np.array([jq(j) for j in scene.names.joints])
+        self.joint_target = np.array([self.act.theta if j == "theta" else act_index(m, j) for j in scene.names.joints])
+        # A lift's position servo settles below its target by the weight of the glass it carries over its
+        # stiffness (about 0.3 mm for 1.2 kg, 0.8 mm for 3.3 kg): the window counts from there.
+        sag_m = {
+            j: self.recipe.glass.mass_kg * 9.81 / float(m.actuator_gainprm[act_index(m, j), 0])
+            for j in scene.names.joints
+            if j.endswith("_lift")
+        }
+        self.in_position_tol = np.array(
+            [
+                math.radians(rb.in_position_deg) if j == "theta" else rb.in_position_mm * 1e-3 + sag_m.get(j, 0.0)
+                for j in scene.names.joints
+            ]
+        )
         # Live views of the batch's state.
         self.qpos = self.batch.bind("qpos")
         self.qvel = self.batch.bind("qvel")
@@ -322,11 +346,14 @@ class PhysicsCell(CellModel):
                 for i, c in enumerate(active):
                     self.trace(int(c), float(self.time[c]) - offsets, rec["qpos"][i])
             self._process_clock(active)
-            for c in active:
+            for i, c in enumerate(active):
                 c = int(c)
                 p = plans[c]
                 p.done_step += chunk
                 self._settle(c, terms)
+                if p.done_step >= len(p.controls) and p.action is not None and not self.fault[c]:
+                    if not self._in_position(c, rec["qpos"][i, -1], rec["qvel"][i, -1], p):
+                        continue  # held a little longer; the action ends once the robot is there
                 if self.fault[c] or p.done_step >= len(p.controls):
                     if p.action is not None and not self.fault[c]:
                         kd, ag = p.action
@@ -335,6 +362,24 @@ class PhysicsCell(CellModel):
                     self._settle(c, terms)
                     del plans[c]
             self._arrivals(active)
+
+    def _in_position(self, c: int, qpos: np.ndarray, qvel: np.ndarray, plan: _Plan) -> bool:
+        """Every joint within its window of the target and nearly at rest; else hold the target a little longer.
+
+        A motion ends when the robot is where it was sent (the controller's in-position signal), not
+        when its profile ends, so an action lasts what the physics took.
+        """
+        err = np.abs(qpos[self.joint_q] - self.target[c, self.joint_target])
+        speed = np.abs(qvel[self.robot_dofs])
+        if (err <= self.in_position_tol).all() and (speed * 0.1 <= self.in_position_tol).all():
+            return True
+        if plan.held_steps * self.dt >= IN_POSITION_MAX_S:
+            self._log(c, "in_position_timeout", error=[round(float(e), 6) for e in err])
+            return True
+        n = max(1, int(round(IN_POSITION_HOLD_S / self.dt)))
+        plan.controls = np.concatenate([plan.controls, np.repeat(self.target[c][None, :], n, axis=0)])
+        plan.held_steps += n
+        return False
 
     def _settle(self, c: int, terms: dict) -> None:
         """A glass put on a stage counts as placed once it rests there."""
