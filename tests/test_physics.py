@@ -105,3 +105,17 @@ def test_a_motion_ends_in_position(speed_dps, accel_dps2):
         assert err <= tol_rad, (k, err, tol_rad)
         assert abs(float(cell.qvel[0, cell.v_theta])) * 0.1 <= tol_rad
     assert not any(e["event"] == "in_position_timeout" for e in cell.events[0])
+
+
+def test_glass_offset_on_the_hand_is_measured_and_reported():
+    """run/eval report how far any glass moved on its hand between get and put (physics only)."""
+    from glasstwin.policies import get_policy
+    from glasstwin.runs.simulate import run_policy
+
+    scene = compile_recipe(load_recipe(ROOT / "layouts" / "extension.yaml"))
+    k = run_policy(scene, get_policy("swap"), hours=0.05)["kpis"]
+    pins = scene.recipe.robot.guide_pin_clearance_mm
+    # Today the glass creeps to the guide pins on a turn (the honest-figures issue); it cannot pass them.
+    assert 0.0 < k["max_glass_offset_mm"] <= pins + 1.0, k["max_glass_offset_mm"]
+    timed = run_policy(scene, get_policy("swap"), hours=0.05, engine="timed")["kpis"]
+    assert timed["max_glass_offset_mm"] is None

@@ -63,6 +63,10 @@ def kpis_from_events(events: Sequence[dict], sim_s: float, chamber_names: Sequen
         "missed_gets": count("get_missed"),
         "divergences": count("divergence"),
         "mean_flow_time_s": sum(flow) / len(flow) if flow else 0.0,
+        # The largest distance any glass moved on its hand between its get and its put (physics only).
+        "max_glass_offset_mm": max(
+            (e["max_offset_mm"] for e in events if e["event"] == "carried" and e.get("max_offset_mm") is not None), default=None
+        ),
         "robot_utilisation": busy / sim_s if sim_s > 0 else 0.0,
         "chamber_utilisation": {name: util.get(name, 0.0) / sim_s if sim_s > 0 else 0.0 for name in chamber_names},
         "work_in_process": (sum(flow) / sim_s) if sim_s > 0 else 0.0,

@@ -42,6 +42,7 @@ OTHER_EVENTS = (
     "slipped",
     "divergence",
     "in_position_timeout",
+    "carried",  # a put's glass, with how far it moved on the hand since its get (physics; None on timed)
 )
 
 

@@ -123,6 +123,10 @@ class CellModel:
     def _park_glass(self, ids: np.ndarray, slots: np.ndarray) -> None:
         """A glass left the cell (the physics engine parks its body)."""
 
+    def _carry_offset_mm(self, c: int, g: int) -> float | None:
+        """How far glass g moved on its hand between its get and its put (None: the engine has no bodies)."""
+        return None
+
     # ------------------------------------------------------------------------------------------
     # Episode start
     # ------------------------------------------------------------------------------------------
@@ -342,6 +346,7 @@ class CellModel:
             for ci, hi, ki, gi in zip(cg, hg, kg, g, strict=True):
                 self._log(int(ci), "get_end", int(gi), int(ki), int(hi))
             for ci, hi, ki, gi in zip(cp, hp_, kp, gp, strict=True):
+                self._log(int(ci), "carried", int(gi), hand=int(hi), max_offset_mm=self._carry_offset_mm(int(ci), int(gi)))
                 self._log(int(ci), "put_end", int(gi), int(ki), int(hi))
         return cp
 

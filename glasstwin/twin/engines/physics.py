@@ -206,6 +206,9 @@ class PhysicsCell(CellModel):
         self.time = self.batch.bind("time")
         self.gravcomp = self.batch.expand("body_gravcomp")
         self.target = np.zeros((n_cells, m.nu))  # the commanded pose at the end of each cell's last plan
+        # Where each glass sat on its hand (hand frame, m) when it was picked up, and how far it moved since.
+        self.carry_ref = np.zeros((n_cells, self.G, 2))
+        self.carry_offset_m = np.zeros((n_cells, self.G))
         # Optional observer of every substep: trace(cell_index, times_s, qpos) (the Rerun recorder).
         self.trace: Callable[[int, np.ndarray, np.ndarray], None] | None = None
         self.reset()
@@ -359,6 +362,10 @@ class PhysicsCell(CellModel):
                         kd, ag = p.action
                         lifted = np.array([kd != GET or self._lifted(c, int(self.chamber_glass[c, self.station[c]]))])
                         self._finish(np.array([c]), np.array([kd]), np.array([ag]), lifted)
+                        if kd == GET and self.hand_glass[c, ag] >= 0:
+                            g = int(self.hand_glass[c, ag])
+                            self.carry_ref[c, g] = self._on_hand_xy(self.qpos[c][None], g, ag)[0]
+                            self.carry_offset_m[c, g] = 0.0
                     self._settle(c, terms)
                     del plans[c]
             self._arrivals(active)
@@ -423,6 +430,12 @@ class PhysicsCell(CellModel):
                     self._exit(c, g, "dropped", terms, t=at(int(below[0])))
                     continue
                 where = self.glass_where[c, g]
+                if where >= self.K:
+                    h = int(where - self.K)
+                    resting = self._rests_on_hand(qpos[i], g, h)
+                    if resting.any():
+                        moved = np.linalg.norm(self._on_hand_xy(qpos[i], g, h) - self.carry_ref[c, g], axis=1)[resting].max()
+                        self.carry_offset_m[c, g] = max(self.carry_offset_m[c, g], float(moved))
                 if where >= self.K and not self.glass_slipped[c, g]:
                     h = int(where - self.K)
                     speed = self._relative_speed(qpos[i], qvel[i], g, h)
@@ -431,6 +444,20 @@ class PhysicsCell(CellModel):
                         self.glass_slipped[c, g] = True
                         self.counters.slipped[c] += 1
                         self._log(c, "slipped", g, hand=h, t=at(int(fast[0])), speed_m_s=round(float(speed.max()), 4))
+
+    def _carry_offset_mm(self, c: int, g: int) -> float | None:
+        return round(1e3 * float(self.carry_offset_m[c, g]), 3)
+
+    def _on_hand_xy(self, qpos: np.ndarray, g: int, h: int) -> np.ndarray:
+        """(steps, 2) position of glass g in hand h's frame (along the stroke from the fork centre, across it)."""
+        a = self.glass_qadr[g]
+        heading = qpos[:, self.q_theta] + self.geo.hand_yaw_rad[h]
+        rel = qpos[:, a : a + 2].copy()
+        if self.q_travel is not None:
+            rel[:, 0] -= qpos[:, self.q_travel]
+        along = rel[:, 0] * np.cos(heading) + rel[:, 1] * np.sin(heading) - (self.geo.r_home_m + qpos[:, self.q_ext[h]])
+        across = -rel[:, 0] * np.sin(heading) + rel[:, 1] * np.cos(heading)
+        return np.stack([along, across], axis=1)
 
     def _relative_speed(self, qpos: np.ndarray, qvel: np.ndarray, g: int, h: int) -> np.ndarray:
         """Speed of glass g relative to the fork of hand h at each substep of a chunk (rigid-body kinematics);
@@ -450,6 +477,9 @@ class PhysicsCell(CellModel):
         hand_v[:, 0] += -w * rel[:, 1] + qvel[:, self.v_ext[h]] * ext_dir[:, 0]
         hand_v[:, 1] += w * rel[:, 0] + qvel[:, self.v_ext[h]] * ext_dir[:, 1]
         # Only substeps where the glass rests on this hand's pads count (not while set down or picked up).
+        return np.where(self._rests_on_hand(qpos, g, h), np.linalg.norm(vg - hand_v, axis=1), 0.0)
+
+    def _rests_on_hand(self, qpos: np.ndarray, g: int, h: int) -> np.ndarray:
+        """(steps,) the glass rests on hand h's pads (within 3 mm of their top), not set down or picked up."""
         pad_top = self.geo.hand_base_z_m[h] + qpos[:, self.q_lift[h]]
-        on_hand = np.abs(p[:, 2] - self.geo.glass_t_m / 2 - pad_top) < 3e-3
-        return np.where(on_hand, np.linalg.norm(vg - hand_v, axis=1), 0.0)
+        return np.abs(qpos[:, self.glass_qadr[g] + 2] - self.geo.glass_t_m / 2 - pad_top) < 3e-3
