@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
-from glasstwin.twin.events import EXITS, count_lost
+from glasstwin.twin.events import EXITS, MOTION_EVENTS, count_lost
 
 
 def steady_throughput_per_h(delivery_times_s: Sequence[float], sim_s: float) -> float:
@@ -32,9 +32,9 @@ def kpis_from_events(events: Sequence[dict], sim_s: float, chamber_names: Sequen
     starts: dict[str, float] = {}
     for e in events:
         ev = e["event"]
-        if ev in ("rotate_start", "get_start", "put_start"):
+        if ev in MOTION_EVENTS and ev.endswith("_start"):
             starts["robot"] = e["t"]
-        elif ev in ("rotate_end", "get_end", "put_end") and "robot" in starts:
+        elif ev in MOTION_EVENTS and ev.endswith("_end") and "robot" in starts:
             busy += e["t"] - starts.pop("robot")
     proc: dict[str, float] = {}
     util: dict[str, float] = {}

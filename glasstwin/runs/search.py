@@ -30,9 +30,11 @@ def _score(cell: TimedCell, rows: np.ndarray, cycle_s: float) -> np.ndarray:
     done_frac = np.where(running, 0.5 + 0.5 * (1.0 - np.clip((cell.proc_end[rows] - cell.time[rows, None]) / p, 0.0, 1.0)), 0.0)
     score = n1 * cell.counters.delivered[rows] + value.sum(axis=1) + done_frac.sum(axis=1) - n1 * cell.time[rows] / cycle_s
     # Every hand full and no held glass with a free next station: only dumping a glass can go on.
-    dest = rules.hand_destination(cell)[rows]
-    free_next = (cell.step_of[None, None, :] == dest[:, :, None]) & rules.accepts(cell)[rows][:, None, :]
-    stuck = (cell.hand_glass[rows] >= 0).all(axis=1) & ~free_next.any(axis=(1, 2))
+    dest = rules.hand_destination(cell)
+    free_next = np.zeros(len(rows), dtype=bool)
+    for h in range(cell.H):
+        free_next |= rules.route_targets(cell, dest[:, h])[rows].any(axis=1)
+    stuck = (cell.hand_glass[rows] >= 0).all(axis=1) & ~free_next
     return score - 10.0 * n1 * stuck
 
 

@@ -247,9 +247,10 @@ def measure_calibration(
         kind, arg = cell.actions.decode_many(actions)
         valid = cell.valid_mask()[ids, actions]
         keys = motion_keys(cell, ids, kind, arg)
+        lost_before = cell.lost()[ids]
         res = cell.step(actions, ids=ids)
         # Only actions that ran whole: valid motions in cells that did not lose glass or diverge on the way.
-        ok = valid & (keys >= 0) & ~res.fault[ids] & (res.terms["broken"][ids] == 0) & (res.terms["dropped"][ids] == 0)
+        ok = valid & (keys >= 0) & ~res.fault[ids] & (cell.lost()[ids] == lost_before)
         d = res.duration_s[ids]
         np.add.at(total, keys[ok], d[ok])
         np.add.at(count, keys[ok], 1)

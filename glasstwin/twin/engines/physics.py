@@ -185,7 +185,7 @@ class PhysicsCell(CellModel):
         # In-position window per robot joint (rad for the turret, m for the rest), in qpos order of joints.
         rb = self.recipe.robot
         self.joint_q = np.array([jq(j) for j in scene.names.joints])
-        self.joint_target = np.array([self.act.theta if j == "theta" else act_index(m, j) for j in scene.names.joints])
+        self.joint_target = np.array([act_index(m, j) for j in scene.names.joints])  # each joint's position actuator
         # A lift's position servo settles below its target by the weight of the glass it carries over its
         # stiffness (about 0.3 mm for 1.2 kg, 0.8 mm for 3.3 kg): the window counts from there.
         sag_m = {
