@@ -99,12 +99,22 @@ def _emit_json(data: dict) -> None:
 
 @app.command()
 def validate(recipe: RecipeArg, json_out: JsonOpt = False) -> None:
-    """Check a recipe without building it: one line per problem, exit code 2 if any."""
+    """Check a recipe without building it: one line per problem, exit code 2 if any.
+
+    Warnings (exit code 0) name what is valid but probably not meant, such as a cruise speed that no
+    move of the layout is long enough to reach.
+    """
+    from glasstwin.motion import cruise_warnings
+    from glasstwin.scene.geometry import compute_geometry
+
     r = _load(recipe)
+    warnings = cruise_warnings(r.robot, compute_geometry(r))
     if json_out:
-        _emit_json({"valid": True, "name": r.name, "chambers": len(r.chambers), "steps": r.n_steps})
-    else:
-        out.print(f"[green]ok[/green] {recipe}: '{r.name}', {len(r.chambers)} chambers, {r.n_steps} process step(s)")
+        _emit_json({"valid": True, "name": r.name, "chambers": len(r.chambers), "steps": r.n_steps, "warnings": warnings})
+        return
+    out.print(f"[green]ok[/green] {recipe}: '{r.name}', {len(r.chambers)} chambers, {r.n_steps} process step(s)")
+    for w in warnings:
+        err.print(f"[yellow]warning:[/yellow] {w}", highlight=False)
 
 
 @app.command()
@@ -565,6 +575,8 @@ def sweep(
         plan = plan_sweep(recipe, set_, policy, hours, seeds, _engine(engine, _compile(recipe), json_out))
     except GlasstwinError as exc:
         _fail(exc)
+    for w in plan.warnings:
+        err.print(f"[yellow]warning:[/yellow] {w}", highlight=False)
     name = f"{_load(recipe).name}-" + "-".join(a.field.split(".")[-1] for a in plan.axes)
     out_path = out_dir or Path("sweeps") / name
     with Progress(

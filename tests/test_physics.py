@@ -54,39 +54,53 @@ def test_glass_settles_on_every_stage_and_hand(name):
         assert cell2.counters.broken[0] == cell2.counters.dropped[0] == 0
 
 
-def _slips(mu: float, speed_dps: float) -> bool:
-    recipe = parse_recipe_text(BASIC.format(v=speed_dps, a=2 * speed_dps, mu=mu))[0]
-    cell = CellBatch(compile_recipe(recipe), 1, nthread=1)
+def _turn(mu: float, speed_dps: float, grip: str = "stick_slip") -> CellBatch:
+    """Pick a glass up at the loader and turn it to the unloader, accelerating to cruise in 0.5 s."""
+    text = BASIC.format(v=speed_dps, a=2 * speed_dps, mu=mu) + f"physics: {{grip: {grip}}}\n"
+    cell = CellBatch(compile_recipe(parse_recipe_text(text)[0]), 1, nthread=1)
     cell.step([cell.actions.get(0)])
     cell.step([cell.actions.rotate(cell.unloader)])
+    return cell
+
+
+def _slipped(cell: CellBatch) -> bool:
     return bool(cell.counters.slipped[0] or cell.counters.broken[0] or cell.counters.dropped[0])
 
 
-def _threshold_dps(mu: float, speeds: list[float]) -> float:
-    for v in speeds:
-        if _slips(mu, v):
-            return v
-    return math.inf
+def _speed_for_demand_dps(demand_m_s2: float, scene) -> float:
+    """The cruise speed at which the test's turn asks ``demand_m_s2`` of friction (the mu g formula).
 
-
-def _formula_dps(mu: float, r: float) -> float:
-    """Solve mu g = r sqrt(alpha^2 + w^4) with alpha = 2 w (the test's profile) for w."""
-    g = 9.81
-    # w^4 + 4 w^2 - (mu g / r)^2 = 0
-    c = (mu * g / r) ** 2
-    w2 = (-4 + math.sqrt(16 + 4 * c)) / 2
+    At the end of the ramp (alpha = 2 w) the glass at radius r needs r alpha tangentially, r w^2
+    centripetally and, since it turns with the turret, a torque I alpha about its centre, worth
+    (I / m) alpha / r_pad at the pads. Solve (r^2 + k^2) alpha^2 + r^2 w^4 = demand^2 for w.
+    """
+    r = scene.geometry.r_home_m
+    pad = scene.model.geom("hand0_pad0").pos
+    k = (scene.geometry.glass_l_m**2 + scene.geometry.glass_w_m**2) / 12 / math.hypot(pad[0], pad[1])
+    b = 4 * (r * r + k * k)
+    w2 = (-b + math.sqrt(b * b + 4 * r * r * demand_m_s2**2)) / (2 * r * r)
     return math.degrees(math.sqrt(w2))
 
 
-def test_slip_threshold_follows_friction():
-    r = compile_recipe(parse_recipe_text(BASIC.format(v=90, a=180, mu=0.5))[0]).geometry.r_home_m
-    speeds = [40 * 1.15**i for i in range(16)]
-    measured = {mu: _threshold_dps(mu, speeds) for mu in (0.25, 0.5)}
-    predicted = {mu: _formula_dps(mu, r) for mu in measured}
-    assert not _slips(0.5, 40), "a slow turn holds the glass"
-    assert measured[0.5] > measured[0.25], measured
-    for mu in measured:
-        assert 0.6 * predicted[mu] <= measured[mu] <= 1.6 * predicted[mu], (mu, measured, predicted)
+@pytest.mark.parametrize("mu", [0.3, 0.6, 0.9])
+def test_friction_holds_the_glass_below_mu_g_and_lets_go_above(mu):
+    """Below the friction limit the glass stays put on the hand; the slip starts within 15 % of mu g."""
+    scene = compile_recipe(parse_recipe_text(BASIC.format(v=90, a=180, mu=mu))[0])
+    held = _turn(mu, _speed_for_demand_dps(0.8 * mu * 9.81, scene))
+    assert not _slipped(held)
+    assert 1e3 * held.carry_offset_m[0].max() < 0.5, "drift per turn under 0.5 mm at 0.8 mu g"
+    assert not _slipped(_turn(mu, _speed_for_demand_dps(0.85 * mu * 9.81, scene)))
+    assert _slipped(_turn(mu, _speed_for_demand_dps(1.15 * mu * 9.81, scene)))
+
+
+def test_contact_only_grip_creeps_whatever_the_friction():
+    """The measured reason for the weld: with friction contacts only, a turn well under mu g still moves
+    the glass millimetres on the hand, about the same at any friction (docs/benchmarks.md)."""
+    scene = compile_recipe(parse_recipe_text(BASIC.format(v=90, a=180, mu=0.6))[0])
+    speed = _speed_for_demand_dps(0.5 * 0.6 * 9.81, scene)
+    drift_mm = [1e3 * _turn(mu, speed, grip="contact").carry_offset_m[0].max() for mu in (0.6, 1.2)]
+    assert min(drift_mm) > 1.0, drift_mm
+    assert 1e3 * _turn(0.6, speed).carry_offset_m[0].max() < 0.5
 
 
 @pytest.mark.parametrize(("speed_dps", "accel_dps2"), [(90, 180), (450, 900)])
@@ -114,8 +128,7 @@ def test_glass_offset_on_the_hand_is_measured_and_reported():
 
     scene = compile_recipe(load_recipe(ROOT / "layouts" / "extension.yaml"))
     k = run_policy(scene, get_policy("swap"), hours=0.05)["kpis"]
-    pins = scene.recipe.robot.guide_pin_clearance_mm
-    # Today the glass creeps to the guide pins on a turn (the honest-figures issue); it cannot pass them.
-    assert 0.0 < k["max_glass_offset_mm"] <= pins + 1.0, k["max_glass_offset_mm"]
+    # Friction holds it (the stick-slip grip): it moves well under a millimetre, never to the pins.
+    assert 0.0 < k["max_glass_offset_mm"] < 0.5, k["max_glass_offset_mm"]
     timed = run_policy(scene, get_policy("swap"), hours=0.05, engine="timed")["kpis"]
     assert timed["max_glass_offset_mm"] is None

@@ -97,19 +97,36 @@ class Robot(_Strict):
         "'opposed' (180 degrees apart on the turret, switched by a half turn).",
     )
     rotation_speed_dps: PositiveFloat = Field(90.0, description="Cruise rotation speed in deg/s.")
-    rotation_accel_dps2: PositiveFloat = Field(180.0, description="Rotation acceleration limit in deg/s^2.")
-    rotation_ramp_s: PositiveFloat | None = Field(
+    rotation_accel_dps2: PositiveFloat | None = Field(
         None,
-        description="If set, the rotation accelerates to cruise speed in this many seconds (the acceleration "
-        "limit becomes rotation_speed_dps / rotation_ramp_s, replacing rotation_accel_dps2), as a robot "
-        "controller's speed override scales both; a speed sweep then keeps the profile's shape.",
+        description="Rotation acceleration limit in deg/s^2. If omitted, rotation_speed_dps / rotation_ramp_s, so "
+        "that a speed change scales the whole profile as a robot controller's speed override does.",
+    )
+    rotation_ramp_s: PositiveFloat = Field(
+        0.5, description="Time in s to reach cruise rotation speed, used when rotation_accel_dps2 is omitted."
     )
     extension_speed_mm_s: PositiveFloat = Field(1000.0, description="Hand extension cruise speed in mm/s.")
-    extension_accel_mm_s2: PositiveFloat = Field(2000.0, description="Hand extension acceleration limit in mm/s^2.")
+    extension_accel_mm_s2: PositiveFloat | None = Field(
+        None, description="Hand extension acceleration limit in mm/s^2; if omitted, extension_speed_mm_s / extension_ramp_s."
+    )
+    extension_ramp_s: PositiveFloat = Field(
+        0.5, description="Time in s to reach cruise extension speed, used when extension_accel_mm_s2 is omitted."
+    )
     lift_speed_mm_s: PositiveFloat = Field(150.0, description="Hand lift cruise speed in mm/s.")
-    lift_accel_mm_s2: PositiveFloat = Field(600.0, description="Hand lift acceleration limit in mm/s^2.")
+    lift_accel_mm_s2: PositiveFloat | None = Field(
+        None, description="Hand lift acceleration limit in mm/s^2; if omitted, lift_speed_mm_s / lift_ramp_s."
+    )
+    lift_ramp_s: PositiveFloat = Field(
+        0.25, description="Time in s to reach cruise lift speed, used when lift_accel_mm_s2 is omitted."
+    )
     travel_speed_mm_s: PositiveFloat = Field(1500.0, description="Linear track speed in mm/s (inline only).")
-    travel_accel_mm_s2: PositiveFloat = Field(1500.0, description="Linear track acceleration in mm/s^2 (inline only).")
+    travel_accel_mm_s2: PositiveFloat | None = Field(
+        None,
+        description="Linear track acceleration limit in mm/s^2 (inline only); if omitted, travel_speed_mm_s / travel_ramp_s.",
+    )
+    travel_ramp_s: PositiveFloat = Field(
+        1.0, description="Time in s to reach cruise track speed (inline only), used when travel_accel_mm_s2 is omitted."
+    )
     reach_mm: PositiveFloat = Field(
         2500.0, description="Longest hand extension stroke in mm; chambers farther away are out of reach."
     )
@@ -133,12 +150,34 @@ class Robot(_Strict):
         "with the same rest condition.",
     )
 
-    @property
-    def rotation_accel_effective_dps2(self) -> float:
-        """The rotation acceleration limit the motion planner uses (see rotation_ramp_s)."""
-        if self.rotation_ramp_s is not None:
-            return self.rotation_speed_dps / self.rotation_ramp_s
-        return self.rotation_accel_dps2
+    @model_validator(mode="after")
+    def _one_profile_per_axis(self) -> Robot:
+        for axis in MOTION_AXES:
+            accel, ramp = AXIS_FIELDS[axis][1], f"{axis}_ramp_s"
+            if getattr(self, accel) is not None and ramp in self.model_fields_set:
+                raise ValueError(f"{accel} and {ramp} both given: set one (the acceleration wins over the ramp)")
+        return self
+
+    def speed_and_accel(self, axis: str) -> tuple[float, float]:
+        """Cruise speed and acceleration limit of a motion axis, in the recipe's units (deg or mm).
+
+        The one rule for the planner, the bound and the warnings: an explicit acceleration wins,
+        else speed / ramp time.
+        """
+        speed_field, accel_field = AXIS_FIELDS[axis]
+        speed = float(getattr(self, speed_field))
+        accel = getattr(self, accel_field)
+        return speed, float(accel) if accel is not None else speed / float(getattr(self, f"{axis}_ramp_s"))
+
+
+# Each motion axis of the robot: its speed and acceleration fields (deg/s and deg/s^2 for rotation, mm otherwise).
+MOTION_AXES = ("rotation", "extension", "lift", "travel")
+AXIS_FIELDS = {
+    "rotation": ("rotation_speed_dps", "rotation_accel_dps2"),
+    "extension": ("extension_speed_mm_s", "extension_accel_mm_s2"),
+    "lift": ("lift_speed_mm_s", "lift_accel_mm_s2"),
+    "travel": ("travel_speed_mm_s", "travel_accel_mm_s2"),
+}
 
 
 class Chamber(_Strict):
@@ -217,6 +256,14 @@ class Physics(_Strict):
         description="MuJoCo no-slip post-solver passes (measured: no effect on glass creep on a turning hand).",
     )
     sleep: bool = Field(True, description="Freeze resting bodies (MuJoCo sleeping islands) to save time.")
+    grip: Literal["stick_slip", "contact"] = Field(
+        "stick_slip",
+        description="How a hand holds its glass. 'stick_slip': while the force the glass needs stays below "
+        "glass.friction times the normal force, a weld holds it on the pads with no creep; at the substep the "
+        "demand exceeds that, the weld lets go and contact physics takes over (slip, pin impact, break, drop). "
+        "'contact': friction contacts only, which creep a few mm per turn at any friction "
+        "(docs/benchmarks.md, friction table).",
+    )
 
 
 class Recipe(_Strict):

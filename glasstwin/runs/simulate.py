@@ -12,6 +12,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 from glasstwin.metrics.kpis import kpis_from_events
+from glasstwin.motion import cruise_warnings
 from glasstwin.policies import POLICY_NAMES, Policy, get_policy
 from glasstwin.runs.rollout import StepHook, rollout, scripted
 from glasstwin.scene.compiler import CompiledScene
@@ -90,5 +91,5 @@ def run_spec(
         recorder.attach(cell)
         hook = lambda cell, res: recorder.on_step(cell, float(res.reward[0]))  # noqa: E731
     res = run_policy(scene, policy, hours, seed=seed, progress=progress, on_step=hook, cell=cell)
-    res["warnings"] = warnings
+    res["warnings"] = warnings + cruise_warnings(scene.recipe.robot, scene.geometry)
     return res

@@ -31,6 +31,7 @@ import os
 from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
+from dataclasses import field as dataclass_field
 from datetime import date
 from multiprocessing import get_context
 from pathlib import Path
@@ -42,9 +43,11 @@ from pydantic import BaseModel
 
 from glasstwin.errors import GlasstwinError, RecipeError
 from glasstwin.io import atomic_write_text
+from glasstwin.motion import cruise_warnings
 from glasstwin.recipe import Chamber, Recipe
 from glasstwin.recipe.loading import parse_recipe_text, parse_yaml_mapping
 from glasstwin.recipe.paths import parse_path, set_at, submodel
+from glasstwin.scene.geometry import compute_geometry
 from glasstwin.twin import check_engine
 
 KPIS = ("throughput_per_h", "fraction_of_bound", "delivered", "broken", "dropped", "slipped", "lost", "cycle_time_s")
@@ -175,6 +178,7 @@ class SweepPlan:
     points: list[dict]  # field -> value
     texts: list[str]  # recipe YAML per point
     engine: str = "physics"
+    warnings: list[str] = dataclass_field(default_factory=list)  # e.g. a swept speed that no move reaches
 
     def spec(self) -> dict:
         return {
@@ -207,19 +211,20 @@ def plan_sweep(
     if len(set(fields)) != len(fields):
         raise GlasstwinError(f"--set: a field is given twice: {', '.join(f for f in fields if fields.count(f) > 1)}")
     paths = [_resolve(a.field, data) for a in axes]
-    points, texts, problems = [], [], []
+    points, texts, problems, warnings = [], [], [], []
     for combo in itertools.product(*(a.values for a in axes)):
         d = copy.deepcopy(data)
         for path, v in zip(paths, combo, strict=True):
             set_at(d, path, v)
         point = {a.field: v for a, v in zip(axes, combo, strict=True)}
         t = yaml.safe_dump(d, sort_keys=False)
+        label = ", ".join(f"{k}={v}" for k, v in point.items())
         try:
-            parse_recipe_text(t, "point")
+            point_recipe, _ = parse_recipe_text(t, "point")
         except RecipeError as exc:
-            label = ", ".join(f"{k}={v}" for k, v in point.items())
             problems += [f"--set {label}: {p}" for p in exc.problems]
             continue
+        warnings += [f"{label}: {w}" for w in cruise_warnings(point_recipe.robot, compute_geometry(point_recipe))]
         points.append(point)
         texts.append(t)
     if problems:
@@ -233,7 +238,7 @@ def plan_sweep(
     elif not Path(policy).exists():
         raise GlasstwinError(f"--policy: brain not found: {policy}")
     check_engine(engine)
-    return SweepPlan(text, str(recipe_path), axes, policy, hours, seeds, points, texts, engine)
+    return SweepPlan(text, str(recipe_path), axes, policy, hours, seeds, points, texts, engine, warnings)
 
 
 # -- running ---------------------------------------------------------------------------------------
@@ -298,7 +303,15 @@ def run_sweep(
                     progress(n_done, len(tasks))
     complete = n_done == len(tasks)
     rows = aggregate(plan, out)
-    result = {"out": str(out), "points": len(plan.points), "seeds": plan.seeds, "ran": ran, "complete": complete, "rows": rows}
+    result = {
+        "out": str(out),
+        "points": len(plan.points),
+        "seeds": plan.seeds,
+        "ran": ran,
+        "complete": complete,
+        "warnings": plan.warnings,
+        "rows": rows,
+    }
     if complete:
         write_tables(plan, rows, out)
         result["plots"] = plot_sweep(plan, rows, out)

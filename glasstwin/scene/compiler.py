@@ -5,8 +5,11 @@ cells, and per hand an ``extend`` and a ``lift`` axis, each driven by a position
 stages with support pins and presence sensors, and a pool of free glass bodies parked in the air
 under full gravity compensation, so that a parked glass costs no contacts and no solver time.
 
-Glass is held on the hand only by friction on sphere pads and by guide pins: nothing welds it, so a
-hand driven too hard lets it slip, hit a pin and break, or fall.
+Glass rests on the hand on sphere pads between guide pins. With ``physics.grip: stick_slip`` (the
+default) each glass also has one inactive weld per hand, ``grip{g}_hand{h}``: the physics engine
+switches it on once the glass rests on the pads and off at the substep the force the glass needs
+exceeds friction (see :mod:`glasstwin.twin.engines.physics`), so a hand driven too hard still lets it
+slip, hit a pin and break, or fall.
 
 Collision filtering: glass has ``contype=1 conaffinity=1``, every hard part ``contype=2
 conaffinity=1``; hard parts therefore touch glass but never each other, and glass touches glass.
@@ -61,6 +64,11 @@ class SceneNames:
 def pool_size(recipe: Recipe) -> int:
     """Enough glass for every place a glass can be at once: every stage and every hand."""
     return len(recipe.chambers) + recipe.robot.arms
+
+
+def grip_name(g: int, h: int) -> str:
+    """The weld that holds glass ``g`` on hand ``h`` while friction can (``physics.grip: stick_slip``)."""
+    return f"grip{g}_hand{h}"
 
 
 def park_position(geo: CellGeometry, g: int) -> tuple[float, float, float]:
@@ -178,6 +186,21 @@ def build_mjcf(recipe: Recipe, geo: CellGeometry | None = None) -> str:
     _add_stations(world, recipe, geo)
     _add_robot(world, recipe, geo)
     _add_glass_pool(world, recipe, geo)
+    if recipe.physics.grip == "stick_slip":
+        equality = E(root, "equality")
+        # The stiffest weld MuJoCo keeps stable: a time constant of two substeps, critically damped.
+        for g in range(pool_size(recipe)):
+            for h in range(geo.n_hands):
+                E(
+                    equality,
+                    "weld",
+                    name=grip_name(g, h),
+                    body1=f"hand{h}_fork",
+                    body2=f"glass{g}",
+                    active="false",
+                    solref=_v(2 * ph.timestep_s, 1),
+                    solimp="0.95 0.99 0.001",
+                )
 
     actuators = E(root, "actuator")
     names = scene_names(recipe)

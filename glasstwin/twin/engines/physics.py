@@ -6,6 +6,8 @@ cell until its own action ends, so cells never idle inside each other's actions.
 the model's rules run (arrivals, process ends, settling) and the physics is read from every
 substep's records:
 
+* a glass held by its grip (``physics.grip: stick_slip``) slips at the substep the force it needs
+  exceeds what friction gives (see :class:`PhysicsCell`'s grip methods),
 * a contact force above ``glass.break_force_n`` breaks a glass,
 * a glass that falls below every support is dropped,
 * a glass sliding on a hand faster than ``SLIP_SPEED_M_S`` has slipped,
@@ -24,8 +26,9 @@ import mujoco
 import mujoco.batch
 import numpy as np
 
-from glasstwin.motion import Segment, plan_controls, shortest_angle
-from glasstwin.scene.compiler import CompiledScene, park_position
+from glasstwin.motion import Segment, plan_controls, shortest_angle, si_limits
+from glasstwin.recipe.model import MOTION_AXES
+from glasstwin.scene.compiler import CompiledScene, grip_name, park_position
 from glasstwin.twin.actions import GET, PUT, ROTATE, WAIT
 from glasstwin.twin.model import EPS_S, CellModel
 
@@ -39,6 +42,25 @@ IN_POSITION_HOLD_S = 0.02  # a motion not yet in position holds its target this 
 IN_POSITION_MAX_S = 2.0  # after this long a motion ends anyway and says so (an in_position_timeout event)
 
 WARNING_NAMES = [w for w in mujoco.mjtWarning.__members__ if w != "mjNWARNING"]
+# The components of a batch row (mjSTATE_INTEGRATION) in their order, and the MjData field of each.
+_STATE_FIELDS = [
+    ("mjSTATE_TIME", "time"),
+    ("mjSTATE_QPOS", "qpos"),
+    ("mjSTATE_QVEL", "qvel"),
+    ("mjSTATE_ACT", "act"),
+    ("mjSTATE_HISTORY", "history"),
+    ("mjSTATE_WARMSTART", "qacc_warmstart"),
+    ("mjSTATE_CTRL", "ctrl"),
+    ("mjSTATE_QFRC_APPLIED", "qfrc_applied"),
+    ("mjSTATE_XFRC_APPLIED", "xfrc_applied"),
+    ("mjSTATE_EQ_ACTIVE", "eq_active"),
+    ("mjSTATE_MOCAP_POS", "mocap_pos"),
+    ("mjSTATE_MOCAP_QUAT", "mocap_quat"),
+    ("mjSTATE_USERDATA", "userdata"),
+    ("mjSTATE_PLUGIN", "plugin_state"),
+    ("mjSTATE_PLASTIC", "plastic"),
+]
+STATE = int(mujoco.mjtState.mjSTATE_INTEGRATION)
 
 
 @dataclass
@@ -47,6 +69,7 @@ class _Plan:
     done_step: int = 0
     action: tuple[int, int] | None = None  # (kind, arg) to finish when the controls have run
     held_steps: int = 0  # substeps held after the profile, waiting to be in position
+    marks: list[tuple[int, str, int, int]] = field(default_factory=list)  # (substep, "engage"/"release", glass, hand)
 
 
 @dataclass
@@ -98,7 +121,8 @@ def plan_segments(
             segs.append(seg)
 
     def extend(hand: int, value: float) -> None:
-        segs.append(Segment().move(act.extend[hand], value, *act.limits["extension"]))
+        tag = "reach" if value > 0.0 else "retract"
+        segs.append(Segment(tag).move(act.extend[hand], value, *act.limits["extension"]))
         target[act.extend[hand]] = value
 
     if kind == ROTATE:
@@ -139,12 +163,7 @@ def actuators_of(scene: CompiledScene) -> Actuators:
         travel=act.get("travel"),
         lift=[act[f"hand{h}_lift"] for h in range(H)],
         extend=[act[f"hand{h}_extend"] for h in range(H)],
-        limits={
-            "rotation": (math.radians(rb.rotation_speed_dps), math.radians(rb.rotation_accel_effective_dps2)),
-            "extension": (rb.extension_speed_mm_s * 1e-3, rb.extension_accel_mm_s2 * 1e-3),
-            "lift": (rb.lift_speed_mm_s * 1e-3, rb.lift_accel_mm_s2 * 1e-3),
-            "travel": (rb.travel_speed_mm_s * 1e-3, rb.travel_accel_mm_s2 * 1e-3),
-        },
+        limits={axis: si_limits(rb, axis) for axis in MOTION_AXES},
     )
 
 
@@ -170,6 +189,7 @@ class PhysicsCell(CellModel):
         self.q_ext = [jq(f"hand{h}_extend") for h in range(self.H)]
         self.v_ext = [jv(f"hand{h}_extend") for h in range(self.H)]
         self.q_lift = [jq(f"hand{h}_lift") for h in range(self.H)]
+        self.v_lift = [jv(f"hand{h}_lift") for h in range(self.H)]
         self.glass_body = np.array([m.body(b).id for b in scene.names.glass_bodies])
         self.glass_qadr = np.array([jq(f"glass{g}_joint") for g in range(self.G)])
         self.glass_vadr = np.array([jv(f"glass{g}_joint") for g in range(self.G)])
@@ -209,6 +229,7 @@ class PhysicsCell(CellModel):
         # Where each glass sat on its hand (hand frame, m) when it was picked up, and how far it moved since.
         self.carry_ref = np.zeros((n_cells, self.G, 2))
         self.carry_offset_m = np.zeros((n_cells, self.G))
+        self._init_grip(scene)
         # Optional observer of every substep: trace(cell_index, times_s, qpos) (the Rerun recorder).
         self.trace: Callable[[int, np.ndarray, np.ndarray], None] | None = None
         self.reset()
@@ -220,7 +241,8 @@ class PhysicsCell(CellModel):
         return self.qpos[:, self.q_theta].copy()
 
     def _reset_engine(self, ids: np.ndarray) -> None:
-        self.batch.reset(ids)
+        self.batch.reset(ids)  # also switches every grip weld off (the model's default)
+        self.gripped[ids] = -1
         home = home_target(self, self.act, self.model.nu)
         for c in ids:
             self.target[c] = home
@@ -248,6 +270,7 @@ class PhysicsCell(CellModel):
     def _park_glass(self, ids: np.ndarray, slots: np.ndarray) -> None:
         """Park glass ``slots[i]`` of cell ``ids[i]`` out of the cell, floating (gravity compensated)."""
         for c, g in zip(ids, slots, strict=True):
+            self._release(int(c), int(g))
             a = self.glass_qadr[g]
             self.qpos[c, a : a + 3] = self.park[g]
             self.qpos[c, a + 3 : a + 7] = (1.0, 0.0, 0.0, 0.0)
@@ -276,7 +299,7 @@ class PhysicsCell(CellModel):
             controls = plan_controls(self.target[c], segs, self.dt)
             if len(controls):
                 self.target[c] = controls[-1]
-            plans[c] = _Plan(controls, action=(kd, ag))
+            plans[c] = _Plan(controls, action=(kd, ag), marks=self._grip_marks(c, kd, ag, segs))
         if waits:
             self._run_waits(waits, terms)
         if plans:
@@ -326,49 +349,221 @@ class PhysicsCell(CellModel):
     def _run_plans(self, plans: dict[int, _Plan], terms: dict) -> None:
         """Step the planned cells together, each until its own plan ends, checking every substep."""
         max_chunk = max(1, int(MAX_CHUNK_S / self.dt))
+        record = ("sensordata", "qpos", "qvel", STATE) if self.grip else ("sensordata", "qpos", "qvel")
         while plans:
             active = np.array(sorted(plans), dtype=np.int64)
             remaining = np.array([len(plans[c].controls) - plans[c].done_step for c in active])
             chunk = int(min(max_chunk, remaining.min()))
-            # End chunks exactly at arrivals so that a glass appears at its scheduled time.
+            # End chunks exactly at arrivals so that a glass appears at its scheduled time, and at the
+            # substeps where a grip is switched on or off.
             waiting = (self.chamber_glass[active, self.loader] < 0) & (self.next_arrival[active] > self.time[active] + EPS_S)
             if waiting.any():
                 to_arrival = (self.next_arrival[active[waiting]] - self.time[active[waiting]]) / self.dt
                 chunk = max(1, min(chunk, int(math.ceil(to_arrival.min() - EPS_S))))
+            for c in active:
+                p = plans[c]
+                ahead = [step - p.done_step for step, *_ in p.marks if step > p.done_step]
+                if ahead:
+                    chunk = min(chunk, min(ahead))
             control = np.stack([plans[c].controls[plans[c].done_step : plans[c].done_step + chunk] for c in active])
+            qvel_before = self.qvel[active].copy()
             rec = self.batch.rollout(
                 chunk,
                 control=control,
                 control_spec=int(mujoco.mjtState.mjSTATE_CTRL),
-                record=("sensordata", "qpos", "qvel"),
+                record=record,
                 ids=active,
             )
-            self._detect(active, rec, terms)
-            if self.trace is not None:
-                offsets = self.dt * np.arange(chunk - 1, -1, -1)
-                for i, c in enumerate(active):
-                    self.trace(int(c), float(self.time[c]) - offsets, rec["qpos"][i])
-            self._process_clock(active)
+            # A cell whose grip let go mid-chunk goes back to that substep; it runs on from there next time.
+            steps = np.full(len(active), chunk)
             for i, c in enumerate(active):
-                c = int(c)
-                p = plans[c]
-                p.done_step += chunk
+                cut = self._grip_cut(int(c), rec["qvel"][i], qvel_before[i], rec["qpos"][i]) if self.grip else None
+                if cut is not None:
+                    steps[i] = cut + 1
+                    self._restore(int(c), rec[STATE][i, cut])
+            for n in np.unique(steps):
+                idx = np.flatnonzero(steps == n)
+                part = {key: value[idx, :n] for key, value in rec.items() if key != STATE}
+                self._after_chunk(active[idx], part, int(n), plans, terms)
+
+    def _after_chunk(
+        self, active: np.ndarray, rec: dict[str, np.ndarray], chunk: int, plans: dict[int, _Plan], terms: dict
+    ) -> None:
+        """Read the records of the cells that ran ``chunk`` substeps; finish the actions that ended."""
+        self._detect(active, rec, terms)
+        if self.trace is not None:
+            offsets = self.dt * np.arange(chunk - 1, -1, -1)
+            for i, c in enumerate(active):
+                self.trace(int(c), float(self.time[c]) - offsets, rec["qpos"][i])
+        self._process_clock(active)
+        for i, c in enumerate(active):
+            c = int(c)
+            p = plans[c]
+            p.done_step += chunk
+            for step, what, g, h in p.marks:
+                if step == p.done_step and not self.fault[c]:
+                    self._engage(c, g, h) if what == "engage" else self._release(c, g)
+            self._settle(c, terms)
+            if p.done_step >= len(p.controls) and p.action is not None and not self.fault[c]:
+                if not self._in_position(c, rec["qpos"][i, -1], rec["qvel"][i, -1], p):
+                    continue  # held a little longer; the action ends once the robot is there
+            if self.fault[c] or p.done_step >= len(p.controls):
+                if p.action is not None and not self.fault[c]:
+                    kd, ag = p.action
+                    lifted = np.array([kd != GET or self._lifted(c, int(self.chamber_glass[c, self.station[c]]))])
+                    self._finish(np.array([c]), np.array([kd]), np.array([ag]), lifted)
+                    if kd == GET and self.hand_glass[c, ag] >= 0:
+                        g = int(self.hand_glass[c, ag])
+                        self.carry_ref[c, g] = self._on_hand_xy(self.qpos[c][None], g, ag)[0]
+                        self.carry_offset_m[c, g] = 0.0
                 self._settle(c, terms)
-                if p.done_step >= len(p.controls) and p.action is not None and not self.fault[c]:
-                    if not self._in_position(c, rec["qpos"][i, -1], rec["qvel"][i, -1], p):
-                        continue  # held a little longer; the action ends once the robot is there
-                if self.fault[c] or p.done_step >= len(p.controls):
-                    if p.action is not None and not self.fault[c]:
-                        kd, ag = p.action
-                        lifted = np.array([kd != GET or self._lifted(c, int(self.chamber_glass[c, self.station[c]]))])
-                        self._finish(np.array([c]), np.array([kd]), np.array([ag]), lifted)
-                        if kd == GET and self.hand_glass[c, ag] >= 0:
-                            g = int(self.hand_glass[c, ag])
-                            self.carry_ref[c, g] = self._on_hand_xy(self.qpos[c][None], g, ag)[0]
-                            self.carry_offset_m[c, g] = 0.0
-                    self._settle(c, terms)
-                    del plans[c]
-            self._arrivals(active)
+                del plans[c]
+        self._arrivals(active)
+
+    # ------------------------------------------------------------------------------------------
+    # The grip: a weld while friction can hold the glass, contact physics once it cannot
+    # ------------------------------------------------------------------------------------------
+    def _init_grip(self, scene: CompiledScene) -> None:
+        """Ids and constants of the stick-slip grip (``physics.grip: stick_slip``).
+
+        Why a weld: MuJoCo's friction is a soft velocity constraint with no position term, so a
+        glass under a steady tangential demand creeps at a rate set by the contact's time constant,
+        whatever the friction coefficient (16 mm per turn at the default 0.02 s; it needs a 0.5 ms
+        substep to stay under 0.5 mm). Static friction does not creep: while the demand stays inside
+        the friction limit the glass moves with the hand, which a weld gives exactly at today's substep.
+        """
+        m = self.model
+        self.grip = self.recipe.physics.grip == "stick_slip"
+        self.gripped = np.full((self.n, self.G), -1, dtype=np.int64)  # the hand whose weld holds glass g
+        self.mu = self.recipe.glass.friction
+        self.gravity = float(-m.opt.gravity[2])
+        pad = m.geom("hand0_pad0").pos
+        self.grip_radius_m = float(math.hypot(pad[0], pad[1]))  # the pads' distance from the glass centre
+        self.glass_izz_per_kg = (self.geo.glass_l_m**2 + self.geo.glass_w_m**2) / 12.0
+        self.grip_utilization = np.zeros((self.n, self.G))  # the largest demand / friction limit while held
+        if not self.grip:
+            return
+        self.grip_eq = np.array([[m.equality(grip_name(g, h)).id for h in range(self.H)] for g in range(self.G)])
+        self.fork_body = np.array([m.body(f"hand{h}_fork").id for h in range(self.H)])
+        self.eq_active = self.batch.bind("eq_active")
+        self.eq_data = self.batch.expand("eq_data")
+        self.xpos = self.batch.bind("xpos")
+        self.xquat = self.batch.bind("xquat")
+        self.state_views = []
+        for spec, name in _STATE_FIELDS:
+            size = mujoco.mj_stateSize(m, int(getattr(mujoco.mjtState, spec)))
+            self.state_views.append((size, self.batch.bind(name) if size else None))
+        assert sum(size for size, _ in self.state_views) == self.batch.nstate
+
+    def _grip_marks(self, c: int, kind: int, hand: int, segs: list) -> list[tuple[int, str, int, int]]:
+        """Where a get switches its glass's grip on (lifted, before the hand retracts) and a put switches
+        it off (the hand over the stage, before it lowers the glass onto the pins)."""
+        if not self.grip or kind not in (GET, PUT):
+            return []
+        tags = [seg.tag for seg in segs]
+        if kind == GET:
+            g = int(self.chamber_glass[c, self.station[c]])
+            at = tags.index("retract")
+            return [(segs[at - 1].end_step, "engage", g, hand)] if g >= 0 and at > 0 else []
+        g = int(self.hand_glass[c, hand])
+        return [(segs[tags.index("reach")].end_step, "release", g, hand)] if g >= 0 else []
+
+    def _engage(self, c: int, g: int, h: int) -> None:
+        """Weld glass g to hand h where it rests now, if it rests on the hand's pads off its stage."""
+        if g < 0 or self.glass_where[c, g] < 0 or self.gripped[c, g] >= 0:
+            return
+        if not (self._rests_on_hand(self.qpos[c][None], g, h)[0] and self._lifted(c, g)):
+            return
+        self.batch.forward(np.array([c], dtype=np.int64))
+        f, b = self.fork_body[h], self.glass_body[g]
+        rot = np.zeros(9)
+        mujoco.mju_quat2Mat(rot, self.xquat[c, f])
+        relpos = rot.reshape(3, 3).T @ (self.xpos[c, b] - self.xpos[c, f])
+        inv, relquat = np.zeros(4), np.zeros(4)
+        mujoco.mju_negQuat(inv, self.xquat[c, f])
+        mujoco.mju_mulQuat(relquat, inv, self.xquat[c, b])
+        e = self.grip_eq[g, h]
+        self.eq_data[c, e, :3] = 0.0  # anchor: the glass centre
+        self.eq_data[c, e, 3:6] = relpos
+        self.eq_data[c, e, 6:10] = relquat
+        self.eq_data[c, e, 10] = 1.0  # torquescale
+        self.eq_active[c, e] = 1.0
+        self.gripped[c, g] = h
+
+    def _release(self, c: int, g: int) -> None:
+        if self.grip and self.gripped[c, g] >= 0:
+            self.eq_active[c, self.grip_eq[g, self.gripped[c, g]]] = 0.0
+            self.gripped[c, g] = -1
+
+    def _grip_cut(self, c: int, qvel: np.ndarray, qvel_before: np.ndarray, qpos: np.ndarray) -> int | None:
+        """The first substep of the chunk at which a held glass needs more than friction gives, or None.
+
+        The force a held glass needs is its mass times the acceleration of the place on the hand where it
+        rests (the rigid-body kinematics of the turret, track, extension and lift, from the joints'
+        recorded velocities): a tangential force m |a_xy| and, since the glass turns with the turret, a
+        torque I_zz |alpha| about its centre. Friction gives mu N, N = m (g + a_z); the two are combined
+        as sqrt(F^2 + (T / r)^2) <= mu N with r the pads' distance from the glass centre. The glasses
+        that exceed it at that substep are let go and logged as slipped there. (The glass's own
+        acceleration is not used: while welded it rings with the pads at the substep's frequency, about
+        1 m/s^2, a numerical effect no real glass has.)
+        """
+        held = np.flatnonzero(self.gripped[c] >= 0)
+        if not len(held):
+            return None
+        vel = np.concatenate([qvel_before[None], qvel])
+        acc = np.diff(vel, axis=0) / self.dt  # (steps, nv) joint accelerations
+        w, alpha = qvel[:, self.v_theta], acc[:, self.v_theta]
+        first, over_at = qvel.shape[0], {}
+        for g in held:
+            h = int(self.gripped[c, g])
+            a = self.glass_qadr[g]
+            p = qpos[:, a : a + 2].copy()  # the glass centre relative to the turret axis
+            a_xy = np.zeros_like(p)
+            if self.q_travel is not None:
+                p[:, 0] -= qpos[:, self.q_travel]
+                a_xy[:, 0] += acc[:, self.v_travel]
+            heading = qpos[:, self.q_theta] + self.geo.hand_yaw_rad[h]
+            u = np.stack([np.cos(heading), np.sin(heading)], axis=1)
+            n = np.stack([-u[:, 1], u[:, 0]], axis=1)
+            z_cross_p = np.stack([-p[:, 1], p[:, 0]], axis=1)
+            e, e_dot = qvel[:, self.v_ext[h]], acc[:, self.v_ext[h]]
+            a_xy += alpha[:, None] * z_cross_p - (w * w)[:, None] * p + (2 * e * w)[:, None] * n + e_dot[:, None] * u
+            need = np.hypot(np.linalg.norm(a_xy, axis=1), self.glass_izz_per_kg * np.abs(alpha) / self.grip_radius_m)
+            limit = self.mu * (self.gravity + acc[:, self.v_lift[h]])
+            over = np.flatnonzero(need > limit)
+            seen = need[: over[0]] / limit[: over[0]] if len(over) else need / limit
+            if len(seen):
+                self.grip_utilization[c, g] = max(self.grip_utilization[c, g], float(seen.max()))
+            if len(over):
+                over_at[int(g)] = int(over[0])
+                first = min(first, int(over[0]))
+        if not over_at:
+            return None
+        t = float(self.time[c]) - (qvel.shape[0] - 1 - first) * self.dt
+        for g, k in over_at.items():
+            if k == first:
+                h = int(self.gripped[c, g])
+                self._release(c, g)
+                if not self.glass_slipped[c, g]:
+                    self.glass_slipped[c, g] = True
+                    self.counters.slipped[c] += 1
+                    self._log(c, "slipped", g, hand=h, t=t, cause="friction limit")
+        return first
+
+    def _restore(self, c: int, row: np.ndarray) -> None:
+        """Put cell c back to a recorded state (a row of the batch, mjSTATE_INTEGRATION), grips as they are now."""
+        active = self.eq_active[c].copy() if self.grip else None
+        offset = 0
+        for size, view in self.state_views:
+            if size:
+                if view.ndim == 1:
+                    view[c] = row[offset]
+                else:
+                    view[c] = row[offset : offset + size].reshape(view.shape[1:])
+            offset += size
+        if active is not None:
+            self.eq_active[c] = active
+        self.batch.forward(np.array([c], dtype=np.int64))
 
     def _in_position(self, c: int, qpos: np.ndarray, qvel: np.ndarray, plan: _Plan) -> bool:
         """Every joint within its window of the target and nearly at rest; else hold the target a little longer.
