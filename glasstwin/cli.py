@@ -256,6 +256,35 @@ def _run_one(
     return k
 
 
+# Counters summed over seeds (a glass lost in any seed shows); every other figure is a mean.
+_SUMMED = ("entered", "delivered", "unprocessed_at_unloader", "broken", "dropped", "slipped", "lost", "inside")
+_SUMMED += ("invalid_actions", "missed_gets", "divergences", "decisions")
+
+
+def _run_seeds(
+    scene, policy: str, hours: float, seed: int, seeds: int, rrd: Path | None, json_out: bool, bound: dict, engine: str
+) -> dict:
+    """``_run_one`` over seeds seed..seed+seeds-1 (the recording, if any, of the first): means, sums and 95 % intervals."""
+    from glasstwin.metrics.stats import mean_ci95
+
+    runs = [_run_one(scene, policy, hours, seed + i, rrd if i == 0 else None, json_out, bound, engine) for i in range(seeds)]
+    if seeds == 1:
+        return runs[0]
+    k = dict(runs[0])
+    for key, value in runs[0].items():
+        if key in _SUMMED:
+            k[key] = sum(r[key] for r in runs)
+        elif isinstance(value, float) and all(isinstance(r.get(key), float) for r in runs):
+            k[key], half = mean_ci95([r[key] for r in runs])
+            if key in ("throughput_per_h", "fraction_of_bound"):
+                k[f"{key}_ci95"] = half
+    k["fault"] = any(r["fault"] for r in runs)
+    k["max_glass_offset_mm"] = max((r["max_glass_offset_mm"] for r in runs if r["max_glass_offset_mm"] is not None), default=None)
+    k["seeds"] = [seed + i for i in range(seeds)]
+    k["throughput_per_h_per_seed"] = [r["throughput_per_h"] for r in runs]
+    return k
+
+
 @app.command()
 def run(
     recipe: RecipeArg,
@@ -292,6 +321,14 @@ def eval_(
     hours: Annotated[float, typer.Option(help="Simulated hours per policy.", min=0.001)] = 1.0,
     baselines: Annotated[bool, typer.Option(help="Also run the scripted heuristics for comparison.")] = True,
     seed: SeedOpt = 0,
+    seeds: Annotated[
+        int,
+        typer.Option(
+            help="Seeds per policy (seed, seed+1, ...): figures are means with a 95 % interval (Student's t); "
+            "they differ with line.input_jitter_s > 0 or a sampling brain.",
+            min=1,
+        ),
+    ] = 1,
     rrd: RrdOpt = None,
     engine: EngineOpt = "physics",
     json_out: JsonOpt = False,
@@ -303,7 +340,7 @@ def eval_(
     engine = _engine(engine, scene, json_out)
     try:
         b = compute_bound(scene, engine=engine)
-        rows = [_run_one(scene, str(policy), hours, seed, rrd, json_out, b, engine)]
+        rows = [_run_seeds(scene, str(policy), hours, seed, seeds, rrd, json_out, b, engine)]
         rows[0]["policy"] = f"brain ({policy})"
         if baselines:
             from glasstwin.policies import SCRIPTED
@@ -311,13 +348,14 @@ def eval_(
             for name in SCRIPTED:
                 if name == "swap" and scene.recipe.robot.arms < 2:
                     continue  # swap is backward on one hand
-                rows.append(_run_one(scene, name, hours, seed, None, json_out, b, engine))
+                rows.append(_run_seeds(scene, name, hours, seed, seeds, None, json_out, b, engine))
     except GlasstwinError as exc:
         _fail(exc)
     best_scripted = max((r["throughput_per_h"] for r in rows[1:] if r["lost"] == 0), default=None)
     result = {
         "recipe": scene.recipe.name,
         "hours": hours,
+        "seeds": seeds,
         "engine": engine,
         "bound_per_h": b["bound_per_h"],
         "brain": rows[0],
@@ -328,16 +366,15 @@ def eval_(
     if json_out:
         _emit_json(result)
         return
-    table = Table(
-        title=f"{scene.recipe.name}: {hours:g} simulated h per policy on the {engine} engine, "
-        f"bound {b['bound_per_h']:.2f} glass/h"
-    )
+    per = f"{hours:g} simulated h x {seeds} seeds" if seeds > 1 else f"{hours:g} simulated h"
+    table = Table(title=f"{scene.recipe.name}: {per} per policy on the {engine} engine, bound {b['bound_per_h']:.2f} glass/h")
     for col in ("policy", "glass/h", "of bound", "delivered", "lost", "slipped", "invalid", "robot util."):
         table.add_column(col, justify="right" if col != "policy" else "left")
     for r in rows:
+        spread = f" ± {r['throughput_per_h_ci95']:.2f}" if seeds > 1 else ""
         table.add_row(
             r["policy"],
-            f"{r['throughput_per_h']:.2f}",
+            f"{r['throughput_per_h']:.2f}{spread}",
             f"{100 * r['fraction_of_bound']:.1f} %",
             str(r["delivered"]),
             str(r["lost"]),

@@ -43,6 +43,19 @@ def test_run_unknown_policy_is_exit_2():
     assert result.exit_code == 2 and "unknown policy" in result.output
 
 
+def test_validate_warns_of_a_speed_no_move_reaches(tmp_path):
+    fast = tmp_path / "fast.yaml"
+    fast.write_text((ROOT / "layouts/basic.yaml").read_text().replace("rotation_speed_dps: 90", "rotation_speed_dps: 2000"))
+    r = CliRunner().invoke(app, ["validate", str(fast), "--json"])
+    assert r.exit_code == 0, r.output
+    (w,) = json.loads(r.output)["warnings"]
+    assert w.startswith("robot.rotation_speed_dps = 2000 is never reached"), w
+    r = CliRunner().invoke(app, ["validate", str(fast)])
+    assert r.exit_code == 0 and "never reached" in r.output
+    r = CliRunner().invoke(app, ["validate", str(ROOT / "layouts/basic.yaml"), "--json"])
+    assert json.loads(r.output)["warnings"] == []
+
+
 def test_help_on_every_command():
     commands = (
         "validate",
@@ -98,6 +111,14 @@ def test_train_eval_review_timetable_through_the_cli(tmp_path):
     assert r.exit_code == 0, r.output
     ev = json.loads(r.output)
     assert ev["brain"]["delivered"] > 0 and {b["policy"] for b in ev["baselines"]} == {"fab-rule", "backward"}
+    r = CliRunner().invoke(
+        app, ["eval", basic, "--policy", str(run_dir / "brain.onnx"), "--hours", "0.02", "--seeds", "2", "--json"]
+    )
+    assert r.exit_code == 0, r.output
+    two = json.loads(r.output)
+    assert two["seeds"] == 2 and len(two["brain"]["throughput_per_h_per_seed"]) == 2
+    assert two["brain"]["throughput_per_h"] == sum(two["brain"]["throughput_per_h_per_seed"]) / 2
+    assert two["brain"]["throughput_per_h_ci95"] >= 0.0 and "fraction_of_bound_ci95" in two["baselines"][0]
     r = CliRunner().invoke(app, ["review", str(rrd), "--json"])
     assert r.exit_code == 0, r.output
     rv = json.loads(r.output)

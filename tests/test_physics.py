@@ -132,3 +132,37 @@ def test_glass_offset_on_the_hand_is_measured_and_reported():
     assert 0.0 < k["max_glass_offset_mm"] < 0.5, k["max_glass_offset_mm"]
     timed = run_policy(scene, get_policy("swap"), hours=0.05, engine="timed")["kpis"]
     assert timed["max_glass_offset_mm"] is None
+
+
+def test_speed_is_a_controller_override():
+    """Without an explicit acceleration the profile scales with the speed (acceleration = speed / ramp);
+    an explicit acceleration wins; so the paper's rotation-speed split test shows losses at high speed."""
+    from glasstwin.recipe.model import Robot
+
+    assert Robot(rotation_speed_dps=200).speed_and_accel("rotation") == (200.0, 400.0)
+    assert Robot(rotation_speed_dps=200, rotation_accel_dps2=180).speed_and_accel("rotation") == (200.0, 180.0)
+    assert Robot(lift_speed_mm_s=300).speed_and_accel("lift") == (300.0, 1200.0)
+    text = (ROOT / "layouts" / "basic.yaml").read_text()
+    lost = {}
+    for speed in (20, 2000):
+        from glasstwin.policies import get_policy
+        from glasstwin.runs.simulate import run_policy
+
+        recipe = parse_recipe_text(text.replace("rotation_speed_dps: 90", f"rotation_speed_dps: {speed}"))[0]
+        k = run_policy(compile_recipe(recipe), get_policy("backward"), hours=0.02)["kpis"]
+        lost[speed] = (k["lost"], k["slipped"])
+    assert lost[20] == (0, 0) and lost[2000][0] > 0, lost
+
+
+def test_a_cruise_speed_no_move_reaches_is_warned():
+    from glasstwin.motion import cruise_warnings
+
+    fast = parse_recipe_text(BASIC.format(v=2000, a=180, mu=0.6))[0]
+    scene = compile_recipe(fast)
+    (w,) = cruise_warnings(fast.robot, scene.geometry)
+    assert "robot.rotation_speed_dps = 2000 is never reached" in w and "robot.rotation_accel_dps2" in w
+    ok = parse_recipe_text(BASIC.format(v=90, a=180, mu=0.6))[0]
+    assert cruise_warnings(ok.robot, compile_recipe(ok).geometry) == []
+    for name in ("basic", "extension", "two_step_cluster", "inline", "gen6"):
+        r = load_recipe(ROOT / "layouts" / f"{name}.yaml")
+        assert cruise_warnings(r.robot, compile_recipe(r).geometry) == [], name

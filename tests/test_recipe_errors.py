@@ -22,6 +22,11 @@ CASES = [
     ("zero_mass", BASE + "glass: {mass_kg: 0}\n", "glass.mass_kg"),
     ("negative_size", BASE + "glass: {size_mm: [-1000, 1000]}\n", "glass.size_mm"),
     ("arms_three", BASE + "robot: {arms: 3}\n", "robot.arms"),
+    (
+        "accel_and_ramp",
+        BASE + "robot: {rotation_accel_dps2: 100, rotation_ramp_s: 1}\n",
+        "rotation_accel_dps2 and rotation_ramp_s both given",
+    ),
     ("no_loader", "chambers:\n  - {name: ULD, role: unloader}\n", "exactly one loader"),
     ("no_unloader", "chambers:\n  - {name: LD, role: loader}\n", "exactly one unloader"),
     (

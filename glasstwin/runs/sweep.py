@@ -43,6 +43,7 @@ from pydantic import BaseModel
 
 from glasstwin.errors import GlasstwinError, RecipeError
 from glasstwin.io import atomic_write_text
+from glasstwin.metrics.stats import mean_ci95
 from glasstwin.motion import cruise_warnings
 from glasstwin.recipe import Chamber, Recipe
 from glasstwin.recipe.loading import parse_recipe_text, parse_yaml_mapping
@@ -318,22 +319,6 @@ def run_sweep(
     return result
 
 
-_T95 = {
-    1: 12.706,
-    2: 4.303,
-    3: 3.182,
-    4: 2.776,
-    5: 2.571,
-    6: 2.447,
-    7: 2.365,
-    8: 2.306,
-    9: 2.262,
-    10: 2.228,
-    20: 2.086,
-    30: 2.042,
-}
-
-
 def aggregate(plan: SweepPlan, out: Path) -> list[dict]:
     """Mean, spread (standard deviation) and the 95 % interval of the mean over seeds of each point's KPIs."""
     rows = []
@@ -351,10 +336,8 @@ def aggregate(plan: SweepPlan, out: Path) -> list[dict]:
             if np.isinf(vals).any():  # a cycle time with nothing delivered is infinite: no spread to give
                 row[f"{k}_mean"], row[f"{k}_std"], row[f"{k}_ci95"] = float(np.mean(vals)), 0.0, 0.0
             else:
-                row[f"{k}_mean"], row[f"{k}_std"] = float(np.mean(vals)), float(np.std(vals))
-                # Student's t half-width of the 95 % interval of the mean (0 with one seed).
-                n = len(vals)
-                row[f"{k}_ci95"] = float(_T95.get(n - 1, 1.96) * np.std(vals, ddof=1) / np.sqrt(n)) if n > 1 else 0.0
+                row[f"{k}_mean"], row[f"{k}_ci95"] = mean_ci95([float(v) for v in vals])
+                row[f"{k}_std"] = float(np.std(vals))
         row["lost_max"] = int(max(r["lost"] for r in recs))
         row["bound_per_h"] = recs[0]["bound_per_h"]
         rows.append(row)
