@@ -221,6 +221,9 @@ def _progress(json_out: bool) -> Progress:
     )
 
 
+_WARNED: set[str] = set()
+
+
 def _run_one(
     scene, policy: str, hours: float, seed: int, rrd: Path | None, json_out: bool, bound: dict, engine: str = "physics"
 ) -> dict:
@@ -245,9 +248,11 @@ def _run_one(
         )
         prog.update(task, completed=horizon)
     for w in res["warnings"]:
-        err.print(f"[yellow]warning:[/yellow] {w}", highlight=False)
+        if w not in _WARNED:  # once per command, not once per policy and seed
+            _WARNED.add(w)
+            err.print(f"[yellow]warning:[/yellow] {w}", highlight=False)
     k = against_bound(res["kpis"], bound)
-    k.update(policy=policy, recipe=scene.recipe.name)
+    k.update(policy=policy, recipe=scene.recipe.name, warnings=res["warnings"])
     if recorder is not None:
         from glasstwin.review.recorder import recording_summary
 

@@ -212,7 +212,8 @@ def plan_sweep(
     if len(set(fields)) != len(fields):
         raise GlasstwinError(f"--set: a field is given twice: {', '.join(f for f in fields if fields.count(f) > 1)}")
     paths = [_resolve(a.field, data) for a in axes]
-    points, texts, problems, warnings = [], [], [], []
+    points, texts, problems = [], [], []
+    warned: dict[str, list[str]] = {}  # warning -> the points it applies to
     for combo in itertools.product(*(a.values for a in axes)):
         d = copy.deepcopy(data)
         for path, v in zip(paths, combo, strict=True):
@@ -225,7 +226,8 @@ def plan_sweep(
         except RecipeError as exc:
             problems += [f"--set {label}: {p}" for p in exc.problems]
             continue
-        warnings += [f"{label}: {w}" for w in cruise_warnings(point_recipe.robot, compute_geometry(point_recipe))]
+        for w in cruise_warnings(point_recipe.robot, compute_geometry(point_recipe)):
+            warned.setdefault(w, []).append(label)
         points.append(point)
         texts.append(t)
     if problems:
@@ -239,6 +241,7 @@ def plan_sweep(
     elif not Path(policy).exists():
         raise GlasstwinError(f"--policy: brain not found: {policy}")
     check_engine(engine)
+    warnings = [f"{w} (at {at[0]})" if len(at) == 1 else f"{w} (at {len(at)} points, e.g. {at[0]})" for w, at in warned.items()]
     return SweepPlan(text, str(recipe_path), axes, policy, hours, seeds, points, texts, engine, warnings)
 
 
