@@ -1,0 +1,127 @@
+"""What varies in a cell from glass to glass and hour to hour: the recipe's random parts, drawn from streams.
+
+* process times: a gamma distribution with the chamber's mean ``process_time_s`` and coefficient of
+  variation ``process_time_cv``, clipped to ``[process_time_min_s, process_time_max_s]`` when given
+  (gamma: positive, and its shape follows the CV alone, 1 / cv^2);
+* chamber faults: exponential times between failures (mean ``mtbf_h``) and to repair (mean ``mttr_min``);
+* input jitter (``line.input_jitter_s``): uniform, as before.
+
+Every cell has its own streams, one per purpose and chamber, seeded from (run seed, cell, purpose,
+chamber): a cell's draws do not depend on how many cells run beside it, nor on the order in which the
+engine happens to process a process end and a fault, so the physics and timed engines draw the same
+numbers under one seed.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from glasstwin.recipe import Recipe, Role
+
+# Stream purposes (the third element of a stream's seed; the arrival stream keeps its old (seed, cell) seed).
+PROCESS_STREAM, FAULT_STREAM = 1, 2
+
+
+@dataclass(frozen=True)
+class ChamberRandomness:
+    """Per-station parameters (arrays over the K stations, in recipe order; neutral values where unused)."""
+
+    mean_s: np.ndarray  # mean process time (0 for loader and unloader)
+    cv: np.ndarray
+    min_s: np.ndarray  # lower clip (0: none)
+    max_s: np.ndarray  # upper clip (inf: none)
+    clean_every: np.ndarray  # glasses between cleanings (0: never)
+    clean_time_s: np.ndarray
+    max_wait_s: np.ndarray  # residency limit of a processed glass (inf: none)
+    mtbf_s: np.ndarray  # mean time between failures (inf: never fails)
+    mttr_s: np.ndarray  # mean time to repair
+    scrap_on_fault: np.ndarray  # bool: a fault scraps the glass inside (else it is held and resumes)
+
+    @property
+    def varies(self) -> bool:
+        return bool((self.cv > 0).any())
+
+    @property
+    def cleans(self) -> bool:
+        return bool((self.clean_every > 0).any())
+
+    @property
+    def limits_wait(self) -> bool:
+        return bool(np.isfinite(self.max_wait_s).any())
+
+    @property
+    def fails(self) -> bool:
+        return bool(np.isfinite(self.mtbf_s).any())
+
+    @property
+    def any(self) -> bool:
+        """Any timer beyond the process end (cleaning, residency, faults)."""
+        return self.cleans or self.limits_wait or self.fails
+
+    def availability(self) -> np.ndarray:
+        """Long-run fraction of time each station is not failed: MTBF / (MTBF + MTTR)."""
+        return np.where(np.isfinite(self.mtbf_s), self.mtbf_s / (self.mtbf_s + self.mttr_s), 1.0)
+
+    def expected_process_s(self) -> np.ndarray:
+        """The mean of each station's (clipped) process-time distribution."""
+        return np.array(
+            [
+                clipped_gamma_mean(float(m), float(c), float(lo), float(hi)) if m > 0 else 0.0
+                for m, c, lo, hi in zip(self.mean_s, self.cv, self.min_s, self.max_s, strict=True)
+            ]
+        )
+
+
+def chamber_randomness(recipe: Recipe) -> ChamberRandomness:
+    """The recipe's per-chamber variation, cleaning, residency and fault parameters as arrays."""
+    cs = recipe.chambers
+
+    def arr(f, default: float) -> np.ndarray:
+        return np.array([float(f(c)) if c.role is Role.process and f(c) is not None else default for c in cs])
+
+    return ChamberRandomness(
+        mean_s=arr(lambda c: c.process_time_s, 0.0),
+        cv=arr(lambda c: c.process_time_cv, 0.0),
+        min_s=arr(lambda c: c.process_time_min_s, 0.0),
+        max_s=arr(lambda c: c.process_time_max_s, math.inf),
+        clean_every=arr(lambda c: c.clean_every, 0.0).astype(np.int64),
+        clean_time_s=arr(lambda c: c.clean_time_s, 0.0),
+        max_wait_s=arr(lambda c: c.max_wait_s, math.inf),
+        mtbf_s=arr(lambda c: None if c.mtbf_h is None else c.mtbf_h * 3600.0, math.inf),
+        mttr_s=arr(lambda c: None if c.mttr_min is None else c.mttr_min * 60.0, 0.0),
+        scrap_on_fault=np.array([c.role is Role.process and c.on_fault == "scrap" for c in cs]),
+    )
+
+
+def stream(seed: int, cell: int, purpose: int, chamber: int) -> np.random.Generator:
+    return np.random.default_rng((seed, cell, purpose, chamber))
+
+
+def draw_process_time_s(rng: np.random.Generator, mean_s: float, cv: float, lo: float, hi: float) -> float:
+    """One process time: gamma with mean ``mean_s`` and coefficient of variation ``cv``, clipped to [lo, hi]."""
+    if cv <= 0:
+        return mean_s
+    shape = 1.0 / (cv * cv)
+    return float(min(max(rng.gamma(shape, mean_s / shape), lo), hi))
+
+
+def clipped_gamma_mean(mean_s: float, cv: float, lo: float = 0.0, hi: float = math.inf) -> float:
+    """E[min(max(X, lo), hi)] for X gamma with mean ``mean_s`` and CV ``cv`` (numerical quadrature).
+
+    Exact enough for a ceiling (relative error below 1e-6 on the shipped layouts): the pdf is
+    integrated on a fine grid out to 40 standard deviations.
+    """
+    if cv <= 0:
+        return min(max(mean_s, lo), hi)
+    k = 1.0 / (cv * cv)
+    theta = mean_s / k
+    top = mean_s * (1.0 + 40.0 * cv) + 10.0 * theta
+    x = np.linspace(0.0, top, 400_001)[1:]
+    log_pdf = (k - 1.0) * np.log(x) - x / theta - math.lgamma(k) - k * math.log(theta)
+    pdf = np.exp(log_pdf)
+    dx = x[1] - x[0]
+    mass = float(pdf.sum() * dx)
+    return float((np.clip(x, lo, hi) * pdf).sum() * dx / mass)
