@@ -262,7 +262,8 @@ def _run_one(
 
 
 # Counters summed over seeds (a glass lost in any seed shows); every other figure is a mean.
-_SUMMED = ("entered", "delivered", "unprocessed_at_unloader", "broken", "dropped", "slipped", "lost", "inside")
+_SUMMED = ("entered", "delivered", "unprocessed_at_unloader", "broken", "dropped", "overdue", "fault_scrapped", "scrapped")
+_SUMMED += ("residency_violations", "slipped", "lost", "inside", "faults", "cleanings")
 _SUMMED += ("invalid_actions", "missed_gets", "divergences", "decisions")
 
 
@@ -524,9 +525,17 @@ def review(
     )
     out.print(
         f"throughput {k['throughput_per_h']:.2f} glass/h{frac}; entered {k['entered']}, delivered {k['delivered']}, "
-        f"unprocessed {k['unprocessed_at_unloader']}, broken {k['broken']}, dropped {k['dropped']}, slipped "
-        f"{k['slipped']}, inside {k['inside']}; {r['events']} events"
+        f"unprocessed {k['unprocessed_at_unloader']}, broken {k['broken']}, dropped {k['dropped']}, scrapped "
+        f"{k['scrapped']} (overdue {k['overdue']}), slipped {k['slipped']}, inside {k['inside']}; {r['events']} events"
     )
+    if r["chamber_incidents"]:
+        table = Table(title="chamber faults and cleanings")
+        for col in ("t (s)", "chamber", "event"):
+            table.add_column(col)
+        for e in r["chamber_incidents"]:
+            note = f" (repair in {e['repair_s']:.0f} s)" if "repair_s" in e else ""
+            table.add_row(f"{e['t']:.2f}", str(e["chamber"]), e["event"] + note)
+        out.print(table)
     if r["lost_glass"]:
         table = Table(title="lost glass")
         for col in ("t (s)", "glass", "cause", "where"):
@@ -649,6 +658,10 @@ def sweep(
         out.print(f"best recipe: {res['best_yaml']}")
 
 
+def _pair(a: float | None, b: float | None) -> str:
+    return "-" if a is None or b is None else f"{a:.1f} / {b:.1f}"
+
+
 def _print_kpis(k: dict) -> None:
     table = Table(title=f"{k['recipe']} / {k['policy']}: {k['sim_hours']:.2f} simulated h on the {k['engine']} engine")
     table.add_column("KPI")
@@ -663,13 +676,23 @@ def _print_kpis(k: dict) -> None:
         ("unprocessed at unloader", str(k["unprocessed_at_unloader"])),
         ("broken", str(k["broken"])),
         ("dropped", str(k["dropped"])),
+        ("scrapped: overdue (residency)", str(k["overdue"])),
+        ("scrapped: in a failed chamber", str(k["fault_scrapped"])),
         ("slipped", str(k["slipped"])),
         ("inside at end", str(k["inside"])),
         ("robot utilisation", f"{100 * k['robot_utilisation']:.1f} %"),
         ("mean flow time (s)", f"{k['mean_flow_time_s']:.1f}"),
+        ("lead time p50 / p95 (s)", _pair(k["lead_time_p50_s"], k["lead_time_p95_s"])),
         ("work in process", f"{k['work_in_process']:.2f}"),
     ]
-    rows += [(f"utilisation {name}", f"{100 * u:.1f} %") for name, u in k["chamber_utilisation"].items() if u > 0]
+    for name, u in k["chamber_utilisation"].items():
+        if u > 0 or k["chamber_availability"][name] < 1 or k["chamber_cleaning"][name] > 0:
+            extra = []
+            if k["chamber_availability"][name] < 1:
+                extra.append(f"up {100 * k['chamber_availability'][name]:.1f} %")
+            if k["chamber_cleaning"][name] > 0:
+                extra.append(f"cleaning {100 * k['chamber_cleaning'][name]:.1f} %")
+            rows.append((f"utilisation {name}", f"{100 * u:.1f} %" + (f" ({', '.join(extra)})" if extra else "")))
     for a, b in rows:
         table.add_row(a, b)
     out.print(table)

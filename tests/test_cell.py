@@ -53,7 +53,8 @@ def test_random_policy_one_hour_accounts_for_every_glass():
     res = run_policy(_scene("extension"), get_policy("random", seed=3), hours=1.0)
     k = res["kpis"]
     assert k["sim_hours"] >= 1.0 and not k["fault"]
-    assert k["entered"] == k["delivered"] + k["unprocessed_at_unloader"] + k["broken"] + k["dropped"] + k["inside"]
+    lost = k["broken"] + k["dropped"] + k["scrapped"]
+    assert k["entered"] == k["delivered"] + k["unprocessed_at_unloader"] + lost + k["inside"]
 
 
 @pytest.mark.parametrize("path", LAYOUTS, ids=[p.stem for p in LAYOUTS])

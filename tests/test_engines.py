@@ -141,7 +141,9 @@ def test_timed_batched_random_conserves_glass_and_observes_finite(path):
         assert np.isfinite(obs).all()
         cell.step((rng.random(mask.shape) * mask).argmax(axis=1))
         cell.check_conservation()
-    assert cell.counters.delivered.sum() > 0 and cell.lost().sum() == 0
+    # The timed engine breaks and drops nothing; scrap (residency, faults) is the cell's rule, not physics.
+    assert cell.counters.delivered.sum() > 0
+    assert cell.counters.broken.sum() == cell.counters.dropped.sum() == 0
 
 
 def test_full_observation_on_timed_is_a_clear_error():

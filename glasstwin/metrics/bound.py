@@ -27,6 +27,7 @@ from glasstwin.scene.compiler import CompiledScene
 from glasstwin.twin import make_cell
 from glasstwin.twin.calibration import motion_key_space, planned_durations
 from glasstwin.twin.model import CellModel
+from glasstwin.twin.variability import chamber_randomness
 
 
 class _LostWhileMeasuring(Exception):
@@ -81,7 +82,12 @@ def measure_motion(scene: CompiledScene, engine: str = "physics") -> dict:
     return out
 
 
-def _measure(new_cell) -> dict:
+def _measure(make) -> dict:
+    def new_cell() -> CellModel:
+        cell = make()
+        cell.freeze_variation()  # motion times do not depend on them; a scrap would stop the timing
+        return cell
+
     cell = new_cell()
     A = cell.actions
     K = cell.K
@@ -129,6 +135,22 @@ def _step_time(times: list[float]) -> float:
     return float(1.0 / sum(1.0 / t for t in times))
 
 
+def _per_glass_s(scene: CompiledScene, k: int, handling_s: float) -> float:
+    """Chamber k's least expected time per glass, from its occupancy, cleanings and faults.
+
+    The occupancy o = E[process time] + handling happens only while the chamber is up (a fault holds
+    processing and blocks gets and puts), a fraction A = MTBF / (MTBF + MTTR) of the time, so N
+    glasses need N o <= A T; the cleanings (c s every n glasses) need time of their own but may
+    overlap a fault, so only N (o + c / n) <= T holds as well. Per glass: max(o / A, o + c / n). The
+    shared note's A / (o + c / n) would assume cleanings never overlap a fault, which this model
+    allows, so it is not used. With no variation, cleaning or faults this is o, as before.
+    """
+    var = chamber_randomness(scene.recipe)
+    occupancy = float(var.expected_process_s()[k]) + handling_s
+    clean = float(var.clean_time_s[k] / var.clean_every[k]) if var.clean_every[k] > 0 else 0.0
+    return max(occupancy / float(var.availability()[k]), occupancy + clean)
+
+
 def sequence_cycles(scene: CompiledScene, motion: dict) -> dict:
     """Steady-state cycles of the backward sequence (and the swap sequence with two hands)."""
     r, geo = scene.recipe, scene.geometry
@@ -149,22 +171,20 @@ def sequence_cycles(scene: CompiledScene, motion: dict) -> dict:
         return {"cycle_time_s": cycle, "per_h": 3600.0 / cycle, "bottleneck": max(terms, key=terms.get), "terms_s": terms}
 
     out = {}
-    terms: dict[str, float] = {"input_interval": r.line.input_interval_s}
+    terms: dict[str, float] = {"input_interval": r.line.period_s}
     for i in range(1, n + 1):
         down, up = rep[i + 1], rep[i - 1]  # each parallel chamber with its own moves to and from them
         over = [4 * w + v[k, down] + v[down, up] + v[up, k] for k in by_step[i]]
-        terms[f"step{i}_chamber"] = _step_time(
-            [geo.stations[k].process_time_s + o for k, o in zip(by_step[i], over, strict=True)]
-        )
+        terms[f"step{i}_chamber"] = _step_time([_per_glass_s(scene, k, o) for k, o in zip(by_step[i], over, strict=True)])
     loaded = sum(mv(i, i + 1) for i in range(n + 1))
     empty = sum(mv(i + 1, i - 1) for i in range(1, n + 1)) + mv(1, n) if n >= 1 else mv(1, 0)
     terms["robot"] = float((n + 1) * 2 * w + loaded + empty)
     out["backward"] = summary(terms)
     if motion.get("s_s") is not None:
         s = motion["s_s"]
-        terms = {"input_interval": r.line.input_interval_s}
+        terms = {"input_interval": r.line.period_s}
         for i in range(1, n + 1):
-            terms[f"step{i}_chamber"] = _step_time([geo.stations[k].process_time_s + 2 * w + s for k in by_step[i]])
+            terms[f"step{i}_chamber"] = _step_time([_per_glass_s(scene, k, 2 * w + s) for k in by_step[i]])
         route = sum(mv(i, i + 1) for i in range(n + 1)) + mv(n + 1, 0)
         terms["robot"] = float(2 * (n + 1) * w + n * s + route)
         out["swap"] = summary(terms)
@@ -223,7 +243,7 @@ def ceiling(scene: CompiledScene, floor: dict | None = None) -> dict:
     for k, st in enumerate(geo.stations):
         by_step.setdefault(st.step, []).append(k)
     unloader = r.unloader_index
-    terms: dict[str, float] = {"input_interval": r.line.input_interval_s}
+    terms: dict[str, float] = {"input_interval": r.line.period_s}
     for i in range(1, n + 1):
         per_glass = []
         for j in by_step[i]:
@@ -235,7 +255,7 @@ def ceiling(scene: CompiledScene, floor: dict | None = None) -> dict:
             else:
                 leave = put_s[j] + min(v[j, x] + v[x, j] for x in range(K) if x != j)
                 turn = get_s[j] + min(swap_put_s[j], leave)
-            per_glass.append(geo.stations[j].process_time_s + turn)
+            per_glass.append(_per_glass_s(scene, j, turn))
         terms[f"step{i}_chamber"] = _step_time(per_glass)
     # The robot: one get and one put per route step, and the route's turning and travel shared by H hands.
     handling = sum(min(get_s[k] for k in by_step[i]) for i in range(n + 1))

@@ -4,7 +4,9 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
-from glasstwin.twin.events import EXITS, MOTION_EVENTS, count_lost
+import numpy as np
+
+from glasstwin.twin.events import EXITS, MOTION_EVENTS, SCRAPPED_EVENTS, count_lost
 
 
 def steady_throughput_per_h(delivery_times_s: Sequence[float], sim_s: float) -> float:
@@ -36,17 +38,31 @@ def kpis_from_events(events: Sequence[dict], sim_s: float, chamber_names: Sequen
             starts["robot"] = e["t"]
         elif ev in MOTION_EVENTS and ev.endswith("_end") and "robot" in starts:
             busy += e["t"] - starts.pop("robot")
+    # Chamber utilisation: time spent processing (a fault's hold excluded); down and cleaning time.
     proc: dict[str, float] = {}
     util: dict[str, float] = {}
+    down: dict[str, float] = {}
+    cleaning: dict[str, float] = {}
+    since: dict[tuple[str, str], float] = {}
     for e in events:
-        if e["event"] == "process_start":
-            proc[e["chamber"]] = e["t"]
-        elif e["event"] == "process_end" and e["chamber"] in proc:
-            util[e["chamber"]] = util.get(e["chamber"], 0.0) + e["t"] - proc.pop(e["chamber"])
-    # Flow time (cycle time of a glass): arrival to delivery.
+        ev, ch = e["event"], e["chamber"]
+        if ev in ("process_start", "process_resume"):
+            proc[ch] = e["t"]
+        elif ev in ("process_end", "process_hold", *SCRAPPED_EVENTS) and ch in proc:
+            util[ch] = util.get(ch, 0.0) + e["t"] - proc.pop(ch)
+        if ev in ("fault", "clean_start"):
+            since[(ev, ch)] = e["t"]
+        elif ev == "repair" and ("fault", ch) in since:
+            down[ch] = down.get(ch, 0.0) + e["t"] - since.pop(("fault", ch))
+        elif ev == "clean_end" and ("clean_start", ch) in since:
+            cleaning[ch] = cleaning.get(ch, 0.0) + e["t"] - since.pop(("clean_start", ch))
+    for (ev, ch), t0 in since.items():  # still down or cleaning at the end of the run
+        (down if ev == "fault" else cleaning)[ch] = (down if ev == "fault" else cleaning).get(ch, 0.0) + sim_s - t0
+    # Flow time (lead time of a glass): arrival to delivery.
     arrive = {e["glass"]: e["t"] for e in events if e["event"] == "arrive"}
     flow = [e["t"] - arrive[e["glass"]] for e in events if e["event"] == "delivered" and e["glass"] in arrive]
     finished = sum(count(name) for name in EXITS)
+    frac = lambda d, name: d.get(name, 0.0) / sim_s if sim_s > 0 else 0.0  # noqa: E731
     return {
         "sim_hours": sim_s / 3600.0,
         "throughput_per_h": thr,
@@ -56,6 +72,10 @@ def kpis_from_events(events: Sequence[dict], sim_s: float, chamber_names: Sequen
         "unprocessed_at_unloader": count("unprocessed"),
         "broken": count("broken"),
         "dropped": count("dropped"),
+        "overdue": count("overdue"),
+        "fault_scrapped": count("fault_scrapped"),
+        "scrapped": sum(count(name) for name in SCRAPPED_EVENTS),
+        "residency_violations": count("overdue"),
         "slipped": count("slipped"),
         "lost": lost,
         "inside": entered - finished,
@@ -63,12 +83,18 @@ def kpis_from_events(events: Sequence[dict], sim_s: float, chamber_names: Sequen
         "missed_gets": count("get_missed"),
         "divergences": count("divergence"),
         "mean_flow_time_s": sum(flow) / len(flow) if flow else 0.0,
+        "lead_time_p50_s": float(np.percentile(flow, 50)) if flow else None,
+        "lead_time_p95_s": float(np.percentile(flow, 95)) if flow else None,
         # The largest distance any glass moved on its hand between its get and its put (physics only).
         "max_glass_offset_mm": max(
             (e["max_offset_mm"] for e in events if e["event"] == "carried" and e.get("max_offset_mm") is not None), default=None
         ),
         "robot_utilisation": busy / sim_s if sim_s > 0 else 0.0,
-        "chamber_utilisation": {name: util.get(name, 0.0) / sim_s if sim_s > 0 else 0.0 for name in chamber_names},
+        "chamber_utilisation": {name: frac(util, name) for name in chamber_names},
+        "chamber_availability": {name: 1.0 - frac(down, name) for name in chamber_names},
+        "chamber_cleaning": {name: frac(cleaning, name) for name in chamber_names},
+        "faults": count("fault"),
+        "cleanings": count("clean_start"),
         "work_in_process": (sum(flow) / sim_s) if sim_s > 0 else 0.0,
     }
 

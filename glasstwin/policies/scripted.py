@@ -10,6 +10,10 @@ paper's actions. They serve as baselines and as the proof that the twin reaches 
   free goes first.
 * ``swap``: two hands: wait at a process chamber holding the next glass, take the processed one
   with the free hand and put the new one in with the other.
+* ``least-slack``: the residency-aware rule a fab engineer writes for queue-time limits: a processed
+  glass in a chamber with ``max_wait_s`` is taken out first, the least slack first, even when its
+  next chamber is busy (a hand holds it safely); otherwise the swap sequence (backward on one hand).
+  Every rule above skips chambers that are failed or being cleaned (:func:`glasstwin.twin.rules.accepts`).
 * ``random``: uniform among the valid actions (a mask-respecting random agent).
 """
 
@@ -43,13 +47,17 @@ def _go(cell: CellModel, c: int, k: int) -> int:
 def _soonest(cell: CellModel, c: int, candidates: list[int]) -> int:
     """The candidate station whose glass will be ready first (remaining process time; arrivals last)."""
     rem = cell.remaining_process_s()[c]
+    down = cell.unavailable_s()[c]
+    busy = rules.processing(cell)[c]
 
     def key(k: int) -> tuple[float, int]:
-        if cell.chamber_glass[c, k] >= 0 and np.isfinite(cell.proc_end[c, k]):
+        if cell.chamber_glass[c, k] >= 0 and busy[k]:
             return (float(rem[k]), k)
         if k == cell.loader:
             return (float(cell.time_to_arrival_s()[c]), k)
-        return (0.0 if cell.chamber_glass[c, k] >= 0 else 1e9, k)
+        if cell.chamber_glass[c, k] >= 0:
+            return (float(down[k]), k)  # done; a failed chamber gives it back after its repair
+        return (1e9 + float(down[k]), k)
 
     return min(candidates, key=key)
 
@@ -153,6 +161,21 @@ def swap(cell: CellModel, c: int) -> int:
     return A.wait
 
 
+def least_slack(cell: CellModel, c: int) -> int:
+    """Rescue the glass closest to its residency limit first; otherwise swap (backward on one hand)."""
+    A = cell.actions
+    mask = cell.valid_mask()[c]
+    empty = [h for h in range(cell.H) if cell.hand_glass[c, h] < 0]
+    slack = cell.slack_s()[c]
+    waiting = [k for k in np.flatnonzero(rules.takeable(cell)[c] & np.isfinite(slack))]
+    if empty and waiting:
+        k = min(waiting, key=lambda j: (slack[j], j != cell.station[c]))
+        if cell.station[c] == k:
+            return A.get(empty[0]) if mask[A.get(empty[0])] else A.wait
+        return _go(cell, c, int(k))
+    return swap(cell, c)
+
+
 def make_random(seed: int | None = None) -> Policy:
     rng = np.random.default_rng(seed)
 
@@ -163,7 +186,7 @@ def make_random(seed: int | None = None) -> Policy:
     return random_policy
 
 
-SCRIPTED: dict[str, Policy] = {"fab-rule": fab_rule, "backward": backward, "swap": swap}
+SCRIPTED: dict[str, Policy] = {"fab-rule": fab_rule, "backward": backward, "swap": swap, "least-slack": least_slack}
 POLICY_NAMES: tuple[str, ...] = (*SCRIPTED, "random")  # every policy a user can name (brains are files)
 
 

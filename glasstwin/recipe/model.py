@@ -38,26 +38,43 @@ class Role(str, Enum):
 
 
 class Line(_Strict):
-    """Glass input at the loader."""
+    """Glass input at the loader: one glass every input interval (the paper's rule) or a fixed schedule."""
 
     input_interval_s: PositiveFloat = Field(
         20.0,
         description="Seconds between glass arrivals at the loader. While the loader is occupied, "
         "input stops; the next glass comes once the current one is taken (the paper's rule).",
     )
+    arrivals_per_h: PositiveFloat | None = Field(
+        None,
+        description="Instead of input_interval_s: a fixed schedule of this many glasses per hour, the i-th due at "
+        "i * 3600 / arrivals_per_h s (plus jitter), whatever the cell does. A glass due while the loader is "
+        "occupied waits upstream and enters as soon as the loader is free, so a slow cell builds a queue "
+        "rather than shifting the schedule. Set one of the two.",
+    )
     input_jitter_s: float = Field(
         0.0,
         ge=0.0,
-        description="Each interval between arrivals is input_interval_s plus a uniform draw in "
-        "[-input_jitter_s, +input_jitter_s], from the run's seed (0: periodic input, every seed alike).",
+        description="Each interval between arrivals (or each scheduled arrival time) is moved by a uniform draw "
+        "in [-input_jitter_s, +input_jitter_s], from the run's seed (0: periodic input, every seed alike).",
     )
+
+    @property
+    def period_s(self) -> float:
+        """The nominal time between arrivals, in either mode."""
+        return 3600.0 / self.arrivals_per_h if self.arrivals_per_h is not None else self.input_interval_s
+
+    @property
+    def scheduled(self) -> bool:
+        return self.arrivals_per_h is not None
 
     @model_validator(mode="after")
     def _jitter_below_interval(self) -> Line:
-        if self.input_jitter_s >= self.input_interval_s:
-            raise ValueError(
-                f"input_jitter_s ({self.input_jitter_s:g}) must be smaller than input_interval_s ({self.input_interval_s:g})"
-            )
+        if self.arrivals_per_h is not None and "input_interval_s" in self.model_fields_set:
+            raise ValueError("input_interval_s and arrivals_per_h both given: set one")
+        if self.input_jitter_s >= self.period_s:
+            name = "3600 / arrivals_per_h" if self.scheduled else "input_interval_s"
+            raise ValueError(f"input_jitter_s ({self.input_jitter_s:g}) must be smaller than {name} ({self.period_s:g})")
         return self
 
 
@@ -205,6 +222,40 @@ class Chamber(_Strict):
     stage_size_mm: tuple[PositiveFloat, PositiveFloat] | None = Field(
         None, description="[width, length] in mm of the stage; default: the glass plus 100 mm each side."
     )
+    process_time_cv: Annotated[float, Field(ge=0, le=1)] = Field(
+        0.0,
+        description="Coefficient of variation of the process time (process chambers only): each glass's time is "
+        "drawn from a gamma distribution with mean process_time_s and this CV (0: every glass alike; at most 1).",
+    )
+    process_time_min_s: Annotated[float, Field(ge=0)] | None = Field(
+        None, description="Lower clip of a drawn process time in s (process chambers only)."
+    )
+    process_time_max_s: PositiveFloat | None = Field(
+        None, description="Upper clip of a drawn process time in s (process chambers only)."
+    )
+    clean_every: Annotated[int, Field(ge=1)] | None = Field(
+        None,
+        description="Clean the chamber after this many glasses (process chambers only): cleaning starts when the "
+        "last of them is taken out, lasts clean_time_s, and the chamber takes no glass meanwhile. The robot "
+        "cannot start a cleaning early.",
+    )
+    clean_time_s: PositiveFloat | None = Field(None, description="Duration of a cleaning in s (with clean_every).")
+    max_wait_s: PositiveFloat | None = Field(
+        None,
+        description="Residency (queue-time) limit in s (process chambers only): a processed glass left in the "
+        "chamber longer than this is scrapped ('overdue', a loss). The clock stops when a get of it starts.",
+    )
+    mtbf_h: PositiveFloat | None = Field(
+        None,
+        description="Mean time between failures in hours (process chambers only; exponential, counted in calendar "
+        "time): a failed chamber takes no glass and gives none until it is repaired.",
+    )
+    mttr_min: PositiveFloat | None = Field(None, description="Mean time to repair in minutes (exponential; with mtbf_h).")
+    on_fault: Literal["hold", "scrap"] = Field(
+        "hold",
+        description="What a fault does to the glass inside: 'hold' (processing pauses and resumes after the "
+        "repair; a finished glass waits) or 'scrap' (it is scrapped, a loss).",
+    )
 
     @model_validator(mode="after")
     def _process_fields(self) -> Chamber:
@@ -213,12 +264,36 @@ class Chamber(_Strict):
                 self.process_time_s = 30.0
             if self.step is None:
                 self.step = 1
+            if (self.clean_every is None) != (self.clean_time_s is None):
+                raise ValueError("clean_every and clean_time_s go together: give both or neither")
+            if (self.mtbf_h is None) != (self.mttr_min is None):
+                raise ValueError("mtbf_h and mttr_min go together: give both or neither")
+            lo, hi = self.process_time_min_s, self.process_time_max_s
+            if lo is not None and hi is not None and lo > hi:
+                raise ValueError(f"process_time_min_s ({lo:g}) is above process_time_max_s ({hi:g})")
+            if lo is not None and lo > self.process_time_s or hi is not None and hi < self.process_time_s:
+                raise ValueError(f"process_time_min_s/max_s must bracket process_time_s ({self.process_time_s:g})")
         else:
-            if self.process_time_s is not None:
-                raise ValueError(f"process_time_s is only for process chambers, not a {self.role.value}")
-            if self.step is not None:
-                raise ValueError(f"step is only for process chambers, not a {self.role.value}")
+            for name in PROCESS_ONLY:
+                if name in self.model_fields_set:
+                    raise ValueError(f"{name} is only for process chambers, not a {self.role.value}")
         return self
+
+
+# Chamber fields that only a process chamber may set.
+PROCESS_ONLY = (
+    "process_time_s",
+    "step",
+    "process_time_cv",
+    "process_time_min_s",
+    "process_time_max_s",
+    "clean_every",
+    "clean_time_s",
+    "max_wait_s",
+    "mtbf_h",
+    "mttr_min",
+    "on_fault",
+)
 
 
 class Rewards(_Strict):
@@ -229,6 +304,10 @@ class Rewards(_Strict):
     dropped: float = Field(-1.0, description="Glass dropped (no longer supported).")
     broken: float = Field(-1.0, description="Glass broken (a contact force above glass.break_force_n).")
     unprocessed: float = Field(-1.0, description="Glass arrives at the unloader without all its process steps.")
+    overdue: float = Field(-1.0, description="A processed glass scrapped for waiting past its chamber's max_wait_s.")
+    fault_scrapped: float = Field(
+        0.0, description="A glass scrapped by a fault of its chamber (on_fault: scrap); 0 by default: no policy foresees a fault."
+    )
     invalid_action: float = Field(
         -0.1, description="An action that cannot be carried out (only reachable when the mask is ignored)."
     )

@@ -12,7 +12,7 @@ from pathlib import Path
 
 from glasstwin.errors import GlasstwinError
 from glasstwin.metrics.kpis import kpis_from_events
-from glasstwin.twin.events import LOST_EVENTS
+from glasstwin.twin.events import CHAMBER_STATE_EVENTS, LOST_EVENTS
 
 
 def _texts(rb, column: str) -> list[str]:
@@ -70,4 +70,10 @@ def review(path: str | Path) -> dict:
         "lost_glass": lost,
         "events": len(rec["events"]),
         "divergences": [e for e in rec["events"] if e["event"] == "divergence"],
+        "chamber_incidents": [
+            {"t": e["t"], "event": e["event"], "chamber": e.get("chamber")}
+            | ({"repair_s": e["repair_s"]} if "repair_s" in e else {})
+            for e in rec["events"]
+            if e["event"] in CHAMBER_STATE_EVENTS
+        ],
     }

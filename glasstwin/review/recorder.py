@@ -49,6 +49,10 @@ LEVEL = {
     "slipped": "WARN",
     "invalid_action": "WARN",
     "get_missed": "WARN",
+    "overdue": "ERROR",
+    "fault_scrapped": "ERROR",
+    "fault": "WARN",
+    "process_hold": "WARN",
 }
 STATE_NAMES = {0: "empty", UNPROCESSED: "unprocessed", PROCESSING: "processing", PROCESSED: "processed"}
 

@@ -21,6 +21,9 @@ KIND_COLORS = {
     "move": "#9b9b9b",
     "holding": "#a4c8f0",
     "robot wait": "#e8e8e8",
+    "held (fault)": "#f5c98a",
+    "cleaning": "#8e6fc1",
+    "failed": "#2b2b2b",
 }
 
 # Handling incidents drawn as markers (matplotlib line styles): slips are defects, breaks and drops losses.
@@ -28,6 +31,8 @@ INCIDENT_MARKERS = {
     "slipped": {"marker": "^", "color": "#e6a400", "markersize": 9},
     "broken": {"marker": "X", "color": "#c0392b", "markersize": 10},
     "dropped": {"marker": "v", "color": "#7b241c", "markersize": 10},
+    "overdue": {"marker": "D", "color": "#8e44ad", "markersize": 8},
+    "fault_scrapped": {"marker": "s", "color": "#2b2b2b", "markersize": 8},
 }
 
 Interval = tuple[float, float, str]
@@ -40,15 +45,32 @@ def timetable_rows(events: list[dict], chambers: list[str], n_hands: int, end_s:
     process_since: dict[str, float] = {}
     open_action: tuple[str, float, str | None, int | None] | None = None
     holding_since: dict[int, float] = {}
+    state_since: dict[tuple[str, str], float] = {}  # (fault | clean_start | hold, chamber) -> since
     for e in sorted(events, key=lambda e: e["t"]):
         t, ev, ch, hand = e["t"], e["event"], e.get("chamber"), e.get("hand")
         if ev == "arrive" and ch in rows:
             waiting_since[ch] = t
-        elif ev == "process_start":
+        elif ev in ("process_start", "process_resume"):
             process_since[ch] = t
+            if ev == "process_resume" and ("hold", ch) in state_since:
+                rows[ch].append((state_since.pop(("hold", ch)), t, "held (fault)"))
         elif ev == "process_end" and ch in process_since:
             rows[ch].append((process_since.pop(ch), t, "processing"))
             waiting_since[ch] = t
+        elif ev == "process_hold" and ch in process_since:
+            rows[ch].append((process_since.pop(ch), t, "processing"))
+            state_since[("hold", ch)] = t
+        elif ev in ("fault", "clean_start"):
+            state_since[(ev, ch)] = t
+        elif ev in ("repair", "clean_end"):
+            start_ev = "fault" if ev == "repair" else "clean_start"
+            if (start_ev, ch) in state_since:
+                rows[ch].append((state_since.pop((start_ev, ch)), t, "failed" if ev == "repair" else "cleaning"))
+        elif ev in ("overdue", "fault_scrapped") and ch in rows:
+            waiting_since.pop(ch, None)
+            start = process_since.pop(ch, None)
+            if start is not None:
+                rows[ch].append((start, t, "processing"))
         elif ev.endswith("_start") and ev[:-6] in ("rotate", "get", "put"):
             open_action = (ev[:-6], t, ch, hand)
             if ev == "get_start" and ch in waiting_since:
@@ -76,6 +98,9 @@ def timetable_rows(events: list[dict], chambers: list[str], n_hands: int, end_s:
         rows[ch].append((t0, end_s, "waiting"))
     for h, t0 in holding_since.items():
         rows[f"hand {h}"].append((t0, end_s, "holding"))
+    names = {"fault": "failed", "clean_start": "cleaning", "hold": "held (fault)"}
+    for (ev, ch), t0 in state_since.items():
+        rows[ch].append((t0, end_s, names[ev]))
     # "holding" spans under the moves and actions: draw it first so they stay visible on top.
     for name in rows:
         rows[name].sort(key=lambda iv: (iv[2] != "holding", iv[0]))

@@ -51,7 +51,17 @@ from glasstwin.recipe.paths import parse_path, set_at, submodel
 from glasstwin.scene.geometry import compute_geometry
 from glasstwin.twin import check_engine
 
-KPIS = ("throughput_per_h", "fraction_of_bound", "delivered", "broken", "dropped", "slipped", "lost", "cycle_time_s")
+KPIS = (
+    "throughput_per_h",
+    "fraction_of_bound",
+    "delivered",
+    "broken",
+    "dropped",
+    "scrapped",
+    "slipped",
+    "lost",
+    "cycle_time_s",
+)
 SWEEP_FORMAT = "glasstwin-sweep/1"
 
 
@@ -258,7 +268,7 @@ def run_point(recipe_text: str, policy: str, hours: float, seed: int, engine: st
     res = run_spec(scene, policy, hours, seed=seed, engine=engine)
     k = against_bound(res["kpis"], compute_bound(scene, engine=engine))
     k["warnings"] = res["warnings"]
-    return {key: v for key, v in k.items() if key != "chamber_utilisation"}
+    return {key: v for key, v in k.items() if not key.startswith("chamber_")}
 
 
 def run_sweep(
@@ -335,7 +345,7 @@ def aggregate(plan: SweepPlan, out: Path) -> list[dict]:
             continue
         row: dict[str, Any] = {"index": i, **point, "seeds_done": len(recs)}
         for k in KPIS:
-            vals = np.array([r[k] if r[k] is not None else np.inf for r in recs], dtype=float)
+            vals = np.array([r.get(k, 0.0) if r.get(k, 0.0) is not None else np.inf for r in recs], dtype=float)
             if np.isinf(vals).any():  # a cycle time with nothing delivered is infinite: no spread to give
                 row[f"{k}_mean"], row[f"{k}_std"], row[f"{k}_ci95"] = float(np.mean(vals)), 0.0, 0.0
             else:
@@ -381,14 +391,16 @@ def write_tables(plan: SweepPlan, rows: list[dict], out: Path) -> None:
     for r in rows:
         w.writerow({c: (json.dumps(r[c]) if isinstance(r[c], list) else r[c]) for c in cols})
     atomic_write_text(out / "results.csv", buf.getvalue())
-    head = [*fields, "glass/h", "of bound", "delivered", "broken", "dropped", "slipped", "cycle s"]
+    head = [*fields, "glass/h", "of bound", "delivered", "broken", "dropped", "scrapped", "slipped", "cycle s"]
     lines = [
         f"# Sweep of {plan.source}: policy {plan.policy}, {plan.hours:g} h x {plan.seeds} seed(s)",
+        "",
+        "Mean over seeds ± the half-width of its 95 % interval (Student's t; 0 with one seed).",
         "",
         "| " + " | ".join(head) + " |",
         "|" + "---|" * len(head),
     ]
-    pm = lambda r, k, f="{:.2f}": f"{f.format(r[k + '_mean'])} ± {f.format(r[k + '_std'])}"  # noqa: E731
+    pm = lambda r, k, f="{:.2f}": f"{f.format(r[k + '_mean'])} ± {f.format(r[k + '_ci95'])}"  # noqa: E731
     for r in rows:
         cells = [_fmt(r[f]) for f in fields] + [
             pm(r, "throughput_per_h"),
@@ -396,6 +408,7 @@ def write_tables(plan: SweepPlan, rows: list[dict], out: Path) -> None:
             pm(r, "delivered", "{:.1f}"),
             pm(r, "broken", "{:.1f}"),
             pm(r, "dropped", "{:.1f}"),
+            pm(r, "scrapped", "{:.1f}"),
             pm(r, "slipped", "{:.1f}"),
             f"{r['cycle_time_s_mean']:.2f}",
         ]
@@ -420,7 +433,7 @@ def plot_sweep(plan: SweepPlan, rows: list[dict], out: Path) -> list[str]:
     import matplotlib.pyplot as plt
 
     fields = [a.field for a in plan.axes]
-    shown = ["throughput_per_h", "fraction_of_bound", "lost", "broken", "dropped", "slipped", "cycle_time_s"]
+    shown = ["throughput_per_h", "fraction_of_bound", "lost", "broken", "dropped", "scrapped", "slipped", "cycle_time_s"]
     (out / "plots").mkdir(exist_ok=True)
     written = []
     for f in fields:

@@ -25,7 +25,10 @@ EXITS: dict[str, Exit] = {
     "unprocessed": Exit("unprocessed", "unprocessed", lost=False),
     "broken": Exit("broken", "broken", lost=True),
     "dropped": Exit("dropped", "dropped", lost=True),
+    "overdue": Exit("overdue", "overdue", lost=True),  # a processed glass past its chamber's max_wait_s
+    "fault_scrapped": Exit("fault_scrapped", "fault_scrapped", lost=True),  # in a chamber that failed (on_fault: scrap)
 }
+SCRAPPED_EVENTS: tuple[str, ...] = ("overdue", "fault_scrapped")  # the losses that are scrap, not breakage
 LOST_EVENTS: tuple[str, ...] = tuple(name for name, e in EXITS.items() if e.lost)
 COUNTERS: tuple[str, ...] = ("entered", *(e.counter for e in EXITS.values()), "slipped")
 REWARD_TERMS: tuple[str, ...] = (*(e.reward for e in EXITS.values()), "time", "invalid")
@@ -43,7 +46,15 @@ OTHER_EVENTS = (
     "divergence",
     "in_position_timeout",
     "carried",  # a put's glass, with how far it moved on the hand since its get (physics; None on timed)
+    "process_hold",  # a fault paused the processing of the glass inside (on_fault: hold)
+    "process_resume",  # the repair restarted it, for the time that was left
+    "clean_start",
+    "clean_end",
+    "fault",
+    "repair",
 )
+# The events that change whether a chamber can take glass (timetable, review).
+CHAMBER_STATE_EVENTS = ("clean_start", "clean_end", "fault", "repair")
 
 
 class Counters:

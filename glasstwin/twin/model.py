@@ -2,8 +2,11 @@
 
 :class:`CellModel` holds every rule of the cell that does not depend on how motion is simulated:
 
-* arrivals at the loader (every ``input_interval_s`` while it is empty; held while occupied),
-* processing (starts when a glass rests on a process stage, ends after ``process_time_s``),
+* arrivals at the loader (every ``input_interval_s`` while it is empty, held while occupied; or a
+  fixed ``arrivals_per_h`` schedule that queues upstream),
+* processing (starts when a glass rests on a process stage, ends after its drawn process time),
+* the chamber timers (:meth:`CellModel._clock`): process ends, residency limits (``overdue`` scrap),
+  cleanings, faults and repairs, handled in time order at the exact instant each falls due,
 * the unloader (a resting glass is counted, processed or not, and leaves the cell),
 * what each finished action does to the glass (who holds which glass now),
 * the waits (until the next arrival, process end or settling), the reward terms, the event log,
@@ -29,6 +32,14 @@ from glasstwin.scene.compiler import CompiledScene
 from glasstwin.twin import rules
 from glasstwin.twin.actions import GET, KIND_NAMES, PUT, ROTATE, WAIT, ActionSpace
 from glasstwin.twin.events import EXITS, REWARD_TERMS, Counters
+from glasstwin.twin.variability import (
+    FAULT_STREAM,
+    PROCESS_STREAM,
+    chamber_randomness,
+    draw_process_time_s,
+    stream,
+    without_variation,
+)
 
 EPS_S = 1e-6  # time tolerance: far below a substep, above the float drift of an hour of substeps
 SETTLING_RECHECK_S = 0.1  # a wait while a glass is settling lasts this long, then the cell looks again
@@ -96,10 +107,33 @@ class CellModel:
         self.settling = np.zeros((n, K), dtype=bool)
         self.next_arrival = np.zeros(n)
         self.ready_since = np.full((n, K), np.inf)  # when each station's glass became ready to take
+        # Variation, cleaning, residency and faults (glasstwin.twin.variability): parameters and timers.
+        self.var = chamber_randomness(recipe)
+        self.timers_on = self.var.any
+        self.proc_left = np.full((n, K), np.inf)  # processing time left while a fault holds it
+        self.clean_count = np.zeros((n, K), dtype=np.int64)  # glasses processed since the last cleaning
+        self.clean_end = np.full((n, K), np.inf)  # a cleaning runs until then
+        self.down_until = np.full((n, K), np.inf)  # failed until then (repair)
+        self.next_fault = np.full((n, K), np.inf)
+        self.picking = np.zeros((n, K), dtype=bool)  # a get of this station's glass has started
+        self.arrival_index = np.zeros(n, dtype=np.int64)  # scheduled arrivals so far (line.arrivals_per_h)
+        self.seed = 0
         self.counters = Counters(n)
         self.fault = np.zeros(n, dtype=bool)
         self.events: list[list[dict]] = [[] for _ in range(n)]
-        self.rngs = [np.random.default_rng((0, c)) for c in range(n)]
+        self._seed_streams(0)
+        self._terms = self._new_terms()  # where the clock's exits book their rewards (each step sets its own)
+
+    def _seed_streams(self, seed: int) -> None:
+        """Arrival jitter keeps its (seed, cell) stream; process times and faults get one stream per chamber."""
+        self.seed = seed
+        self.rngs = [np.random.default_rng((seed, c)) for c in range(self.n)]
+
+        def streams(purpose: int) -> list[list[np.random.Generator]]:
+            return [[stream(seed, c, purpose, k) for k in range(self.K)] for c in range(self.n)]
+
+        self.process_rngs = streams(PROCESS_STREAM) if self.var.varies else None
+        self.fault_rngs = streams(FAULT_STREAM) if self.var.fails else None
 
     # ------------------------------------------------------------------------------------------
     # What an engine provides
@@ -138,7 +172,7 @@ class CellModel:
         """
         ids = np.arange(self.n) if ids is None else np.asarray(ids, dtype=np.int64)
         if seed is not None:
-            self.rngs = [np.random.default_rng((seed, c)) for c in range(self.n)]
+            self._seed_streams(seed)
         if len(ids) == 0:
             return
         self.station[ids] = self.loader
@@ -155,12 +189,39 @@ class CellModel:
         self.settling[ids] = False
         self.next_arrival[ids] = 0.0
         self.ready_since[ids] = np.inf
+        self.proc_left[ids] = np.inf
+        self.clean_count[ids] = 0
+        self.clean_end[ids] = np.inf
+        self.down_until[ids] = np.inf
+        self.next_fault[ids] = np.inf
+        self.picking[ids] = False
+        self.arrival_index[ids] = 0
         self.fault[ids] = False
         self.counters.clear(ids)
         for c in ids:
             self.events[c] = []
         self._reset_engine(ids)
+        if self.var.fails:
+            for c in ids:
+                self.next_fault[c] = [self._draw_exp(int(c), k, self.var.mtbf_s[k]) for k in range(self.K)]
         self._arrivals(ids)
+
+    def freeze_variation(self) -> None:
+        """Run these cells at the mean process times with no cleaning, residency limit or fault.
+
+        For timing motion (the bound's measurements), where a scrapped or held glass would only get
+        in the way; call it before the first reset.
+        """
+        self.var = without_variation(self.var)
+        self.timers_on = False
+        self._seed_streams(self.seed)
+        self.reset()
+
+    def _draw_exp(self, c: int, k: int, mean_s: float) -> float:
+        """An exponential draw from chamber k's fault stream (inf for a chamber that never fails)."""
+        if not np.isfinite(self.var.mtbf_s[k]):
+            return np.inf
+        return float(self.fault_rngs[c][k].exponential(mean_s))
 
     # ------------------------------------------------------------------------------------------
     # The event log
@@ -191,7 +252,7 @@ class CellModel:
         if len(due) == 0:
             return
         self.enter(due, self.loader)
-        self.next_arrival[due] = self.time[due] + self._intervals_s(due)
+        self.next_arrival[due] = self._next_arrival_s(due)
 
     def enter(self, ids: np.ndarray, k: int) -> np.ndarray:
         """A new glass enters cells ``ids`` on (empty) station k; returns the pool slots it took.
@@ -213,18 +274,53 @@ class CellModel:
         self._place_glass(ids, slots, k)
         return slots
 
-    def _intervals_s(self, ids: np.ndarray) -> np.ndarray:
-        """The next input interval of each cell; with jitter, drawn from each cell's own stream."""
+    def _next_arrival_s(self, ids: np.ndarray) -> np.ndarray:
+        """When the next glass is due at each cell's loader; with jitter, drawn from each cell's own stream.
+
+        Interval mode: one input interval after this glass entered. Schedule mode (``arrivals_per_h``):
+        the next slot of the fixed schedule, whether or not the cell kept up with it.
+        """
         line = self.recipe.line
-        if line.input_jitter_s <= 0:
-            return np.full(len(ids), line.input_interval_s)
         j = line.input_jitter_s
-        return line.input_interval_s + np.array([self.rngs[c].uniform(-j, j) for c in ids])
+        jitter = np.array([self.rngs[c].uniform(-j, j) for c in ids]) if j > 0 else np.zeros(len(ids))
+        if line.scheduled:
+            self.arrival_index[ids] += 1
+            return self.arrival_index[ids] * line.period_s + jitter
+        return self.time[ids] + line.input_interval_s + jitter
 
     def _process_clock(self, ids: np.ndarray) -> None:
-        """Flip finished processing to processed, stamped at the exact time it ended."""
+        """Every chamber timer due by now, in time order, each stamped at the instant it fell due."""
         ids = np.asarray(ids, dtype=np.int64)
-        done = self.proc_end[ids] <= self.time[ids, None] + EPS_S
+        if not self.timers_on:
+            self._process_ends(ids, self.time[ids])
+            return
+        while len(ids):
+            nxt = self._next_timer_s(ids)
+            due = nxt <= self.time[ids] + EPS_S
+            if not due.any():
+                return
+            ids, t = ids[due], nxt[due]
+            self._process_ends(ids, t)
+            self._overdue(ids, t)
+            self._repairs(ids, t)
+            self._clean_ends(ids, t)
+            self._faults(ids, t)
+
+    def _overdue_at(self, ids: np.ndarray) -> np.ndarray:
+        """(n, K) when each processed glass waiting in its chamber passes the residency limit (inf: never)."""
+        waiting = np.isfinite(self.ready_since[ids]) & self.is_process[None, :] & ~self.picking[ids]
+        return np.where(waiting, self.ready_since[ids] + self.var.max_wait_s[None, :], np.inf)
+
+    def _next_timer_s(self, ids: np.ndarray) -> np.ndarray:
+        """(n,) the earliest pending chamber timer of each cell (inf: none)."""
+        timers = [self.proc_end[ids], self.clean_end[ids], self.down_until[ids], self.next_fault[ids]]
+        if self.var.limits_wait:
+            timers.append(self._overdue_at(ids))
+        return np.min(np.stack(timers), axis=(0, 2))
+
+    def _process_ends(self, ids: np.ndarray, t: np.ndarray) -> None:
+        """Flip processing that ended by ``t`` (per cell) to processed, stamped at the exact time it ended."""
+        done = self.proc_end[ids] <= t[:, None] + EPS_S
         if not done.any():
             return
         i, k = np.nonzero(done)
@@ -238,6 +334,64 @@ class CellModel:
             for ci, ki, gi in zip(cf, kf, gf, strict=True):
                 self._log(int(ci), "process_end", int(gi), int(ki), t=float(self.proc_end[ci, ki]))
         self.proc_end[c, k] = np.inf
+
+    def _overdue(self, ids: np.ndarray, t: np.ndarray) -> None:
+        """Scrap each processed glass that waited in its chamber past ``max_wait_s``."""
+        if not self.var.limits_wait:
+            return
+        at = self._overdue_at(ids)
+        i, k = np.nonzero(at <= t[:, None] + EPS_S)
+        for ci, ki, ti in zip(ids[i], k, at[i, k], strict=True):
+            g = int(self.chamber_glass[ci, ki])
+            self._exit(int(ci), g, "overdue", self._terms, t=float(ti), waited_s=round(float(ti - self.ready_since[ci, ki]), 6))
+            self._emptied(int(ci), int(ki), float(ti))
+
+    def _repairs(self, ids: np.ndarray, t: np.ndarray) -> None:
+        i, k = np.nonzero(self.down_until[ids] <= t[:, None] + EPS_S)
+        for ci, ki in zip(ids[i], k, strict=True):
+            ci, ki = int(ci), int(ki)
+            tr = float(self.down_until[ci, ki])
+            self.down_until[ci, ki] = np.inf
+            self._log(ci, "repair", chamber=ki, t=tr)
+            if np.isfinite(self.proc_left[ci, ki]):
+                self.proc_end[ci, ki] = tr + self.proc_left[ci, ki]
+                self.proc_left[ci, ki] = np.inf
+                self._log(ci, "process_resume", int(self.chamber_glass[ci, ki]), ki, t=tr)
+            self.next_fault[ci, ki] = tr + self._draw_exp(ci, ki, self.var.mtbf_s[ki])
+
+    def _clean_ends(self, ids: np.ndarray, t: np.ndarray) -> None:
+        i, k = np.nonzero(self.clean_end[ids] <= t[:, None] + EPS_S)
+        for ci, ki in zip(ids[i], k, strict=True):
+            self._log(int(ci), "clean_end", chamber=int(ki), t=float(self.clean_end[ci, ki]))
+            self.clean_end[ci, ki] = np.inf
+
+    def _faults(self, ids: np.ndarray, t: np.ndarray) -> None:
+        """A chamber fails: down until its repair; the glass inside is held (processing paused) or scrapped."""
+        i, k = np.nonzero(self.next_fault[ids] <= t[:, None] + EPS_S)
+        for ci, ki in zip(ids[i], k, strict=True):
+            ci, ki = int(ci), int(ki)
+            tf = float(self.next_fault[ci, ki])
+            self.next_fault[ci, ki] = np.inf
+            self.down_until[ci, ki] = tf + self._draw_exp(ci, ki, self.var.mttr_s[ki])
+            self._log(ci, "fault", chamber=ki, t=tf, repair_s=round(float(self.down_until[ci, ki] - tf), 6))
+            g = int(self.chamber_glass[ci, ki])
+            if g < 0 or self.picking[ci, ki]:
+                continue  # empty, or its glass is already on its way out
+            if self.var.scrap_on_fault[ki]:
+                self._exit(ci, g, "fault_scrapped", self._terms, t=tf)
+                self._emptied(ci, ki, tf)
+            elif np.isfinite(self.proc_end[ci, ki]):
+                self.proc_left[ci, ki] = self.proc_end[ci, ki] - tf
+                self.proc_end[ci, ki] = np.inf
+                self._log(ci, "process_hold", g, ki, t=tf)
+
+    def _emptied(self, c: int, k: int, t: float) -> None:
+        """Station k of cell c was emptied at ``t``: a chamber due for cleaning starts it now."""
+        every = self.var.clean_every[k]
+        if every > 0 and self.clean_count[c, k] >= every:
+            self.clean_count[c, k] = 0
+            self.clean_end[c, k] = t + self.var.clean_time_s[k]
+            self._log(c, "clean_start", chamber=k, t=t, duration_s=float(self.var.clean_time_s[k]))
 
     def _settled(self, cells: np.ndarray | int, ks: np.ndarray | int, terms: dict[str, np.ndarray]) -> None:
         """Glass put on stations ``ks`` of ``cells`` has come to rest: start processing, or count it at the unloader."""
@@ -253,10 +407,25 @@ class CellModel:
             self._exit(cu[~done], gu[~done], "unprocessed", terms)
         start = has & self.is_process[ks] & (self.glass_steps[cells, np.maximum(g, 0)] == self.step_of[ks] - 1)
         cs, kst = cells[start], ks[start]
-        self.proc_end[cs, kst] = self.time[cs] + self.process_time[kst]
+        p = self.process_time[kst]
+        if self.var.varies:
+            v = self.var
+            p = np.array(
+                [
+                    draw_process_time_s(self.process_rngs[c][k], v.mean_s[k], v.cv[k], v.min_s[k], v.max_s[k])
+                    for c, k in zip(cs, kst, strict=True)
+                ]
+            )
+        self.proc_end[cs, kst] = self.time[cs] + p
+        self.clean_count[cs, kst] += 1
         if self.log_events:
-            for ci, ki in zip(cs, kst, strict=True):
-                self._log(int(ci), "process_start", int(self.chamber_glass[ci, ki]), int(ki))
+            for ci, ki, pi in zip(cs, kst, p, strict=True):
+                self._log(int(ci), "process_start", int(self.chamber_glass[ci, ki]), int(ki), process_s=round(float(pi), 6))
+        held = np.isfinite(self.down_until[cs, kst])  # put into a chamber that failed meanwhile: wait for the repair
+        for ci, ki in zip(cs[held], kst[held], strict=True):
+            self.proc_left[ci, ki] = self.proc_end[ci, ki] - self.time[ci]
+            self.proc_end[ci, ki] = np.inf
+            self._log(int(ci), "process_hold", int(self.chamber_glass[ci, ki]), int(ki))
 
     def _exit(
         self,
@@ -277,7 +446,9 @@ class CellModel:
         self.chamber_glass[cs, ws] = -1
         self.ready_since[cs, ws] = np.inf
         self.proc_end[cs, ws] = np.inf
+        self.proc_left[cs, ws] = np.inf
         self.settling[cs, ws] = False
+        self.picking[cs, ws] = False
         on_hand = where >= self.K
         self.hand_glass[cells[on_hand], where[on_hand] - self.K] = -1
         if self.log_events:
@@ -317,6 +488,7 @@ class CellModel:
         else:
             self.lift_code[c, h] = level
         k = self.station[c]
+        self.picking[c[is_get], k[is_get]] = False
         took = np.ones(len(c), dtype=bool) if lifted is None else np.asarray(lifted)[hp]
         # Gets: the glass on the stage goes to the hand (unless the hand came back without it).
         cg, hg, kg, ok_g = c[is_get], h[is_get], k[is_get], took[is_get]
@@ -327,6 +499,9 @@ class CellModel:
         self.chamber_glass[cg, kg] = -1
         self.ready_since[cg, kg] = np.inf
         self.hand_glass[cg, hg] = g
+        if self.var.cleans:
+            for ci, ki in zip(cg, kg, strict=True):
+                self._emptied(int(ci), int(ki), float(self.time[ci]))
         self.glass_where[cg, g] = self.K + hg
         at_loader = cg[kg == self.loader]
         self.next_arrival[at_loader] = np.maximum(self.next_arrival[at_loader], self.time[at_loader])
@@ -363,7 +538,10 @@ class CellModel:
         arrival = np.where(self.chamber_glass[ids, self.loader] < 0, np.maximum(self.next_arrival[ids], t), np.inf)
         settle = np.where(self.settling[ids].any(axis=1), t + SETTLING_RECHECK_S, np.inf)
         nxt = np.minimum(np.minimum(pe, arrival), settle)
-        nxt = np.where(np.isfinite(nxt), nxt, t + self.recipe.line.input_interval_s)
+        if self.timers_on:  # the end of a cleaning or a repair opens a chamber: look again then
+            up = np.minimum(self.clean_end[ids], self.down_until[ids]).min(axis=1, initial=np.inf)
+            nxt = np.minimum(nxt, np.where(up > t + EPS_S, up, np.inf))
+        nxt = np.where(np.isfinite(nxt), nxt, t + self.recipe.line.period_s)
         dur = np.maximum(nxt - t, self.dt)
         return np.maximum(1, np.ceil(dur / self.dt - EPS_S)) * self.dt
 
@@ -392,6 +570,9 @@ class CellModel:
         ids, actions = ids[live], actions[live]
         kind, arg = self.actions.decode_many(actions)
         valid = mask[ids, actions]
+        self._terms = terms  # the clock's exits (overdue, fault scrap) add their rewards to this step
+        gets = valid & (kind == GET)
+        self.picking[ids[gets], self.station[ids[gets]]] = True
         wait_s = np.zeros(len(ids))
         waits = (kind == WAIT) & valid
         if waits.any():
@@ -433,8 +614,21 @@ class CellModel:
         return rules.chamber_state(self)
 
     def remaining_process_s(self) -> np.ndarray:
+        """(N, K) processing time left; a glass a fault holds counts the repair time too."""
         rem = self.proc_end - self.time[:, None]
+        held = self.proc_left + np.maximum(self.down_until - self.time[:, None], 0.0)
+        rem = np.where(np.isfinite(rem), rem, np.where(np.isfinite(held), held, np.inf))
         return np.where(np.isfinite(rem), np.maximum(rem, 0.0), 0.0)
+
+    def unavailable_s(self) -> np.ndarray:
+        """(N, K) time until each station is up again (the later of its cleaning end and its repair; 0 if up)."""
+        until = np.maximum(np.where(np.isfinite(self.clean_end), self.clean_end, 0.0), 0.0)
+        until = np.maximum(until, np.where(np.isfinite(self.down_until), self.down_until, 0.0))
+        return np.maximum(until - self.time[:, None], 0.0)
+
+    def slack_s(self) -> np.ndarray:
+        """(N, K) time a processed glass may still wait in its chamber before it is overdue (inf: no limit)."""
+        return self._overdue_at(np.arange(self.n)) - self.time[:, None]
 
     def time_to_arrival_s(self) -> np.ndarray:
         occupied = self.chamber_glass[:, self.loader] >= 0
@@ -464,15 +658,24 @@ class CellModel:
             value[dst] = value[src]
         for name in vars(self.counters):
             getattr(self.counters, name)[dst] = getattr(self.counters, name)[src]
+
+        def copy_rng(r: np.random.Generator) -> np.random.Generator:
+            out = np.random.default_rng()
+            out.bit_generator.state = r.bit_generator.state
+            return out
+
         for s, d in zip(src, dst, strict=True):
             self.events[d] = list(self.events[s])
-            self.rngs[d] = np.random.default_rng()
-            self.rngs[d].bit_generator.state = self.rngs[s].bit_generator.state
+            self.rngs[d] = copy_rng(self.rngs[s])
+            for streams in (self.process_rngs, self.fault_rngs):
+                if streams is not None:
+                    streams[d] = [copy_rng(r) for r in streams[s]]
 
     # The per-cell state arrays (first dimension: the cell), as copy_cells copies them.
     CELL_STATE: tuple[str, ...] = (
         "time", "station", "front", "lift_code", "hand_glass", "chamber_glass", "glass_steps", "glass_where",
         "glass_slipped", "glass_id", "proc_end", "settling", "next_arrival", "ready_since", "fault",
+        "proc_left", "clean_count", "clean_end", "down_until", "next_fault", "picking", "arrival_index",
     )  # fmt: skip
 
     # ------------------------------------------------------------------------------------------

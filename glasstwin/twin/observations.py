@@ -5,7 +5,9 @@ Two sets, chosen by the recipe's ``observation`` field:
 * ``compact`` (the paper's extension experiment, reduced): per chamber the glass state (one-hot:
   empty, unprocessed, processing, processed) and the remaining process time (for the loader, the
   time to the next arrival), per hand whether it holds a glass and how far along its route it is,
-  the station the robot faces, the front hand, and the robot heading.
+  the station the robot faces, the front hand, and the robot heading; then per chamber whether it
+  is up, the time until it is up again (cleaning or repair), the glasses left until its next
+  cleaning and the time its finished glass may still wait (residency limit).
 * ``full`` (the paper's basic experiment): positions of the chambers, the robot's joints and every
   glass of the pool, the distances from every glass to every chamber and hand, and each glass's
   route progress.
@@ -26,7 +28,7 @@ N_STATES = 4
 def observation_size(cell: CellModel, kind: str) -> int:
     K, H, G, A = cell.K, cell.H, cell.G, cell.actions.n
     if kind == "compact":
-        return K * (N_STATES + 1) + H * 2 + K + H + 2 + A
+        return K * (N_STATES + 1) + H * 2 + K + H + 2 + 4 * K + A
     return K * 2 + 4 + 2 * H + G * 5 + G * K + G * H + A
 
 
@@ -39,9 +41,9 @@ def observe(cell: CellModel, kind: str, mask: np.ndarray | None = None) -> np.nd
     if kind == "compact":
         states = cell.chamber_state()
         parts.append(np.eye(N_STATES)[states].reshape(n, K * N_STATES))
-        p = np.where(cell.process_time > 0, cell.process_time, cell.recipe.line.input_interval_s)
+        p = np.where(cell.process_time > 0, cell.process_time, cell.recipe.line.period_s)
         timer = cell.remaining_process_s() / p
-        timer[:, cell.loader] = cell.time_to_arrival_s() / cell.recipe.line.input_interval_s
+        timer[:, cell.loader] = cell.time_to_arrival_s() / cell.recipe.line.period_s
         parts.append(timer)
         holds = (cell.hand_glass >= 0).astype(np.float64)
         progress = np.zeros((n, H))
@@ -51,6 +53,7 @@ def observe(cell: CellModel, kind: str, mask: np.ndarray | None = None) -> np.nd
             progress[:, h] = np.where(g >= 0, (steps + 1) / (cell.n_steps + 1), 0.0)
         parts += [holds, progress, np.eye(K)[cell.station], np.eye(H)[cell.front]]
         parts.append(np.stack([np.cos(heading), np.sin(heading)], axis=1))
+        parts += _availability_parts(cell)
     else:
         if not hasattr(cell, "qpos"):
             raise GlasstwinError(
@@ -83,6 +86,22 @@ def observe(cell: CellModel, kind: str, mask: np.ndarray | None = None) -> np.nd
     return obs
 
 
+def _availability_parts(cell: CellModel) -> list[np.ndarray]:
+    """Per chamber: up (1/0), time until up / scale, glasses until cleaning / clean_every, slack / max_wait_s."""
+    from glasstwin.twin import rules
+
+    var = cell.var
+    scale = np.maximum.reduce([cell.process_time, var.clean_time_s, var.mttr_s, np.full(cell.K, cell.recipe.line.period_s)])
+    up = rules.available(cell).astype(np.float64)
+    until_up = cell.unavailable_s() / scale
+    every = np.maximum(var.clean_every, 1)
+    to_clean = np.where(var.clean_every > 0, (var.clean_every - cell.clean_count) / every, 0.0)
+    slack = cell.slack_s()
+    limit = np.where(np.isfinite(var.max_wait_s), var.max_wait_s, 1.0)
+    left = np.where(np.isfinite(slack), np.clip(slack / limit, 0.0, 1.0), 0.0)
+    return [up, until_up, to_clean, left]
+
+
 def observation_layout(cell: CellModel, kind: str) -> list[dict]:
     """Named segments of the observation vector, in order (for the brain's JSON sidecar)."""
     K, H, G, A = cell.K, cell.H, cell.G, cell.actions.n
@@ -100,6 +119,10 @@ def observation_layout(cell: CellModel, kind: str) -> list[dict]:
             ("facing_station_onehot", K, "station the robot faces"),
             ("front_hand_onehot", H, "hand in front (stacked hands)"),
             ("heading_cos_sin", 2, "robot heading"),
+            ("chamber_up", K, "1 if the chamber is neither failed nor being cleaned"),
+            ("chamber_until_up", K, "time until it is up again / max(process, cleaning, repair time, input interval)"),
+            ("chamber_until_cleaning", K, "glasses left until its next cleaning / clean_every (0: never cleaned)"),
+            ("chamber_wait_left", K, "time its finished glass may still wait / max_wait_s (0: no limit or no glass)"),
         ]
     else:
         seg = [

@@ -16,6 +16,8 @@ if TYPE_CHECKING:
 
 # Glass state of a station, as seen by observations and the recording.
 EMPTY, UNPROCESSED, PROCESSING, PROCESSED = 0, 1, 2, 3
+# Availability of a station (observations, recording, timetable).
+UP, CLEANING, FAILED = 0, 1, 2
 
 
 def glass_steps_at(m: CellModel) -> np.ndarray:
@@ -26,8 +28,23 @@ def glass_steps_at(m: CellModel) -> np.ndarray:
 
 
 def processing(m: CellModel) -> np.ndarray:
-    """(N, K) a process chamber's timer is running."""
-    return np.isfinite(m.proc_end)
+    """(N, K) a process chamber is processing its glass (its timer runs, or a fault holds it)."""
+    return np.isfinite(m.proc_end) | np.isfinite(m.proc_left)
+
+
+def failed(m: CellModel) -> np.ndarray:
+    """(N, K) the chamber is down until its repair."""
+    return np.isfinite(m.down_until)
+
+
+def cleaning(m: CellModel) -> np.ndarray:
+    """(N, K) the chamber is being cleaned."""
+    return np.isfinite(m.clean_end)
+
+
+def available(m: CellModel) -> np.ndarray:
+    """(N, K) the chamber is up: neither failed nor being cleaned."""
+    return ~failed(m) & ~cleaning(m)
 
 
 def processed(m: CellModel) -> np.ndarray:
@@ -46,15 +63,20 @@ def chamber_state(m: CellModel) -> np.ndarray:
     return np.where(~full, EMPTY, np.where(processing(m), PROCESSING, np.where(processed(m), PROCESSED, UNPROCESSED)))
 
 
+def availability_state(m: CellModel) -> np.ndarray:
+    """(N, K) UP, CLEANING or FAILED per station (a failure shows over a cleaning)."""
+    return np.where(failed(m), FAILED, np.where(cleaning(m), CLEANING, UP))
+
+
 def takeable(m: CellModel) -> np.ndarray:
     """(N, K) a glass rests on the station and may be taken: a new glass at the loader or a processed one."""
-    full = (m.chamber_glass >= 0) & ~m.settling
+    full = (m.chamber_glass >= 0) & ~m.settling & ~failed(m)
     return full & (m.is_loader[None, :] | processed(m))
 
 
 def accepts(m: CellModel) -> np.ndarray:
-    """(N, K) the station is free to receive a glass (empty, nothing settling on it)."""
-    return (m.chamber_glass < 0) & ~m.settling
+    """(N, K) the station is free to receive a glass (empty, nothing settling on it, up)."""
+    return (m.chamber_glass < 0) & ~m.settling & available(m)
 
 
 def hand_destination(m: CellModel) -> np.ndarray:

@@ -75,6 +75,23 @@ class ChamberRandomness:
         )
 
 
+def without_variation(var: ChamberRandomness) -> ChamberRandomness:
+    """The same chambers at their mean process times, never cleaned, failed or limited (for timing motion)."""
+    K = len(var.mean_s)
+    return ChamberRandomness(
+        mean_s=var.mean_s,
+        cv=np.zeros(K),
+        min_s=np.zeros(K),
+        max_s=np.full(K, math.inf),
+        clean_every=np.zeros(K, dtype=np.int64),
+        clean_time_s=np.zeros(K),
+        max_wait_s=np.full(K, math.inf),
+        mtbf_s=np.full(K, math.inf),
+        mttr_s=np.zeros(K),
+        scrap_on_fault=np.zeros(K, dtype=bool),
+    )
+
+
 def chamber_randomness(recipe: Recipe) -> ChamberRandomness:
     """The recipe's per-chamber variation, cleaning, residency and fault parameters as arrays."""
     cs = recipe.chambers

@@ -1,0 +1,248 @@
+"""Cells that need a brain: process-time variation, cleaning, residency limits, faults, scheduled input.
+
+Each rule is pinned down on a small cell (exact times), then the shipped hard layouts are run long on
+the timed engine: determinism under a seed, conservation, no scripted deadlock, masks.
+"""
+
+import math
+
+import numpy as np
+import pytest
+
+from glasstwin.metrics.kpis import kpis_from_events
+from glasstwin.policies import SCRIPTED, get_policy
+from glasstwin.recipe.loading import load_recipe, parse_recipe_text
+from glasstwin.scene.compiler import compile_recipe
+from glasstwin.twin import make_cell, rules
+from glasstwin.twin.calibration import Calibration
+from glasstwin.twin.engines.timed import TimedCell
+from glasstwin.twin.observations import observation_layout, observe
+from glasstwin.twin.variability import clipped_gamma_mean, draw_process_time_s
+from tests.conftest import ROOT
+
+HARD = ["extension_variable", "cleaning", "residency", "faults", "fab_mix"]
+_SCENES: dict = {}
+
+
+def _scene(name: str):
+    if name not in _SCENES:
+        _SCENES[name] = compile_recipe(load_recipe(ROOT / "layouts" / f"{name}.yaml"))
+    return _SCENES[name]
+
+
+def _one_chamber(extra: str, arms: int = 1, line: str = "input_interval_s: 20") -> TimedCell:
+    """A one-hand loader -> P1 (30 s) -> unloader cell on the planner's timing, with chamber fields ``extra``."""
+    text = (
+        f"name: t\nline: {{{line}}}\nrobot: {{arms: {arms}}}\nchambers:\n  - {{name: LD, role: loader}}\n"
+        f"  - {{name: P1, role: process, process_time_s: 30{extra}}}\n  - {{name: ULD, role: unloader}}\n"
+    )
+    scene = compile_recipe(parse_recipe_text(text)[0])
+    return TimedCell(scene, 1, calibration=Calibration.from_planner(scene))
+
+
+def _feed(cell: TimedCell) -> None:
+    """Loader glass into P1 (get, turn, put)."""
+    A = cell.actions
+    while not cell.valid_mask()[0, A.get(0)]:
+        cell.step([A.wait])
+    cell.step([A.get(0)])
+    cell.step([A.rotate(1)])
+    cell.step([A.put(0)])
+
+
+def _events(cell, name: str) -> list[dict]:
+    return [e for e in cell.events[0] if e["event"] == name]
+
+
+def test_process_times_follow_a_clipped_gamma():
+    rng = np.random.default_rng(0)
+    draws = np.array([draw_process_time_s(rng, 30.0, 0.3, 15.0, 60.0) for _ in range(20000)])
+    assert draws.min() >= 15.0 and draws.max() <= 60.0
+    assert abs(draws.mean() - clipped_gamma_mean(30.0, 0.3, 15.0, 60.0)) < 0.15
+    assert abs(draws.std() / draws.mean() - 0.3) < 0.03
+    assert draw_process_time_s(rng, 30.0, 0.0, 0.0, math.inf) == 30.0
+
+
+def test_a_drawn_process_time_sets_the_process_end():
+    cell = _one_chamber(", process_time_cv: 0.3")
+    _feed(cell)
+    (start,) = _events(cell, "process_start")
+    while not _events(cell, "process_end"):
+        cell.step([cell.actions.wait])
+    (end,) = _events(cell, "process_end")
+    assert end["t"] - start["t"] == pytest.approx(start["process_s"], abs=1e-6)
+    assert start["process_s"] != 30.0
+
+
+def test_overdue_glass_is_scrapped_at_its_limit_and_counted_lost():
+    cell = _one_chamber(", max_wait_s: 5")
+    _feed(cell)
+    cell.step([cell.actions.rotate(0)])  # leave it there
+    while not _events(cell, "overdue"):
+        cell.step([cell.actions.wait])
+    (end,) = _events(cell, "process_end")
+    (scrap,) = _events(cell, "overdue")
+    assert scrap["t"] == pytest.approx(end["t"] + 5.0, abs=1e-6) and scrap["chamber"] == "P1"
+    assert cell.counters.overdue[0] == 1 and cell.lost()[0] == 1
+    cell.check_conservation()
+    k = kpis_from_events(cell.events[0], float(cell.time[0]), cell.chamber_names, cell.H)
+    assert k["overdue"] == k["scrapped"] == k["residency_violations"] == 1 and k["lost"] == 1
+
+
+def test_a_get_started_in_time_stops_the_residency_clock():
+    cell = _one_chamber(", max_wait_s: 1")
+    _feed(cell)  # the robot waits in front of P1
+    while cell.chamber_state()[0, 1] != rules.PROCESSED:
+        cell.step([cell.actions.wait])
+    cell.step([cell.actions.get(0)])  # longer than 1 s, but it started in time
+    assert cell.hand_glass[0, 0] >= 0 and cell.counters.overdue[0] == 0
+
+
+def test_cleaning_after_every_n_glasses_blocks_the_chamber():
+    cell = _one_chamber(", clean_every: 1, clean_time_s: 100")
+    A = cell.actions
+    _feed(cell)
+    while not cell.valid_mask()[0, A.get(0)]:
+        cell.step([A.wait])
+    cell.step([A.get(0)])
+    (clean,) = _events(cell, "clean_start")
+    assert clean["chamber"] == "P1" and rules.cleaning(cell)[0, 1]
+    cell.step([A.rotate(2)])
+    cell.step([A.put(0)])
+    cell.step([A.rotate(0)])
+    cell.step([A.get(0)])
+    cell.step([A.rotate(1)])
+    assert not cell.valid_mask()[0, A.put(0)], "no put into a chamber being cleaned"
+    cell.step([A.wait])  # wakes at the cleaning's end
+    (end,) = _events(cell, "clean_end")
+    assert end["t"] == pytest.approx(clean["t"] + 100.0, abs=1e-6)
+    assert cell.time[0] == pytest.approx(end["t"], abs=cell.dt + 1e-9)
+    assert cell.valid_mask()[0, A.put(0)]
+
+
+def test_a_fault_holds_processing_and_the_repair_resumes_it():
+    cell = _one_chamber(", mtbf_h: 1, mttr_min: 2")
+    A = cell.actions
+    _feed(cell)
+    cell.next_fault[0, 1] = cell.time[0] + 10.0  # force a fault 10 s into processing
+    (start,) = _events(cell, "process_start")
+    while not _events(cell, "process_end"):
+        cell.step([A.wait])
+        if _events(cell, "fault") and not _events(cell, "repair"):
+            assert not cell.valid_mask()[0, A.get(0)] and rules.failed(cell)[0, 1]
+            assert cell.chamber_state()[0, 1] == rules.PROCESSING
+    (fault,), (repair,), (end,) = _events(cell, "fault"), _events(cell, "repair"), _events(cell, "process_end")
+    assert repair["t"] == pytest.approx(fault["t"] + fault["repair_s"], abs=1e-6)
+    assert end["t"] == pytest.approx(start["t"] + 30.0 + fault["repair_s"], abs=1e-6)
+    assert _events(cell, "process_hold") and _events(cell, "process_resume")
+
+
+def test_on_fault_scrap_scraps_the_glass_inside():
+    cell = _one_chamber(", mtbf_h: 1, mttr_min: 2, on_fault: scrap")
+    _feed(cell)
+    cell.next_fault[0, 1] = cell.time[0] + 5.0
+    cell.step([cell.actions.wait])
+    while not _events(cell, "fault"):
+        cell.step([cell.actions.wait])
+    assert cell.counters.fault_scrapped[0] == 1 and cell.chamber_glass[0, 1] < 0
+    cell.check_conservation()
+
+
+def test_a_fixed_arrival_schedule_queues_upstream():
+    """arrivals_per_h: glass i is due at i * period whatever the cell does; a late one enters at once."""
+    cell = _one_chamber("", line="arrivals_per_h: 180")  # one every 20 s
+    A = cell.actions
+    cell.step([A.wait])
+    while cell.time[0] < 70.0:  # the loader glass sits there: 20, 40, 60 s come and queue
+        cell.step([A.wait])
+    assert cell.counters.entered[0] == 1
+    cell.step([A.get(0)])
+    assert cell.counters.entered[0] == 2  # the queued glass enters as the loader frees
+    assert cell.next_arrival[0] == pytest.approx(40.0)  # the schedule did not shift
+    arrivals = [e["t"] for e in _events(cell, "arrive")]
+    assert arrivals[0] == 0.0
+
+
+@pytest.mark.parametrize("name", HARD)
+def test_same_seed_same_run_with_every_source_of_randomness(name):
+    def run(seed: int) -> list[dict]:
+        cell = make_cell(_scene(name), 1, "timed")
+        cell.reset(seed=seed)
+        policy = get_policy("least-slack")
+        while cell.time[0] < 1800.0:
+            cell.step([policy(cell, 0)])
+        return cell.events[0]
+
+    a, b, c = run(5), run(5), run(6)
+    assert a == b
+    var = make_cell(_scene(name), 1, "timed").var
+    if var.varies or var.fails or _scene(name).recipe.line.input_jitter_s > 0:
+        assert a != c  # cleaning alone is deterministic: every seed alike
+
+
+@pytest.mark.parametrize("name", HARD)
+def test_random_policy_conserves_glass_over_long_runs(name):
+    cell = make_cell(_scene(name), 32, "timed", log_events=False)
+    cell.reset(seed=3)
+    rng = np.random.default_rng(0)
+    while cell.time.min() < 4 * 3600.0:
+        mask = cell.valid_mask()
+        obs = observe(cell, "compact", mask)
+        assert np.isfinite(obs).all()
+        cell.step((rng.random(mask.shape) * mask).argmax(axis=1))
+        cell.check_conservation()
+        # Never a put into, nor a get from, a chamber that is down; no put into one being cleaned.
+        k = cell.station
+        rows = np.arange(cell.n)
+        down = rules.failed(cell)[rows, k]
+        busy = rules.cleaning(cell)[rows, k]
+        mask = cell.valid_mask()
+        for h in range(cell.H):
+            assert not (mask[:, cell.actions.put(h)] & (down | busy)).any()
+            assert not (mask[:, cell.actions.get(h)] & down).any()
+    assert cell.counters.entered.sum() > 0
+
+
+@pytest.mark.parametrize("name", HARD)
+def test_no_scripted_deadlock_in_ten_hours(name):
+    scene = _scene(name)
+    for policy_name in SCRIPTED:
+        if policy_name == "swap" and scene.recipe.robot.arms < 2:
+            continue
+        cell = make_cell(scene, 1, "timed", log_events=False)
+        cell.reset(seed=1)
+        policy = get_policy(policy_name)
+        delivered_by_hour = []
+        for _ in range(200_000):
+            cell.step([policy(cell, 0)])
+            hour = int(cell.time[0] // 3600)
+            while len(delivered_by_hour) <= hour:
+                delivered_by_hour.append(int(cell.counters.delivered[0]))
+            if cell.time[0] >= 10 * 3600.0:
+                break
+        assert cell.time[0] >= 10 * 3600.0, (name, policy_name, "stuck at", float(cell.time[0]))
+        per_hour = np.diff(delivered_by_hour)
+        assert (per_hour > 0).all(), (name, policy_name, per_hour.tolist())
+        cell.check_conservation()
+
+
+def test_compact_observation_names_the_new_features():
+    cell = make_cell(_scene("fab_mix"), 1, "timed")
+    names = [seg["name"] for seg in observation_layout(cell, "compact")]
+    for name in ("chamber_up", "chamber_until_up", "chamber_until_cleaning", "chamber_wait_left"):
+        assert name in names
+    assert observe(cell, "compact").shape[1] == sum(seg["size"] for seg in observation_layout(cell, "compact"))
+
+
+def test_least_slack_saves_what_the_swap_scraps():
+    """The stronger baseline: on fab_mix the swap sequence scraps glass at the residency limit, least-slack
+    (take the glass closest to its limit out first) far less."""
+    scrapped = {}
+    for name in ("swap", "least-slack"):
+        cell = make_cell(_scene("fab_mix"), 1, "timed", log_events=False)
+        cell.reset(seed=2)
+        policy = get_policy(name)
+        while cell.time[0] < 2 * 3600.0:
+            cell.step([policy(cell, 0)])
+        scrapped[name] = int(cell.counters.overdue[0])
+    assert scrapped["least-slack"] * 5 < scrapped["swap"], scrapped
