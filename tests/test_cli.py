@@ -110,7 +110,7 @@ def test_train_eval_review_timetable_through_the_cli(tmp_path):
     )
     assert r.exit_code == 0, r.output
     ev = json.loads(r.output)
-    assert ev["brain"]["delivered"] > 0 and {b["policy"] for b in ev["baselines"]} == {"fab-rule", "backward"}
+    assert ev["brain"]["delivered"] > 0 and {b["policy"] for b in ev["baselines"]} == {"fab-rule", "backward", "least-slack"}
     r = CliRunner().invoke(
         app, ["eval", basic, "--policy", str(run_dir / "brain.onnx"), "--hours", "0.02", "--seeds", "2", "--json"]
     )

@@ -71,13 +71,20 @@ def _agree(name: str, policy: str, hours: float) -> None:
     kt = kpis_from_events(timed.events[0], float(timed.time[0]), names, timed.H)
     assert kp["delivered"] > 0
     assert abs(kt["throughput_per_h"] / kp["throughput_per_h"] - 1.0) < 0.005, (kp["throughput_per_h"], kt["throughput_per_h"])
-    assert timed.uncalibrated[0] == 0, "every action of a scripted run was measured in the calibration"
+    if name in HARD:  # random states the calibration's own streams did not visit: timed by the planner, counted
+        assert timed.uncalibrated[0] <= 0.01 * len(timed.events[0]), timed.uncalibrated[0]
+    else:
+        assert timed.uncalibrated[0] == 0, "every action of a scripted run was measured in the calibration"
 
 
+HARD = ("extension_variable", "cleaning", "residency", "faults", "fab_mix")
 PAIRS = [(p.stem, pol) for p in LAYOUTS for pol in SCRIPTED]
+# make test: the first layouts under the three classic dispatchers, the hard layouts under least-slack
+# (the one built for them); every pair runs for an hour under -m slow.
+QUICK_PAIRS = [(n, p) for n, p in PAIRS if (n in HARD) == (p == "least-slack")]
 
 
-@pytest.mark.parametrize(("name", "policy"), PAIRS, ids=[f"{n}-{p}" for n, p in PAIRS])
+@pytest.mark.parametrize(("name", "policy"), QUICK_PAIRS, ids=[f"{n}-{p}" for n, p in QUICK_PAIRS])
 def test_timed_replays_physics_tenth_hour(name, policy):
     _agree(name, policy, 0.1)
 

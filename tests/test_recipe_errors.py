@@ -12,6 +12,12 @@ chambers:
   - {name: ULD, role: unloader}
 """
 
+
+def P(fields: str) -> str:
+    """BASE with ``fields`` added to its process chamber."""
+    return BASE.replace("process_time_s: 30}", f"process_time_s: 30, {fields}}}")
+
+
 CASES = [
     ("not_yaml", "name: [unclosed\n", "not valid YAML"),
     ("not_mapping", "- a\n- b\n", "must be a YAML mapping"),
@@ -64,6 +70,33 @@ CASES = [
         "cluster placement only",
     ),
     ("bad_placement", BASE + "placement: circle\n", "placement"),
+    # The variability fields (issue 12): each bad value names its field. P(...) sets fields of PC1.
+    ("cv_negative", P("process_time_cv: -0.1"), "process_time_cv"),
+    ("cv_above_one", P("process_time_cv: 1.5"), "process_time_cv"),
+    (
+        "clip_not_bracketing",
+        P("process_time_max_s: 20"),
+        "must bracket process_time_s",
+    ),
+    (
+        "clip_inverted",
+        P("process_time_min_s: 50, process_time_max_s: 40"),
+        "is above process_time_max_s",
+    ),
+    ("clean_every_zero", P("clean_every: 0, clean_time_s: 5"), "clean_every"),
+    ("clean_without_time", P("clean_every: 2"), "clean_time_s go together"),
+    ("max_wait_negative", P("max_wait_s: -1"), "max_wait_s"),
+    ("mtbf_without_mttr", P("mtbf_h: 2"), "mttr_min go together"),
+    ("mttr_zero", P("mtbf_h: 2, mttr_min: 0"), "mttr_min"),
+    ("on_fault_bad", P("on_fault: retry"), "on_fault"),
+    (
+        "fault_on_loader",
+        "chambers:\n  - {name: LD, role: loader, mtbf_h: 2, mttr_min: 5}\n  - {name: U, role: unloader}\n",
+        "mtbf_h is only for process chambers",
+    ),
+    ("arrivals_and_interval", BASE + "line: {input_interval_s: 20, arrivals_per_h: 100}\n", "both given: set one"),
+    ("arrivals_negative", BASE + "line: {arrivals_per_h: -3}\n", "line.arrivals_per_h"),
+    ("arrivals_jitter_too_big", BASE + "line: {arrivals_per_h: 360, input_jitter_s: 12}\n", "3600 / arrivals_per_h"),
     ("bad_observation", BASE + "observation: partial\n", "observation"),
 ]
 

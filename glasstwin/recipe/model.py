@@ -274,8 +274,8 @@ class Chamber(_Strict):
             if lo is not None and lo > self.process_time_s or hi is not None and hi < self.process_time_s:
                 raise ValueError(f"process_time_min_s/max_s must bracket process_time_s ({self.process_time_s:g})")
         else:
-            for name in PROCESS_ONLY:
-                if name in self.model_fields_set:
+            for name in PROCESS_ONLY:  # a dumped recipe carries the defaults: only other values are errors
+                if getattr(self, name) != type(self).model_fields[name].default:
                     raise ValueError(f"{name} is only for process chambers, not a {self.role.value}")
         return self
 

@@ -29,6 +29,7 @@ from glasstwin.motion import plan_controls
 from glasstwin.scene.compiler import CompiledScene
 from glasstwin.twin.actions import GET, PUT, ROTATE, WAIT
 from glasstwin.twin.model import CellModel
+from glasstwin.twin.variability import chamber_randomness
 
 CALIBRATION_FORMAT = "glasstwin-calibration/1"
 DEFAULT_HOURS_PER_RUN = 0.25
@@ -229,7 +230,13 @@ def measure_calibration(
     from glasstwin.policies import SCRIPTED, make_random
     from glasstwin.twin.engines.physics import PhysicsCell
 
-    policies = [(name, SCRIPTED[name]) for name in SCRIPTED] + [(f"random:{s}", make_random(s)) for s in random_seeds]
+    # A cell with random process times, faults or jitter visits other states under another stream: each
+    # scripted dispatcher runs in two cells there (each cell has its own streams), to cover more of them.
+    var = chamber_randomness(scene.recipe)
+    random_cell = bool(var.varies or var.fails or scene.recipe.line.input_jitter_s > 0)
+    replicas = 2 if random_cell else 1
+    policies = [(name, SCRIPTED[name]) for name in SCRIPTED for _ in range(replicas)]
+    policies += [(f"random:{s}", make_random(s)) for s in random_seeds]
     n = len(policies)
     cell = PhysicsCell(scene, n, nthread=0)
     cell.reset(seed=0)
@@ -247,10 +254,12 @@ def measure_calibration(
         kind, arg = cell.actions.decode_many(actions)
         valid = cell.valid_mask()[ids, actions]
         keys = motion_keys(cell, ids, kind, arg)
-        lost_before = cell.lost()[ids]
+        handled = lambda: cell.counters.broken[ids] + cell.counters.dropped[ids]  # noqa: E731, B023
+        lost_before = handled()
         res = cell.step(actions, ids=ids)
-        # Only actions that ran whole: valid motions in cells that did not lose glass or diverge on the way.
-        ok = valid & (keys >= 0) & ~res.fault[ids] & (cell.lost()[ids] == lost_before)
+        # Only actions that ran whole: valid motions in cells that did not break or drop glass or diverge on
+        # the way (a glass scrapped by the cell's rules meanwhile, overdue or in a fault, does not spoil a motion).
+        ok = valid & (keys >= 0) & ~res.fault[ids] & (handled() == lost_before)
         d = res.duration_s[ids]
         np.add.at(total, keys[ok], d[ok])
         np.add.at(count, keys[ok], 1)
