@@ -79,9 +79,10 @@ def _agree(name: str, policy: str, hours: float) -> None:
 
 HARD = ("extension_variable", "cleaning", "residency", "faults", "fab_mix")
 PAIRS = [(p.stem, pol) for p in LAYOUTS for pol in SCRIPTED]
-# make test: the first layouts under the three classic dispatchers, the hard layouts under least-slack
-# (the one built for them); every pair runs for an hour under -m slow.
-QUICK_PAIRS = [(n, p) for n, p in PAIRS if (n in HARD) == (p == "least-slack")]
+# make test: the first layouts under the three classic dispatchers, and fab_mix (every source of variation
+# at once) under least-slack; every pair runs for an hour under -m slow.
+QUICK_PAIRS = [(n, p) for n, p in PAIRS if n not in HARD and p != "least-slack"]
+QUICK_PAIRS += [("fab_mix", "least-slack")]
 
 
 @pytest.mark.parametrize(("name", "policy"), QUICK_PAIRS, ids=[f"{n}-{p}" for n, p in QUICK_PAIRS])
@@ -140,7 +141,9 @@ def test_timed_engine_never_loses_glass_where_physics_does():
 
 @pytest.mark.parametrize("path", LAYOUTS, ids=[p.stem for p in LAYOUTS])
 def test_timed_batched_random_conserves_glass_and_observes_finite(path):
-    cell = make_cell(compile_recipe(load_recipe(path)), 64, "timed", log_events=False)
+    scene = compile_recipe(load_recipe(path))
+    cal = Calibration.from_planner(scene) if path.stem in HARD else None  # the rules under test, not the timing
+    cell = make_cell(scene, 64, "timed", log_events=False, calibration=cal)
     rng = np.random.default_rng(0)
     for _ in range(300):
         mask = cell.valid_mask()

@@ -9,6 +9,7 @@ import pytest
 from glasstwin.errors import GlasstwinError
 from glasstwin.recipe.loading import parse_recipe_text
 from glasstwin.runs.sweep import parse_values, plan_sweep, run_sweep, write_best
+from tests.conftest import ROOT
 
 # Basic layout; the rotation ramps to speed in 0.5 s (so a speed sweep scales the acceleration too) and the
 # guide pins stand 300 mm off the glass, so friction alone holds it until it slides into them.
@@ -118,3 +119,32 @@ def test_timetable_marks_handling_incidents(tmp_path):
     ]
     info = plot_timetable(events, ["LD", "ULD"], 1, tmp_path / "t.png", 0.0, 10.0)
     assert info["incidents"] == 2 and (tmp_path / "t.png").exists()
+
+
+def test_a_sweep_over_a_new_chamber_field_reports_an_interval_over_seeds(tmp_path):
+    """The new chamber fields sweep like any other; seeds differ where the cell is random."""
+    plan = plan_sweep(ROOT / "layouts" / "extension_variable.yaml", ["chambers.PC1.process_time_cv=0.1,0.3"], "swap", 0.1, 2)
+    res = run_sweep(plan, tmp_path / "sw", workers=2)
+    rows = {r["chambers.PC1.process_time_cv"]: r for r in res["rows"]}
+    assert set(rows) == {0.1, 0.3} and all(r["seeds_done"] == 2 for r in rows.values())
+    assert all(r["throughput_per_h_ci95"] > 0.0 for r in rows.values()), "process times differ from seed to seed"
+    md = (tmp_path / "sw" / "results.md").read_text()
+    assert "95 % interval" in md and "scrapped" in md
+
+
+def test_timetable_draws_cleanings_faults_and_holds():
+    from glasstwin.review.timetable import timetable_rows
+
+    events = [
+        {"t": 0.0, "event": "process_start", "glass": 0, "chamber": "P", "hand": None},
+        {"t": 5.0, "event": "fault", "glass": -1, "chamber": "P", "hand": None},
+        {"t": 5.0, "event": "process_hold", "glass": 0, "chamber": "P", "hand": None},
+        {"t": 65.0, "event": "repair", "glass": -1, "chamber": "P", "hand": None},
+        {"t": 65.0, "event": "process_resume", "glass": 0, "chamber": "P", "hand": None},
+        {"t": 90.0, "event": "process_end", "glass": 0, "chamber": "P", "hand": None},
+        {"t": 100.0, "event": "clean_start", "glass": -1, "chamber": "P", "hand": None},
+        {"t": 130.0, "event": "clean_end", "glass": -1, "chamber": "P", "hand": None},
+    ]
+    kinds = {(a, b, k) for a, b, k in timetable_rows(events, ["P"], 1, 200.0)["P"]}
+    assert {(5.0, 65.0, "failed"), (5.0, 65.0, "held (fault)"), (100.0, 130.0, "cleaning")} <= kinds
+    assert (0.0, 5.0, "processing") in kinds and (65.0, 90.0, "processing") in kinds

@@ -13,7 +13,7 @@ from glasstwin.metrics.kpis import kpis_from_events
 from glasstwin.policies import SCRIPTED, get_policy
 from glasstwin.recipe.loading import load_recipe, parse_recipe_text
 from glasstwin.scene.compiler import compile_recipe
-from glasstwin.twin import make_cell, rules
+from glasstwin.twin import rules
 from glasstwin.twin.calibration import Calibration
 from glasstwin.twin.engines.timed import TimedCell
 from glasstwin.twin.observations import observation_layout, observe
@@ -28,6 +28,13 @@ def _scene(name: str):
     if name not in _SCENES:
         _SCENES[name] = compile_recipe(load_recipe(ROOT / "layouts" / f"{name}.yaml"))
     return _SCENES[name]
+
+
+def _timed(name: str, n: int = 1, log_events: bool = True) -> TimedCell:
+    """The hard layout on the timed engine with the planner's durations: these tests pin the cell's rules,
+    not its timing (the engine agreement test covers the measured calibration)."""
+    scene = _scene(name)
+    return TimedCell(scene, n, calibration=Calibration.from_planner(scene), log_events=log_events)
 
 
 def _one_chamber(extra: str, arms: int = 1, line: str = "input_interval_s: 20") -> TimedCell:
@@ -166,7 +173,7 @@ def test_a_fixed_arrival_schedule_queues_upstream():
 @pytest.mark.parametrize("name", HARD)
 def test_same_seed_same_run_with_every_source_of_randomness(name):
     def run(seed: int) -> list[dict]:
-        cell = make_cell(_scene(name), 1, "timed")
+        cell = _timed(name)
         cell.reset(seed=seed)
         policy = get_policy("least-slack")
         while cell.time[0] < 1800.0:
@@ -175,14 +182,14 @@ def test_same_seed_same_run_with_every_source_of_randomness(name):
 
     a, b, c = run(5), run(5), run(6)
     assert a == b
-    var = make_cell(_scene(name), 1, "timed").var
+    var = _timed(name).var
     if var.varies or var.fails or _scene(name).recipe.line.input_jitter_s > 0:
         assert a != c  # cleaning alone is deterministic: every seed alike
 
 
 @pytest.mark.parametrize("name", HARD)
 def test_random_policy_conserves_glass_over_long_runs(name):
-    cell = make_cell(_scene(name), 32, "timed", log_events=False)
+    cell = _timed(name, 32, log_events=False)
     cell.reset(seed=3)
     rng = np.random.default_rng(0)
     while cell.time.min() < 4 * 3600.0:
@@ -209,7 +216,7 @@ def test_no_scripted_deadlock_in_ten_hours(name):
     for policy_name in SCRIPTED:
         if policy_name == "swap" and scene.recipe.robot.arms < 2:
             continue
-        cell = make_cell(scene, 1, "timed", log_events=False)
+        cell = _timed(name, log_events=False)
         cell.reset(seed=1)
         policy = get_policy(policy_name)
         delivered_by_hour = []
@@ -227,7 +234,7 @@ def test_no_scripted_deadlock_in_ten_hours(name):
 
 
 def test_compact_observation_names_the_new_features():
-    cell = make_cell(_scene("fab_mix"), 1, "timed")
+    cell = _timed("fab_mix")
     names = [seg["name"] for seg in observation_layout(cell, "compact")]
     for name in ("chamber_up", "chamber_until_up", "chamber_until_cleaning", "chamber_wait_left"):
         assert name in names
@@ -239,7 +246,7 @@ def test_least_slack_saves_what_the_swap_scraps():
     (take the glass closest to its limit out first) far less."""
     scrapped = {}
     for name in ("swap", "least-slack"):
-        cell = make_cell(_scene("fab_mix"), 1, "timed", log_events=False)
+        cell = _timed("fab_mix", log_events=False)
         cell.reset(seed=2)
         policy = get_policy(name)
         while cell.time[0] < 2 * 3600.0:

@@ -42,13 +42,18 @@ def make_cell(
     nthread: int = 0,
     skip_idle: bool = True,
     log_events: bool = True,
+    calibration=None,
 ) -> CellModel:
-    """N cells of the scene's recipe on the named engine (``physics`` or ``timed``)."""
+    """N cells of the scene's recipe on the named engine (``physics`` or ``timed``).
+
+    ``calibration`` (timed only): the table of action durations; by default measured on the physics
+    engine once per recipe and cached (:func:`glasstwin.twin.calibration.load_or_measure`).
+    """
     check_engine(engine)
     if engine == "timed":
         from glasstwin.twin.engines.timed import TimedCell
 
-        return TimedCell(scene, n_cells, log_events=log_events)
+        return TimedCell(scene, n_cells, calibration=calibration, log_events=log_events)
     from glasstwin.twin.engines.physics import PhysicsCell
 
     return PhysicsCell(scene, n_cells, nthread=nthread, skip_idle=skip_idle, log_events=log_events)

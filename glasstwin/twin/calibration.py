@@ -15,6 +15,7 @@ Tables are cached by the recipe's content hash under ``$GLASSTWIN_CACHE`` (defau
 
 from __future__ import annotations
 
+import fcntl
 import hashlib
 import json
 import os
@@ -291,15 +292,35 @@ def cache_dir() -> Path:
 
 
 def load_or_measure(scene: CompiledScene, progress=None) -> Calibration:
-    """The recipe's calibration from the cache, measured (and cached) the first time."""
+    """The recipe's calibration from the cache, measured (and cached) the first time.
+
+    Processes that need the same calibration at once (sweep workers, parallel tests) take turns on a
+    lock file beside it: the first measures, the others wait and read what it wrote.
+    """
     path = cache_dir() / f"{recipe_hash(scene)}.json"
-    if path.exists():
+    cal = _read_cached(path)
+    if cal is not None:
+        return cal
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with open(path.with_suffix(".lock"), "a+") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
         try:
-            return Calibration.from_json(path.read_text(encoding="utf-8"))
-        except (ValueError, KeyError, json.JSONDecodeError):
-            pass  # a stale or damaged cache entry is measured again
-    if progress is not None:
-        progress(f"calibrating the timed engine on the physics engine (once per recipe, cached in {path.parent})")
-    cal = measure_calibration(scene)
-    atomic_write_text(path, cal.to_json())
-    return cal
+            cal = _read_cached(path)  # measured by another process while this one waited
+            if cal is not None:
+                return cal
+            if progress is not None:
+                progress(f"calibrating the timed engine on the physics engine (once per recipe, cached in {path.parent})")
+            cal = measure_calibration(scene)
+            atomic_write_text(path, cal.to_json())
+            return cal
+        finally:
+            fcntl.flock(lock, fcntl.LOCK_UN)
+
+
+def _read_cached(path: Path) -> Calibration | None:
+    if not path.exists():
+        return None
+    try:
+        return Calibration.from_json(path.read_text(encoding="utf-8"))
+    except (ValueError, KeyError, json.JSONDecodeError):
+        return None  # a stale or damaged cache entry is measured again
