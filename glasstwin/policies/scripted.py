@@ -166,9 +166,15 @@ def least_slack(cell: CellModel, c: int) -> int:
     A = cell.actions
     mask = cell.valid_mask()[c]
     empty = [h for h in range(cell.H) if cell.hand_glass[c, h] < 0]
+    full = [h for h in range(cell.H) if cell.hand_glass[c, h] >= 0]
     slack = cell.slack_s()[c]
     waiting = [k for k in np.flatnonzero(rules.takeable(cell)[c] & np.isfinite(slack))]
-    if empty and waiting:
+    # Filling the last free hand is safe only if a held glass can be put down now: two hands full of glass
+    # for busy chambers, with those chambers' finished glass waiting for a free hand, is a deadlock.
+    stuck = len(empty) == 1 and full and not any(
+        _free_targets(cell, c, cell.destination_step(c, cell.hand_glass[c, h])) for h in full
+    )
+    if empty and waiting and not stuck:
         k = min(waiting, key=lambda j: (slack[j], j != cell.station[c]))
         if cell.station[c] == k:
             return A.get(empty[0]) if mask[A.get(empty[0])] else A.wait

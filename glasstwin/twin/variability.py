@@ -63,7 +63,8 @@ class ChamberRandomness:
 
     def availability(self) -> np.ndarray:
         """Long-run fraction of time each station is not failed: MTBF / (MTBF + MTTR)."""
-        return np.where(np.isfinite(self.mtbf_s), self.mtbf_s / (self.mtbf_s + self.mttr_s), 1.0)
+        fails = np.isfinite(self.mtbf_s)
+        return np.divide(self.mtbf_s, self.mtbf_s + self.mttr_s, out=np.ones(len(self.mtbf_s)), where=fails)
 
     def expected_process_s(self) -> np.ndarray:
         """The mean of each station's (clipped) process-time distribution."""
