@@ -71,9 +71,9 @@ def _ready_to_take(cell: CellModel, c: int) -> list[int]:
 def _deliver(cell: CellModel, c: int, h: int, mask: np.ndarray) -> int:
     """Hand h holds a glass: put it where the route sends it, going there first, waiting if it is busy."""
     A = cell.actions
-    if mask[A.put(h)]:
-        return A.put(h)
     dest = cell.destination_step(c, cell.hand_glass[c, h])
+    if mask[A.put(h)] and cell.step_of[cell.station[c]] == dest:  # never an unprocessed glass on the unloader
+        return A.put(h)
     free = _free_targets(cell, c, dest)
     if free:
         return _go(cell, c, min(free, key=lambda k: (k != cell.station[c], k)))
@@ -124,9 +124,9 @@ def swap(cell: CellModel, c: int) -> int:
     full = [h for h in range(cell.H) if cell.hand_glass[c, h] >= 0]
     empty = [h for h in range(cell.H) if cell.hand_glass[c, h] < 0]
     dests = {h: cell.destination_step(c, cell.hand_glass[c, h]) for h in full}
-    # 1. Put where a held glass belongs.
+    # 1. Put where a held glass belongs (the mask also allows an unprocessed glass onto the unloader).
     for h in full:
-        if mask[A.put(h)]:
+        if mask[A.put(h)] and st.step == dests[h]:
             return A.put(h)
     # 2. Take a ready glass here: a swap (a held glass is waiting for this chamber) or a clear path on.
     g_here = cell.chamber_glass[c, k]
@@ -171,8 +171,10 @@ def least_slack(cell: CellModel, c: int) -> int:
     waiting = [k for k in np.flatnonzero(rules.takeable(cell)[c] & np.isfinite(slack))]
     # Filling the last free hand is safe only if a held glass can be put down now: two hands full of glass
     # for busy chambers, with those chambers' finished glass waiting for a free hand, is a deadlock.
-    stuck = len(empty) == 1 and full and not any(
-        _free_targets(cell, c, cell.destination_step(c, cell.hand_glass[c, h])) for h in full
+    stuck = (
+        len(empty) == 1
+        and full
+        and not any(_free_targets(cell, c, cell.destination_step(c, cell.hand_glass[c, h])) for h in full)
     )
     if empty and waiting and not stuck:
         k = min(waiting, key=lambda j: (slack[j], j != cell.station[c]))
