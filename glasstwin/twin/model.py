@@ -308,7 +308,9 @@ class CellModel:
 
     def _overdue_at(self, ids: np.ndarray) -> np.ndarray:
         """(n, K) when each processed glass waiting in its chamber passes the residency limit (inf: never)."""
-        waiting = np.isfinite(self.ready_since[ids]) & self.is_process[None, :] & ~self.picking[ids]
+        g = self.chamber_glass[ids]
+        done = (g >= 0) & (np.take_along_axis(self.glass_steps[ids], np.maximum(g, 0), axis=1) >= self.step_of[None, :])
+        waiting = np.isfinite(self.ready_since[ids]) & self.is_process[None, :] & ~self.picking[ids] & done
         return np.where(waiting, self.ready_since[ids] + self.var.max_wait_s[None, :], np.inf)
 
     def _next_timer_s(self, ids: np.ndarray) -> np.ndarray:
