@@ -349,7 +349,6 @@ class PhysicsCell(CellModel):
     def _run_plans(self, plans: dict[int, _Plan], terms: dict) -> None:
         """Step the planned cells together, each until its own plan ends, checking every substep."""
         max_chunk = max(1, int(MAX_CHUNK_S / self.dt))
-        record = ("sensordata", "qpos", "qvel", STATE) if self.grip else ("sensordata", "qpos", "qvel")
         while plans:
             active = np.array(sorted(plans), dtype=np.int64)
             remaining = np.array([len(plans[c].controls) - plans[c].done_step for c in active])
@@ -367,6 +366,9 @@ class PhysicsCell(CellModel):
                     chunk = min(chunk, min(ahead))
             control = np.stack([plans[c].controls[plans[c].done_step : plans[c].done_step + chunk] for c in active])
             qvel_before = self.qvel[active].copy()
+            # The full state of every substep only while a weld holds glass (grips change only between chunks).
+            held = self.grip and bool((self.gripped[active] >= 0).any())
+            record = ("sensordata", "qpos", "qvel", STATE) if held else ("sensordata", "qpos", "qvel")
             rec = self.batch.rollout(
                 chunk,
                 control=control,
@@ -377,7 +379,7 @@ class PhysicsCell(CellModel):
             # A cell whose grip let go mid-chunk goes back to that substep; it runs on from there next time.
             steps = np.full(len(active), chunk)
             for i, c in enumerate(active):
-                cut = self._grip_cut(int(c), rec["qvel"][i], qvel_before[i], rec["qpos"][i]) if self.grip else None
+                cut = self._grip_cut(int(c), rec["qvel"][i], qvel_before[i], rec["qpos"][i]) if held else None
                 if cut is not None:
                     steps[i] = cut + 1
                     self._restore(int(c), rec[STATE][i, cut])
