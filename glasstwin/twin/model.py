@@ -308,9 +308,7 @@ class CellModel:
 
     def _overdue_at(self, ids: np.ndarray) -> np.ndarray:
         """(n, K) when each processed glass waiting in its chamber passes the residency limit (inf: never)."""
-        g = self.chamber_glass[ids]
-        done = (g >= 0) & (np.take_along_axis(self.glass_steps[ids], np.maximum(g, 0), axis=1) >= self.step_of[None, :])
-        waiting = np.isfinite(self.ready_since[ids]) & self.is_process[None, :] & ~self.picking[ids] & done
+        waiting = rules.processed(self)[ids] & np.isfinite(self.ready_since[ids]) & ~self.picking[ids]
         return np.where(waiting, self.ready_since[ids] + self.var.max_wait_s[None, :], np.inf)
 
     def _next_timer_s(self, ids: np.ndarray) -> np.ndarray:
@@ -383,9 +381,13 @@ class CellModel:
                 self._exit(ci, g, "fault_scrapped", self._terms, t=tf)
                 self._emptied(ci, ki, tf)
             elif np.isfinite(self.proc_end[ci, ki]):
-                self.proc_left[ci, ki] = self.proc_end[ci, ki] - tf
-                self.proc_end[ci, ki] = np.inf
-                self._log(ci, "process_hold", g, ki, t=tf)
+                self._hold_processing(ci, ki, tf)
+
+    def _hold_processing(self, c: int, k: int, t: float) -> None:
+        """Chamber k is down at ``t``: its glass's processing pauses with the time it had left."""
+        self.proc_left[c, k] = self.proc_end[c, k] - t
+        self.proc_end[c, k] = np.inf
+        self._log(c, "process_hold", int(self.chamber_glass[c, k]), k, t=t)
 
     def _emptied(self, c: int, k: int, t: float) -> None:
         """Station k of cell c was emptied at ``t``: a chamber due for cleaning starts it now."""
@@ -425,9 +427,7 @@ class CellModel:
                 self._log(int(ci), "process_start", int(self.chamber_glass[ci, ki]), int(ki), process_s=round(float(pi), 6))
         held = np.isfinite(self.down_until[cs, kst])  # put into a chamber that failed meanwhile: wait for the repair
         for ci, ki in zip(cs[held], kst[held], strict=True):
-            self.proc_left[ci, ki] = self.proc_end[ci, ki] - self.time[ci]
-            self.proc_end[ci, ki] = np.inf
-            self._log(int(ci), "process_hold", int(self.chamber_glass[ci, ki]), int(ki))
+            self._hold_processing(int(ci), int(ki), float(self.time[ci]))
 
     def _exit(
         self,
