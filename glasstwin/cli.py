@@ -237,7 +237,8 @@ def _run_one(
 
         check_recordable(engine)
         try:
-            recorder = RerunRecorder(rrd, scene, Path(policy).name if Path(policy).exists() else policy)
+            name = Path(policy).name if Path(policy).exists() else policy
+            recorder = RerunRecorder(rrd, scene, name, seed=seed, bound_per_h=bound["bound_per_h"])
         except OSError as exc:
             _fail(GlasstwinError(f"--rrd: cannot write {rrd}: {exc}"))
     horizon = hours * 3600.0

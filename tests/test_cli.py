@@ -8,6 +8,7 @@ import yaml
 from typer.testing import CliRunner
 
 from glasstwin.cli import app
+from glasstwin.review.read import read_recording
 from tests.conftest import ROOT
 
 
@@ -123,6 +124,15 @@ def test_train_eval_review_timetable_through_the_cli(tmp_path):
     assert r.exit_code == 0, r.output
     rv = json.loads(r.output)
     assert rv["kpis"]["delivered"] == ev["brain"]["delivered"] and rv["layout"] == "basic"
+    # A brain's recording holds what it chose at each decision, and the probabilities over the valid actions.
+    choices = read_recording(rrd)["brain_choices"]
+    assert len(choices) == rv["brain_decisions"] == ev["brain"]["decisions"] > 0
+    assert all(0.0 < c["probability"] <= 1.0 for c in choices)
+    from rerun.chunk import RrdReader
+
+    bars = [ch.to_record_batch() for ch in RrdReader(rrd).stream() if ch.entity_path == "/brain/probabilities"]
+    values = [v for rb in bars for v in rb.column("BarChart:values").to_pylist()]
+    assert len(values) == len(choices)
     png = tmp_path / "tt.png"
     r = CliRunner().invoke(app, ["timetable", str(rrd), "-o", str(png), "--span-s", "120", "--json"])
     assert r.exit_code == 0 and png.exists(), r.output

@@ -71,3 +71,80 @@ def test_timetable_has_a_row_per_chamber_and_hand(tmp_path):
     info = plot_timetable(res["events"], names, 2, out, 0.0, 180.0)
     assert out.stat().st_size > 10_000 and info["rows"] == list(rows)
     assert all(info["intervals"][n] > 0 for n in info["rows"])
+
+
+def _chunks(path):
+    from rerun.chunk import RrdReader
+
+    return list(RrdReader(path).stream())
+
+
+def _record(scene, policy, path, hours=0.05, seed=0):
+    rec = RerunRecorder(path, scene, policy, seed=seed, bound_per_h=90.3)
+    res = run_spec(scene, policy, hours=hours, seed=seed, recorder=rec)
+    rec.close(recording_summary(scene, policy, res["cell"], res["kpis"], 90.3))
+    return res
+
+
+def test_recording_shows_state_over_time_levels_and_its_own_id(tmp_path):
+    """What the viewer shows, read back through rerun's API: colours that change, levels, plots, ids."""
+    scene = compile_recipe(load_recipe(ROOT / "layouts/extension.yaml"))
+    a, b = tmp_path / "a.rrd", tmp_path / "b.rrd"
+    _record(scene, "swap", a)
+    _record(scene, "swap", b)
+    chunks = _chunks(a)
+    glass_colors: dict[str, set] = {}
+    static_colored = set()
+    for ch in chunks:
+        rb = ch.to_record_batch()
+        if "Boxes3D:colors" not in rb.schema.names:
+            continue
+        if ch.is_static:
+            static_colored.add(ch.entity_path)
+        elif ch.entity_path.startswith("/cell/bodies/glass"):
+            for x in rb.column("Boxes3D:colors").to_pylist():
+                glass_colors.setdefault(ch.entity_path, set()).update(x or [])
+    # Every glass that entered took on several colours over time, and no colour of a glass is static.
+    moved = [p for p, colors in glass_colors.items() if len(colors) >= 3]
+    assert len(moved) >= 3, glass_colors
+    assert not [p for p in static_colored if p.startswith(("/cell/bodies/glass", "/cell/status"))]
+    # Chamber tiles change colour too (idle, processing, done waiting).
+    tiles = [ch for ch in chunks if ch.entity_path.startswith("/cell/status/PC") and not ch.is_static]
+    tile_colors = {c for ch in tiles for x in ch.to_record_batch().column("Boxes3D:colors").to_pylist() for c in x or []}
+    assert len(tile_colors) >= 3
+    # Readable events with structured columns; separate KPI plots; the timetable as an image; occupancy.
+    events = [ch.to_record_batch() for ch in chunks if ch.entity_path == "/events"]
+    lines = [t for rb in events for t in rb.column("TextLog:text").to_pylist()]
+    assert any(" put glass " in (x[0] if isinstance(x, list) else x) for x in lines)
+    assert all({"event", "t", "record", "TextLog:level"} <= set(rb.schema.names) for rb in events)
+    paths = {ch.entity_path for ch in chunks}
+    assert {"/kpi/throughput/glass_per_h", "/kpi/throughput/ceiling_per_h", "/kpi/glass/work_in_process"} <= paths
+    assert {"/kpi/reward/cumulative", "/timetable", "/occupancy/PC1", "/occupancy/hand_0", "/meta/report"} <= paths
+    # Two runs of the same layout and policy are two recordings.
+    from rerun.chunk import RrdReader
+
+    ids = {e.recording_id for p in (a, b) for e in RrdReader(p).recordings()}
+    assert len(ids) == 2
+    assert review(a)["recording_id"] in ids
+
+
+def test_loss_events_are_logged_as_errors(tmp_path):
+    recipe = load_recipe(ROOT / "layouts/basic.yaml")
+    fast = recipe.model_copy(
+        update={"robot": recipe.robot.model_copy(update={"rotation_speed_dps": 400, "rotation_accel_dps2": 2000})}
+    )
+    path = tmp_path / "fast.rrd"
+    res = _record(compile_recipe(fast), "backward", path, hours=0.02)
+    assert res["kpis"]["lost"] > 0
+    levels = {}
+    for ch in _chunks(path):
+        if ch.entity_path != "/events":
+            continue
+        rb = ch.to_record_batch()
+        for ev, lv in zip(rb.column("event").to_pylist(), rb.column("TextLog:level").to_pylist(), strict=True):
+            levels.setdefault(ev[0], set()).add(lv[0])
+    lost = [name for name in ("broken", "dropped") if name in levels]
+    assert lost and all(levels[name] == {"ERROR"} for name in lost)
+    assert levels["get_start"] == {"INFO"}
+    marks = [ch for ch in _chunks(path) if ch.entity_path.startswith("/cell/lost/")]
+    assert len({ch.entity_path for ch in marks}) == res["kpis"]["lost"]

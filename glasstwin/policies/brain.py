@@ -51,6 +51,17 @@ class Brain:
         )
         return action.astype(np.int64)
 
+    def decide(self, obs: np.ndarray, mask: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Greedy actions and the policy's probabilities over the valid actions (0 on the masked ones)."""
+        action, logits = self.session.run(
+            ["action", "logits"], {"obs": obs.astype(np.float32), "action_mask": mask.astype(np.float32)}
+        )
+        valid = mask > 0
+        z = np.where(valid, logits, -np.inf)
+        z = z - z.max(axis=1, keepdims=True)
+        p = np.where(valid, np.exp(z), 0.0)
+        return action.astype(np.int64), p / p.sum(axis=1, keepdims=True)
+
     def logits(self, obs: np.ndarray, mask: np.ndarray) -> np.ndarray:
         return self.session.run(["logits"], {"obs": obs.astype(np.float32), "action_mask": mask.astype(np.float32)})[0]
 

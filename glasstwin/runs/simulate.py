@@ -11,6 +11,8 @@ from __future__ import annotations
 from collections.abc import Callable
 from pathlib import Path
 
+import numpy as np
+
 from glasstwin.metrics.kpis import kpis_from_events
 from glasstwin.motion import cruise_warnings
 from glasstwin.policies import POLICY_NAMES, Policy, get_policy
@@ -48,8 +50,15 @@ def is_brain_spec(spec: str) -> bool:
     return spec not in POLICY_NAMES and (spec.endswith((".onnx", ".json")) or Path(spec).is_dir())
 
 
-def brain_policy(scene: CompiledScene, spec: str) -> tuple[Policy, list[str], str]:
-    """A loaded brain as a ``policy(cell, c)``; also its warnings and its observation set."""
+ChoiceHook = Callable[[CellModel, int, np.ndarray], None]
+
+
+def brain_policy(scene: CompiledScene, spec: str, on_choice: ChoiceHook | None = None) -> tuple[Policy, list[str], str]:
+    """A loaded brain as a ``policy(cell, c)``; also its warnings and its observation set.
+
+    ``on_choice(cell, action, probabilities)`` is called at each decision, before it is carried out
+    (the recording logs what the brain chose and how sure it was).
+    """
     from glasstwin.policies.brain import load_brain
     from glasstwin.twin.observations import observation_size, observe
 
@@ -60,15 +69,20 @@ def brain_policy(scene: CompiledScene, spec: str) -> tuple[Policy, list[str], st
     def policy(cell: CellModel, c: int) -> int:
         mask = cell.valid_mask()
         obs = observe(cell, brain.observation, mask)
-        return int(brain.choose(obs[c : c + 1], mask[c : c + 1])[0])
+        action, probabilities = brain.decide(obs[c : c + 1], mask[c : c + 1])
+        if on_choice is not None:
+            on_choice(cell, int(action[0]), probabilities[0])
+        return int(action[0])
 
     return policy, warnings, brain.observation
 
 
-def resolve_policy(scene: CompiledScene, spec: str, seed: int = 0) -> tuple[Policy, list[str]]:
+def resolve_policy(
+    scene: CompiledScene, spec: str, seed: int = 0, on_choice: ChoiceHook | None = None
+) -> tuple[Policy, list[str]]:
     """A scripted policy by name or a brain by path; warnings (e.g. a brain trained on another recipe)."""
     if is_brain_spec(spec):
-        policy, warnings, _ = brain_policy(scene, spec)
+        policy, warnings, _ = brain_policy(scene, spec, on_choice)
         return policy, warnings
     return get_policy(spec, seed), []
 
@@ -83,7 +97,7 @@ def run_spec(
     engine: str = "physics",
 ) -> dict:
     """Run a named policy or a brain in one cell; optionally record it (a :class:`RerunRecorder`)."""
-    policy, warnings = resolve_policy(scene, spec, seed)
+    policy, warnings = resolve_policy(scene, spec, seed, recorder.on_choice if recorder is not None else None)
     cell = make_cell(scene, 1, engine=engine, nthread=1)
     cell.reset(seed=seed)
     hook = None

@@ -34,7 +34,8 @@ from glasstwin.scene.geometry import (
     compute_geometry,
 )
 
-ROLE_RGBA = {Role.loader: "0.25 0.55 0.85 1", Role.process: "0.85 0.6 0.2 1", Role.unloader: "0.3 0.7 0.35 1"}
+# Neutral greys: the state colours (recording, timetable) are the only colours that mean something.
+ROLE_RGBA = {Role.loader: "0.62 0.62 0.6 1", Role.process: "0.5 0.5 0.52 1", Role.unloader: "0.62 0.62 0.6 1"}
 GLASS_CONTYPE = 'contype="1" conaffinity="1"'
 PARK_HEIGHT_M = 3.0
 

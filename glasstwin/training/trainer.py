@@ -219,7 +219,13 @@ class Trainer:
             from glasstwin.review.recorder import RerunRecorder
 
             rrd = self.out / "recordings" / f"iter_{self.iteration:04d}.rrd"
-            recorder = RerunRecorder(rrd, self.scene, f"training iteration {self.iteration} (greedy)")
+            recorder = RerunRecorder(
+                rrd,
+                self.scene,
+                f"training iteration {self.iteration} (greedy)",
+                seed=self.seed + 1000,
+                bound_per_h=self.bound["bound_per_h"],
+            )
         res = run_chooser(
             self.scene,
             torch_chooser(self.alg.actor),

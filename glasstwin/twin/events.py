@@ -80,3 +80,61 @@ class Counters:
 def count_lost(events: list[dict]) -> int:
     """Lost glass in one cell's event log."""
     return sum(1 for e in events if e["event"] in LOST_EVENTS)
+
+
+# One readable line per event, for the recording's event log and any reader of the log.
+_PHRASES: dict[str, str] = {
+    "arrive": "glass {glass} arrives at {chamber}",
+    "get_start": "hand {hand} reaches into {chamber}",
+    "get_end": "hand {hand} got glass {glass} from {chamber}",
+    "get_missed": "hand {hand} missed glass {glass} in {chamber}",
+    "put_start": "hand {hand} moves into {chamber}",
+    "put_end": "hand {hand} put glass {glass} in {chamber}",
+    "rotate_start": "robot turns hand {hand} to {chamber}",
+    "rotate_end": "robot faces {chamber} with hand {hand}",
+    "wait_start": "robot waits",
+    "carried": "glass {glass} carried on hand {hand}",
+    "process_start": "{chamber} starts glass {glass}",
+    "process_end": "{chamber} finished glass {glass}",
+    "process_hold": "{chamber} holds glass {glass} (fault)",
+    "process_resume": "{chamber} resumes glass {glass}",
+    "delivered": "glass {glass} delivered at {chamber}",
+    "unprocessed": "glass {glass} reached {chamber} unprocessed",
+    "broken": "glass {glass} BROKEN",
+    "dropped": "glass {glass} DROPPED",
+    "slipped": "glass {glass} slipped on hand {hand}",
+    "overdue": "glass {glass} SCRAPPED in {chamber}: waited past its limit",
+    "fault_scrapped": "glass {glass} SCRAPPED in {chamber}: chamber failed",
+    "fault": "{chamber} FAILED",
+    "repair": "{chamber} repaired",
+    "clean_start": "{chamber} cleaning",
+    "clean_end": "{chamber} clean",
+    "invalid_action": "invalid action",
+    "divergence": "PHYSICS DIVERGED",
+    "in_position_timeout": "robot did not reach its position",
+}
+_UNITS = (("_s", "s"), ("_mm", "mm"), ("_n", "N"), ("_m_s", "m/s"))
+
+
+def _field_text(key: str, value) -> str:
+    if isinstance(value, float):
+        for suffix, unit in _UNITS:
+            if key.endswith(suffix):
+                return f"{key.removesuffix(suffix)} {value:.4g} {unit}"
+        return f"{key} {value:.4g}"
+    return f"{key} {value}"
+
+
+def describe_event(e: dict) -> str:
+    """``"  612.4 s  hand 0 put glass 7 in PC1"``: the time, a phrase, then the event's other fields.
+
+    Missing parts (no glass, no hand) drop out rather than showing ``-1`` or ``None``.
+    """
+    fields = {k: e.get(k) for k in ("glass", "chamber", "hand")}
+    phrase = _PHRASES.get(e["event"], e["event"].replace("_", " "))
+    missing = [k for k, v in fields.items() if v is None or (k == "glass" and v < 0)]
+    for k in missing:  # "hand {hand} reaches into {chamber}" with no hand -> "reaches into PC1"
+        phrase = phrase.replace(f" {k} {{{k}}}", "").replace(f"{{{k}}} ", "").replace(f"{{{k}}}", "")
+    text = phrase.format(**{k: v for k, v in fields.items() if k not in missing}).strip()
+    extra = [_field_text(k, v) for k, v in e.items() if k not in ("t", "event", *fields) and v is not None]
+    return f"{float(e['t']):9.1f} s  {text}" + (f"  ({', '.join(extra)})" if extra else "")
