@@ -1,17 +1,18 @@
-"""Training benchmark: train on a layout within a wall-time budget, then evaluate the brain.
+"""Training benchmark: the user's commands, timed, in one table.
 
-For each layout given: ``glasstwin train`` (through the Trainer) for at most ``--minutes`` of wall
-time, then a one-hour (``--eval-hours``) evaluation of the exported brain through onnxruntime,
-beside the scripted heuristics, all in the same run. Prints throughput, fraction of the bound,
-glass lost and the ratio brain / best scripted heuristic (the targets are ratios, not times).
+For each layout and training seed: ``glasstwin train LAYOUT --config CONFIG --minutes M --seed S --json``,
+then ``glasstwin eval LAYOUT --policy RUN/brain.onnx --hours H --seeds N --json`` on the physics engine
+(the brain through onnxruntime beside every scripted heuristic, the same seeds, 95 % intervals).
+One row per (layout, configuration, seed): wall minutes, decisions trained, the brain's fraction of the
+ceiling, the best scripted policy's (no glass lost), their ratio, and the glass the brain lost.
 
-Training stops at the configuration's iterations (or --iterations) or at --minutes, whichever
-comes first; the wall time reported includes the warm start and the periodic evaluations.
+Rows are appended to ``OUT/results.jsonl`` as they finish; a row already there is not run again, so a
+killed benchmark started again with the same ``--out`` continues.
 
 Usage:
-  python bench/bench_training.py --layout basic --config train/ppo_basic.yaml --minutes 10
-  python bench/bench_training.py --layout extension --minutes 30 --config train/ppo_extension.yaml
-  python bench/bench_training.py --layout extension --observation full --minutes 30
+  python bench/bench_training.py --layout extension --config train/from_scratch.yaml --minutes 10 --seeds 1 2 3
+  python bench/bench_training.py --layout basic --config train/from_scratch.yaml --minutes 2 --seeds 1 2 3
+  python bench/bench_training.py --layout faults --config train/recommended.yaml --minutes 30 --eval-hours 2 --eval-seeds 5
 """
 
 from __future__ import annotations
@@ -19,110 +20,105 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import shutil
+import subprocess
 import sys
-import tempfile
 import time
+from pathlib import Path
 
-import torch
-import yaml
-
-ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-sys.path.insert(0, ROOT)
-
-from glasstwin.metrics.bound import compute_bound  # noqa: E402
-from glasstwin.recipe.loading import load_recipe  # noqa: E402
-from glasstwin.runs.simulate import run_spec  # noqa: E402
-from glasstwin.scene.compiler import compile_recipe  # noqa: E402
-from glasstwin.training.trainer import Trainer  # noqa: E402
+ROOT = Path(__file__).resolve().parent.parent
+GLASSTWIN = [sys.executable, "-m", "glasstwin"]
 
 
-def bench(
-    layout: str,
-    config: str | None,
-    minutes: float,
-    eval_hours: float,
-    observation: str | None,
-    seed: int,
-    iterations: int | None = None,
-    teacher: str | None = "keep",
-) -> dict:
-    recipe_path = os.path.join(ROOT, "layouts", f"{layout}.yaml")
-    cfg_path = config
-    if observation is not None or teacher != "keep":  # a copy of the config with the overrides
-        data = yaml.safe_load(open(config)) if config else {}
-        if observation is not None:
-            data.setdefault("env", {})["observation"] = observation
-        if teacher != "keep":
-            data.setdefault("imitation", {})["teacher"] = teacher
-        fd, cfg_path = tempfile.mkstemp(suffix=".yaml")
-        os.write(fd, yaml.safe_dump(data).encode())
-        os.close(fd)
-    out = os.path.join(tempfile.mkdtemp(prefix="glasstwin-bench-"), layout)
+def _json(cmd: list[str]) -> dict:
+    done = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT)
+    if done.returncode != 0:
+        raise RuntimeError(f"{' '.join(cmd)} failed ({done.returncode}): {done.stderr[-2000:]}")
+    return json.loads(done.stdout)
+
+
+def bench_one(layout: str, config: str, minutes: float, seed: int, eval_hours: float, eval_seeds: int, out: Path) -> dict:
+    recipe = str(ROOT / "layouts" / f"{layout}.yaml")
+    run = out / f"{layout}-{Path(config).stem}-seed{seed}"
     t0 = time.perf_counter()
-    tr = Trainer(recipe_path, out, cfg_path, seed=seed)
-    summary = tr.train(iterations=iterations or tr.cfg.runner.iterations, minutes=minutes)
-    train_wall_s = time.perf_counter() - t0
-    recipe = load_recipe(recipe_path)
-    if observation is not None:
-        recipe = recipe.model_copy(update={"observation": observation})
-    scene = compile_recipe(recipe)
-    b = compute_bound(scene)["bound_per_h"]
-    rows = {"brain": run_spec(scene, os.path.join(out, "brain.onnx"), eval_hours)["kpis"]}
-    for name in ("fab-rule", "backward", "swap") if recipe.robot.arms == 2 else ("fab-rule", "backward"):
-        rows[name] = run_spec(scene, name, eval_hours)["kpis"]
-    best_scripted = max(v["throughput_per_h"] for k, v in rows.items() if k != "brain" and v["lost"] == 0)
-    brain = rows["brain"]
-    result = {
+    cmd = [*GLASSTWIN, "train", recipe, "--config", config, "--out", str(run), "--minutes", str(minutes), "--seed", str(seed)]
+    if (run / "checkpoints" / "last.pt").exists():  # a run killed with the benchmark: finish its budget
+        cmd = [*GLASSTWIN, "train", recipe, "--out", str(run), "--resume", "--minutes", str(minutes)]
+    train = _json([*cmd, "--json"])
+    wall_s = time.perf_counter() - t0
+    ev = _json(
+        [*GLASSTWIN, "eval", recipe, "--policy", str(run / "brain.onnx"), "--hours", str(eval_hours), "--seeds", str(eval_seeds)]
+        + ["--engine", "physics", "--json"]
+    )
+    brain = ev["brain"]
+    clean = [b for b in ev["baselines"] if b["lost"] == 0] or ev["baselines"]
+    best = max(clean, key=lambda b: b["throughput_per_h"])
+    return {
         "layout": layout,
-        "config": (config or "(defaults)") + (" without warm start" if teacher is None else ""),
-        "observation": recipe.observation,
+        "config": config,
+        "seed": seed,
         "minutes_budget": minutes,
-        "train_wall_s": train_wall_s,
-        "iterations": summary["iterations"],
-        "sim_hours_trained": summary["sim_hours_trained"],
-        "imitation": summary["imitation"],
-        "bound_per_h": b,
+        "wall_min": wall_s / 60.0,
+        "train_wall_min": train["wall_s"] / 60.0,
+        "decisions": train["decisions"],
+        "sim_hours_trained": train["sim_hours_trained"],
+        "engines": train["engines"],
+        "bound_per_h": ev["bound_per_h"],
         "eval_hours": eval_hours,
+        "eval_seeds": eval_seeds,
         "brain_per_h": brain["throughput_per_h"],
-        "brain_fraction_of_bound": brain["throughput_per_h"] / b,
+        "brain_fraction": brain["fraction_of_bound"],
+        "brain_fraction_ci95": brain.get("fraction_of_bound_ci95", 0.0),
         "brain_lost": brain["lost"],
-        "best_scripted_per_h": best_scripted,
-        "brain_vs_best_scripted": brain["throughput_per_h"] / best_scripted,
-        "scripted": {k: {"per_h": v["throughput_per_h"], "lost": v["lost"]} for k, v in rows.items() if k != "brain"},
-        "torch_threads": torch.get_num_threads(),
+        "best_scripted": best["policy"],
+        "best_scripted_fraction": best["fraction_of_bound"],
+        "ratio": brain["throughput_per_h"] / best["throughput_per_h"] if best["throughput_per_h"] > 0 else float("inf"),
+        "run": str(run),
     }
-    shutil.rmtree(os.path.dirname(out), ignore_errors=True)
-    return result
+
+
+def table(rows: list[dict]) -> str:
+    head = "| layout | configuration | seed | wall min | decisions | brain % of ceiling | best scripted | ratio | brain lost |"
+    lines = [head, "|---|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        lines.append(
+            f"| {r['layout']} | {Path(r['config']).name} | {r['seed']} | {r['wall_min']:.1f} | {r['decisions'] / 1e6:.2f} M | "
+            f"{100 * r['brain_fraction']:.1f} ± {100 * r['brain_fraction_ci95']:.1f} | "
+            f"{r['best_scripted']} {100 * r['best_scripted_fraction']:.1f} | {r['ratio']:.3f} | {r['brain_lost']} |"
+        )
+    return "\n".join(lines)
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--layout", action="append", help="layout name under layouts/ (repeatable)")
-    ap.add_argument("--config", default=None, help="training configuration (default: the recommended defaults)")
-    ap.add_argument("--minutes", type=float, default=10.0, help="wall-time budget for training")
-    ap.add_argument("--eval-hours", type=float, default=1.0)
-    ap.add_argument("--observation", choices=["compact", "full"], default=None)
-    ap.add_argument("--iterations", type=int, default=None, help="PPO iterations (default: the config's)")
-    ap.add_argument("--no-teacher", action="store_true", help="PPO from random weights (no warm start)")
-    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--layout", action="append", required=True, help="layout name under layouts/ (repeatable)")
+    ap.add_argument("--config", default="train/from_scratch.yaml", help="training configuration")
+    ap.add_argument("--minutes", type=float, default=10.0, help="wall-time budget of each training run")
+    ap.add_argument("--seeds", type=int, nargs="+", default=[1, 2, 3], help="training seeds, one run each")
+    ap.add_argument("--eval-hours", type=float, default=1.0, help="simulated hours per evaluation seed (physics)")
+    ap.add_argument("--eval-seeds", type=int, default=1, help="evaluation seeds (95 %% intervals when > 1)")
+    ap.add_argument("--out", default="out/bench-training", help="folder for the runs and results.jsonl")
     ap.add_argument("--json", action="store_true")
     a = ap.parse_args()
-    teacher = None if a.no_teacher else "keep"
-    results = [
-        bench(lay, a.config, a.minutes, a.eval_hours, a.observation, a.seed, a.iterations, teacher)
-        for lay in (a.layout or ["basic"])
-    ]
-    if a.json:
-        print(json.dumps(results, indent=2))
-        return
-    for r in results:
-        print(
-            f"{r['layout']:>17} [{r['observation']}, {r['config']}]: trained {r['train_wall_s'] / 60:.1f} min "
-            f"({r['iterations']} it, {r['sim_hours_trained']:.0f} sim h); brain {r['brain_per_h']:.2f}/h = "
-            f"{100 * r['brain_fraction_of_bound']:.1f} % of bound {r['bound_per_h']:.2f}, lost {r['brain_lost']}; "
-            f"best scripted {r['best_scripted_per_h']:.2f}/h; brain / best scripted = {r['brain_vs_best_scripted']:.3f}"
-        )
+    out = (ROOT / a.out).resolve()
+    out.mkdir(parents=True, exist_ok=True)
+    results_file = out / "results.jsonl"
+    done = [json.loads(line) for line in results_file.read_text().splitlines()] if results_file.exists() else []
+    rows = []
+    for layout in a.layout:
+        for seed in a.seeds:
+            key = (layout, a.config, seed, a.minutes, a.eval_hours, a.eval_seeds)
+            old = [r for r in done if (r["layout"], r["config"], r["seed"], r["minutes_budget"], r["eval_hours"], r["eval_seeds"]) == key]
+            if old:
+                rows.append(old[-1])
+                continue
+            r = bench_one(layout, a.config, a.minutes, seed, a.eval_hours, a.eval_seeds, out)
+            with results_file.open("a") as f:
+                f.write(json.dumps(r) + "\n")
+            rows.append(r)
+            if not a.json:
+                print(table([r]).splitlines()[-1], flush=True)
+    print(json.dumps(rows, indent=2) if a.json else "\n" + table(rows))
+    print(f"\ncpu count {os.cpu_count()}", file=sys.stderr)
 
 
 if __name__ == "__main__":

@@ -10,6 +10,7 @@ import json
 import math
 import os
 import sys
+import time
 from pathlib import Path
 from typing import Annotated
 
@@ -440,33 +441,46 @@ def train(
     with Progress(
         TextColumn("[bold]{task.description}"),
         BarColumn(),
-        TextColumn("{task.completed:.0f}/{task.total:.0f}"),
+        TextColumn("{task.fields[count]}"),
         TextColumn("{task.fields[info]}"),
         TimeElapsedColumn(),
+        TextColumn("ETA"),
+        TimeRemainingColumn(),
         console=err,
         disable=json_out or not err.is_terminal,
     ) as prog:
         im = trainer.cfg.imitation
-        task = prog.add_task("imitation" if im.teacher and trainer.imitation is None else "ppo", total=im.decisions, info="")
+        first = "imitation" if im.teacher and trainer.imitation is None else "ppo"
+        task = prog.add_task(first, total=im.decisions, count="", info="")
+        start = time.perf_counter()
 
         def report(d: dict) -> None:
             if d["phase"] == "imitation":
-                prog.update(task, completed=d["decisions"], info=f"teacher {im.teacher}")
+                prog.update(task, completed=d["decisions"], count=f"{d['decisions']} decisions", info=f"teacher {im.teacher}")
                 return
+            # The bar runs to whichever limit ends the run first: the iterations or the wall-time budget.
+            elapsed = time.perf_counter() - start
+            it_left = (d["total"] - d["iteration"]) * elapsed / max(d["iteration"] - it0, 1)
+            by_time = minutes is not None and 60.0 * minutes - elapsed < it_left
+            done, whole = (elapsed, 60.0 * minutes) if by_time else (d["iteration"], d["total"])
+            rate = (d["decisions"] - decisions0) / max(elapsed, 1e-9)
+            ev = d.get("eval") or (trainer.history[-1] if trainer.history else {})
             best = d.get("best") or {}
             info = (
-                f"sim {d['sim_hours']:.1f} h | best {best.get('throughput_per_h', 0):.1f}/h "
-                f"({100 * best.get('fraction_of_bound', 0):.1f} %) lost {best.get('lost', 0)} | "
-                f"r {d['reward_per_decision']:+.3f} | v {d['loss_value']:.3f} H {d['loss_entropy']:.2f}"
+                f"sim {d['sim_hours']:.0f} h | {rate:,.0f} dec/s | greedy {100 * ev.get('fraction_of_bound', 0):.1f} % "
+                f"(best {100 * best.get('fraction_of_bound', 0):.1f} %, lost {best.get('lost', 0)}) | "
+                f"H {d['loss_entropy']:.2f}"
             )
-            prog.update(task, description="ppo", total=d["total"], completed=d["iteration"], info=info)
+            count = f"it {d['iteration']}/{d['total']}"
+            prog.update(task, description="ppo", total=whole, completed=done, count=count, info=info)
             if not err.is_terminal and not json_out and "eval" in d:
-                ev = d["eval"]
                 err.print(
-                    f"it {d['iteration']}/{d['total']} sim {d['sim_hours']:.1f} h: greedy {ev['throughput_per_h']:.1f}/h "
-                    f"({100 * ev['fraction_of_bound']:.1f} % of bound), lost {ev['lost']}"
+                    f"it {d['iteration']}/{d['total']} sim {d['sim_hours']:.1f} h, {rate:,.0f} decisions/s: greedy "
+                    f"{d['eval']['throughput_per_h']:.1f}/h ({100 * d['eval']['fraction_of_bound']:.1f} % of bound), "
+                    f"lost {d['eval']['lost']}"
                 )
 
+        it0, decisions0 = trainer.iteration, trainer.env.decisions_total
         summary = trainer.train(iterations=total, minutes=minutes, report=report)
     if json_out:
         _emit_json(summary)
@@ -477,6 +491,9 @@ def train(
         f"simulated h in {summary['wall_s'] / 60:.1f} min; best greedy evaluation: {best['throughput_per_h']:.2f} glass/h "
         f"= {100 * best['fraction_of_bound']:.1f} % of the bound, {best['lost']} lost (iteration {best['iteration']})"
     )
+    e = summary["engines"]
+    phases = ", ".join(f"{k} on {v}" for k, v in e.items() if v is not None)
+    out.print(f"engines: {phases}; curves: {summary['curves']}")
     out.print(
         f"brain: {summary['brain']} (+ brain.pt, brain.json); evaluate: glasstwin eval {recipe} --policy {summary['brain']}"
     )

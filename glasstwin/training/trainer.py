@@ -11,7 +11,8 @@ A run folder holds:
 * ``checkpoints/last.pt`` (every ``save_interval`` iterations and at the end) and
   ``checkpoints/best.pt`` (the best greedy evaluation), each written to a temporary file first and
   renamed, so a run killed while saving keeps its previous checkpoint;
-* ``tb/``: TensorBoard logs; ``history.json``: the evaluations;
+* ``tb/``: TensorBoard logs; ``history.json``: the evaluations; ``curves.png``: the greedy and
+  sampled fraction of the ceiling, the losses and the entropy over simulated hours;
 * ``brain.onnx``, ``brain.pt``, ``brain.json``: the brain (from the best checkpoint);
 * ``summary.json``: the final figures.
 """
@@ -38,6 +39,7 @@ from glasstwin.recipe.loading import load_recipe
 from glasstwin.runs.evaluate import run_chooser
 from glasstwin.scene.compiler import CompiledScene, compile_recipe
 from glasstwin.training.config import TrainConfig, load_train_config, rsl_rl_config
+from glasstwin.training.curves import plot_curves
 from glasstwin.training.export import export_brain
 from glasstwin.training.imitation import clone, collect_demonstrations
 from glasstwin.training.model import MASK_GROUP
@@ -149,6 +151,7 @@ class Trainer:
         self.iteration = 0
         self.wall_s = 0.0
         self.history: list[dict] = []
+        self.curve: list[dict] = []  # per iteration: sim hours, sampled fraction, losses, entropy
         self.best: dict | None = None
         self.imitation: dict | None = None
         self.bound = compute_bound(self.scene)
@@ -177,6 +180,7 @@ class Trainer:
                 "wall_s": self.wall_s,
             },
             "history": self.history,
+            "curve": self.curve,
             "best": self.best,
             "imitation": self.imitation,
             "rng": {"torch": torch.get_rng_state()},
@@ -206,6 +210,7 @@ class Trainer:
         self.env.decisions_total = int(ck["counters"]["decisions"])
         self.wall_s = float(ck["counters"]["wall_s"])
         self.history = list(ck["history"])
+        self.curve = list(ck.get("curve", []))
         self.best = ck["best"]
         self.imitation = ck["imitation"]
         torch.set_rng_state(ck["rng"]["torch"])
@@ -339,6 +344,20 @@ class Trainer:
             for k, v in stats.items():
                 if isinstance(v, int | float) and k not in ("phase", "total"):
                     self.writer.add_scalar(f"train/{k}", v, self.iteration)
+            sampled = None if not ep_delivered else fraction_of_bound(ep_delivered[-1], self.bound["bound_per_h"])
+            self.curve.append(
+                {
+                    "iteration": self.iteration,
+                    "sim_hours": stats["sim_hours"],
+                    "sampled_fraction": sampled,
+                    "loss_value": losses["value"],
+                    "loss_surrogate": losses["surrogate"],
+                    "loss_entropy": losses["entropy"],
+                    "lost_in_rollout": lost,
+                }
+            )
+            stats["sampled_fraction"] = sampled
+            stats["wall_s"] = self.wall_s + time.perf_counter() - t0
             if self.iteration % r.eval_interval == 0 or self.iteration == total:
                 ev = self.evaluate()
                 self._record_eval(ev)
@@ -355,6 +374,33 @@ class Trainer:
         self.writer.flush()
         return self.finish(stopped)
 
+    def trained_on(self) -> dict:
+        """What the brain saw in training: engines, start states, and the recipe's variation and incidents."""
+        varies = {
+            ch.name: {
+                k: getattr(ch, k)
+                for k in ("process_time_cv", "clean_every", "max_wait_s", "mtbf_h")
+                if getattr(ch, k, None) not in (None, 0, 0.0)
+            }
+            for ch in self.recipe.chambers
+        }
+        return {
+            "engines": self.engines(),
+            "teacher": self.cfg.imitation.teacher,
+            "from_random_weights": self.cfg.imitation.teacher is None,
+            "random_start_decisions": self.cfg.env.random_start_decisions,
+            "seed": self.seed,
+            "chamber_variation": {k: v for k, v in varies.items() if v},
+            "input_jitter_s": self.recipe.line.input_jitter_s,
+        }
+
+    def engines(self) -> dict:
+        """The engine each phase ran on: what the figures of the run come from."""
+        e = {"imitation": None, "ppo": self.cfg.env.engine, "evaluation": self.cfg.runner.eval_engine}
+        if self.cfg.imitation.teacher is not None:
+            e["imitation"] = self.cfg.env.engine
+        return e
+
     def finish(self, stopped: str) -> dict:
         """Export the brain from the best checkpoint and write summary.json."""
         best_path = self.ckpt_dir / "best.pt"
@@ -369,13 +415,19 @@ class Trainer:
             "imitation": self.imitation,
             "sim_hours_trained": src["counters"]["sim_s"] / 3600.0,
             "wall_s": src["counters"]["wall_s"],
+            "trained_on": self.trained_on(),
         }
         sidecar = export_brain(self.alg.actor, self.scene, self.observation, self.out, info)
         self.alg.load(current, {"actor": True}, strict=True)
+        curves = plot_curves(
+            self.history, self.curve, self.out / "curves.png", f"{self.recipe.name}: {self.out.name} (seed {self.seed})"
+        )
         summary = {
             "recipe": self.recipe.name,
             "out": str(self.out),
+            "seed": self.seed,
             "stopped": stopped,
+            "engines": self.engines(),
             "iterations": self.iteration,
             "sim_hours_trained": self.env.sim_s_total / 3600.0,
             "decisions": self.env.decisions_total,
@@ -384,6 +436,7 @@ class Trainer:
             "best": self.best,
             "imitation": self.imitation,
             "brain": str(self.out / sidecar["files"]["onnx"]),
+            "curves": str(curves),
         }
         atomic_write_text(self.out / "summary.json", json.dumps(summary, indent=2))
         self.writer.close()

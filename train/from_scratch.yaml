@@ -1,0 +1,33 @@
+# PPO from random weights: no teacher, no demonstrations (issue 14). Most samples on the timed engine.
+description: From scratch - masked PPO from random weights on the timed engine, discount per simulated second.
+env:
+  n_cells: 256
+  episode_hours: 0.25
+  nthread: 0
+  engine: timed
+  masked: true
+  observation: compact
+algorithm:
+  learning_rate: 3.0e-4
+  num_learning_epochs: 4
+  num_mini_batches: 4
+  clip_param: 0.2
+  gamma: 0.99
+  discount_unit_s: 1.0
+  lam: 0.95
+  value_loss_coef: 1.0
+  entropy_coef: 0.01
+  max_grad_norm: 1.0
+  schedule: fixed
+actor: {hidden_dims: [128, 128], activation: tanh, obs_normalization: true}
+critic: {hidden_dims: [128, 128], activation: tanh, obs_normalization: true}
+imitation: {teacher: null}
+runner:
+  iterations: 100000
+  num_steps_per_env: 32
+  save_interval: 20
+  eval_interval: 10
+  eval_hours: 0.25
+  eval_cells: 4
+  record_evals: false
+  eval_engine: timed
