@@ -19,20 +19,22 @@ $(STAMP): pyproject.toml
 
 install: $(STAMP)
 
-# The main job on the default layout: build, train a short run (warm start + PPO, DEMO_MINUTES of wall time
-# in all), export the brain, evaluate it beside the heuristics, record it, review it, draw the timetable.
+# The main job on the default layout: build, train PPO from random weights on the timed engine
+# (train/from_scratch.yaml, DEMO_MINUTES of wall time), export the brain, evaluate it on the physics engine
+# beside the heuristics, record it, review it, draw the timetable.
 DEMO_MINUTES ?= 4
+DEMO_SEED ?= 1
 demo: $(STAMP)
 	mkdir -p $(OUT)
 	$(VENV)/bin/glasstwin validate $(LAYOUT)
 	$(VENV)/bin/glasstwin build-layout $(LAYOUT) -o $(OUT)/scene.xml --png $(OUT)/scene.png
 	$(VENV)/bin/glasstwin bound $(LAYOUT)
 	rm -rf $(OUT)/run
-	$(VENV)/bin/glasstwin train $(LAYOUT) --out $(OUT)/run --minutes $(DEMO_MINUTES) --iterations 20
+	$(VENV)/bin/glasstwin train $(LAYOUT) --config train/from_scratch.yaml --out $(OUT)/run --minutes $(DEMO_MINUTES) --seed $(DEMO_SEED)
 	$(VENV)/bin/glasstwin eval $(LAYOUT) --policy $(OUT)/run/brain.onnx --hours 0.5 --rrd $(OUT)/eval.rrd
 	$(VENV)/bin/glasstwin review $(OUT)/eval.rrd
 	$(VENV)/bin/glasstwin timetable $(OUT)/eval.rrd -o $(OUT)/timetable.png --start-s 600 --span-s 600
-	@echo "demo outputs in $(OUT): scene.xml scene.png run/ (brain.onnx, tb/) eval.rrd timetable.png"
+	@echo "demo outputs in $(OUT): scene.xml scene.png run/ (brain.onnx, curves.png, tb/) eval.rrd timetable.png"
 	@echo "open the recording with: $(VENV)/bin/rerun $(OUT)/eval.rrd"
 
 test: $(STAMP)

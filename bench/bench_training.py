@@ -6,6 +6,11 @@ then ``glasstwin eval LAYOUT --policy RUN/brain.onnx --hours H --seeds N --json`
 One row per (layout, configuration, seed): wall minutes, decisions trained, the brain's fraction of the
 ceiling, the best scripted policy's (no glass lost), their ratio, and the glass the brain lost.
 
+With ``--robustness``, each brain is also evaluated on the recipe with every process time scaled by
+0.8 and by 1.2 (the brain reused unchanged, as after a recipe change), beside the heuristics on the same
+variant; the row gets the brain's fraction of that variant's ceiling and its ratio to the best heuristic there.
+The evaluation seeds (1000 + i) are never training seeds.
+
 Rows are appended to ``OUT/results.jsonl`` as they finish; a row already there is not run again, so a
 killed benchmark started again with the same ``--out`` continues.
 
@@ -22,8 +27,11 @@ import json
 import os
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
+
+import yaml
 
 ROOT = Path(__file__).resolve().parent.parent
 GLASSTWIN = [sys.executable, "-m", "glasstwin"]
@@ -36,22 +44,65 @@ def _json(cmd: list[str]) -> dict:
     return json.loads(done.stdout)
 
 
-def bench_one(layout: str, config: str, minutes: float, seed: int, eval_hours: float, eval_seeds: int, out: Path) -> dict:
+EVAL_SEED = 1000  # evaluation seeds start here: never a training seed
+
+
+def _eval(recipe: str, brain: str, hours: float, seeds: int) -> dict:
+    cmd = [*GLASSTWIN, "eval", recipe, "--policy", brain, "--hours", str(hours), "--seeds", str(seeds)]
+    ev = _json([*cmd, "--seed", str(EVAL_SEED), "--engine", "physics", "--json"])
+    clean = [b for b in ev["baselines"] if b["lost"] == 0] or ev["baselines"]
+    best = max(clean, key=lambda b: b["throughput_per_h"])
+    ev["best"] = best
+    ev["ratio"] = ev["brain"]["throughput_per_h"] / best["throughput_per_h"] if best["throughput_per_h"] > 0 else float("inf")
+    return ev
+
+
+def scaled_recipe(recipe: str, scale: float, folder: Path) -> str:
+    """The recipe with every process time (and its clips) multiplied by ``scale``."""
+    data = yaml.safe_load(Path(recipe).read_text())
+    for ch in data["chambers"]:
+        for key in ("process_time_s", "process_time_min_s", "process_time_max_s"):
+            if ch.get(key) is not None:
+                ch[key] = round(ch[key] * scale, 6)
+        if ch.get("role", "process") == "process" and ch.get("process_time_s") is None:
+            ch["process_time_s"] = 30.0 * scale  # the recipe default
+    data["name"] = f"{data['name']}-x{scale:g}"
+    path = folder / f"{data['name']}.yaml"
+    path.write_text(yaml.safe_dump(data, sort_keys=False))
+    return str(path)
+
+
+def robustness_rows(recipe: str, brain_file: str, eval_hours: float, eval_seeds: int) -> dict:
+    """The brain, unchanged, on the recipe with every process time at 0.8x and 1.2x, beside the heuristics."""
+    robust = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        for scale in (0.8, 1.2):
+            v = _eval(scaled_recipe(recipe, scale, Path(tmp)), brain_file, eval_hours, eval_seeds)
+            robust[f"x{scale:g}"] = {
+                "brain_fraction": v["brain"]["fraction_of_bound"],
+                "brain_lost": v["brain"]["lost"],
+                "best_scripted": v["best"]["policy"],
+                "best_scripted_fraction": v["best"]["fraction_of_bound"],
+                "ratio": v["ratio"],
+            }
+    return robust
+
+
+def bench_one(
+    layout: str, config: str, minutes: float, seed: int, eval_hours: float, eval_seeds: int, out: Path, robustness: bool
+) -> dict:
     recipe = str(ROOT / "layouts" / f"{layout}.yaml")
     run = out / f"{layout}-{Path(config).stem}-seed{seed}"
     t0 = time.perf_counter()
     cmd = [*GLASSTWIN, "train", recipe, "--config", config, "--out", str(run), "--minutes", str(minutes), "--seed", str(seed)]
-    if (run / "checkpoints" / "last.pt").exists():  # a run killed with the benchmark: finish its budget
+    if (run / "checkpoints" / "last.pt").exists():  # a run killed with the benchmark: resume it (one more budget)
         cmd = [*GLASSTWIN, "train", recipe, "--out", str(run), "--resume", "--minutes", str(minutes)]
     train = _json([*cmd, "--json"])
     wall_s = time.perf_counter() - t0
-    ev = _json(
-        [*GLASSTWIN, "eval", recipe, "--policy", str(run / "brain.onnx"), "--hours", str(eval_hours), "--seeds", str(eval_seeds)]
-        + ["--engine", "physics", "--json"]
-    )
-    brain = ev["brain"]
-    clean = [b for b in ev["baselines"] if b["lost"] == 0] or ev["baselines"]
-    best = max(clean, key=lambda b: b["throughput_per_h"])
+    brain_file = str(run / "brain.onnx")
+    ev = _eval(recipe, brain_file, eval_hours, eval_seeds)
+    brain, best = ev["brain"], ev["best"]
+    robust = robustness_rows(recipe, brain_file, eval_hours, eval_seeds) if robustness else {}
     return {
         "layout": layout,
         "config": config,
@@ -71,7 +122,8 @@ def bench_one(layout: str, config: str, minutes: float, seed: int, eval_hours: f
         "brain_lost": brain["lost"],
         "best_scripted": best["policy"],
         "best_scripted_fraction": best["fraction_of_bound"],
-        "ratio": brain["throughput_per_h"] / best["throughput_per_h"] if best["throughput_per_h"] > 0 else float("inf"),
+        "ratio": ev["ratio"],
+        "process_time_scaled": robust,
         "run": str(run),
     }
 
@@ -85,6 +137,21 @@ def table(rows: list[dict]) -> str:
             f"{100 * r['brain_fraction']:.1f} ± {100 * r['brain_fraction_ci95']:.1f} | "
             f"{r['best_scripted']} {100 * r['best_scripted_fraction']:.1f} | {r['ratio']:.3f} | {r['brain_lost']} |"
         )
+    robust = [r for r in rows if r.get("process_time_scaled")]
+    if robust:
+        lines += [
+            "",
+            "| layout | seed | process times | brain % of ceiling | best scripted | ratio | brain lost |",
+            "|---|---|---|---|---|---|---|",
+        ]
+        for r in robust:
+            nominal = {"brain_fraction": r["brain_fraction"], "best_scripted": r["best_scripted"], "ratio": r["ratio"]}
+            nominal |= {"best_scripted_fraction": r["best_scripted_fraction"], "brain_lost": r["brain_lost"]}
+            for name, v in {"x1 (trained)": nominal, **r["process_time_scaled"]}.items():
+                lines.append(
+                    f"| {r['layout']} | {r['seed']} | {name} | {100 * v['brain_fraction']:.1f} | "
+                    f"{v['best_scripted']} {100 * v['best_scripted_fraction']:.1f} | {v['ratio']:.3f} | {v['brain_lost']} |"
+                )
     return "\n".join(lines)
 
 
@@ -96,6 +163,7 @@ def main() -> None:
     ap.add_argument("--seeds", type=int, nargs="+", default=[1, 2, 3], help="training seeds, one run each")
     ap.add_argument("--eval-hours", type=float, default=1.0, help="simulated hours per evaluation seed (physics)")
     ap.add_argument("--eval-seeds", type=int, default=1, help="evaluation seeds (95 %% intervals when > 1)")
+    ap.add_argument("--robustness", action="store_true", help="also evaluate at 0.8x and 1.2x the process times")
     ap.add_argument("--out", default="out/bench-training", help="folder for the runs and results.jsonl")
     ap.add_argument("--json", action="store_true")
     a = ap.parse_args()
@@ -107,11 +175,20 @@ def main() -> None:
     for layout in a.layout:
         for seed in a.seeds:
             key = (layout, a.config, seed, a.minutes, a.eval_hours, a.eval_seeds)
-            old = [r for r in done if (r["layout"], r["config"], r["seed"], r["minutes_budget"], r["eval_hours"], r["eval_seeds"]) == key]
+            fields = ("layout", "config", "seed", "minutes_budget", "eval_hours", "eval_seeds")
+            old = [r for r in done if tuple(r[f] for f in fields) == key]
             if old:
-                rows.append(old[-1])
+                r = old[-1]
+                if a.robustness and not r.get("process_time_scaled"):  # the brain exists: evaluate it, do not retrain
+                    recipe = str(ROOT / "layouts" / f"{layout}.yaml")
+                    r["process_time_scaled"] = robustness_rows(
+                        recipe, str(Path(r["run"]) / "brain.onnx"), a.eval_hours, a.eval_seeds
+                    )
+                    with results_file.open("a") as f:
+                        f.write(json.dumps(r) + "\n")
+                rows.append(r)
                 continue
-            r = bench_one(layout, a.config, a.minutes, seed, a.eval_hours, a.eval_seeds, out)
+            r = bench_one(layout, a.config, a.minutes, seed, a.eval_hours, a.eval_seeds, out, a.robustness)
             with results_file.open("a") as f:
                 f.write(json.dumps(r) + "\n")
             rows.append(r)

@@ -409,7 +409,7 @@ def train(
         str | None,
         typer.Option(
             help="Override env.engine of the config: physics or timed (e.g. --resume a run trained on timed, on physics). "
-            "Greedy evaluations run on runner.eval_engine (physics by default)."
+            "Greedy evaluations run on runner.eval_engine (timed by default; evaluate the brain on physics with eval)."
         ),
     ] = None,
     json_out: JsonOpt = False,
@@ -419,21 +419,23 @@ def train(
     The run folder gets config.yaml, recipe.yaml, checkpoints/{last,best}.pt, tb/ (TensorBoard:
     tensorboard --logdir runs), history.json, brain.onnx, brain.pt, brain.json and summary.json.
     """
-    from glasstwin.training.trainer import Trainer
+    from glasstwin.training.population import make_trainer
 
     r = _load(recipe)
     out_path = out_dir or Path("runs") / r.name
     if engine is not None:
         _engine(engine)
     try:
-        trainer = Trainer(recipe, out_path, config, seed=seed, resume=resume, n_cells=cells, engine=engine)
+        trainer = make_trainer(recipe, out_path, config, seed=seed, resume=resume, n_cells=cells, engine=engine)
     except GlasstwinError as exc:
         _fail(exc)
     total = iterations if iterations is not None else trainer.cfg.runner.iterations
     if not json_out:
         start = f"resuming at iteration {trainer.iteration}" if resume else "starting"
         out.print(
-            f"[bold]{r.name}[/bold]: {start}, {trainer.cfg.env.n_cells} cells on the {trainer.cfg.env.engine} engine, "
+            f"[bold]{r.name}[/bold]: {start}, {trainer.cfg.env.n_cells} cells on the {trainer.cfg.env.engine} engine"
+            + (f" ({trainer.cfg.runner.population} learners)" if trainer.cfg.runner.population > 1 else "")
+            + ", "
             f"observation {trainer.observation} "
             f"({trainer.env.obs_size}), {trainer.env.n_choices} actions, bound {trainer.bound['bound_per_h']:.2f} glass/h "
             f"-> {out_path}"

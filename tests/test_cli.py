@@ -90,6 +90,8 @@ def test_train_eval_review_timetable_through_the_cli(tmp_path):
                     "eval_hours": 0.05,
                     "eval_cells": 1,
                     "record_evals": True,
+                    "eval_engine": "physics",
+                    "population": 1,
                 },
             }
         )

@@ -131,3 +131,22 @@ def test_headless_import_prints_no_gl_errors():
     assert res.returncode == 0, res.stderr
     assert res.stdout.strip() == "egl"
     assert "GLFW" not in res.stderr and "error" not in res.stderr.lower(), res.stderr
+
+
+def test_randomised_process_times_scale_each_cell_for_its_episode():
+    """Training's process_time_scale: each cell's process times are the recipe's times its episode's factor."""
+    scene = compile_recipe(load_recipe(ROOT / "layouts/extension.yaml"))
+    nominal = scene.recipe.chambers[1].process_time_s
+    cells = BatchedCells(scene, 4, episode_hours=1.0, engine="timed", log_events=True, process_time_scale=(0.8, 1.2))
+    scale = cells.cell.process_scale.copy()
+    assert ((scale >= 0.8) & (scale <= 1.2)).all() and len(set(scale)) == 4
+    from glasstwin.policies import get_policy
+
+    swap = get_policy("swap")
+    for _ in range(60):
+        cells.step([swap(cells.cell, c) for c in range(4)])
+    for c in range(4):
+        times = {e["process_s"] for e in cells.cell.events[c] if e["event"] == "process_start"}
+        assert times and all(t == pytest.approx(nominal * scale[c]) for t in times)
+    plain = BatchedCells(scene, 2, episode_hours=0.05, engine="timed")
+    assert (plain.cell.process_scale == 1.0).all()

@@ -184,3 +184,33 @@ def test_unmasked_actor_leaves_invalid_actions_to_the_penalty(tmp_path):
     assert (tr.env._mask == 0).any() and bool((logits > -1e6).all())
     obs, rew, dones, extras = tr.env.step(torch.tensor([[float(tr.env._mask[c].argmin())] for c in range(4)]))
     assert (extras["terms"]["invalid"] < 0).all()  # an invalid action costs rewards.invalid_action
+
+
+def test_from_scratch_config_learns_to_deliver_on_basic(tmp_path):
+    """The shipped from-random-weights configuration, shortened: no teacher, the timed engine, and a brain
+    whose greedy run delivers near the ceiling with nothing lost; curves.png and the phases' engines."""
+    from glasstwin.training.config import load_train_config
+    from glasstwin.training.population import make_trainer
+
+    cfg = load_train_config(ROOT / "train/from_scratch.yaml")
+    assert cfg.imitation.teacher is None and cfg.env.engine == "timed"
+    assert cfg.runner.population > 1
+    short = cfg.model_dump()
+    short["env"]["n_cells"] = 64
+    short["runner"].update(eval_interval=10, eval_cells=1, population=2)
+    path = tmp_path / "short.yaml"
+    path.write_text(yaml.safe_dump(short))
+    tr = make_trainer(ROOT / "layouts/basic.yaml", tmp_path / "run", path, seed=1)
+    summary = tr.train(iterations=20)
+    best = summary["best"]
+    assert best["lost"] == 0 and best["fraction_of_bound"] > 0.9, best
+    assert summary["engines"] == {"imitation": None, "ppo": "timed", "evaluation": "timed"}
+    assert summary["population"]["members"] == 2 and len(tr.members[0].env.cells.cell.time) == 32
+    assert (tmp_path / "run/curves.png").stat().st_size > 10_000
+    sidecar = yaml.safe_load((tmp_path / "run/brain.json").read_text())
+    assert sidecar["trained"]["trained_on"]["from_random_weights"] is True
+    assert sidecar["trained"]["population"]["chosen"] in (0, 1)
+    # A killed population run resumes every member where it stopped.
+    again = make_trainer(ROOT / "layouts/basic.yaml", tmp_path / "run", resume=True)
+    assert [m.iteration for m in again.members] == [20, 20] and again.seed == 1
+    assert again.train(iterations=21)["iterations"] == 21

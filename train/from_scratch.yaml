@@ -1,7 +1,7 @@
 # PPO from random weights: no teacher, no demonstrations (issue 14). Most samples on the timed engine.
 description: From scratch - masked PPO from random weights on the timed engine, discount per simulated second.
 env:
-  n_cells: 256
+  n_cells: 768          # three learners of 256 cells (runner.population)
   episode_hours: 0.25
   nthread: 0
   engine: timed
@@ -24,6 +24,7 @@ critic: {hidden_dims: [128, 128], activation: tanh, obs_normalization: true}
 imitation: {teacher: null}
 runner:
   iterations: 100000
+  population: 3         # three learners of 256 cells; the brain is the best one (a learner can settle early)
   num_steps_per_env: 32
   save_interval: 20
   eval_interval: 10

@@ -14,6 +14,7 @@
 # Measured (docs/benchmarks.md): reaches the bound on the basic layout within a few iterations.
 description: The paper's basic-experiment PPO hyperparameters (full observation, per-decision discount).
 env:
+  engine: physics      # the paper trained in its physics (Unity); so do these
   n_cells: 32
   episode_hours: 0.25
   masked: true
@@ -32,6 +33,7 @@ actor: {hidden_dims: [128, 128], activation: elu, obs_normalization: true}
 critic: {hidden_dims: [128, 128], activation: elu, obs_normalization: true}
 imitation: {teacher: null}
 runner:
+  eval_engine: physics
   iterations: 40
   num_steps_per_env: 32
   save_interval: 5

@@ -13,6 +13,7 @@
 #   - Invalid actions masked; env.masked: false restores the paper's penalties.
 description: The paper's extension-experiment PPO hyperparameters (compact observation, gamma 0.01).
 env:
+  engine: physics      # the paper trained in its physics (Unity); so do these
   n_cells: 8
   episode_hours: 0.25
   masked: true
@@ -31,6 +32,7 @@ actor: {hidden_dims: [128, 128], activation: elu, obs_normalization: true}
 critic: {hidden_dims: [128, 128], activation: elu, obs_normalization: true}
 imitation: {teacher: null}
 runner:
+  eval_engine: physics
   iterations: 2000
   num_steps_per_env: 8
   save_interval: 50

@@ -1,38 +1,44 @@
 # The defaults we recommend (also what `glasstwin train` uses without --config; a test keeps the two equal).
-# What differs from the paper, and why (each measured; see docs/benchmarks.md and docs/training.md):
-#   - Masked actions: invalid actions get zero probability instead of a penalty, so no experience is
-#     spent learning what the twin already knows is impossible.
-#   - Semi-Markov discount: gamma 0.99 per 10 s of simulated time (discount_unit_s), not per decision.
-#     Decisions last from a few milliseconds to tens of seconds; per-decision discounting makes long
-#     waits look cheap, so the return stops measuring throughput.
-#   - Warm start by behaviour cloning from the swap sequence (the one-hand backward sequence on a
-#     one-hand robot), as ML-Agents offers, then PPO with a small step and little entropy so it refines
-#     rather than forgets. Plain PPO from random weights reaches the bound on the basic layout within
-#     minutes but plateaus near 77-80 % on the two-hand extension layout (measured).
-#   - The brain is the checkpoint with the best greedy evaluation (fewest glass lost, then throughput).
-description: Recommended - masked PPO, discount per simulated second, warm start from the swap sequence.
+# train/from_scratch.yaml with a warm start: the same masked PPO on the timed engine, after a clone of the
+# swap sequence (the one-hand backward sequence on a one-hand robot). What differs from the paper, and why
+# (each measured; see docs/benchmarks.md and docs/training.md):
+#   - Samples first: PPO runs on the timed engine (each action takes the duration measured for it on the
+#     physics engine), about 20,000 decisions per second on 2 cores instead of about 100 on physics. The
+#     same PPO on physics was sample-starved and settled at the fab rule's level (80 % of the ceiling).
+#     Evaluate the brain on physics afterwards: `glasstwin eval RECIPE --policy RUN/brain.onnx`.
+#   - Masked actions: invalid actions get zero probability instead of a penalty.
+#   - Semi-Markov discount: gamma 0.99 per simulated second (discount_unit_s), not per decision, so the
+#     return measures time, not decisions.
+#   - Warm start by behaviour cloning from the swap sequence, as ML-Agents offers; PPO then explores from
+#     there with the from-scratch step size and entropy. Report warm-started results apart from scratch.
+#   - Three learners side by side (runner.population), each on 256 cells with its own seed; the brain is the
+#     checkpoint with the best greedy evaluation over all of them (fewest glass lost, then throughput), on
+#     4 cells x 1 simulated hour of the timed engine.
+description: Recommended - masked PPO on the timed engine, discount per simulated second, warm start from the swap sequence.
 env:
-  n_cells: 32
+  n_cells: 768         # three learners of 256 cells (runner.population)
   episode_hours: 0.25
   nthread: 0
-  engine: physics      # or timed: actions take the durations measured on physics (fast; loses no glass)
+  engine: timed        # physics: contact physics in training too (about 200 times fewer decisions per second)
   masked: true
-  observation: null
+  random_start_decisions: 0
+  observation: compact
+  process_time_scale: null
 algorithm:
-  learning_rate: 1.0e-4
-  num_learning_epochs: 5
+  learning_rate: 3.0e-4
+  num_learning_epochs: 4
   num_mini_batches: 4
   clip_param: 0.2
   gamma: 0.99
-  discount_unit_s: 10.0
+  discount_unit_s: 1.0
   lam: 0.95
   value_loss_coef: 1.0
-  entropy_coef: 0.002
+  entropy_coef: 0.01
   max_grad_norm: 1.0
-  schedule: adaptive
+  schedule: fixed
   desired_kl: 0.01
-actor: {hidden_dims: [128, 128], activation: elu, obs_normalization: true}
-critic: {hidden_dims: [128, 128], activation: elu, obs_normalization: true}
+actor: {hidden_dims: [128, 128], activation: tanh, obs_normalization: true}
+critic: {hidden_dims: [128, 128], activation: tanh, obs_normalization: true}
 imitation:
   teacher: swap
   decisions: 8192
@@ -40,11 +46,12 @@ imitation:
   batch_size: 512
   learning_rate: 1.0e-3
 runner:
-  iterations: 60
+  iterations: 3000
+  population: 3        # three learners of 256 cells, each warm-started; the brain is the best one
   num_steps_per_env: 32
-  save_interval: 5
-  eval_interval: 5
-  eval_hours: 0.25
-  eval_cells: 2
+  save_interval: 20
+  eval_interval: 10
+  eval_hours: 1.0
+  eval_cells: 4
   record_evals: false
-  eval_engine: physics  # the figures that count come from the physics engine
+  eval_engine: timed   # picks the brain; the figures that count come from `glasstwin eval` on physics

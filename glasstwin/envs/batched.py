@@ -35,6 +35,7 @@ class BatchedCells:
         random_start_decisions: int = 0,
         engine: str = "physics",
         log_events: bool = False,
+        process_time_scale: tuple[float, float] | None = None,
     ) -> None:
         self.scene = scene
         self.cell = make_cell(scene, n_cells, engine=engine, nthread=nthread, skip_idle=skip_idle, log_events=log_events)
@@ -51,7 +52,15 @@ class BatchedCells:
         self.start_s = np.zeros(n_cells)
         self.start_delivered = np.zeros(n_cells, dtype=np.int64)
         self.start_lost = np.zeros(n_cells, dtype=np.int64)
-        self._start_mid_run(np.arange(n_cells))
+        self.process_time_scale = process_time_scale
+        self._new_episode(np.arange(n_cells))
+
+    def _new_episode(self, ids: np.ndarray) -> None:
+        """Freshly reset cells ``ids``: draw their process-time scale (if randomised), then the mid-run start."""
+        if self.process_time_scale is not None:
+            lo, hi = self.process_time_scale
+            self.cell.process_scale[ids] = self.rng.uniform(lo, hi, len(ids))
+        self._start_mid_run(ids)
 
     def _start_mid_run(self, ids: np.ndarray) -> None:
         """Play 0..N random valid actions in the freshly reset cells ``ids``; mark where their episodes start."""
@@ -87,7 +96,7 @@ class BatchedCells:
             self.cell.check_conservation()
             ids = np.flatnonzero(done)
             self.cell.reset(ids)
-            self._start_mid_run(ids)
+            self._new_episode(ids)
             self.episode_steps[done] = 0
         obs, mask = self.observe()
         return {

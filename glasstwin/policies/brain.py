@@ -22,8 +22,11 @@ BRAIN_FORMAT = "glasstwin-brain/1"
 
 
 def recipe_fingerprint(recipe: Recipe) -> dict:
+    """The recipe a brain was trained for. The hash leaves out the observation set: that is the brain's own
+    input (recorded in its sidecar and used whatever the recipe says), not a property of the cell."""
+    cell = recipe.model_dump_json(exclude={"observation"})
     text = recipe.model_dump_json()
-    return {"name": recipe.name, "sha256": hashlib.sha256(text.encode()).hexdigest(), "recipe": json.loads(text)}
+    return {"name": recipe.name, "sha256": hashlib.sha256(cell.encode()).hexdigest(), "recipe": json.loads(text)}
 
 
 @dataclass

@@ -426,8 +426,10 @@ class RerunRecorder:
             )
             self.samples[b] = ([], [], [])
 
-    def on_choice(self, cell: CellModel, action: int, probabilities: np.ndarray) -> None:
-        """A brain's decision, before it is carried out: the action's name and the probabilities."""
+    def on_choice(self, cell: CellModel, c: int, action: int, probabilities: np.ndarray) -> None:
+        """A brain's decision in cell ``c``, before it is carried out: the action's name and the probabilities."""
+        if c != self.c:
+            return
         t = float(cell.time[self.c])
         names = cell.action_names
         valid = [i for i in np.argsort(-probabilities) if probabilities[i] > 0]

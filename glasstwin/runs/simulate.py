@@ -50,13 +50,13 @@ def is_brain_spec(spec: str) -> bool:
     return spec not in POLICY_NAMES and (spec.endswith((".onnx", ".json")) or Path(spec).is_dir())
 
 
-ChoiceHook = Callable[[CellModel, int, np.ndarray], None]
+ChoiceHook = Callable[[CellModel, int, int, np.ndarray], None]
 
 
 def brain_policy(scene: CompiledScene, spec: str, on_choice: ChoiceHook | None = None) -> tuple[Policy, list[str], str]:
     """A loaded brain as a ``policy(cell, c)``; also its warnings and its observation set.
 
-    ``on_choice(cell, action, probabilities)`` is called at each decision, before it is carried out
+    ``on_choice(cell, c, action, probabilities)`` is called at each decision, before it is carried out
     (the recording logs what the brain chose and how sure it was).
     """
     from glasstwin.policies.brain import load_brain
@@ -71,7 +71,7 @@ def brain_policy(scene: CompiledScene, spec: str, on_choice: ChoiceHook | None =
         obs = observe(cell, brain.observation, mask)
         action, probabilities = brain.decide(obs[c : c + 1], mask[c : c + 1])
         if on_choice is not None:
-            on_choice(cell, int(action[0]), probabilities[0])
+            on_choice(cell, c, int(action[0]), probabilities[0])
         return int(action[0])
 
     return policy, warnings, brain.observation

@@ -10,7 +10,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Literal
 
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field, PositiveFloat, model_validator
 
 from glasstwin.policies import SCRIPTED
 from glasstwin.recipe.loading import read_text_file, validate_yaml_model
@@ -21,11 +21,11 @@ class _Strict(BaseModel):
 
 
 class EnvConfig(_Strict):
-    n_cells: int = Field(32, gt=0, description="Cells simulated side by side (one PPO environment each).")
+    n_cells: int = Field(768, gt=0, description="Cells simulated side by side (one PPO environment each).")
     episode_hours: float = Field(0.25, gt=0, description="Simulated hours per episode; the end is a truncation.")
     nthread: int = Field(0, ge=0, description="Native threads for the physics (0: one per CPU core).")
     engine: Literal["physics", "timed"] = Field(
-        "physics",
+        "timed",
         description="Engine of the training cells: 'physics' (contact physics, the truth) or 'timed' (each action "
         "takes the duration measured on the physics engine; microseconds per decision, never loses glass). "
         "Greedy evaluations run on runner.eval_engine.",
@@ -42,13 +42,26 @@ class EnvConfig(_Strict):
         "glass already in the cell) instead of from the empty cell. 0: always start empty.",
     )
     observation: Literal["compact", "full"] | None = Field(
-        None, description="Override the recipe's observation set (null: the recipe's)."
+        "compact",
+        description="Override the recipe's observation set (null: the recipe's). The timed engine needs compact.",
     )
+    process_time_scale: tuple[PositiveFloat, PositiveFloat] | None = Field(
+        None,
+        description="Randomise the recipe: each training episode multiplies every process time of its cell by a "
+        "factor drawn uniformly from [low, high] (e.g. [0.8, 1.2]), so the brain holds up when process times "
+        "change. Null: the recipe's times. Evaluations always use the recipe's times.",
+    )
+
+    @model_validator(mode="after")
+    def _scale_range(self) -> EnvConfig:
+        if self.process_time_scale is not None and self.process_time_scale[0] > self.process_time_scale[1]:
+            raise ValueError("process_time_scale: low must not exceed high")
+        return self
 
 
 class AlgorithmConfig(_Strict):
-    learning_rate: float = Field(1e-4, gt=0, description="Adam step size (adapted when schedule is adaptive).")
-    num_learning_epochs: int = Field(5, gt=0, description="Passes over each rollout.")
+    learning_rate: float = Field(3e-4, gt=0, description="Adam step size (adapted when schedule is adaptive).")
+    num_learning_epochs: int = Field(4, gt=0, description="Passes over each rollout.")
     num_mini_batches: int = Field(4, gt=0, description="Minibatches per pass (rollout size / minibatch size).")
     clip_param: float = Field(0.2, gt=0, description="PPO ratio clip (the paper's epsilon).")
     gamma: float = Field(
@@ -58,19 +71,19 @@ class AlgorithmConfig(_Strict):
         description="Discount per decision, or per discount_unit_s of simulated time when that is set.",
     )
     discount_unit_s: float | None = Field(
-        10.0, gt=0, description="Semi-Markov discount: gamma ** (step duration / this). Null: per decision."
+        1.0, gt=0, description="Semi-Markov discount: gamma ** (step duration / this). Null: per decision."
     )
     lam: float = Field(0.95, ge=0, le=1, description="GAE lambda.")
     value_loss_coef: float = Field(1.0, ge=0, description="Weight of the value loss.")
-    entropy_coef: float = Field(0.002, ge=0, description="Entropy bonus (the paper's beta).")
+    entropy_coef: float = Field(0.01, ge=0, description="Entropy bonus (the paper's beta).")
     max_grad_norm: float = Field(1.0, gt=0, description="Gradient clip.")
-    schedule: Literal["adaptive", "fixed"] = Field("adaptive", description="Learning-rate schedule.")
+    schedule: Literal["adaptive", "fixed"] = Field("fixed", description="Learning-rate schedule.")
     desired_kl: float = Field(0.01, gt=0, description="Target KL for the adaptive schedule.")
 
 
 class NetworkConfig(_Strict):
     hidden_dims: list[int] = Field([128, 128], min_length=1, description="MLP hidden layer widths.")
-    activation: Literal["elu", "relu", "tanh", "selu", "gelu"] = Field("elu", description="MLP activation.")
+    activation: Literal["elu", "relu", "tanh", "selu", "gelu"] = Field("tanh", description="MLP activation.")
     obs_normalization: bool = Field(True, description="Normalise observations with running statistics.")
 
 
@@ -87,18 +100,35 @@ class ImitationConfig(_Strict):
 
 
 class RunnerConfig(_Strict):
-    iterations: int = Field(60, gt=0, description="PPO iterations (overridden by --iterations).")
+    iterations: int = Field(3000, gt=0, description="PPO iterations (overridden by --iterations).")
+    population: int = Field(
+        3,
+        ge=1,
+        description="Independent learners trained side by side, each on env.n_cells / population cells with its own "
+        "seed; the brain is the member with the best greedy evaluation. PPO from random weights can settle in a "
+        "slower schedule on some seeds: several members make the run's result not depend on one.",
+    )
     num_steps_per_env: int = Field(32, gt=0, description="Decisions per cell per iteration.")
-    save_interval: int = Field(5, gt=0, description="Iterations between checkpoints.")
-    eval_interval: int = Field(5, gt=0, description="Iterations between greedy evaluations.")
-    eval_hours: float = Field(0.25, gt=0, description="Simulated hours per evaluation cell.")
-    eval_cells: int = Field(2, gt=0, description="Cells per evaluation.")
+    save_interval: int = Field(20, gt=0, description="Iterations between checkpoints.")
+    eval_interval: int = Field(10, gt=0, description="Iterations between greedy evaluations.")
+    eval_hours: float = Field(1.0, gt=0, description="Simulated hours per evaluation cell.")
+    eval_cells: int = Field(4, gt=0, description="Cells per evaluation.")
     eval_engine: Literal["physics", "timed"] = Field(
-        "physics", description="Engine of the greedy evaluations (and so of the best checkpoint's figures)."
+        "timed",
+        description="Engine of the greedy evaluations that pick the brain (evaluate the brain on physics afterwards "
+        "with glasstwin eval).",
     )
     record_evals: bool = Field(
-        False, description="Write a Rerun recording of each evaluation's first cell to recordings/iter_NNNN.rrd."
+        False,
+        description="Write a Rerun recording of each evaluation's first cell to recordings/iter_NNNN.rrd "
+        "(needs eval_engine: physics).",
     )
+
+    @model_validator(mode="after")
+    def _recordable(self) -> RunnerConfig:
+        if self.record_evals and self.eval_engine != "physics":
+            raise ValueError("record_evals: a recording needs the physics engine; set eval_engine: physics")
+        return self
 
 
 class TrainConfig(_Strict):

@@ -122,6 +122,7 @@ class Trainer:
         if engine is not None:  # e.g. continue on physics a run that trained on the timed engine
             self.cfg.env.engine = check_engine(engine)
         self.seed = seed
+        self.eval_seed = seed + 1000  # a population evaluates every member on the same cells
         if self.cfg.env.observation is not None:
             self.recipe = self.recipe.model_copy(update={"observation": self.cfg.env.observation})
         self.observation = self.recipe.observation
@@ -135,6 +136,7 @@ class Trainer:
             seed,
             random_start_decisions=self.cfg.env.random_start_decisions,
             engine=self.cfg.env.engine,
+            process_time_scale=self.cfg.env.process_time_scale,
         )
         self.fingerprint = {
             **{k: v for k, v in recipe_fingerprint(self.recipe).items() if k != "recipe"},
@@ -150,6 +152,8 @@ class Trainer:
             )
         self.iteration = 0
         self.wall_s = 0.0
+        self._obs = None  # the cells' current observations, between iterations
+        self._ep_delivered: list[float] = []  # finished training episodes' deliveries per hour
         self.history: list[dict] = []
         self.curve: list[dict] = []  # per iteration: sim hours, sampled fraction, losses, entropy
         self.best: dict | None = None
@@ -228,7 +232,7 @@ class Trainer:
                 rrd,
                 self.scene,
                 f"training iteration {self.iteration} (greedy)",
-                seed=self.seed + 1000,
+                seed=self.eval_seed,
                 bound_per_h=self.bound["bound_per_h"],
             )
         res = run_chooser(
@@ -236,7 +240,7 @@ class Trainer:
             torch_chooser(self.alg.actor),
             r.eval_hours,
             n_cells=r.eval_cells,
-            seed=self.seed + 1000,
+            seed=self.eval_seed,
             observation=self.observation,
             recorder=recorder,
             engine=r.eval_engine,
@@ -299,80 +303,90 @@ class Trainer:
         total = iterations if iterations is not None else self.cfg.runner.iterations
         deadline = None if minutes is None else time.perf_counter() + 60.0 * minutes
         self.warm_start(report)
-        r = self.cfg.runner
         stopped = "iterations"
-        obs = self.env.get_observations()
-        self.alg.train_mode()
-        ep_delivered: list[float] = []
-        ep_lost: list[float] = []
         while self.iteration < total:
             if deadline is not None and time.perf_counter() >= deadline:
                 stopped = "minutes"
                 break
-            t0 = time.perf_counter()
-            rewards, lost = [], 0
-            with torch.inference_mode():
-                for _ in range(r.num_steps_per_env):
-                    actions = self.alg.act(obs)
-                    obs, rew, dones, extras = self.env.step(actions)
-                    self.alg.process_env_step(obs, rew, dones, extras)
-                    rewards.append(float(rew.mean()))
-                    lost += int(extras["lost"].sum())
-                    log = extras["log"]
-                    if log:
-                        ep_delivered.append(log["/episode/delivered_per_h"])
-                        ep_lost.append(log["/episode/lost"])
-                self.alg.compute_returns(obs)
-            collect_s = time.perf_counter() - t0
-            losses = self.alg.update()
-            self.iteration += 1
-            step_s = time.perf_counter() - t0
-            stats = {
-                "phase": "ppo",
-                "iteration": self.iteration,
-                "total": total,
-                "sim_hours": self.env.sim_s_total / 3600.0,
-                "decisions": self.env.decisions_total,
-                "reward_per_decision": float(np.mean(rewards)),
-                "lost_in_rollout": lost,
-                "episode_delivered_per_h": ep_delivered[-1] if ep_delivered else None,
-                "collect_s": collect_s,
-                "learn_s": step_s - collect_s,
-                "learning_rate": self.alg.learning_rate,
-                **{f"loss_{k}": v for k, v in losses.items()},
-            }
-            for k, v in stats.items():
-                if isinstance(v, int | float) and k not in ("phase", "total"):
-                    self.writer.add_scalar(f"train/{k}", v, self.iteration)
-            sampled = None if not ep_delivered else fraction_of_bound(ep_delivered[-1], self.bound["bound_per_h"])
-            self.curve.append(
-                {
-                    "iteration": self.iteration,
-                    "sim_hours": stats["sim_hours"],
-                    "sampled_fraction": sampled,
-                    "loss_value": losses["value"],
-                    "loss_surrogate": losses["surrogate"],
-                    "loss_entropy": losses["entropy"],
-                    "lost_in_rollout": lost,
-                }
-            )
-            stats["sampled_fraction"] = sampled
-            stats["wall_s"] = self.wall_s + time.perf_counter() - t0
-            if self.iteration % r.eval_interval == 0 or self.iteration == total:
-                ev = self.evaluate()
-                self._record_eval(ev)
-                stats["eval"] = ev
-            self.wall_s += time.perf_counter() - t0  # collection, update and evaluation
-            if self.iteration % r.save_interval == 0:
-                self.save()
+            stats = self.iterate(total)
             if report is not None:
-                stats["best"] = self.best
                 report(stats)
+        self.close_run()
+        return self.finish(stopped)
+
+    def close_run(self) -> None:
+        """The last evaluation (if the last iteration had none) and checkpoint."""
         if not self.history or self.history[-1]["iteration"] != self.iteration:
             self._record_eval(self.evaluate())
         self.save()
         self.writer.flush()
-        return self.finish(stopped)
+
+    def iterate(self, total: int) -> dict:
+        """One PPO iteration: collect ``num_steps_per_env`` decisions per cell, update, evaluate and save when due."""
+        r = self.cfg.runner
+        if self._obs is None:
+            self._obs = self.env.get_observations()
+            self.alg.train_mode()
+        obs = self._obs
+        t0 = time.perf_counter()
+        rewards, lost = [], 0
+        with torch.inference_mode():
+            for _ in range(r.num_steps_per_env):
+                actions = self.alg.act(obs)
+                obs, rew, dones, extras = self.env.step(actions)
+                self.alg.process_env_step(obs, rew, dones, extras)
+                rewards.append(float(rew.mean()))
+                lost += int(extras["lost"].sum())
+                log = extras["log"]
+                if log:
+                    self._ep_delivered.append(log["/episode/delivered_per_h"])
+            self.alg.compute_returns(obs)
+        self._obs = obs
+        collect_s = time.perf_counter() - t0
+        losses = self.alg.update()
+        self.iteration += 1
+        step_s = time.perf_counter() - t0
+        ep = self._ep_delivered
+        stats = {
+            "phase": "ppo",
+            "iteration": self.iteration,
+            "total": total,
+            "sim_hours": self.env.sim_s_total / 3600.0,
+            "decisions": self.env.decisions_total,
+            "reward_per_decision": float(np.mean(rewards)),
+            "lost_in_rollout": lost,
+            "episode_delivered_per_h": ep[-1] if ep else None,
+            "collect_s": collect_s,
+            "learn_s": step_s - collect_s,
+            "learning_rate": self.alg.learning_rate,
+            **{f"loss_{k}": v for k, v in losses.items()},
+        }
+        for k, v in stats.items():
+            if isinstance(v, int | float) and k not in ("phase", "total"):
+                self.writer.add_scalar(f"train/{k}", v, self.iteration)
+        sampled = None if not ep else fraction_of_bound(ep[-1], self.bound["bound_per_h"])
+        self.curve.append(
+            {
+                "iteration": self.iteration,
+                "sim_hours": stats["sim_hours"],
+                "sampled_fraction": sampled,
+                "loss_value": losses["value"],
+                "loss_surrogate": losses["surrogate"],
+                "loss_entropy": losses["entropy"],
+                "lost_in_rollout": lost,
+            }
+        )
+        stats["sampled_fraction"] = sampled
+        if self.iteration % r.eval_interval == 0 or self.iteration == total:
+            ev = self.evaluate()
+            self._record_eval(ev)
+            stats["eval"] = ev
+        self.wall_s += time.perf_counter() - t0  # collection, update and evaluation
+        stats["wall_s"] = self.wall_s
+        if self.iteration % r.save_interval == 0:
+            self.save()
+        stats["best"] = self.best
+        return stats
 
     def trained_on(self) -> dict:
         """What the brain saw in training: engines, start states, and the recipe's variation and incidents."""
@@ -389,6 +403,7 @@ class Trainer:
             "teacher": self.cfg.imitation.teacher,
             "from_random_weights": self.cfg.imitation.teacher is None,
             "random_start_decisions": self.cfg.env.random_start_decisions,
+            "process_time_scale": self.cfg.env.process_time_scale,
             "seed": self.seed,
             "chamber_variation": {k: v for k, v in varies.items() if v},
             "input_jitter_s": self.recipe.line.input_jitter_s,

@@ -30,6 +30,7 @@ class CellVecEnv(VecEnv):
         device: str = "cpu",
         random_start_decisions: int = 0,
         engine: str = "physics",
+        process_time_scale: tuple[float, float] | None = None,
     ) -> None:
         self.cells = BatchedCells(
             scene,
@@ -39,6 +40,7 @@ class CellVecEnv(VecEnv):
             seed=seed,
             random_start_decisions=random_start_decisions,
             engine=engine,
+            process_time_scale=process_time_scale,
         )
         self.num_envs = n_cells
         self.num_actions = 1

@@ -116,6 +116,9 @@ class CellModel:
         self.down_until = np.full((n, K), np.inf)  # failed until then (repair)
         self.next_fault = np.full((n, K), np.inf)
         self.picking = np.zeros((n, K), dtype=bool)  # a get of this station's glass has started
+        # Every process time of a cell is multiplied by its scale: 1 unless training randomises the recipe
+        # (BatchedCells' process_time_scale), so a brain learns a range of process times, not one.
+        self.process_scale = np.ones(n)
         self.arrival_index = np.zeros(n, dtype=np.int64)  # scheduled arrivals so far (line.arrivals_per_h)
         self.seed = 0
         self.counters = Counters(n)
@@ -420,6 +423,7 @@ class CellModel:
                     for c, k in zip(cs, kst, strict=True)
                 ]
             )
+        p = p * self.process_scale[cs]
         self.proc_end[cs, kst] = self.time[cs] + p
         self.clean_count[cs, kst] += 1
         if self.log_events:
