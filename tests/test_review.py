@@ -148,3 +148,22 @@ def test_loss_events_are_logged_as_errors(tmp_path):
     assert levels["get_start"] == {"INFO"}
     marks = [ch for ch in _chunks(path) if ch.entity_path.startswith("/cell/lost/")]
     assert len({ch.entity_path for ch in marks}) == res["kpis"]["lost"]
+
+
+def test_brain_choices_read_back_at_any_instant(tmp_path):
+    """Choice times are nanosecond durations; one that no timedelta can hold still reads back (make demo hit it)."""
+    import numpy as np
+
+    scene = compile_recipe(load_recipe(ROOT / "layouts/basic.yaml"))
+    path = tmp_path / "choices.rrd"
+    rec = RerunRecorder(path, scene, "brain")
+    res = run_spec(scene, "backward", hours=0.01, recorder=rec)
+    cell = res["cell"]
+    cell.time[0] = 697.149999999
+    probs = np.zeros(cell.actions.n)
+    probs[[0, 1]] = [0.25, 0.75]
+    rec.on_choice(cell, 0, 1, probs)
+    rec.close(recording_summary(scene, "brain", cell, res["kpis"], None))
+    (choice,) = read_recording(path)["brain_choices"]
+    assert choice["action"] == cell.action_names[1] and choice["probability"] == 0.75
+    assert abs(choice["t"] - 697.149999999) < 1e-6

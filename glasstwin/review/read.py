@@ -45,10 +45,12 @@ def read_recording(path: str | Path) -> dict:
             else:
                 events += [(0, json.loads(t)) for t in _texts(rb, "TextLog:text")]
         elif path_ == "/brain/action":
-            times = rb.column("sim_time").to_pylist()
+            import pyarrow as pa  # the durations are nanoseconds; timedelta cannot hold every one of them
+
+            times = rb.column("sim_time").cast(pa.int64()).to_pylist()
             names, probs = _texts(rb, "action"), rb.column("probability").to_pylist()
             choices += [
-                {"t": t.total_seconds(), "action": a, "probability": p[0] if isinstance(p, list) else p}
+                {"t": t * 1e-9, "action": a, "probability": p[0] if isinstance(p, list) else p}
                 for t, a, p in zip(times, names, probs, strict=True)
             ]
         elif path_ == "/meta/summary":
