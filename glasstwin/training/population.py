@@ -29,17 +29,10 @@ import yaml
 from glasstwin.errors import GlasstwinError
 from glasstwin.io import atomic_write_text
 from glasstwin.training.config import TrainConfig, load_train_config
-from glasstwin.training.trainer import Trainer
+from glasstwin.training.trainer import Trainer, better_evaluation
 
 MEMBER_SEED_STRIDE = 7919  # member i trains with seed + i * stride (member 0: the run's seed)
 BRAIN_FILES = ("brain.onnx", "brain.pt", "brain.json")
-
-
-def _better(a: dict | None, b: dict | None) -> bool:
-    """Evaluation ``a`` beats ``b``: fewer glass lost, then higher throughput (the Trainer's rule)."""
-    if a is None:
-        return False
-    return b is None or (a["lost"], -a["throughput_per_h"]) < (b["lost"], -b["throughput_per_h"])
 
 
 class _Counters:
@@ -144,7 +137,7 @@ class PopulationTrainer:
     def best_member(self) -> int:
         best = 0
         for i, m in enumerate(self.members):
-            if _better(m.best, self.members[best].best):
+            if better_evaluation(m.best, self.members[best].best):
                 best = i
         return best
 
@@ -189,7 +182,7 @@ class PopulationTrainer:
         if evals:
             best_now = evals[0]
             for e in evals[1:]:
-                if _better(e, best_now):
+                if better_evaluation(e, best_now):
                     best_now = e
             out["eval"] = best_now
         return out

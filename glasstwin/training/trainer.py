@@ -63,6 +63,13 @@ def read_checkpoint(path: Path) -> dict:
     return ck
 
 
+def better_evaluation(a: dict | None, b: dict | None) -> bool:
+    """Greedy evaluation ``a`` beats ``b``: fewer glass lost, then higher throughput (how a brain is picked)."""
+    if a is None:
+        return False
+    return b is None or (a["lost"], -a["throughput_per_h"]) < (b["lost"], -b["throughput_per_h"])
+
+
 def atomic_torch_save(obj: dict, path: Path) -> None:
     atomic_write(path, lambda tmp: torch.save(obj, tmp))
 
@@ -267,8 +274,7 @@ class Trainer:
         self.history.append(ev)
         for k in ("throughput_per_h", "fraction_of_bound", "lost"):
             self.writer.add_scalar(f"eval/{k}", ev[k], self.iteration)
-        better = self.best is None or (ev["lost"], -ev["throughput_per_h"]) < (self.best["lost"], -self.best["throughput_per_h"])
-        if better:
+        if better_evaluation(ev, self.best):
             self.best = ev
             self.save("best.pt")
         atomic_write_text(self.out / "history.json", json.dumps(self.history, indent=2))
