@@ -16,6 +16,7 @@ from typing import Annotated
 
 import typer
 from rich.console import Console
+from rich.markup import escape
 from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 from rich.table import Table
 
@@ -40,14 +41,15 @@ EngineOpt = Annotated[
     typer.Option(
         help="physics: contact physics (the default and the truth). timed: every action takes the duration measured "
         "for it on the physics engine (calibrated once per recipe and cached); microseconds per decision, and it "
-        "never breaks or drops glass, so its figures are reported as engine: timed."
+        "never breaks or drops glass, so its figures are reported as engine: timed. warp: the physics engine on MuJoCo Warp "
+        "(a GPU, else Warp's slow CPU device; pip install 'glasstwin[warp]'; see docs/scale.md)."
     ),
 ]
 
 
 def _fail(exc: GlasstwinError) -> None:
     for line in exc.lines():
-        err.print(f"[red]error:[/red] {line}", highlight=False, soft_wrap=True)
+        err.print(f"[red]error:[/red] {escape(line)}", highlight=False, soft_wrap=True)  # a [bracket] is text
     raise typer.Exit(2)
 
 
@@ -71,13 +73,25 @@ def _compile(recipe: Path):
 
 
 def _engine(engine: str, scene=None, json_out: bool = False) -> str:
-    """Check the engine name; for the timed engine, calibrate the recipe now (with a message) if not cached."""
+    """Check the engine name; for the timed engine, calibrate the recipe now (with a message) if not cached; for
+    warp, check that MuJoCo Warp is installed and say which device it runs on."""
     from glasstwin.twin import check_engine
 
     try:
         check_engine(engine)
     except GlasstwinError as exc:
         _fail(GlasstwinError(f"--{exc}"))
+    if engine == "warp":
+        from glasstwin.twin.engines.warp import default_device
+
+        try:
+            device = default_device()
+        except GlasstwinError as exc:
+            _fail(exc)
+        if device == "cpu" and not json_out:
+            err.print(
+                "[yellow]note:[/yellow] no GPU seen by Warp: the warp engine runs on its CPU device, slowly", highlight=False
+            )
     if engine == "timed" and scene is not None:
         from glasstwin.twin.calibration import load_or_measure
 
@@ -634,11 +648,29 @@ def sweep(
         ),
     ] = False,
     engine: EngineOpt = "physics",
+    use_ray: Annotated[
+        bool,
+        typer.Option(
+            "--ray",
+            help="Run each point as a Ray task: on a local Ray instance, or on the cluster of --ray-address / RAY_ADDRESS "
+            "(pip install 'glasstwin[ray]'; see docs/scale.md).",
+        ),
+    ] = False,
+    ray_address: Annotated[
+        str | None,
+        typer.Option(
+            "--ray-address",
+            envvar="RAY_ADDRESS",
+            help="A Ray cluster's address (HOST:6379, or ray://HOST:10001 for Ray Client); implies --ray.",
+        ),
+    ] = None,
     json_out: JsonOpt = False,
 ) -> None:
     """Split test: run the recipe over a grid of parameter values and seeds, in parallel, with tables and plots.
 
     Started again with the same --out, a killed sweep continues: finished points are kept, none runs twice.
+    The points run in local processes (--workers), or as Ray tasks with --ray, on this machine or a cluster.
+    A point that fails is reported with its reason and the others go on (exit code 1; run again to retry it).
     """
     from glasstwin.runs.sweep import plan_sweep, run_sweep, write_best
 
@@ -661,21 +693,38 @@ def sweep(
     ) as prog:
         task = prog.add_task("sweep", total=len(plan.points) * seeds)
         try:
-            res = run_sweep(plan, out_path, workers, progress=lambda n, total: prog.update(task, completed=n, total=total))
+            res = run_sweep(
+                plan,
+                out_path,
+                workers,
+                progress=lambda n, total: prog.update(task, completed=n, total=total),
+                use_ray=use_ray or ray_address is not None,
+                ray_address=ray_address,
+            )
         except GlasstwinError as exc:
             _fail(exc)
-    if best:
+    for f in res["failed"]:
+        label = ", ".join(f"{k}={v}" for k, v in f["point"].items())
+        err.print(f"[red]failed:[/red] {label}, seed {f['seed']}: {f['reason']}", highlight=False)
+    if best and not res["complete"]:
+        res["best_yaml"] = None
+        err.print("[yellow]warning:[/yellow] some runs failed: no best.yaml written until every point has run", highlight=False)
+    elif best:
         path = write_best(plan, res["rows"], out_path, allow_slips)
         res["best_yaml"] = str(path) if path else None
         if path is None:
             err.print("[yellow]warning:[/yellow] every point lost glass: no best.yaml written", highlight=False)
     if json_out:
         _emit_json(res)
-        return
-    out.print((out_path / "results.md").read_text())
-    out.print(f"wrote {out_path}/results.csv, results.md and plots/ ({res['ran']} runs this time, {len(plan.points)} points)")
-    if res.get("best_yaml"):
-        out.print(f"best recipe: {res['best_yaml']}")
+    else:
+        if (out_path / "results.md").exists():
+            out.print((out_path / "results.md").read_text())
+        out.print(f"wrote {out_path}/results.csv, results.md and plots/ ({res['ran']} runs this time, {len(plan.points)} points)")
+        if res.get("best_yaml"):
+            out.print(f"best recipe: {res['best_yaml']}")
+    if res["failed"]:
+        err.print(f"{len(res['failed'])} run(s) failed; run the same command again to retry them", highlight=False)
+        raise typer.Exit(1)
 
 
 def _pair(a: float | None, b: float | None) -> str:

@@ -68,9 +68,12 @@ def measure_motion(scene: CompiledScene, engine: str = "physics") -> dict:
     is timed on the physics engine's planner instead, which is what the physics measures today for
     actions that run whole; ``source`` says which.
     """
+    # The warp engine runs the same MJCF and the same motion plans as the physics engine; its motion is
+    # timed there (on Warp's CPU device a measurement would take minutes).
+    timer = "physics" if engine == "warp" else engine
     try:
-        out = _measure(lambda: make_cell(scene, 1, engine=engine, nthread=1, log_events=False))
-        out["source"] = engine
+        out = _measure(lambda: make_cell(scene, 1, engine=timer, nthread=1, log_events=False))
+        out["source"] = timer
     except _LostWhileMeasuring:
         from glasstwin.twin.calibration import Calibration
         from glasstwin.twin.engines.timed import TimedCell

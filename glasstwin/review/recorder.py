@@ -97,8 +97,10 @@ def _rgba(rgba: np.ndarray) -> tuple[int, int, int, int]:
 
 
 def check_recordable(engine: str) -> None:
-    """Recordings need the physics engine: they show the bodies' motion, which only it simulates."""
-    if engine != "physics":
+    """Recordings need a contact-physics engine (physics, or warp): they show the bodies' motion."""
+    from glasstwin.twin import CONTACT_ENGINES
+
+    if engine not in CONTACT_ENGINES:
         raise GlasstwinError(
             f"--rrd: a recording shows the bodies' motion, which only the physics engine simulates "
             f"(this run uses '{engine}'); record with --engine physics"

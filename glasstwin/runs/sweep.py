@@ -28,7 +28,7 @@ import itertools
 import json
 import math
 import os
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
 from dataclasses import field as dataclass_field
@@ -271,15 +271,75 @@ def run_point(recipe_text: str, policy: str, hours: float, seed: int, engine: st
     return {key: v for key, v in k.items() if not key.startswith("chamber_")}
 
 
+PointResult = tuple[int, int, dict | None, str | None]  # (point index, seed, KPIs or None, why it failed or None)
+
+
+def _failure(exc: BaseException) -> str:
+    """The reason a point failed, in one line (a Ray task error carries the worker's exception)."""
+    cause = getattr(exc, "cause", None) or exc
+    text = str(cause).strip().splitlines()
+    return f"{type(cause).__name__}: {text[-1] if text else ''}".rstrip(": ")
+
+
+def pool_results(plan: SweepPlan, todo: list[tuple[int, int]], workers: int) -> Iterator[PointResult]:
+    """Run the points in local worker processes (one MuJoCo thread each), as they finish."""
+    with ProcessPoolExecutor(max_workers=workers, mp_context=get_context("spawn")) as pool:
+        futures = {pool.submit(run_point, plan.texts[i], plan.policy, plan.hours, s, plan.engine): (i, s) for i, s in todo}
+        for fut in as_completed(futures):
+            i, s = futures[fut]
+            try:
+                yield i, s, fut.result(), None
+            except Exception as exc:  # a point's failure is reported; the sweep goes on
+                yield i, s, None, _failure(exc)
+
+
+def ray_results(plan: SweepPlan, todo: list[tuple[int, int]], address: str | None) -> Iterator[PointResult]:
+    """Run the points as Ray tasks (one CPU each), as they finish: on ``address``, or a local instance.
+
+    With no address (and no ``RAY_ADDRESS``) Ray starts a local instance for this sweep and stops it
+    after; with one it joins that cluster, whose workers need glasstwin installed (docs/scale.md).
+    """
+    try:
+        import ray
+    except ImportError:
+        raise GlasstwinError("--ray: Ray is not installed; pip install 'glasstwin[ray]'") from None
+    started = not ray.is_initialized()
+    if started:
+        try:
+            ray.init(address=address, log_to_driver=False, include_dashboard=False, configure_logging=False)
+        except (ConnectionError, RuntimeError, ValueError) as exc:
+            raise GlasstwinError(f"--ray-address {address}: cannot join the Ray cluster: {exc}") from None
+    try:
+        task = ray.remote(num_cpus=1, max_retries=1)(run_point)
+        refs = {task.remote(plan.texts[i], plan.policy, plan.hours, s, plan.engine): (i, s) for i, s in todo}
+        while refs:
+            ready, _ = ray.wait(list(refs), num_returns=1)
+            for ref in ready:
+                i, s = refs.pop(ref)
+                try:
+                    yield i, s, ray.get(ref), None
+                except Exception as exc:  # RayTaskError (the worker's exception) or a lost worker
+                    yield i, s, None, _failure(exc)
+    finally:
+        if started:
+            ray.shutdown()
+
+
 def run_sweep(
     plan: SweepPlan,
     out: str | Path,
     workers: int | None = None,
     progress: Callable[[int, int], None] | None = None,
     max_new: int | None = None,
+    use_ray: bool = False,
+    ray_address: str | None = None,
 ) -> dict:
     """Run the missing (point, seed) pairs; keep finished ones; write the tables and plots.
 
+    The points run in local worker processes, or as Ray tasks with ``use_ray`` (``ray_address``: a
+    cluster's, else a local instance); both give the same rows for the same seeds. A point that
+    fails is reported in ``failed`` with its reason and the others go on; the tables are written for
+    the finished points, and running the sweep again retries the failed ones.
     ``max_new`` stops after that many new results (used to test resuming after a kill).
     """
     out = Path(out)
@@ -302,19 +362,19 @@ def run_sweep(
     if progress:
         progress(n_done, len(tasks))
     workers = max(1, min(workers or os.cpu_count() or 1, len(todo) or 1))
-    ran = 0
+    ran, failed = 0, []
     if todo:
-        with ProcessPoolExecutor(max_workers=workers, mp_context=get_context("spawn")) as pool:
-            futures = {pool.submit(run_point, plan.texts[i], plan.policy, plan.hours, s, plan.engine): (i, s) for i, s in todo}
-            for fut in as_completed(futures):
-                i, s = futures[fut]
-                kpis = fut.result()
-                record = {"point": plan.points[i], "index": i, "seed": s, "kpis": kpis}
-                atomic_write_text(out / "points" / f"p{i:04d}_s{s}.json", json.dumps(record, indent=2))
-                n_done += 1
-                ran += 1
-                if progress:
-                    progress(n_done, len(tasks))
+        results = ray_results(plan, todo, ray_address) if use_ray else pool_results(plan, todo, workers)
+        for i, s, kpis, reason in results:
+            if kpis is None:
+                failed.append({"point": plan.points[i], "index": i, "seed": s, "reason": reason})
+                continue
+            record = {"point": plan.points[i], "index": i, "seed": s, "kpis": kpis}
+            atomic_write_text(out / "points" / f"p{i:04d}_s{s}.json", json.dumps(record, indent=2))
+            n_done += 1
+            ran += 1
+            if progress:
+                progress(n_done, len(tasks))
     complete = n_done == len(tasks)
     rows = aggregate(plan, out)
     result = {
@@ -323,10 +383,12 @@ def run_sweep(
         "seeds": plan.seeds,
         "ran": ran,
         "complete": complete,
+        "runner": "ray" if use_ray else "processes",
+        "failed": sorted(failed, key=lambda f: (f["index"], f["seed"])),
         "warnings": plan.warnings,
         "rows": rows,
     }
-    if complete:
+    if complete or (failed and rows):
         write_tables(plan, rows, out)
         result["plots"] = plot_sweep(plan, rows, out)
     return result

@@ -13,9 +13,12 @@ from glasstwin.twin.actions import ActionSpace
 from glasstwin.twin.model import CellModel, StepResult
 from glasstwin.twin.rules import EMPTY, PROCESSED, PROCESSING, UNPROCESSED
 
-ENGINES = ("physics", "timed")
+ENGINES = ("physics", "timed", "warp")
+# The engines that simulate the bodies (contact physics): the same PhysicsCell on CPU MuJoCo or on MuJoCo Warp.
+CONTACT_ENGINES = ("physics", "warp")
 
 __all__ = [
+    "CONTACT_ENGINES",
     "ENGINES",
     "EMPTY",
     "PROCESSED",
@@ -44,7 +47,9 @@ def make_cell(
     log_events: bool = True,
     calibration=None,
 ) -> CellModel:
-    """N cells of the scene's recipe on the named engine (``physics`` or ``timed``).
+    """N cells of the scene's recipe on the named engine (``physics``, ``timed`` or ``warp``).
+
+    ``warp`` is the physics engine on MuJoCo Warp (a GPU where Warp sees one, else Warp's CPU device).
 
     ``calibration`` (timed only): the table of action durations; by default measured on the physics
     engine once per recipe and cached (:func:`glasstwin.twin.calibration.load_or_measure`).
@@ -54,6 +59,10 @@ def make_cell(
         from glasstwin.twin.engines.timed import TimedCell
 
         return TimedCell(scene, n_cells, calibration=calibration, log_events=log_events)
+    if engine == "warp":
+        from glasstwin.twin.engines.warp import WarpCell
+
+        return WarpCell(scene, n_cells, skip_idle=skip_idle, log_events=log_events)
     from glasstwin.twin.engines.physics import PhysicsCell
 
     return PhysicsCell(scene, n_cells, nthread=nthread, skip_idle=skip_idle, log_events=log_events)

@@ -178,7 +178,7 @@ class PhysicsCell(CellModel):
         super().__init__(scene, n_cells, log_events)
         self.model = m = scene.model
         self.skip_idle = skip_idle
-        self.batch = mujoco.batch.Batch(m, n_cells, nthread=nthread, persistent=True)
+        self.batch = self._make_batch(m, n_cells, nthread)
         self.act = actuators_of(scene)
         jq = lambda name: int(m.jnt_qposadr[m.joint(name).id])  # noqa: E731
         jv = lambda name: int(m.jnt_dofadr[m.joint(name).id])  # noqa: E731
@@ -233,6 +233,10 @@ class PhysicsCell(CellModel):
         # Optional observer of every substep: trace(cell_index, times_s, qpos) (the Rerun recorder).
         self.trace: Callable[[int, np.ndarray, np.ndarray], None] | None = None
         self.reset()
+
+    def _make_batch(self, model: mujoco.MjModel, n_cells: int, nthread: int):
+        """The simulator under the cells: CPU MuJoCo's batch (the Warp engine gives the same calls on a GPU)."""
+        return mujoco.batch.Batch(model, n_cells, nthread=nthread, persistent=True)
 
     # ------------------------------------------------------------------------------------------
     # Engine hooks
