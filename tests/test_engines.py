@@ -195,7 +195,7 @@ def test_cli_engine_flag_and_json_key(tmp_path):
     assert res.exit_code == 0, res.output
     k = json.loads(res.stdout)
     assert k["engine"] == "timed" and k["lost"] == 0 and 0.97 < k["fraction_of_bound"] <= 1.0 + 1e-9
-    bad = runner.invoke(app, ["run", str(ROOT / "layouts" / "basic.yaml"), "--engine", "warp"])
+    bad = runner.invoke(app, ["run", str(ROOT / "layouts" / "basic.yaml"), "--engine", "turbo"])
     assert bad.exit_code == 2 and "engine" in bad.output
     rrd = tmp_path / "x.rrd"
     rec = runner.invoke(app, ["run", str(ROOT / "layouts" / "basic.yaml"), "--engine", "timed", "--rrd", str(rrd)])

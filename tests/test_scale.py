@@ -93,48 +93,29 @@ def test_run_on_the_warp_engine_through_the_cli():
     assert k["engine"] == "warp" and k["delivered"] + k["inside"] == k["entered"] and k["lost"] == 0
 
 
-DIVERGENCE_SCRIPT = """
-import json, sys, mujoco, mujoco_warp, numpy as np
-from glasstwin.recipe.loading import load_recipe
-from glasstwin.scene.compiler import compile_recipe
-from glasstwin.twin import make_cell
-scene = compile_recipe(load_recipe(sys.argv[1]))
-out = {"scene_flag": bool(scene.model.opt.disableflags & mujoco.mjtDisableBit.mjDSBL_AUTORESET)}
-try:
-    mujoco_warp.put_model(scene.model)
-    out["put_model"] = "accepted"
-except NotImplementedError as exc:
-    out["put_model"] = str(exc)
-cell = make_cell(scene, 2, "warp")
-out["warp_flag"] = bool(cell.batch._mjm.opt.disableflags & mujoco.mjtDisableBit.mjDSBL_AUTORESET)
-out["scene_flag_after"] = bool(scene.model.opt.disableflags & mujoco.mjtDisableBit.mjDSBL_AUTORESET)
-cell.reset(seed=0)
-cell.qvel[1, cell.glass_vadr[0]] = np.nan
-cell.step([cell.actions.wait, cell.actions.get(0)])
-cell.check_conservation()
-out["fault"] = cell.fault.tolist()
-out["events"] = [[e["event"] for e in ev] for ev in cell.events]
-out["messages"] = [e.get("message", "") for e in cell.events[1] if e["event"] == "divergence"]
-out["warnings_world0"] = int(cell.batch.warning[0].sum())
-print(json.dumps(out))
-"""
-
-
 @pytest.mark.xdist_group("warp")
 def test_warp_reports_divergence_it_cannot_autoreset():
     """Warp rejects the scene's disabled-autoreset flag, so the engine clears it on a copy and checks every
-    substep itself: a non-finite velocity in one world is a divergence event there, the other world runs on.
-    In a process of its own: after a diverged world, later CPU graphs of the process step kernel by kernel."""
-    res = subprocess.run(
-        [sys.executable, "-c", DIVERGENCE_SCRIPT, str(ROOT / "layouts/basic.yaml")], capture_output=True, text=True, timeout=300
-    )
-    assert res.returncode == 0, res.stderr[-3000:]
-    out = json.loads(res.stdout.strip().splitlines()[-1])
-    assert out["scene_flag"] and out["scene_flag_after"] and not out["warp_flag"]
-    assert "AUTORESET" in out["put_model"]
-    assert out["fault"] == [False, True]
-    assert out["events"][1].count("divergence") == 1 and "divergence" not in out["events"][0]
-    assert "BADQVEL" in out["messages"][0] and out["warnings_world0"] == 0
+    substep itself: a non-finite velocity in one world is a divergence event there, the other world runs on."""
+    import mujoco
+    import mujoco_warp
+
+    scene = _scene("basic")
+    assert scene.model.opt.disableflags & mujoco.mjtDisableBit.mjDSBL_AUTORESET
+    with pytest.raises(NotImplementedError, match="AUTORESET"):
+        mujoco_warp.put_model(scene.model)
+    cell = make_cell(scene, 2, "warp")
+    assert not cell.batch._mjm.opt.disableflags & mujoco.mjtDisableBit.mjDSBL_AUTORESET
+    assert scene.model.opt.disableflags & mujoco.mjtDisableBit.mjDSBL_AUTORESET  # the scene's own model unchanged
+    cell.reset(seed=0)
+    cell.qvel[1, cell.glass_vadr[0]] = np.nan
+    cell.step([cell.actions.wait, cell.actions.get(0)])
+    assert cell.fault.tolist() == [False, True]
+    events = [[e["event"] for e in ev] for ev in cell.events]
+    assert events[1].count("divergence") == 1 and "divergence" not in events[0]
+    assert "BADQVEL" in next(e for e in cell.events[1] if e["event"] == "divergence")["message"]
+    assert cell.batch.warning[0].sum() == 0
+    cell.check_conservation()
 
 
 def test_warp_engine_without_mujoco_warp_is_a_clear_error(monkeypatch):
@@ -221,3 +202,18 @@ def test_a_failed_point_is_reported_and_the_sweep_goes_on(tmp_path):
         + ["--policy", str(tmp_path / "gone.onnx"), "--out", str(tmp_path / "s2")],
     )
     assert cli.exit_code == 2 and "brain not found" in cli.output
+
+
+def test_training_configuration_accepts_the_warp_engine_and_refuses_torchrun(tmp_path, monkeypatch):
+    """env.engine: warp is a valid configuration; under torchrun (WORLD_SIZE > 1) train refuses with exit 2, since
+    multi-GPU training is not wired and each rank would write the same --out (docs/scale.md)."""
+    from glasstwin.training.config import TrainConfig
+
+    cfg = TrainConfig.model_validate({"env": {"engine": "warp"}, "runner": {"eval_engine": "warp", "record_evals": True}})
+    assert cfg.env.engine == "warp"
+    monkeypatch.setenv("WORLD_SIZE", "4")
+    res = CliRunner().invoke(
+        app, ["train", str(ROOT / "layouts/basic.yaml"), "--out", str(tmp_path / "run"), "--iterations", "1"]
+    )
+    assert res.exit_code == 2 and "WORLD_SIZE=4" in res.output and "docs/scale.md" in res.output
+    assert not (tmp_path / "run").exists()

@@ -19,6 +19,7 @@ member from its last checkpoint.
 from __future__ import annotations
 
 import json
+import os
 import shutil
 import time
 from collections.abc import Callable
@@ -226,6 +227,20 @@ class PopulationTrainer:
         return summary
 
 
+def check_single_process() -> None:
+    """Refuse a launch under torchrun: multi-GPU training (rsl-rl's distributed PPO) is planned, not wired.
+
+    Without this, N ranks would each train on their own and write the same --out (docs/scale.md has the plan).
+    """
+    world = os.environ.get("WORLD_SIZE", "1")
+    if world.strip() not in ("", "1"):
+        raise GlasstwinError(
+            f"train: started as one of {world} processes (WORLD_SIZE={world}, e.g. under torchrun); multi-GPU training "
+            "is not wired yet, so each process would train alone into the same --out. Run one process; the plan for "
+            "rsl-rl's distributed PPO over Warp engines is in docs/scale.md"
+        )
+
+
 def make_trainer(
     recipe_path: str | Path,
     out_dir: str | Path,
@@ -236,6 +251,7 @@ def make_trainer(
     engine: str | None = None,
 ) -> Trainer | PopulationTrainer:
     """A :class:`Trainer`, or a :class:`PopulationTrainer` when the configuration has ``runner.population`` > 1."""
+    check_single_process()
     out = Path(out_dir)
     if resume and (out / "members").is_dir():
         population = True

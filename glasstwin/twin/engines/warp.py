@@ -47,10 +47,6 @@ _W = mujoco.mjtWarning
 EXPANDABLE = ("body_gravcomp", "eq_data")
 # Outputs the physics engine reads after a call.
 OUTPUT_FIELDS = ("xpos", "xquat", "sensordata", "qacc")
-# Set once a world on the CPU device went bad: with warp-lang 1.20.1, a later batch's CPU graph in the same process
-# can then report a divergence of its own at its first substep (seen in tests, not without CPU graphs). Later
-# batches on the CPU device then step kernel by kernel: about ten times slower, and correct.
-_cpu_graphs_spoiled = False
 
 
 def import_warp():
@@ -61,6 +57,7 @@ def import_warp():
     except ImportError as exc:
         raise GlasstwinError(f"engine warp: MuJoCo Warp is not installed ({exc.name}); {WARP_INSTALL_HINT}") from None
     warp.config.quiet = True
+    warp.config.log_level = warp.LOG_WARNING  # no "Module ... load" lines on stdout (they would spoil --json)
     return warp, mujoco_warp
 
 
@@ -92,6 +89,10 @@ class WarpBatch:
         self.device = device or default_device()
         mjm = copy.copy(model)
         mjm.opt.disableflags &= ~int(mujoco.mjtDisableBit.mjDSBL_AUTORESET)  # Warp rejects it and never resets
+        # Sleeping off: the engine writes state from the host (a glass placed or parked, a reset, a restore after a
+        # grip lets go) that Warp's per-world sleep counters do not see, so a tree could stay asleep while its
+        # state changed under it (seen: a divergence at the first substep). Awake, the results are the CPU engine's.
+        mjm.opt.enableflags &= ~int(mujoco.mjtEnableBit.mjENBL_SLEEP)
         self._mjm = mjm
         self.dt = float(mjm.opt.timestep)
         self.nstate = mujoco.mj_stateSize(mjm, STATE)
@@ -111,6 +112,7 @@ class WarpBatch:
             with wp.ScopedDevice(self.device):
                 self._m = mjw.put_model(mjm, batch_sizes={f: nsim for f in EXPANDABLE})
                 self._d = mjw.put_data(mjm, template, nworld=nsim, nconmax=ncon, njmax=njmax)
+            self._m.opt.warn_overflow = 0  # the overflow bits are still set (and checked); no printf onto stdout
         except NotImplementedError as exc:
             raise GlasstwinError(f"engine warp: MuJoCo Warp cannot run this scene: {exc}") from None
         self._graph = self._capture_step() if graph else None
@@ -233,8 +235,6 @@ class WarpBatch:
         with wp.ScopedDevice(self.device):
             mjw.step(self._m, self._d)
             wp.synchronize()
-            if _cpu_graphs_spoiled and not wp.get_device(self.device).is_cuda:
-                return None
             try:
                 with wp.ScopedCapture() as cap:
                     mjw.step(self._m, self._d)
@@ -293,9 +293,6 @@ class WarpBatch:
         return self._flag(ids, contacts, int(_W.mjWARN_CONTACTFULL), stop)
 
     def _flag(self, ids: np.ndarray, bad: np.ndarray, warning: int, stop: np.ndarray) -> np.ndarray:
-        global _cpu_graphs_spoiled
-        if bad.any() and not self._wp.get_device(self.device).is_cuda:
-            _cpu_graphs_spoiled = True
         for i in np.flatnonzero(bad.any(axis=1)):
             first = int(np.flatnonzero(bad[i])[0])
             self.warning[ids[i], warning, 0] = first
