@@ -10,11 +10,9 @@ from __future__ import annotations
 
 import json
 import os
-import shutil
 import socket
 import subprocess
 import sys
-import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -136,13 +134,20 @@ def _free_port() -> int:
         return s.getsockname()[1]
 
 
+RAY_ENV = {  # loopback only, no telemetry, no token (nothing else can reach a loopback head)
+    "RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER": "0",
+    "RAY_USAGE_STATS_ENABLED": "0",
+    "RAY_AUTH_MODE": "disabled",
+}
+
+
 @pytest.fixture
 def local_ray():
-    """A Ray head on 127.0.0.1 (loopback only: RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER=0), stopped after the test."""
+    """A Ray head on 127.0.0.1, stopped after the test. Ray reads RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER when it is
+    imported, so the sweeps that join it run in processes of their own (the glasstwin CLI), with this env."""
     ray_bin = Path(sys.executable).with_name("ray")
     port = _free_port()
-    temp = Path(tempfile.gettempdir()) / f"gt-ray-{port}"
-    env = {**os.environ, "RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER": "0", "RAY_USAGE_STATS_ENABLED": "0"}
+    env = {**os.environ, **RAY_ENV}
     start = [
         str(ray_bin),
         "start",
@@ -153,55 +158,75 @@ def local_ray():
         "--include-dashboard=false",
         "--disable-usage-stats",
         "--object-store-memory=100000000",
-        f"--temp-dir={temp}",  # short: Ray's socket paths must fit in 107 characters
     ]
-    started = subprocess.run(start, env=env, capture_output=True, text=True, timeout=120)
+    started = subprocess.run(start, env=env, capture_output=True, text=True, timeout=180)
     assert started.returncode == 0, started.stderr[-2000:]
-    old = {k: os.environ.get(k) for k in ("RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER", "RAY_USAGE_STATS_ENABLED")}
-    os.environ.update({k: env[k] for k in old})
     try:
-        yield f"127.0.0.1:{port}"
+        yield f"127.0.0.1:{port}", env
     finally:
-        subprocess.run([str(ray_bin), "stop", "--force"], env=env, capture_output=True, timeout=120)
-        for k, v in old.items():
-            os.environ.pop(k) if v is None else os.environ.__setitem__(k, v)
-        shutil.rmtree(temp, ignore_errors=True)
+        subprocess.run([str(ray_bin), "stop", "--force"], env=env, capture_output=True, timeout=180)
 
 
 @pytest.mark.xdist_group("ray")
 def test_ray_sweep_matches_the_process_pool_and_resumes(local_ray, tmp_path):
+    address, env = local_ray
     recipe = ROOT / "layouts/basic.yaml"
     sets = ["robot.rotation_speed_dps=120,180"]
     plan = plan_sweep(recipe, sets, "swap", 0.02, 2)
     pool = run_sweep(plan, tmp_path / "pool")
-    # Killed after one point on Ray, then run again: the finished point is not run twice.
-    first = run_sweep(plan, tmp_path / "ray", use_ray=True, ray_address=local_ray, max_new=1)
-    assert first["ran"] == 1 and not first["complete"] and first["runner"] == "ray"
-    args = ["sweep", str(recipe), "--set", sets[0], "--hours", "0.02", "--seeds", "2", "--out", str(tmp_path / "ray")]
-    res = CliRunner().invoke(app, [*args, "--ray-address", local_ray, "--best", "--json"])
-    assert res.exit_code == 0, res.output
+    # A sweep killed after one point (run in local processes), continued on Ray: the finished point is kept.
+    first = run_sweep(plan, tmp_path / "ray", max_new=1)
+    assert first["ran"] == 1 and not first["complete"]
+    glasstwin = Path(sys.executable).with_name("glasstwin")
+    args = [
+        str(glasstwin),
+        "sweep",
+        str(recipe),
+        "--set",
+        sets[0],
+        "--hours",
+        "0.02",
+        "--seeds",
+        "2",
+        "--out",
+        str(tmp_path / "ray"),
+    ]
+    res = subprocess.run(
+        [*args, "--ray-address", address, "--best", "--json"], env=env, capture_output=True, text=True, timeout=300
+    )
+    assert res.returncode == 0, res.stderr[-3000:]
     again = json.loads(res.stdout)
-    assert again["ran"] == 3 and again["complete"] and again["failed"] == []
-    assert again["rows"] == pool["rows"]
+    assert again["runner"] == "ray" and again["ran"] == 3 and again["complete"] and again["failed"] == []
+    assert again["rows"] == json.loads(json.dumps(pool["rows"]))
     assert (tmp_path / "ray/results.csv").read_text() == (tmp_path / "pool/results.csv").read_text()
     assert Path(again["best_yaml"]).exists()
+    # A run that fails on a Ray worker (a brain whose sidecar is missing) is reported with its reason; the sweep
+    # goes on, writes what it has and exits 1.
+    brain = tmp_path / "brain.onnx"
+    brain.write_bytes(b"not a brain")
+    bad = [str(glasstwin), "sweep", str(recipe), "--set", sets[0], "--hours", "0.01", "--policy", str(brain)]
+    res = subprocess.run([*bad, "--out", str(tmp_path / "bad"), "--ray-address", address, "--json"], env=env,
+                         capture_output=True, text=True, timeout=300)  # fmt: skip
+    assert res.returncode == 1, res.stderr[-2000:]
+    failed = json.loads(res.stdout)["failed"]
+    assert len(failed) == 2 and all("sidecar" in f["reason"] for f in failed), failed
+    assert "failed: robot.rotation_speed_dps=120, seed 0" in res.stderr
 
 
 def test_a_failed_point_is_reported_and_the_sweep_goes_on(tmp_path):
-    """A point whose run raises (here: the brain file gone after planning, as on a worker without it)."""
+    """A run that raises in its worker process (here: a brain file without its sidecar) is reported with its
+    reason, the others go on, and the CLI exits 1; a brain path that does not exist is refused before any run."""
     brain = tmp_path / "brain.onnx"
     brain.write_bytes(b"not a brain")
     plan = plan_sweep(ROOT / "layouts/basic.yaml", ["robot.rotation_speed_dps=120,180"], str(brain), 0.01, 1)
-    brain.unlink()
     res = run_sweep(plan, tmp_path / "sweep", workers=1)
     assert res["ran"] == 0 and not res["complete"] and len(res["failed"]) == 2
-    assert all("brain" in f["reason"] for f in res["failed"]), res["failed"]
-    cli = CliRunner().invoke(
-        app,
-        ["sweep", str(ROOT / "layouts/basic.yaml"), "--set", "robot.rotation_speed_dps=120,180", "--hours", "0.01"]
-        + ["--policy", str(tmp_path / "gone.onnx"), "--out", str(tmp_path / "s2")],
-    )
-    assert cli.exit_code == 2 and "brain not found" in cli.output
+    assert all("sidecar" in f["reason"] for f in res["failed"]), res["failed"]
+    args = ["sweep", str(ROOT / "layouts/basic.yaml"), "--set", "robot.rotation_speed_dps=120,180", "--hours", "0.01"]
+    cli = CliRunner().invoke(app, [*args, "--policy", str(brain), "--out", str(tmp_path / "s1"), "--best"])
+    assert cli.exit_code == 1 and "2 run(s) failed" in cli.output and "no best.yaml" in cli.output
+    gone = CliRunner().invoke(app, [*args, "--policy", str(tmp_path / "gone.onnx"), "--out", str(tmp_path / "s2")])
+    assert gone.exit_code == 2 and "brain not found" in gone.output
 
 
 def test_training_configuration_accepts_the_warp_engine_and_refuses_torchrun(tmp_path, monkeypatch):
