@@ -705,7 +705,7 @@ def sweep(
             _fail(exc)
     for f in res["failed"]:
         label = ", ".join(f"{k}={v}" for k, v in f["point"].items())
-        err.print(f"[red]failed:[/red] {label}, seed {f['seed']}: {f['reason']}", highlight=False)
+        err.print(f"[red]failed:[/red] {escape(label)}, seed {f['seed']}: {escape(str(f['reason']))}", highlight=False)
     if best and not res["complete"]:
         res["best_yaml"] = None
         err.print("[yellow]warning:[/yellow] some runs failed: no best.yaml written until every point has run", highlight=False)

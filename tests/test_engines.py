@@ -80,15 +80,15 @@ def _agree(name: str, policy: str, hours: float) -> None:
 HARD = ("extension_variable", "cleaning", "residency", "faults", "fab_mix")
 PAIRS = [(p.stem, pol) for p in LAYOUTS for pol in SCRIPTED]
 # make test: the first layouts under the fab rule and the swap sequence (the backward sequence on the one-hand
-# basic layout), and fab_mix (every source of variation at once) under least-slack for 0.05 h; every pair runs
-# for an hour under -m slow.
+# basic layout), and fab_mix (every source of variation at once) under least-slack; every pair runs for an hour
+# under -m slow. (fab_mix delivers nothing steady in 0.05 h: a tenth of an hour is the least.)
 QUICK_PAIRS = [(n, p) for n, p in PAIRS if n not in HARD and (p in ("fab-rule", "swap") or (n, p) == ("basic", "backward"))]
 QUICK_PAIRS += [("fab_mix", "least-slack")]
 
 
 @pytest.mark.parametrize(("name", "policy"), QUICK_PAIRS, ids=[f"{n}-{p}" for n, p in QUICK_PAIRS])
 def test_timed_replays_physics_tenth_hour(name, policy):
-    _agree(name, policy, 0.05 if name == "fab_mix" else 0.1)
+    _agree(name, policy, 0.1)
 
 
 def test_timed_replays_physics_default_layout_one_hour():

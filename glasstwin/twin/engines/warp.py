@@ -17,17 +17,19 @@ What differs from CPU MuJoCo, and how it is handled (docs/scale.md lists the sam
   ``mjWARN_CNSTRFULL``. The physics engine turns any of them into a ``divergence`` event.
 * Warp steps every world at once; ``rollout(ids=...)`` of a subset steps them all and keeps the
   results of ``ids`` only (the others are put back from the host copy at the next call).
-* Warp computes in float32. Simulation time is kept in float64 here (a float32 clock drifts by
-  about 0.2 ms per step count at an hour), positions are good to about a micrometre.
+* Warp computes in float32. Simulation time is kept in float64 here (a float32 clock at one hour
+  resolves only about 0.2 ms, which would move events off the substep grid); positions agree with
+  the CPU engine to micrometres.
+* Sleeping is off on the Warp copy of the model (see ``WarpBatch.__init__``).
 * ``model`` fields a cell changes per world (``body_gravcomp`` for parked glass, ``eq_data`` for the
   grip welds) are batched in ``put_model`` and copied to the device before each call.
 
 The host arrays are the truth between calls: the physics engine reads and writes them as it does
 ``mujoco.batch``'s live views, and every call copies the state to the device, steps, and copies it
 back. On a GPU that costs a transfer per chunk of substeps (not per substep: records are gathered
-on the device), which suits hundreds to thousands of worlds; on Warp's CPU device it is the
-per-kernel launch cost (about 40 ms a step) that dominates, so the CPU device is for agreement
-tests, not for speed.
+on the device), which suits hundreds to thousands of worlds. A step is a few hundred kernels, so it
+is captured once as a graph and replayed (``_capture_step``); on Warp's CPU device that still costs
+about 2 ms a step, 16 times CPU MuJoCo, so the CPU device is for agreement tests, not for speed.
 """
 
 from __future__ import annotations
@@ -151,6 +153,10 @@ class WarpBatch:
         for name, arr in self._host.items():
             arr[ids] = np.asarray(getattr(self._template, name), dtype=np.float64)
         self.warning[ids] = 0
+        overflow = self._d.overflow.numpy().copy()  # Warp keeps a world's overflow bits until its data is reset
+        overflow[ids] = 0
+        with self._wp.ScopedDevice(self.device):
+            self._wp.copy(self._d.overflow, self._wp.array(overflow, dtype=self._d.overflow.dtype))
 
     def forward(self, ids: np.ndarray | None = None) -> None:
         ids = self._ids(ids)
