@@ -210,8 +210,8 @@ def test_random_policy_conserves_glass_over_long_runs(name):
     assert cell.counters.entered.sum() > 0
 
 
-@pytest.mark.parametrize("name", HARD)
-def test_no_scripted_deadlock_in_ten_hours(name):
+def _no_deadlock(name: str, hours: int) -> None:
+    """Every scripted policy runs ``hours`` on the hard layout and delivers glass in every hour."""
     scene = _scene(name)
     for policy_name in SCRIPTED:
         if policy_name == "swap" and scene.recipe.robot.arms < 2:
@@ -225,12 +225,23 @@ def test_no_scripted_deadlock_in_ten_hours(name):
             hour = int(cell.time[0] // 3600)
             while len(delivered_by_hour) <= hour:
                 delivered_by_hour.append(int(cell.counters.delivered[0]))
-            if cell.time[0] >= 10 * 3600.0:
+            if cell.time[0] >= hours * 3600.0:
                 break
-        assert cell.time[0] >= 10 * 3600.0, (name, policy_name, "stuck at", float(cell.time[0]))
+        assert cell.time[0] >= hours * 3600.0, (name, policy_name, "stuck at", float(cell.time[0]))
         per_hour = np.diff(delivered_by_hour)
         assert (per_hour > 0).all(), (name, policy_name, per_hour.tolist())
         cell.check_conservation()
+
+
+@pytest.mark.parametrize("name", HARD)
+def test_no_scripted_deadlock_in_four_hours(name):
+    _no_deadlock(name, 4)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", HARD)
+def test_no_scripted_deadlock_in_ten_hours(name):
+    _no_deadlock(name, 10)
 
 
 def test_compact_observation_names_the_new_features():

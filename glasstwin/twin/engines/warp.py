@@ -234,7 +234,7 @@ class WarpBatch:
         """One ``mujoco_warp.step`` captured as a graph (a CUDA graph, or Warp's CPU graph replayed in C++).
 
         Launching a step's few hundred kernels one by one from Python costs about 40 ms on the CPU
-        device; the captured graph replays them in about 3 ms. The first step compiles the kernels
+        device; the captured graph replays them in 2 to 4 ms. The first step compiles the kernels
         (cached under ~/.cache/warp); the state it changes is overwritten by the next upload.
         """
         wp, mjw = self._wp, self._mjw
