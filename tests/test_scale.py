@@ -242,3 +242,10 @@ def test_training_configuration_accepts_the_warp_engine_and_refuses_torchrun(tmp
     )
     assert res.exit_code == 2 and "WORLD_SIZE=4" in res.output and "docs/scale.md" in res.output
     assert not (tmp_path / "run").exists()
+
+
+def test_a_ray_address_where_nothing_listens_is_a_clear_error(tmp_path):
+    """Ray retries a wrong address for minutes; the sweep says at once that no head answers there (exit 2)."""
+    args = ["sweep", str(ROOT / "layouts/basic.yaml"), "--set", "robot.rotation_speed_dps=90", "--hours", "0.01"]
+    res = CliRunner().invoke(app, [*args, "--out", str(tmp_path / "s"), "--ray-address", f"127.0.0.1:{_free_port()}"])
+    assert res.exit_code == 2 and "no Ray head answers there" in res.output and "Traceback" not in res.output

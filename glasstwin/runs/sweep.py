@@ -293,6 +293,21 @@ def pool_results(plan: SweepPlan, todo: list[tuple[int, int]], workers: int) -> 
                 yield i, s, None, _failure(exc)
 
 
+def _check_reachable(address: str, timeout_s: float = 5.0) -> None:
+    """Fail at once, naming the address, when nothing listens there (Ray itself retries for minutes)."""
+    import socket
+
+    hostport = address.split("://", 1)[-1]
+    host, _, port = hostport.rpartition(":")
+    if not host or not port.isdigit():
+        raise GlasstwinError(f"--ray-address {address}: expected HOST:PORT (e.g. 10.0.0.1:6379) or ray://HOST:10001")
+    try:
+        with socket.create_connection((host, int(port)), timeout=timeout_s):
+            pass
+    except OSError as exc:
+        raise GlasstwinError(f"--ray-address {address}: no Ray head answers there ({exc.strerror or exc})") from None
+
+
 def ray_results(plan: SweepPlan, todo: list[tuple[int, int]], address: str | None) -> Iterator[PointResult]:
     """Run the points as Ray tasks (one CPU each), as they finish: on ``address``, or a local instance.
 
@@ -305,10 +320,15 @@ def ray_results(plan: SweepPlan, todo: list[tuple[int, int]], address: str | Non
         raise GlasstwinError("--ray: Ray is not installed; pip install 'glasstwin[ray]'") from None
     started = not ray.is_initialized()
     if started:
+        if address and address != "auto":
+            _check_reachable(address)
         try:
             ray.init(address=address, log_to_driver=False, include_dashboard=False, configure_logging=False)
         except (ConnectionError, RuntimeError, ValueError) as exc:
-            raise GlasstwinError(f"--ray-address {address}: cannot join the Ray cluster: {exc}") from None
+            where = (
+                f"--ray-address {address}: cannot join the Ray cluster" if address else "--ray: cannot start a local Ray instance"
+            )
+            raise GlasstwinError(f"{where}: {exc}") from None
     try:
         task = ray.remote(num_cpus=1, max_retries=1)(run_point)
         refs = {task.remote(plan.texts[i], plan.policy, plan.hours, s, plan.engine): (i, s) for i, s in todo}
