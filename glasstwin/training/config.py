@@ -14,6 +14,7 @@ from pydantic import BaseModel, ConfigDict, Field, PositiveFloat, model_validato
 
 from glasstwin.policies import SCRIPTED
 from glasstwin.recipe.loading import read_text_file, validate_yaml_model
+from glasstwin.twin import CONTACT_ENGINES, EngineName
 
 
 class _Strict(BaseModel):
@@ -24,7 +25,7 @@ class EnvConfig(_Strict):
     n_cells: int = Field(768, gt=0, description="Cells simulated side by side (one PPO environment each).")
     episode_hours: float = Field(0.25, gt=0, description="Simulated hours per episode; the end is a truncation.")
     nthread: int = Field(0, ge=0, description="Native threads for the physics (0: one per CPU core).")
-    engine: Literal["physics", "timed", "warp"] = Field(
+    engine: EngineName = Field(
         "timed",
         description="Engine of the training cells: 'physics' (contact physics, the truth), 'timed' (each action "
         "takes the duration measured on the physics engine; microseconds per decision, never loses glass) or "
@@ -114,7 +115,7 @@ class RunnerConfig(_Strict):
     eval_interval: int = Field(10, gt=0, description="Iterations between greedy evaluations.")
     eval_hours: float = Field(1.0, gt=0, description="Simulated hours per evaluation cell.")
     eval_cells: int = Field(4, gt=0, description="Cells per evaluation.")
-    eval_engine: Literal["physics", "timed", "warp"] = Field(
+    eval_engine: EngineName = Field(
         "timed",
         description="Engine of the greedy evaluations that pick the brain (evaluate the brain on physics afterwards "
         "with glasstwin eval).",
@@ -127,7 +128,7 @@ class RunnerConfig(_Strict):
 
     @model_validator(mode="after")
     def _recordable(self) -> RunnerConfig:
-        if self.record_evals and self.eval_engine not in ("physics", "warp"):
+        if self.record_evals and self.eval_engine not in CONTACT_ENGINES:
             raise ValueError("record_evals: a recording needs the physics engine; set eval_engine: physics")
         return self
 

@@ -2,10 +2,13 @@
 
 ``make_cell(scene, n, engine="physics")`` gives N cells on contact physics (the default and the truth);
 ``engine="timed"`` gives the same model with each action timed by a calibration measured on the
-physics engine (microseconds per decision, no glass ever lost).
+physics engine (microseconds per decision, no glass ever lost); ``engine="warp"`` is the physics engine
+on MuJoCo Warp (:mod:`.engines.warp`).
 """
 
 from __future__ import annotations
+
+from typing import Literal, get_args
 
 from glasstwin.errors import GlasstwinError
 from glasstwin.scene.compiler import CompiledScene
@@ -13,13 +16,16 @@ from glasstwin.twin.actions import ActionSpace
 from glasstwin.twin.model import CellModel, StepResult
 from glasstwin.twin.rules import EMPTY, PROCESSED, PROCESSING, UNPROCESSED
 
-ENGINES = ("physics", "timed", "warp")
+# The engines, once: a type for configurations (pydantic Literal) and the tuple the checks and CLI read.
+EngineName = Literal["physics", "timed", "warp"]
+ENGINES: tuple[str, ...] = get_args(EngineName)
 # The engines that simulate the bodies (contact physics): the same PhysicsCell on CPU MuJoCo or on MuJoCo Warp.
 CONTACT_ENGINES = ("physics", "warp")
 
 __all__ = [
     "CONTACT_ENGINES",
     "ENGINES",
+    "EngineName",
     "EMPTY",
     "PROCESSED",
     "PROCESSING",
