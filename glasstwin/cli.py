@@ -180,6 +180,7 @@ def build_layout(
         table.add_row(c["name"], c["role"], str(c["step"]), pos, f"{c['radius_mm']:.0f}", str(c.get("process_time_s", "")))
     out.print(table)
     out.print(
+        f"robot model: {escape(info['robot_model'])}, "
         f"hands: {info['hands']} ({info['hand_layout']}), stroke {info['stroke_mm']:.0f} mm of reach "
         f"{info['reach_mm']:.0f} mm, glass pool {info['glass_pool']}, bodies {info['bodies']}, "
         f"actuators {info['actuators']}, sensors {info['sensors']}, cameras {info['cameras']}"

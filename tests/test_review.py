@@ -120,6 +120,9 @@ def test_recording_shows_state_over_time_levels_and_its_own_id(tmp_path):
     paths = {ch.entity_path for ch in chunks}
     assert {"/kpi/throughput/glass_per_h", "/kpi/throughput/ceiling_per_h", "/kpi/glass/work_in_process"} <= paths
     assert {"/kpi/reward/cumulative", "/timetable", "/occupancy/PC1", "/occupancy/hand_0", "/meta/report"} <= paths
+    # The equipment is drawn from the models' meshes; primitives hidden under them (group 3) are not.
+    assert {"/cell/bodies/turret/meshes/turret_shell", "/cell/bodies/PC1/meshes/PC1_housing"} <= paths
+    assert "/cell/bodies/turret/cylinders" not in paths
     # Two runs of the same layout and policy are two recordings.
     from rerun.chunk import RrdReader
 

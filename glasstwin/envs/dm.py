@@ -18,6 +18,7 @@ diverges (a termination: discount 0.0, with a ``divergence`` event in the log).
 from __future__ import annotations
 
 import collections
+import copy
 
 import numpy as np
 from dm_control import mujoco as dm_mujoco
@@ -139,7 +140,7 @@ class GlassFlowTask(base.Task):
 def make_env(recipe: Recipe, episode_hours: float = 1.0, seed: int | None = None, skip_idle: bool = True) -> control.Environment:
     """A dm_control environment of the recipe's cell (``legacy_step=False``)."""
     scene = compile_recipe(recipe)
-    physics = CellPhysics.from_xml_string(scene.xml)
+    physics = CellPhysics.from_model(copy.copy(scene.model))  # its own copy, as from the MJCF text
     physics.attach(scene, skip_idle=skip_idle)
     task = GlassFlowTask(recipe, episode_hours=episode_hours, random=seed)
     return control.Environment(physics, task, legacy_step=False, n_sub_steps=1)

@@ -119,16 +119,37 @@ def read_text_file(path: str | Path, what: str) -> str:
         raise RecipeError(f"cannot read {what}: {exc}", str(p)) from None
 
 
-def parse_recipe_text(text: str, source: str = "<recipe>") -> tuple[Recipe, dict[PathKey, int]]:
-    """Parse and validate recipe YAML text; raise RecipeError with every problem found."""
+def absolute_robot_model(data: Any, base_dir: Path | None) -> None:
+    """Make a relative ``robot.model`` file path absolute, from the folder of the recipe that names it.
+
+    A shipped model is named without ``.xml`` and stays as it is; so does anything that is not a
+    string (the recipe's validation reports it).
+    """
+    robot = data.get("robot") if isinstance(data, dict) else None
+    model = robot.get("model") if isinstance(robot, dict) else None
+    if isinstance(model, str) and model.lower().endswith(".xml") and not Path(model).is_absolute():
+        robot["model"] = str(((base_dir or Path.cwd()) / model).resolve())
+
+
+def parse_recipe_text(text: str, source: str = "<recipe>", base_dir: Path | None = None) -> tuple[Recipe, dict[PathKey, int]]:
+    """Parse and validate recipe YAML text; raise RecipeError with every problem found.
+
+    ``base_dir`` is the folder a relative ``robot.model`` path is read from (the recipe file's).
+    """
     data, lines = parse_yaml_mapping(text, source, "a recipe")
+    absolute_robot_model(data, base_dir)
     try:
         recipe = Recipe.model_validate(data)
     except ValidationError as exc:
         raise RecipeError(validation_problems(exc, data, lines), source) from None
-    from glasstwin.scene.geometry import check_geometry  # geometry needs a valid recipe first
+    from glasstwin.scene.assets import robot_model_problems  # needs a valid recipe first
+    from glasstwin.scene.geometry import check_geometry
 
     problems = check_geometry(recipe, lines)
+    if not problems:
+        line = lines.get(("robot", "model"))
+        where = "robot.model" + (f" (line {line})" if line else "")
+        problems = [f"{where}: {p}" for p in robot_model_problems(recipe)]
     if problems:
         raise RecipeError(problems, source)
     return recipe, lines
@@ -137,5 +158,5 @@ def parse_recipe_text(text: str, source: str = "<recipe>") -> tuple[Recipe, dict
 def load_recipe(path: str | Path) -> Recipe:
     """Read and validate a recipe file. Raises RecipeError (never a traceback) on any problem."""
     text = read_text_file(path, "recipe")
-    recipe, _ = parse_recipe_text(text, str(path))
+    recipe, _ = parse_recipe_text(text, str(path), Path(path).parent)
     return recipe

@@ -151,6 +151,12 @@ class Robot(_Strict):
         (1700.0, 2000.0),
         description="[width, length] in mm of the largest glass the fork carries between its guide pins.",
     )
+    model: str | None = Field(
+        None,
+        description="The robot's MJCF model: a shipped one by name (one_hand, two_stacked, two_opposed, inline_track, "
+        "examples/kestrel_gt2) or a path to your own .xml file, relative to the recipe file. If omitted, the shipped model "
+        "for the placement and hands. docs/assets.md states the names and axes a model must have.",
+    )
     stack_pitch_mm: PositiveFloat = Field(200.0, description="Vertical distance in mm between stacked hands (stacked only).")
     guide_pin_clearance_mm: Annotated[float, Field(ge=0)] = Field(
         8.0, description="Gap in mm between a centred glass edge and the hand's guide pins."

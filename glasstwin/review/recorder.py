@@ -45,7 +45,7 @@ import yaml
 from glasstwin.errors import GlasstwinError
 from glasstwin.metrics.kpis import steady_throughput_per_h
 from glasstwin.review.timetable import KIND_COLORS, plot_timetable, timetable_rows
-from glasstwin.scene.compiler import CompiledScene
+from glasstwin.scene.compiler import PIN_LENGTH_M, CompiledScene
 from glasstwin.twin import rules
 from glasstwin.twin.events import EXITS, LOST_EVENTS, describe_event
 from glasstwin.twin.model import CellModel
@@ -86,6 +86,7 @@ LEVEL = {name: "ERROR" for name in LOST_EVENTS} | {
     "process_hold": "WARN",
 }
 TILE_HALF_HEIGHT_M = 0.006
+HIDDEN_GROUP = 3  # geoms in this group and above are not drawn (MuJoCo's viewer hides them too)
 KPI_PERIOD_S = 1.0  # one KPI sample per simulated second at most
 TIMETABLE_SPAN_S = 600.0
 PLAYBACK_SPEED = 10.0  # simulated seconds per second of playback: a half-hour run plays in three minutes
@@ -292,8 +293,12 @@ class RerunRecorder:
                 continue  # drawn on the timeline, in its state's colour (see on_step)
             by_type: dict[int, list[int]] = {}
             for g in range(m.ngeom):
-                if m.geom_bodyid[g] == b:
+                # Groups 0-2 are what MuJoCo's viewer shows by default; the models keep the primitives
+                # that only carry mass or collide under a visual mesh in group 3.
+                if m.geom_bodyid[g] == b and m.geom_group[g] < HIDDEN_GROUP:
                     by_type.setdefault(int(m.geom_type[g]), []).append(g)
+            for g in by_type.get(int(T.mjGEOM_MESH), []):
+                rec.log(f"{path}/meshes/{m.geom(g).name or g}", self._mesh(g), static=True)
             q = lambda gs: [np.roll(m.geom_quat[g], -1) for g in gs]  # noqa: E731  wxyz -> xyzw
             if gs := by_type.get(int(T.mjGEOM_BOX)):
                 rec.log(
@@ -344,7 +349,7 @@ class RerunRecorder:
                     ),
                     static=True,
                 )
-        top_z = self.scene.geometry.stage_z_m - 0.12 + TILE_HALF_HEIGHT_M + 0.001  # on the pedestal, under the pins
+        top_z = self.scene.geometry.stage_z_m - PIN_LENGTH_M + TILE_HALF_HEIGHT_M + 0.001  # on the pedestal, under the pins
         for k, st in enumerate(self.scene.geometry.stations):
             rec.log(
                 f"cell/status/{self.scene.recipe.chambers[k].name}",
@@ -377,6 +382,28 @@ class RerunRecorder:
             "meta/recipe",
             rr.TextDocument(yaml.safe_dump(self.scene.recipe.model_dump(mode="json"), sort_keys=False)),
             static=True,
+        )
+
+    def _mesh(self, g: int) -> rr.Mesh3D:
+        """A mesh geom, solid in its material's colour, its vertices in its body's frame."""
+        m = self.model
+        mid = m.geom_dataid[g]
+        v0, nv = m.mesh_vertadr[mid], m.mesh_vertnum[mid]
+        f0, nf = m.mesh_faceadr[mid], m.mesh_facenum[mid]
+        R = np.zeros(9)
+        mujoco.mju_quat2Mat(R, m.geom_quat[g])
+        verts = m.mesh_vert[v0 : v0 + nv] @ R.reshape(3, 3).T + m.geom_pos[g]
+        faces = m.mesh_face[f0 : f0 + nf]
+        normals = np.zeros_like(verts)  # per vertex, the area-weighted mean of its faces' normals
+        face_n = np.cross(verts[faces[:, 1]] - verts[faces[:, 0]], verts[faces[:, 2]] - verts[faces[:, 0]])
+        for k in range(3):
+            np.add.at(normals, faces[:, k], face_n)
+        normals /= np.maximum(np.linalg.norm(normals, axis=1, keepdims=True), 1e-12)
+        return rr.Mesh3D(
+            vertex_positions=verts,
+            triangle_indices=faces,
+            vertex_normals=normals,
+            albedo_factor=self._geom_colors([g])[0],
         )
 
     def _capsule_half(self, g: int) -> np.ndarray:

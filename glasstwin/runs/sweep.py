@@ -46,7 +46,7 @@ from glasstwin.io import atomic_write_text
 from glasstwin.metrics.stats import mean_ci95
 from glasstwin.motion import cruise_warnings
 from glasstwin.recipe import Chamber, Recipe
-from glasstwin.recipe.loading import parse_recipe_text, parse_yaml_mapping
+from glasstwin.recipe.loading import absolute_robot_model, parse_recipe_text, parse_yaml_mapping
 from glasstwin.recipe.paths import parse_path, set_at, submodel
 from glasstwin.scene.geometry import compute_geometry
 from glasstwin.twin import check_engine
@@ -211,8 +211,10 @@ def plan_sweep(
     from glasstwin.recipe.loading import read_text_file
 
     text = read_text_file(recipe_path, "recipe")
-    parse_recipe_text(text, str(recipe_path))  # the base recipe itself must be valid
+    base_dir = Path(recipe_path).parent
+    parse_recipe_text(text, str(recipe_path), base_dir)  # the base recipe itself must be valid
     data, _ = parse_yaml_mapping(text, str(recipe_path), "a recipe")
+    absolute_robot_model(data, base_dir)  # the points' recipes are texts without a folder
     if not sets:
         raise GlasstwinError("--set: give at least one FIELD=V1,V2,...")
     if seeds < 1:

@@ -1,9 +1,16 @@
-"""The layout compiler: recipe -> MJCF scene (written with lxml) -> a MuJoCo model that loads.
+"""The layout compiler: recipe -> robot and chamber models of ``assets/`` composed with MjSpec -> MJCF.
 
-The scene holds the transfer robot (turret rotation ``theta``, a linear ``travel`` axis for inline
-cells, and per hand an ``extend`` and a ``lift`` axis, each driven by a position actuator), the
-stages with support pins and presence sensors, and a pool of free glass bodies parked in the air
-under full gravity compensation, so that a parked glass costs no contacts and no solver time.
+The robot is an MJCF model (``assets/robots/``, or the user's own file named by ``robot.model``: see
+:mod:`glasstwin.scene.assets` for the contract it must meet) and each station is one copy of a
+chamber model (``assets/chambers/``). The compiler starts from the robot's spec, attaches one chamber
+per station, and adds what belongs to the cell rather than to any equipment: the floor, lights and
+cameras, the pool of free glass bodies parked in the air under full gravity compensation (so a
+parked glass costs no contacts and no solver time), the grip welds and the glass contact sensors.
+What the recipe decides is set on the models' named elements: the hands' yaw and height, the
+fork's home, tine length, pad and guide pin places (glass size, pin clearance), joint and control
+ranges (stroke, stage height), each stage's size and heading. Everything else (masses, inertias,
+armature, damping, servo gains, shapes, meshes, colours) is the model's. docs/architecture.md says
+why MjSpec rather than dm_control's ``mjcf``.
 
 Glass rests on the hand on sphere pads between guide pins. With ``physics.grip: stick_slip`` (the
 default) each glass also has one inactive weld per hand, ``grip{g}_hand{h}``: the physics engine
@@ -13,41 +20,38 @@ slip, hit a pin and break, or fall.
 
 Collision filtering: glass has ``contype=1 conaffinity=1``, every hard part ``contype=2
 conaffinity=1``; hard parts therefore touch glass but never each other, and glass touches glass.
+Every geom of a model that collides at all is given the cell's contact parameters (friction from
+``glass.friction``), so a model cannot make glass stickier than the recipe says.
 """
 
 from __future__ import annotations
 
 import math
+import warnings
 from dataclasses import dataclass
 
 import mujoco
-from lxml import etree
 
+from glasstwin.errors import RecipeError
 from glasstwin.recipe import Placement, Recipe, Role
+from glasstwin.scene.assets import chamber_model_path, default_robot, load_model, load_robot, robot_joints, yaw_quat
 from glasstwin.scene.geometry import (
     GUIDE_PIN_HEIGHT_M,
     GUIDE_PIN_RADIUS_M,
     PAD_RADIUS_M,
     PIN_RADIUS_M,
-    TURRET_RADIUS_M,
     CellGeometry,
+    StationGeometry,
     compute_geometry,
 )
 
-# Neutral greys: the state colours (recording, timetable) are the only colours that mean something.
-ROLE_RGBA = {Role.loader: "0.62 0.62 0.6 1", Role.process: "0.5 0.5 0.52 1", Role.unloader: "0.62 0.62 0.6 1"}
-GLASS_CONTYPE = 'contype="1" conaffinity="1"'
 PARK_HEIGHT_M = 3.0
-
-
-def _f(x: float) -> str:
-    """Stable number formatting so that the same recipe always gives the same bytes."""
-    s = f"{x:.6f}".rstrip("0").rstrip(".")
-    return "0" if s in ("-0", "") else s
-
-
-def _v(*xs: float) -> str:
-    return " ".join(_f(x) for x in xs)
+PIN_LENGTH_M = 0.12  # stage support pins: from the pedestal top to the stage height
+HOUSING_MARGIN_M = 0.15  # a chamber housing or cassette frame is this much larger than its stage on each side
+HOUSING_ABOVE_STAGE_M = 0.4
+HARD_CONTYPE, HARD_CONAFFINITY, GLASS_CONTYPE = 2, 1, 1
+SOLREF = (0.01, 1.0)
+SOLIMP = (0.95, 0.99, 0.001, 0.5, 2.0)
 
 
 @dataclass(frozen=True)
@@ -79,9 +83,7 @@ def park_position(geo: CellGeometry, g: int) -> tuple[float, float, float]:
 
 
 def scene_names(recipe: Recipe) -> SceneNames:
-    joints = (["travel"] if recipe.placement is Placement.inline else []) + ["theta"]
-    for h in range(recipe.robot.arms):
-        joints += [f"hand{h}_lift", f"hand{h}_extend"]
+    joints = robot_joints(recipe)
     return SceneNames(
         joints=tuple(joints),
         actuators=tuple(joints) + tuple(f"{j}_vel" for j in joints),
@@ -92,365 +94,262 @@ def scene_names(recipe: Recipe) -> SceneNames:
     )
 
 
-def build_mjcf(recipe: Recipe, geo: CellGeometry | None = None) -> str:
-    """Write the scene for ``recipe`` as MJCF text (deterministic)."""
+def compose(recipe: Recipe, geo: CellGeometry | None = None) -> mujoco.MjSpec:
+    """The scene for ``recipe`` as a spec: the robot model, one chamber model per station, the cell."""
     geo = geo or compute_geometry(recipe)
-    E = etree.SubElement
-    root = etree.Element("mujoco", model=f"glasstwin_{recipe.name}")
-    E(root, "compiler", angle="radian", autolimits="true")
-    ph = recipe.physics
-    opt = E(
-        root,
-        "option",
-        timestep=_f(ph.timestep_s),
-        integrator="implicitfast",
-        solver=ph.solver,
-        iterations=str(ph.iterations),
-        cone=ph.cone,
-        impratio=_f(ph.impratio),
-        noslip_iterations=str(ph.noslip_iterations),
-    )
-    # Autoreset off: a diverged simulation must show in the warning counters, not restart silently.
-    E(opt, "flag", autoreset="disable", sleep="enable" if ph.sleep else "disable")
-    size_tag = E(root, "size")
-    size_tag.set("memory", "8M")
-    visual = E(root, "visual")
-    E(visual, "global", offwidth="1280", offheight="960")
-    E(visual, "quality", shadowsize="4096")
-    asset = E(root, "asset")
-    E(
-        asset,
-        "texture",
-        name="floor_tex",
-        type="2d",
-        builtin="checker",
-        rgb1="0.82 0.82 0.84",
-        rgb2="0.74 0.74 0.77",
-        width="512",
-        height="512",
-    )
-    E(asset, "material", name="floor_mat", texture="floor_tex", texrepeat="8 8", reflectance="0.05")
-    E(asset, "material", name="glass_mat", rgba="0.55 0.8 0.95 0.55", specular="0.9", shininess="0.9")
-    E(asset, "material", name="robot_mat", rgba="0.78 0.78 0.8 1")
-    E(asset, "material", name="pad_mat", rgba="0.15 0.15 0.15 1")
-    E(asset, "material", name="pin_mat", rgba="0.9 0.3 0.2 1")
-
-    default = E(root, "default")
-    E(
-        default,
-        "geom",
-        contype="2",
-        conaffinity="1",
-        condim="3",
-        friction=_v(recipe.glass.friction, 0.005, 0.0001),
-        solref="0.01 1",
-        solimp="0.95 0.99 0.001",
-    )
-    E(default, "joint", damping="0")
-
-    world = E(root, "worldbody")
-    extent = geo.chamber_radius_m + geo.track_length_m + 3.0
-    E(world, "geom", name="floor", type="plane", size=_v(extent, extent, 0.1), material="floor_mat")
-    E(
-        world,
-        "light",
-        name="key_light",
-        pos=_v(0, 0, 8),
-        dir="0 0 -1",
-        directional="true",
-        castshadow="true",
-        diffuse="0.55 0.55 0.55",
-        specular="0.1 0.1 0.1",
-    )
-    E(
-        world,
-        "light",
-        name="fill_light",
-        pos=_v(extent, -extent, 6),
-        dir=_v(-1, 1, -1),
-        castshadow="false",
-        diffuse="0.4 0.4 0.4",
-    )
-    cx = geo.track_length_m / 2
-    top_h = 2.2 * (geo.chamber_radius_m + geo.glass_l_m) + geo.track_length_m
-    E(world, "camera", name="overview", pos=_v(cx, 0, top_h), xyaxes="1 0 0 0 1 0", fovy="60")
-    dist = geo.chamber_radius_m * 2.4 + geo.track_length_m
-    E(
-        world,
-        "camera",
-        name="perspective",
-        mode="targetbody",
-        target="robot_base",
-        pos=_v(cx + dist * 0.7, -dist * 0.7, dist * 0.55),
-    )
-
-    _add_stations(world, recipe, geo)
-    _add_robot(world, recipe, geo)
-    _add_glass_pool(world, recipe, geo)
-    if recipe.physics.grip == "stick_slip":
-        equality = E(root, "equality")
-        # The stiffest weld MuJoCo keeps stable: a time constant of two substeps, critically damped.
-        for g in range(pool_size(recipe)):
-            for h in range(geo.n_hands):
-                E(
-                    equality,
-                    "weld",
-                    name=grip_name(g, h),
-                    body1=f"hand{h}_fork",
-                    body2=f"glass{g}",
-                    active="false",
-                    solref=_v(2 * ph.timestep_s, 1),
-                    solimp="0.95 0.99 0.001",
-                )
-
-    actuators = E(root, "actuator")
-    names = scene_names(recipe)
-    lo, hi = geo.lift_range_m
-    # Each joint has a position servo (stiffness) and a velocity servo (damping against the planned
-    # velocity): force = kp (q_ref - q) + kv (qd_ref - qd), so the joints follow their profiles
-    # without the lag a plain damped position servo has at cruise speed.
-    gains = {"theta": (60000, 3000), "travel": (60000, 3000)}
-    ranges = {"travel": (-0.2, geo.track_length_m + 0.2)}
-    for joint in names.joints:
-        kp, _ = gains.get(joint, (40000, 2000))
-        attrs = {"name": joint, "joint": joint, "kp": str(kp)}
-        if joint.endswith("_lift"):
-            attrs["ctrlrange"] = _v(lo, hi)
-        elif joint.endswith("_extend"):
-            attrs["ctrlrange"] = _v(-0.02, geo.max_stroke_m + 0.05)
-        elif joint in ranges:
-            attrs["ctrlrange"] = _v(*ranges[joint])
-        E(actuators, "position", **attrs)
-    for joint in names.joints:
-        _, kv = gains.get(joint, (40000, 2000))
-        E(actuators, "velocity", name=f"{joint}_vel", joint=joint, kv=str(kv))
-
-    sensors = E(root, "sensor")
-    for c, sname in zip(recipe.chambers, names.chamber_sensors, strict=True):
-        E(sensors, "rangefinder", name=sname, site=f"{c.name}_presence_site", cutoff="0.1")
-    for h, sname in enumerate(names.hand_sensors):
-        E(sensors, "rangefinder", name=sname, site=f"hand{h}_presence_site", cutoff="0.1")
-    for joint in names.joints:
-        E(sensors, "jointpos", name=f"{joint}_pos", joint=joint)
-        E(sensors, "jointvel", name=f"{joint}_vel", joint=joint)
-    for g, sname in enumerate(names.contact_sensors):
-        E(sensors, "contact", name=sname, body1=f"glass{g}", reduce="maxforce", data="found force", num="1")
-
-    return etree.tostring(root, pretty_print=True, encoding="unicode")
-
-
-def _add_stations(world: etree._Element, recipe: Recipe, geo: CellGeometry) -> None:
-    E = etree.SubElement
-    z = geo.stage_z_m
-    pin_len = 0.12
+    spec = load_robot(recipe)
+    spec.modelname = f"glasstwin_{recipe.name}"
+    spec.compiler.degree = False
+    spec.compiler.autolimits = True
+    _set_options(spec, recipe)
+    _drop_unused_hands(spec, recipe)
+    _fit_robot(spec, recipe, geo)
     for st in geo.stations:
-        body = E(world, "body", name=st.name, pos=_v(st.x_m, st.y_m, 0), euler=_v(0, 0, st.heading_rad))
-        # Pedestal: visual only, so the glass touches nothing but the pins.
-        E(
-            body,
-            "geom",
-            name=f"{st.name}_pedestal",
-            type="box",
-            contype="0",
-            conaffinity="0",
-            size=_v(st.stage_l_m / 2, st.stage_w_m / 2, (z - pin_len) / 2),
-            pos=_v(0, 0, (z - pin_len) / 2),
-            rgba=ROLE_RGBA[st.role],
-        )
-        px, py = 0.38 * geo.glass_l_m, 0.4 * geo.glass_w_m
-        k = 0
-        for sx in (-1, 1):
-            for sy in (-1, 1):
-                E(
-                    body,
-                    "geom",
-                    name=f"{st.name}_pin{k}",
-                    type="capsule",
-                    material="pin_mat",
-                    fromto=_v(sx * px, sy * py, z - pin_len, sx * px, sy * py, z - PIN_RADIUS_M),
-                    size=_f(PIN_RADIUS_M),
-                )
-                k += 1
-        E(body, "site", name=f"{st.name}_presence_site", pos=_v(0, 0, z - 0.03), size="0.02", rgba="1 1 0 0.6")
-        E(body, "site", name=f"{st.name}_label", pos=_v(0, 0, z + 0.02), size="0.01", rgba="0 0 0 0")
+        _add_station(spec, st, geo)
+    for geom in spec.geoms:  # the robot's and the chambers' geoms: hard parts, with the cell's contact
+        if geom.contype or geom.conaffinity:
+            geom.contype, geom.conaffinity = HARD_CONTYPE, HARD_CONAFFINITY
+        _contact(geom, recipe)
+    _add_cell(spec, recipe, geo)
+    return spec
 
 
-def _add_robot(world: etree._Element, recipe: Recipe, geo: CellGeometry) -> None:
-    E = etree.SubElement
-    base = E(world, "body", name="robot_base", pos="0 0 0", gravcomp="1")
-    E(
-        base,
-        "geom",
-        name="robot_plinth",
-        type="cylinder",
-        size=_v(TURRET_RADIUS_M + 0.05, 0.2),
-        pos=_v(0, 0, 0.2),
-        material="robot_mat",
-        contype="0",
-        conaffinity="0",
-    )
-    parent = base
-    if recipe.placement is Placement.inline:
-        E(
-            world,
-            "geom",
-            name="track",
-            type="box",
-            contype="0",
-            conaffinity="0",
-            rgba="0.4 0.4 0.45 1",
-            size=_v(geo.track_length_m / 2 + 0.6, 0.25, 0.02),
-            pos=_v(geo.track_length_m / 2, 0, 0.02),
-        )
-        parent = E(base, "body", name="carriage", gravcomp="1")
-        E(
-            parent,
-            "joint",
-            name="travel",
-            type="slide",
-            axis="1 0 0",
-            armature="60",
-            damping="50",
-            range=_v(-0.2, geo.track_length_m + 0.2),
-        )
-        E(
-            parent,
-            "geom",
-            name="carriage_box",
-            type="box",
-            size="0.45 0.45 0.05",
-            pos="0 0 0.45",
-            mass="80",
-            material="robot_mat",
-            contype="0",
-            conaffinity="0",
-        )
-    turret = E(parent, "body", name="turret", pos=_v(0, 0, 0.4), gravcomp="1")
-    E(turret, "joint", name="theta", type="hinge", axis="0 0 1", armature="40", damping="50")
-    E(
-        turret,
-        "geom",
-        name="turret_column",
-        type="cylinder",
-        size=_v(TURRET_RADIUS_M, 0.25),
-        pos="0 0 0.25",
-        mass="60",
-        material="robot_mat",
-        contype="0",
-        conaffinity="0",
-    )
-    gw, gl = geo.glass_w_m, geo.glass_l_m
-    tine_y = 0.2 * gw
-    clear = recipe.robot.guide_pin_clearance_mm * 1e-3
+def _contact(geom, recipe: Recipe) -> None:
+    """The cell's contact parameters: friction from the recipe's glass, one soft-contact setting."""
+    geom.condim = 3
+    geom.friction = [recipe.glass.friction, 0.005, 0.0001]
+    geom.solref, geom.solimp = list(SOLREF), list(SOLIMP)
+
+
+def _set_options(spec: mujoco.MjSpec, recipe: Recipe) -> None:
+    ph, opt = recipe.physics, spec.option
+    opt.timestep = ph.timestep_s
+    opt.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
+    opt.solver = getattr(mujoco.mjtSolver, f"mjSOL_{ph.solver.upper()}")
+    opt.iterations = ph.iterations
+    opt.cone = getattr(mujoco.mjtCone, f"mjCONE_{ph.cone.upper()}")
+    opt.impratio = ph.impratio
+    opt.noslip_iterations = ph.noslip_iterations
+    # Autoreset off: a diverged simulation must show in the warning counters, not restart silently.
+    opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_AUTORESET
+    sleep = mujoco.mjtEnableBit.mjENBL_SLEEP
+    opt.enableflags = (opt.enableflags | sleep) if ph.sleep else (opt.enableflags & ~sleep)
+    spec.memory = 8 * 1024 * 1024
+    spec.visual.global_.offwidth, spec.visual.global_.offheight = 1280, 960
+    spec.visual.quality.shadowsize = 4096
+
+
+def _drop_unused_hands(spec: mujoco.MjSpec, recipe: Recipe) -> None:
+    """A model with more hands than the recipe uses (an inline one-hand cell) loses the others."""
+    h = recipe.robot.arms
+    while (body := spec.body(f"hand{h}")) is not None:
+        prefix = f"hand{h}_"
+        for el in [*spec.actuators, *spec.sensors]:
+            if el.name.startswith(prefix) or el.name == f"hand{h}":
+                spec.delete(el)
+        for eq in list(spec.equalities):
+            if eq.name1.startswith(prefix) or eq.name2.startswith(prefix):
+                spec.delete(eq)
+        spec.delete(body)
+        h += 1
+
+
+def _fit_robot(spec: mujoco.MjSpec, recipe: Recipe, geo: CellGeometry) -> None:
+    """Set what the recipe decides on the robot's named elements."""
     lo, hi = geo.lift_range_m
+    stroke = (-0.02, geo.max_stroke_m + 0.05)
+    ctrl = {}
+    if recipe.placement is Placement.inline:
+        travel = (-0.2, geo.track_length_m + 0.2)
+        spec.joint("travel").range = list(travel)
+        ctrl["travel"] = travel
+        if (track := spec.geom("track")) is not None:  # the rail, drawn 0.6 m past both ends
+            mesh = spec.mesh(track.meshname) if track.type == mujoco.mjtGeom.mjGEOM_MESH else None
+            if mesh is not None:
+                mesh.scale = [geo.track_length_m + 1.2, mesh.scale[1], mesh.scale[2]]
+            track.pos = [geo.track_length_m / 2, 0.0, track.pos[2]]
+    turret_z = _height_above_world(spec.body("turret"))
+    gw, gl = geo.glass_w_m, geo.glass_l_m
+    tine_l, tine_y = 0.9 * gl, 0.2 * gw
+    clear = recipe.robot.guide_pin_clearance_mm * 1e-3
     for h in range(geo.n_hands):
-        yaw = geo.hand_yaw_rad[h]
-        mount = E(turret, "body", name=f"hand{h}", euler=_v(0, 0, yaw), gravcomp="1")
-        lift = E(mount, "body", name=f"hand{h}_lifter", pos=_v(0, 0, geo.hand_base_z_m[h] - 0.4), gravcomp="1")
-        E(
-            lift,
-            "joint",
-            name=f"hand{h}_lift",
-            type="slide",
-            axis="0 0 1",
-            armature="20",
-            damping="20",
-            range=_v(lo, hi),
-        )
-        E(
-            lift,
-            "geom",
-            name=f"hand{h}_shoulder",
-            type="box",
-            size="0.12 0.12 0.02",
-            pos=_v(TURRET_RADIUS_M, 0, -0.04),
-            mass="8",
-            material="robot_mat",
-            contype="0",
-            conaffinity="0",
-        )
-        fork = E(lift, "body", name=f"hand{h}_fork", pos=_v(geo.r_home_m, 0, 0), gravcomp="1")
-        E(
-            fork,
-            "joint",
-            name=f"hand{h}_extend",
-            type="slide",
-            axis="1 0 0",
-            armature="20",
-            damping="20",
-            range=_v(-0.02, geo.max_stroke_m + 0.05),
-        )
-        tine_l = 0.9 * gl
+        p = f"hand{h}"
+        spec.body(p).quat = yaw_quat(geo.hand_yaw_rad[h])
+        lifter = spec.body(f"{p}_lifter")
+        lifter.pos = [lifter.pos[0], lifter.pos[1], geo.hand_base_z_m[h] - turret_z]
+        spec.joint(f"{p}_lift").range = [lo, hi]
+        ctrl[f"{p}_lift"] = (lo, hi)
+        fork = spec.body(f"{p}_fork")
+        fork.pos = [geo.r_home_m, 0.0, 0.0]
+        spec.joint(f"{p}_extend").range = list(stroke)
+        ctrl[f"{p}_extend"] = stroke
+        tine_z = -2 * PAD_RADIUS_M
         for s, sy in enumerate((-1, 1)):
-            E(
-                fork,
-                "geom",
-                name=f"hand{h}_tine{s}",
-                type="box",
-                material="robot_mat",
-                mass="3",
-                size=_v(tine_l / 2, 0.03, 0.005),
-                pos=_v(0, sy * tine_y, -2 * PAD_RADIUS_M),
-            )
-        E(
-            fork,
-            "geom",
-            name=f"hand{h}_bridge",
-            type="box",
-            material="robot_mat",
-            mass="2",
-            contype="0",
-            conaffinity="0",
-            size=_v(0.03, tine_y + 0.03, 0.005),
-            pos=_v(-tine_l / 2, 0, -2 * PAD_RADIUS_M),
-        )
-        k = 0
-        for sx in (-1, 1):
-            for sy in (-1, 1):
-                E(
-                    fork,
-                    "geom",
-                    name=f"hand{h}_pad{k}",
-                    type="sphere",
-                    material="pad_mat",
-                    mass="0.05",
-                    size=_f(PAD_RADIUS_M),
-                    pos=_v(sx * 0.35 * gl, sy * tine_y, -PAD_RADIUS_M),
-                )
-                k += 1
+            tine = spec.geom(f"{p}_tine{s}")
+            tine.size = [tine_l / 2, tine.size[1], tine.size[2]]
+            tine.pos = [0.0, sy * tine_y, tine_z]
+            if (shell := spec.geom(f"{p}_tine{s}_shell")) is not None:  # the tine's visual mesh, if any
+                shell.pos = [0.0, sy * tine_y, tine_z]
+                spec.mesh(shell.meshname).scale = [tine_l, 1.0, 1.0]
+        bridge = spec.geom(f"{p}_bridge")
+        bridge.size = [bridge.size[0], tine_y + 0.03, bridge.size[2]]
+        bridge.pos = [-tine_l / 2, 0.0, tine_z]
+        pads = [(sx * 0.35 * gl, sy * tine_y) for sx in (-1, 1) for sy in (-1, 1)]
+        for k, (x, y) in enumerate(pads):
+            pad = spec.geom(f"{p}_pad{k}")
+            pad.size = [PAD_RADIUS_M, 0.0, 0.0]
+            pad.pos = [x, y, -PAD_RADIUS_M]
         guide = [(sx * (gl / 2 + clear + GUIDE_PIN_RADIUS_M), sy * tine_y) for sx in (-1, 1) for sy in (-1, 1)]
         guide += [(sx * 0.3 * gl, sy * (gw / 2 + clear + GUIDE_PIN_RADIUS_M)) for sx in (-1, 1) for sy in (-1, 1)]
         for k, (x, y) in enumerate(guide):
-            E(
-                fork,
-                "geom",
-                name=f"hand{h}_guide{k}",
-                type="capsule",
-                material="pin_mat",
-                mass="0.02",
-                fromto=_v(x, y, -0.012, x, y, GUIDE_PIN_HEIGHT_M),
-                size=_f(GUIDE_PIN_RADIUS_M),
-            )
-        E(fork, "site", name=f"hand{h}_presence_site", pos=_v(0, 0, -0.02), size="0.02", rgba="1 1 0 0.6")
-        E(fork, "site", name=f"hand{h}_center", pos="0 0 0", size="0.01", rgba="0 0 0 0")
+            pin = spec.geom(f"{p}_guide{k}")
+            pin.size = [GUIDE_PIN_RADIUS_M, 0.0, 0.0]
+            pin.fromto = [x, y, -0.012, x, y, GUIDE_PIN_HEIGHT_M]
+    for act in spec.actuators:
+        if act.target in ctrl and act.name == act.target:  # position servos; velocity servos are unlimited
+            act.ctrlrange = list(ctrl[act.target])
 
 
-def _add_glass_pool(world: etree._Element, recipe: Recipe, geo: CellGeometry) -> None:
-    E = etree.SubElement
+def _height_above_world(body) -> float:
+    """World height of a body's frame, for a chain of bodies that only translate in z-up frames."""
+    z = 0.0
+    while body is not None and body.name != "world":
+        z += body.pos[2]
+        body = body.parent
+    return z
+
+
+def _add_station(spec: mujoco.MjSpec, st: StationGeometry, geo: CellGeometry) -> None:
+    """One copy of the station's chamber model, named after it, facing the robot, sized to its stage."""
+    path = chamber_model_path(st.role)
+    chamber = load_model(path, "chamber")
+    z = geo.stage_z_m
+    foot = z - PIN_LENGTH_M
+    for geom in chamber.geoms:
+        if geom.type != mujoco.mjtGeom.mjGEOM_MESH:
+            continue
+        mesh = chamber.mesh(geom.meshname)
+        if geom.name == "pedestal":
+            mesh.scale = [st.stage_l_m, st.stage_w_m, foot]
+        else:  # the housing or cassette frame around the stage
+            m = 2 * HOUSING_MARGIN_M
+            mesh.scale = [st.stage_l_m + m, st.stage_w_m + m, z + HOUSING_ABOVE_STAGE_M]
+    px, py = 0.38 * geo.glass_l_m, 0.4 * geo.glass_w_m
+    pins = [(sx * px, sy * py) for sx in (-1, 1) for sy in (-1, 1)]
+    for k, (x, y) in enumerate(pins):
+        pin = chamber.geom(f"pin{k}")
+        if pin is None:
+            raise RecipeError(f"chamber model: geom 'pin{k}' is missing", str(path))
+        pin.size = [PIN_RADIUS_M, 0.0, 0.0]
+        pin.fromto = [x, y, foot, x, y, z - PIN_RADIUS_M]
+    chamber.site("presence_site").pos = [0.0, 0.0, z - 0.03]
+    chamber.site("label").pos = [0.0, 0.0, z + 0.02]
+    frame = spec.worldbody.add_frame()
+    body = frame.attach_body(chamber.body("stage"), f"{st.name}_", "")
+    body.name = st.name
+    body.pos = [st.x_m, st.y_m, 0.0]
+    body.quat = yaw_quat(st.heading_rad)
+
+
+def _add_cell(spec: mujoco.MjSpec, recipe: Recipe, geo: CellGeometry) -> None:
+    """The floor, lights, cameras, glass pool, grip welds, glass contact sensors: the cell's own parts."""
+    spec.add_texture(
+        name="floor_tex",
+        type=mujoco.mjtTexture.mjTEXTURE_2D,
+        builtin=mujoco.mjtBuiltin.mjBUILTIN_CHECKER,
+        rgb1=[0.82, 0.82, 0.84],
+        rgb2=[0.74, 0.74, 0.77],
+        width=512,
+        height=512,
+    )
+    floor_mat = spec.add_material(name="floor_mat", texrepeat=[8, 8], reflectance=0.05)
+    floor_mat.textures[mujoco.mjtTextureRole.mjTEXROLE_RGB] = "floor_tex"
+    spec.add_material(name="glass_mat", rgba=[0.55, 0.8, 0.95, 0.55], specular=0.9, shininess=0.9)
+    world = spec.worldbody
+    extent = geo.chamber_radius_m + geo.track_length_m + 3.0
+    floor = world.add_geom(name="floor", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[extent, extent, 0.1], material="floor_mat")
+    floor.contype, floor.conaffinity = HARD_CONTYPE, HARD_CONAFFINITY
+    _contact(floor, recipe)
+    world.add_light(
+        name="key_light",
+        pos=[0, 0, 8],
+        dir=[0, 0, -1],
+        type=mujoco.mjtLightType.mjLIGHT_DIRECTIONAL,
+        castshadow=True,
+        diffuse=[0.55, 0.55, 0.55],
+        specular=[0.1, 0.1, 0.1],
+    )
+    world.add_light(name="fill_light", pos=[extent, -extent, 6], dir=[-1, 1, -1], castshadow=False, diffuse=[0.4, 0.4, 0.4])
+    cx = geo.track_length_m / 2
+    top_h = 2.2 * (geo.chamber_radius_m + geo.glass_l_m) + geo.track_length_m
+    world.add_camera(name="overview", pos=[cx, 0, top_h], fovy=60)
+    dist = geo.chamber_radius_m * 2.4 + geo.track_length_m
+    world.add_camera(
+        name="perspective",
+        mode=mujoco.mjtCamLight.mjCAMLIGHT_TARGETBODY,
+        targetbody="robot_base",
+        pos=[cx + dist * 0.7, -dist * 0.7, dist * 0.55],
+    )
     for g in range(pool_size(recipe)):
-        body = E(world, "body", name=f"glass{g}", pos=_v(*park_position(geo, g)), gravcomp="1")
-        E(body, "freejoint", name=f"glass{g}_joint")
-        E(
-            body,
-            "geom",
+        body = world.add_body(name=f"glass{g}", pos=list(park_position(geo, g)), gravcomp=1)
+        body.add_freejoint(name=f"glass{g}_joint")
+        body.add_geom(
             name=f"glass{g}_sheet",
-            type="box",
+            type=mujoco.mjtGeom.mjGEOM_BOX,
             material="glass_mat",
-            contype="1",
-            conaffinity="1",
-            size=_v(geo.glass_l_m / 2, geo.glass_w_m / 2, geo.glass_t_m / 2),
-            mass=_f(recipe.glass.mass_kg),
+            contype=GLASS_CONTYPE,
+            conaffinity=GLASS_CONTYPE,
+            size=[geo.glass_l_m / 2, geo.glass_w_m / 2, geo.glass_t_m / 2],
+            mass=recipe.glass.mass_kg,
         )
+        _contact(body.geoms[0], recipe)
+    if recipe.physics.grip == "stick_slip":
+        # The stiffest weld MuJoCo keeps stable: a time constant of two substeps, critically damped.
+        for g in range(pool_size(recipe)):
+            for h in range(geo.n_hands):
+                spec.add_equality(
+                    name=grip_name(g, h),
+                    type=mujoco.mjtEq.mjEQ_WELD,
+                    objtype=mujoco.mjtObj.mjOBJ_BODY,
+                    name1=f"hand{h}_fork",
+                    name2=f"glass{g}",
+                    active=False,
+                    # anchor 0 0 0; relpose "0 1 0 0 0 0 0" (MJCF's default: the compiler takes the pose
+                    # at qpos0, the engine writes the held pose at each grip); torquescale 1
+                    data=[0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0],
+                    solref=[2 * recipe.physics.timestep_s, 1.0],
+                    solimp=list(SOLIMP),
+                )
+    for g, sname in enumerate(scene_names(recipe).contact_sensors):
+        spec.add_sensor(
+            name=sname,
+            type=mujoco.mjtSensor.mjSENS_CONTACT,
+            objtype=mujoco.mjtObj.mjOBJ_BODY,
+            objname=f"glass{g}",
+            intprm=[1 | 2, 2, 1],  # data = found | force, reduce = maxforce, num = 1
+        )
+
+
+def compile_spec(spec: mujoco.MjSpec, recipe: Recipe) -> tuple[mujoco.MjModel, str]:
+    """The MuJoCo model and its MJCF text (self-contained, deterministic).
+
+    The model comes from the spec itself: MuJoCo writes MJCF numbers with six significant digits, which
+    would move a stage 12 m down an inline track by 0.04 mm; the text is for the viewer, the hash of the
+    calibration cache and the user.
+    """
+    try:
+        model = spec.compile()
+    except ValueError as exc:
+        where = recipe.robot.model or "the shipped robot model"
+        raise RecipeError(f"robot.model: the scene built with {where} does not compile: {exc}") from None
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        return model, spec.to_xml()
+
+
+def build_mjcf(recipe: Recipe, geo: CellGeometry | None = None) -> str:
+    """Write the scene for ``recipe`` as one self-contained MJCF text (deterministic)."""
+    return compile_spec(compose(recipe, geo), recipe)[1]
 
 
 @dataclass
@@ -467,8 +366,7 @@ class CompiledScene:
 def compile_recipe(recipe: Recipe) -> CompiledScene:
     """Compile a (validated) recipe and prove the scene loads in MuJoCo."""
     geo = compute_geometry(recipe)
-    xml = build_mjcf(recipe, geo)
-    model = mujoco.MjModel.from_xml_string(xml)
+    model, xml = compile_spec(compose(recipe, geo), recipe)
     return CompiledScene(recipe, geo, xml, model, scene_names(recipe))
 
 
@@ -495,6 +393,7 @@ def summary(scene: CompiledScene) -> dict:
         "name": r.name,
         "placement": r.placement.value,
         "chambers": chambers,
+        "robot_model": r.robot.model or default_robot(r),
         "hands": r.robot.arms,
         "hand_layout": r.robot.hands.value if r.robot.arms == 2 else "single",
         "reach_mm": r.robot.reach_mm,
