@@ -140,7 +140,7 @@ class GlassFlowTask(base.Task):
 def make_env(recipe: Recipe, episode_hours: float = 1.0, seed: int | None = None, skip_idle: bool = True) -> control.Environment:
     """A dm_control environment of the recipe's cell (``legacy_step=False``)."""
     scene = compile_recipe(recipe)
-    physics = CellPhysics.from_model(copy.copy(scene.model))  # its own copy, as from the MJCF text
+    physics = CellPhysics.from_model(dm_mujoco.wrapper.MjModel(copy.copy(scene.model)))  # its own copy of the model
     physics.attach(scene, skip_idle=skip_idle)
     task = GlassFlowTask(recipe, episode_hours=episode_hours, random=seed)
     return control.Environment(physics, task, legacy_step=False, n_sub_steps=1)
