@@ -18,7 +18,7 @@
     <mesh name="pedestal" file="stage_pedestal.obj" scale="2.05 1.7 0.78"/>
     <mesh name="frame" file="port_frame.obj" scale="2.35 2.0 1.3"/>
     <material name="stage_mat" rgba="0.62 0.62 0.6 1"/>
-    <material name="frame_mat" rgba="0.3 0.45 0.65 1"/>
+    <material name="frame_mat" rgba="0.42 0.43 0.46 1"/>
     <material name="pin_mat" rgba="0.9 0.3 0.2 1"/>
   </asset>
   <default>

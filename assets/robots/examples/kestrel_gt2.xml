@@ -21,7 +21,7 @@
     <mesh name="kestrel_base" file="kestrel_base.obj"/>
     <mesh name="kestrel_column" file="kestrel_column.obj"/>
     <mesh name="kestrel_arm" file="kestrel_arm.obj"/>
-    <material name="robot_mat" rgba="0.93 0.62 0.16 1" specular="0.5"/>
+    <material name="robot_mat" rgba="0.93 0.93 0.91 1" specular="0.5"/>
     <material name="robot_dark_mat" rgba="0.2 0.22 0.25 1"/>
     <material name="pad_mat" rgba="0.15 0.15 0.15 1"/>
     <material name="pin_mat" rgba="0.9 0.3 0.2 1"/>
