@@ -4,6 +4,7 @@ meshes are what the script writes, and the installed package carries them."""
 
 from __future__ import annotations
 
+import math
 import subprocess
 import sys
 import tomllib
@@ -11,6 +12,7 @@ from fnmatch import fnmatch
 from pathlib import Path
 
 import mujoco
+import numpy as np
 import pytest
 import yaml
 from typer.testing import CliRunner
@@ -20,7 +22,7 @@ from glasstwin.errors import RecipeError
 from glasstwin.policies import get_policy
 from glasstwin.recipe.loading import load_recipe
 from glasstwin.runs.simulate import run_policy
-from glasstwin.scene.assets import SHIPPED_ROBOTS, assets_dir, robot_contract_problems
+from glasstwin.scene.assets import SHIPPED_ROBOTS, assets_dir, robot_contract_problems, yaw_quat
 from glasstwin.scene.compiler import compile_recipe
 from tests.conftest import LAYOUTS, ROOT
 
@@ -77,6 +79,18 @@ def test_every_robot_model_compiles_in_every_layout_it_fits(layout):
         assert {c.name for c in recipe.chambers} <= names  # one chamber model per station, named after it
         assert all(f"{c.name}_pin{k}" in {m.geom(g).name for g in range(m.ngeom)} for c in recipe.chambers for k in range(4))
         assert m.nu == 2 * len(scene.names.joints)
+        # Whatever the model wrote, each hand points where the recipe says and its fork's origin (the glass
+        # centre at pad-top height) is at the fork's home radius and the hand's base height.
+        d = mujoco.MjData(m)
+        mujoco.mj_forward(m, d)
+        geo = scene.geometry
+        for h in range(geo.n_hands):
+            q = m.body(f"hand{h}").quat
+            assert abs(abs(float(np.dot(q, yaw_quat(geo.hand_yaw_rad[h])))) - 1) < 1e-9, (robot, h, q)
+            x, y, z = d.body(f"hand{h}_fork").xpos
+            assert math.hypot(x, y) == pytest.approx(geo.r_home_m, abs=1e-9) and z == pytest.approx(
+                geo.hand_base_z_m[h], abs=1e-9
+            )
     assert fitted >= 1
 
 
@@ -183,8 +197,11 @@ def test_meshes_are_what_the_script_writes():
 def test_every_asset_file_is_package_data():
     """pip install glasstwin must carry every model and mesh (pyproject's package-data globs)."""
     conf = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["setuptools"]
-    assert conf["package-dir"]["glasstwin.assets"] == "assets" and "glasstwin.assets" in conf["packages"]
-    globs = conf["package-data"]["glasstwin.assets"]
-    files = [p.relative_to(ASSETS).as_posix() for p in ASSETS.rglob("*") if p.is_file() and p.suffix in (".xml", ".obj")]
-    assert files and [f for f in files if not any(fnmatch(f, g) and f.count("/") == g.count("/") for g in globs)] == []
+    assert conf["package-dir"]["glasstwin.assets"] == "assets"
+    files = [p.relative_to(ASSETS) for p in ASSETS.rglob("*") if p.is_file() and p.suffix in (".xml", ".obj")]
+    assert len(files) >= 20
+    for f in files:
+        package = ".".join(["glasstwin.assets", *f.parent.parts])
+        assert package in conf["packages"], package
+        assert any(fnmatch(f.name, g) for g in conf["package-data"][package]), f
     assert assets_dir().resolve() == ASSETS.resolve()  # the editable install maps the package onto assets/

@@ -98,9 +98,7 @@ def compose(recipe: Recipe, geo: CellGeometry | None = None) -> mujoco.MjSpec:
     """The scene for ``recipe`` as a spec: the robot model, one chamber model per station, the cell."""
     geo = geo or compute_geometry(recipe)
     spec = load_robot(recipe)
-    spec.modelname = f"glasstwin_{recipe.name}"
-    spec.compiler.degree = False
-    spec.compiler.autolimits = True
+    spec.modelname = f"glasstwin_{recipe.name}"  # the model's compiler settings (angle unit, ...) stay its own
     _set_options(spec, recipe)
     _drop_unused_hands(spec, recipe)
     _fit_robot(spec, recipe, geo)
@@ -161,7 +159,7 @@ def _fit_robot(spec: mujoco.MjSpec, recipe: Recipe, geo: CellGeometry) -> None:
     ctrl = {}
     if recipe.placement is Placement.inline:
         travel = (-0.2, geo.track_length_m + 0.2)
-        spec.joint("travel").range = list(travel)
+        _limit(spec.joint("travel"), travel)
         ctrl["travel"] = travel
         if (track := spec.geom("track")) is not None:  # the rail, drawn 0.6 m past both ends
             mesh = spec.mesh(track.meshname) if track.type == mujoco.mjtGeom.mjGEOM_MESH else None
@@ -174,14 +172,16 @@ def _fit_robot(spec: mujoco.MjSpec, recipe: Recipe, geo: CellGeometry) -> None:
     clear = recipe.robot.guide_pin_clearance_mm * 1e-3
     for h in range(geo.n_hands):
         p = f"hand{h}"
-        spec.body(p).quat = yaw_quat(geo.hand_yaw_rad[h])
+        mount = spec.body(p)  # on the turret's axis, turned to the hand's direction
+        mount.pos = [0.0, 0.0, mount.pos[2]]
+        _orient(mount, geo.hand_yaw_rad[h])
         lifter = spec.body(f"{p}_lifter")
-        lifter.pos = [lifter.pos[0], lifter.pos[1], geo.hand_base_z_m[h] - turret_z]
-        spec.joint(f"{p}_lift").range = [lo, hi]
+        lifter.pos = [lifter.pos[0], lifter.pos[1], geo.hand_base_z_m[h] - turret_z - mount.pos[2]]
+        _limit(spec.joint(f"{p}_lift"), (lo, hi))
         ctrl[f"{p}_lift"] = (lo, hi)
-        fork = spec.body(f"{p}_fork")
-        fork.pos = [geo.r_home_m, 0.0, 0.0]
-        spec.joint(f"{p}_extend").range = list(stroke)
+        # The fork's origin is the glass centre: r_home from the turret axis, wherever the lifter sits.
+        spec.body(f"{p}_fork").pos = [geo.r_home_m - lifter.pos[0], -lifter.pos[1], 0.0]
+        _limit(spec.joint(f"{p}_extend"), stroke)
         ctrl[f"{p}_extend"] = stroke
         tine_z = -2 * PAD_RADIUS_M
         for s, sy in enumerate((-1, 1)):
@@ -190,7 +190,8 @@ def _fit_robot(spec: mujoco.MjSpec, recipe: Recipe, geo: CellGeometry) -> None:
             tine.pos = [0.0, sy * tine_y, tine_z]
             if (shell := spec.geom(f"{p}_tine{s}_shell")) is not None:  # the tine's visual mesh, if any
                 shell.pos = [0.0, sy * tine_y, tine_z]
-                spec.mesh(shell.meshname).scale = [tine_l, 1.0, 1.0]
+                mesh = spec.mesh(shell.meshname)  # drawn at unit length along x
+                mesh.scale = [tine_l, mesh.scale[1], mesh.scale[2]]
         bridge = spec.geom(f"{p}_bridge")
         bridge.size = [bridge.size[0], tine_y + 0.03, bridge.size[2]]
         bridge.pos = [-tine_l / 2, 0.0, tine_z]
@@ -207,7 +208,18 @@ def _fit_robot(spec: mujoco.MjSpec, recipe: Recipe, geo: CellGeometry) -> None:
             pin.fromto = [x, y, -0.012, x, y, GUIDE_PIN_HEIGHT_M]
     for act in spec.actuators:
         if act.target in ctrl and act.name == act.target:  # position servos; velocity servos are unlimited
-            act.ctrlrange = list(ctrl[act.target])
+            act.ctrlrange, act.ctrllimited = list(ctrl[act.target]), mujoco.mjtLimited.mjLIMITED_TRUE
+
+
+def _orient(body, yaw_rad: float) -> None:
+    """Turn a body about z; an orientation the model wrote otherwise (euler, axisangle) would win at compile."""
+    body.quat = yaw_quat(yaw_rad)
+    body.alt.type = mujoco.mjtOrientation.mjORIENTATION_QUAT
+
+
+def _limit(joint, bounds: tuple[float, float]) -> None:
+    """A joint range from the recipe, limited whatever the model's ``autolimits``."""
+    joint.range, joint.limited = list(bounds), mujoco.mjtLimited.mjLIMITED_TRUE
 
 
 def _height_above_world(body) -> float:
@@ -248,7 +260,7 @@ def _add_station(spec: mujoco.MjSpec, st: StationGeometry, geo: CellGeometry) ->
     body = frame.attach_body(chamber.body("stage"), f"{st.name}_", "")
     body.name = st.name
     body.pos = [st.x_m, st.y_m, 0.0]
-    body.quat = yaw_quat(st.heading_rad)
+    _orient(body, st.heading_rad)
 
 
 def _add_cell(spec: mujoco.MjSpec, recipe: Recipe, geo: CellGeometry) -> None:
