@@ -4,7 +4,8 @@ For every shipped layout: the motion times the physics engine measures (``glasst
 put, station-to-station moves, swap) and the throughput of every scripted policy over ``--hours``
 simulated hours on the physics engine. ``--out`` keeps the figures; ``--baseline FILE`` prints each
 figure beside the baseline's and their relative difference, and exits 1 where one differs by more
-than ``--tolerance`` (0.5 %).
+than ``--tolerance`` (0.5 %). The figures from before the move (commit a6cc0a4, half an hour) are kept
+in tests/data/assets_before_move.json, which tests/test_assets.py checks against.
 
 The baseline is measured by the code before the change, in a worktree of it:
 
@@ -33,7 +34,7 @@ from glasstwin.scene.compiler import compile_recipe
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def layout_figures(path: Path, hours: float) -> dict:
+def layout_figures(path: Path, hours: float, policies: tuple[str, ...] = tuple(SCRIPTED)) -> dict:
     """Motion times (s) and scripted throughputs (glass/h) of one layout on the physics engine."""
     scene = compile_recipe(load_recipe(path))
     motion = measure_motion(scene)
@@ -46,7 +47,7 @@ def layout_figures(path: Path, hours: float) -> dict:
     }
     if motion.get("s_s") is not None:
         out["swap_get_s"], out["swap_put_s"] = motion["swap_get_s"], motion["swap_put_s"]
-    for name in SCRIPTED:
+    for name in policies:
         k = run_policy(scene, get_policy(name, 0), hours)["kpis"]
         out[f"{name}_per_h"] = k["throughput_per_h"]
         out[f"{name}_lost"] = k["broken"] + k["dropped"] + k["scrapped"]

@@ -4,6 +4,7 @@ meshes are what the script writes, and the installed package carries them."""
 
 from __future__ import annotations
 
+import json
 import math
 import subprocess
 import sys
@@ -205,3 +206,39 @@ def test_every_asset_file_is_package_data():
         assert package in conf["packages"], package
         assert any(fnmatch(f.name, g) for g in conf["package-data"][package]), f
     assert assets_dir().resolve() == ASSETS.resolve()  # the editable install maps the package onto assets/
+
+
+def _bench_assets():
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("bench_assets", ROOT / "bench/bench_assets.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+BEFORE = json.loads((ROOT / "tests/data/assets_before_move.json").read_text())
+
+
+def _within_half_a_percent(name: str, figures: dict) -> None:
+    before = BEFORE["layouts"][name]
+    for key, value in figures.items():
+        assert value == pytest.approx(before[key], rel=0.005, abs=1e-9), (name, key, before[key], value)
+
+
+@pytest.mark.parametrize("layout", LAYOUTS, ids=lambda p: p.stem)
+def test_motion_times_are_those_from_before_the_move_to_assets(layout):
+    """bench/bench_assets.py's motion figures against the ones the lxml compiler gave (tests/data)."""
+    _within_half_a_percent(layout.stem, _bench_assets().layout_figures(layout, 0.0, policies=()))
+
+
+@pytest.mark.parametrize("layout", ["extension"])  # every layout and policy: -m slow
+def test_swap_throughput_is_the_one_from_before_the_move(layout):
+    figures = _bench_assets().layout_figures(ROOT / f"layouts/{layout}.yaml", BEFORE["hours"], policies=("swap",))
+    _within_half_a_percent(layout, figures)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("layout", LAYOUTS, ids=lambda p: p.stem)
+def test_every_scripted_throughput_is_the_one_from_before_the_move(layout):
+    _within_half_a_percent(layout.stem, _bench_assets().layout_figures(layout, BEFORE["hours"]))
