@@ -258,24 +258,27 @@ def _reserved_names(spec: mujoco.MjSpec, recipe: Recipe) -> list[str]:
     return sorted(set(found))
 
 
+def _checked_robot(recipe: Recipe) -> tuple[mujoco.MjSpec, list[str]]:
+    """The recipe's robot model and its problems, each naming the file and the element."""
+    path = robot_model_path(recipe)
+    spec = load_model(path, "robot")  # a file that cannot be read or parsed raises here
+    return spec, [f"{path}: {p}" for p in robot_contract_problems(spec, recipe)]
+
+
 def load_robot(recipe: Recipe) -> mujoco.MjSpec:
     """The recipe's robot model, checked against the contract; problems are one RecipeError."""
-    path = robot_model_path(recipe)
-    spec = load_model(path, "robot")
-    problems = robot_contract_problems(spec, recipe)
+    spec, problems = _checked_robot(recipe)
     if problems:
-        raise RecipeError([f"robot.model: {p}" for p in problems], str(path))
+        raise RecipeError([f"robot.model: {p}" for p in problems])
     return spec
 
 
 def robot_model_problems(recipe: Recipe) -> list[str]:
-    """What is wrong with the recipe's robot model, one line each naming the file and the element."""
-    path = robot_model_path(recipe)
+    """What ``glasstwin validate`` reports about the robot model (empty when it meets the contract)."""
     try:
-        spec = load_model(path, "robot")
+        return _checked_robot(recipe)[1]
     except RecipeError as exc:
         return exc.lines()
-    return [f"{path}: {p}" for p in robot_contract_problems(spec, recipe)]
 
 
 def yaw_quat(yaw_rad: float) -> list[float]:
