@@ -22,6 +22,7 @@ from glasstwin.cli import app
 from glasstwin.errors import RecipeError
 from glasstwin.policies import get_policy
 from glasstwin.recipe.loading import load_recipe
+from glasstwin.review.recorder import HIDDEN_GROUP
 from glasstwin.runs.simulate import run_policy
 from glasstwin.scene.assets import SHIPPED_ROBOTS, assets_dir, robot_contract_problems, yaw_quat
 from glasstwin.scene.compiler import compile_recipe
@@ -43,7 +44,7 @@ def test_every_asset_compiles_alone_with_its_meshes(path):
     assert m.nmesh >= 1
     visual = [g for g in range(m.ngeom) if m.geom_type[g] == mujoco.mjtGeom.mjGEOM_MESH]
     # Meshes are drawn (groups 0-2), touch nothing and weigh nothing: the physics does not see them.
-    assert visual and all(m.geom_group[g] < 3 and m.geom_contype[g] == m.geom_conaffinity[g] == 0 for g in visual)
+    assert visual and all(m.geom_group[g] < HIDDEN_GROUP and m.geom_contype[g] == m.geom_conaffinity[g] == 0 for g in visual)
     without = mujoco.MjSpec.from_file(str(path))
     for geom in list(without.geoms):
         if geom.type == mujoco.mjtGeom.mjGEOM_MESH:

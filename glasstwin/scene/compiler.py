@@ -143,7 +143,7 @@ def _drop_unused_hands(spec: mujoco.MjSpec, recipe: Recipe) -> None:
     while (body := spec.body(f"hand{h}")) is not None:
         prefix = f"hand{h}_"
         for el in [*spec.actuators, *spec.sensors]:
-            if el.name.startswith(prefix) or el.name == f"hand{h}":
+            if el.name.startswith(prefix):
                 spec.delete(el)
         for eq in list(spec.equalities):
             if eq.name1.startswith(prefix) or eq.name2.startswith(prefix):
@@ -250,8 +250,6 @@ def _add_station(spec: mujoco.MjSpec, st: StationGeometry, geo: CellGeometry) ->
     pins = [(sx * px, sy * py) for sx in (-1, 1) for sy in (-1, 1)]
     for k, (x, y) in enumerate(pins):
         pin = chamber.geom(f"pin{k}")
-        if pin is None:
-            raise RecipeError(f"chamber model: geom 'pin{k}' is missing", str(path))
         pin.size = [PIN_RADIUS_M, 0.0, 0.0]
         pin.fromto = [x, y, foot, x, y, z - PIN_RADIUS_M]
     chamber.site("presence_site").pos = [0.0, 0.0, z - 0.03]
@@ -357,11 +355,6 @@ def compile_spec(spec: mujoco.MjSpec, recipe: Recipe) -> tuple[mujoco.MjModel, s
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         return model, spec.to_xml()
-
-
-def build_mjcf(recipe: Recipe, geo: CellGeometry | None = None) -> str:
-    """Write the scene for ``recipe`` as one self-contained MJCF text (deterministic)."""
-    return compile_spec(compose(recipe, geo), recipe)[1]
 
 
 @dataclass
