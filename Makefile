@@ -22,7 +22,7 @@ install: $(STAMP)
 # The main job on the default layout: build, train PPO from random weights on the timed engine
 # (train/from_scratch.yaml, DEMO_MINUTES of wall time), export the brain, evaluate it on the physics engine
 # beside the heuristics, record it, review it, draw the timetable.
-DEMO_MINUTES ?= 4
+DEMO_MINUTES ?= 2
 DEMO_SEED ?= 1
 demo: $(STAMP)
 	mkdir -p $(OUT)

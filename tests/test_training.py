@@ -186,6 +186,23 @@ def test_unmasked_actor_leaves_invalid_actions_to_the_penalty(tmp_path):
     assert (extras["terms"]["invalid"] < 0).all()  # an invalid action costs rewards.invalid_action
 
 
+@pytest.mark.slow
+def test_from_scratch_learner_leaves_the_backward_schedule_on_extension(tmp_path):
+    """One learner of the shipped from-scratch configuration, seed 3: with entropy 0.01 it settled for good at
+    the backward sequence's 75 % of the ceiling within 20 iterations; with the shipped bonus it goes past the
+    swap-like schedule within 60 (bench/bench_exploration.py measures every setting)."""
+    from glasstwin.training.config import load_train_config
+    from glasstwin.training.population import make_trainer
+
+    cfg = load_train_config(ROOT / "train/from_scratch.yaml").model_dump()
+    cfg["env"]["n_cells"] = 256
+    cfg["runner"].update(population=1, eval_interval=20)
+    path = tmp_path / "one.yaml"
+    path.write_text(yaml.safe_dump(cfg))
+    summary = make_trainer(ROOT / "layouts/extension.yaml", tmp_path / "run", path, seed=3).train(iterations=60)
+    assert summary["best"]["lost"] == 0 and summary["best"]["fraction_of_bound"] > 0.9, summary["best"]
+
+
 def test_from_scratch_config_learns_to_deliver_on_basic(tmp_path):
     """The shipped from-random-weights configuration, shortened: no teacher, the timed engine, and a brain
     whose greedy run delivers near the ceiling with nothing lost; curves.png and the phases' engines."""

@@ -1,4 +1,9 @@
-# PPO from random weights: no teacher, no demonstrations (issue 14). Most samples on the timed engine.
+# PPO from random weights: no teacher, no demonstrations. Most samples on the timed engine.
+# Two settings differ from a textbook PPO, each measured on extension (docs/training.md):
+#   - entropy_coef 0.2: advantages are normalised to unit spread, so 0.01-0.05 is too little to matter; with it
+#     a learner settled for good in the backward schedule (75 % of the ceiling) within 20 iterations on some
+#     seeds. With 0.2 every learner tried left it and found a schedule ahead of the swap sequence.
+#   - eval_hours 1.0: a quarter hour cannot tell the swap-like schedule (94.5 %) from the better one (95.6 %).
 description: From scratch - masked PPO from random weights on the timed engine, discount per simulated second.
 env:
   n_cells: 768          # three learners of 256 cells (runner.population)
@@ -16,7 +21,7 @@ algorithm:
   discount_unit_s: 1.0
   lam: 0.95
   value_loss_coef: 1.0
-  entropy_coef: 0.01
+  entropy_coef: 0.2     # 0.01-0.05: some seeds settle at 75 % (docs/training.md)
   max_grad_norm: 1.0
   schedule: fixed
 actor: {hidden_dims: [128, 128], activation: tanh, obs_normalization: true}
@@ -28,7 +33,7 @@ runner:
   num_steps_per_env: 32
   save_interval: 20
   eval_interval: 10
-  eval_hours: 0.25
+  eval_hours: 1.0
   eval_cells: 4
   record_evals: false
   eval_engine: timed
