@@ -36,6 +36,7 @@ BASE_CONFIG = ROOT / "train" / "from_scratch.yaml"
 SETTINGS: dict[str, dict[str, object]] = {
     "shipped": {},
     "entropy 0.01": {"algorithm.entropy_coef": 0.01},
+    "entropy 0.03": {"algorithm.entropy_coef": 0.03},
     "entropy 0.05": {"algorithm.entropy_coef": 0.05},
     "entropy 0.01, gamma 0.995": {"algorithm.entropy_coef": 0.01, "algorithm.gamma": 0.995},
     "entropy 0.01, lr 1e-4": {"algorithm.entropy_coef": 0.01, "algorithm.learning_rate": 1e-4},

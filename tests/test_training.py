@@ -189,8 +189,8 @@ def test_unmasked_actor_leaves_invalid_actions_to_the_penalty(tmp_path):
 @pytest.mark.slow
 def test_from_scratch_learner_leaves_the_backward_schedule_on_extension(tmp_path):
     """One learner of the shipped from-scratch configuration, seed 3: with entropy 0.01 it settled for good at
-    the backward sequence's 75 % of the ceiling within 20 iterations; with the shipped bonus it goes past the
-    swap-like schedule within 60 (bench/bench_exploration.py measures every setting)."""
+    the backward sequence's 75 % of the ceiling within 20 iterations; with the shipped bonus it is past 90 % of
+    the ceiling within 60 (bench/bench_exploration.py measures every setting)."""
     from glasstwin.training.config import load_train_config
     from glasstwin.training.population import make_trainer
 

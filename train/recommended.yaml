@@ -33,7 +33,7 @@ algorithm:
   discount_unit_s: 1.0
   lam: 0.95
   value_loss_coef: 1.0
-  entropy_coef: 0.01
+  entropy_coef: 0.2     # as from_scratch.yaml; on cleaning 97.0 % of the ceiling against 95.5 % with 0.01 (docs/benchmarks.md)
   max_grad_norm: 1.0
   schedule: fixed
   desired_kl: 0.01

@@ -77,7 +77,12 @@ class AlgorithmConfig(_Strict):
     )
     lam: float = Field(0.95, ge=0, le=1, description="GAE lambda.")
     value_loss_coef: float = Field(1.0, ge=0, description="Weight of the value loss.")
-    entropy_coef: float = Field(0.01, ge=0, description="Entropy bonus (the paper's beta).")
+    entropy_coef: float = Field(
+        0.2,
+        ge=0,
+        description="Entropy bonus (the paper's beta). Advantages are normalised to unit spread, so 0.01 hardly "
+        "counts: 0.2 keeps the learner exploring past its first schedule (docs/training.md).",
+    )
     max_grad_norm: float = Field(1.0, gt=0, description="Gradient clip.")
     schedule: Literal["adaptive", "fixed"] = Field("fixed", description="Learning-rate schedule.")
     desired_kl: float = Field(0.01, gt=0, description="Target KL for the adaptive schedule.")
