@@ -22,14 +22,11 @@ from __future__ import annotations
 import argparse
 import copy
 import json
-import subprocess
-import sys
 from pathlib import Path
 
 import yaml
+from bench_training import GLASSTWIN, ROOT, append_result, open_results, run_json
 
-ROOT = Path(__file__).resolve().parent.parent
-GLASSTWIN = [sys.executable, "-m", "glasstwin"]
 BASE_CONFIG = ROOT / "train" / "from_scratch.yaml"
 
 # One change at a time against the shipped configuration (section.field: value).
@@ -42,13 +39,6 @@ SETTINGS: dict[str, dict[str, object]] = {
     "entropy 0.01, lr 1e-4": {"algorithm.entropy_coef": 0.01, "algorithm.learning_rate": 1e-4},
     "entropy 0.01, adaptive kl 0.01": {"algorithm.entropy_coef": 0.01, "algorithm.schedule": "adaptive"},
 }
-
-
-def _json(cmd: list[str]) -> dict:
-    done = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT)
-    if done.returncode != 0:
-        raise RuntimeError(f"{' '.join(cmd)} failed ({done.returncode}): {done.stderr[-2000:]}")
-    return json.loads(done.stdout)
 
 
 def probe_config(overrides: dict[str, object]) -> dict:
@@ -76,9 +66,9 @@ def probe(layout: str, setting: str, seed: int, minutes: float, out: Path) -> di
     run = out / f"{layout}-{slug}-seed{seed}"
     config = out / f"{slug}.yaml"
     config.write_text(yaml.safe_dump(probe_config(SETTINGS[setting]), sort_keys=False))
-    train = _json([*GLASSTWIN, "train", recipe, "--config", str(config), "--out", str(run), "--minutes", str(minutes),
+    train = run_json([*GLASSTWIN, "train", recipe, "--config", str(config), "--out", str(run), "--minutes", str(minutes),
                    "--seed", str(seed), "--json"])  # fmt: skip
-    ev = _json([*GLASSTWIN, "eval", recipe, "--policy", str(run / "brain.onnx"), "--hours", "1", "--engine", "timed",
+    ev = run_json([*GLASSTWIN, "eval", recipe, "--policy", str(run / "brain.onnx"), "--hours", "1", "--engine", "timed",
                 "--json"])  # fmt: skip
     history = json.loads((run / "history.json").read_text())
     escaped = [h["iteration"] for h in history if h["fraction_of_bound"] >= 0.9]
@@ -121,9 +111,7 @@ def main() -> None:
     ap.add_argument("--json", action="store_true")
     a = ap.parse_args()
     out = (ROOT / a.out).resolve()
-    out.mkdir(parents=True, exist_ok=True)
-    results_file = out / "results.jsonl"
-    done = [json.loads(line) for line in results_file.read_text().splitlines()] if results_file.exists() else []
+    results_file, done = open_results(out)
     rows = []
     for setting in a.settings:
         for seed in a.seeds:
@@ -133,8 +121,7 @@ def main() -> None:
                 rows.append(old[-1])
                 continue
             r = probe(a.layout, setting, seed, a.minutes, out)
-            with results_file.open("a") as f:
-                f.write(json.dumps(r) + "\n")
+            append_result(results_file, r)
             rows.append(r)
             if not a.json:
                 print(table([r]).splitlines()[-1], flush=True)

@@ -37,7 +37,8 @@ ROOT = Path(__file__).resolve().parent.parent
 GLASSTWIN = [sys.executable, "-m", "glasstwin"]
 
 
-def _json(cmd: list[str]) -> dict:
+def run_json(cmd: list[str]) -> dict:
+    """Run a glasstwin command from the repository root and read its ``--json`` output."""
     done = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT)
     if done.returncode != 0:
         raise RuntimeError(f"{' '.join(cmd)} failed ({done.returncode}): {done.stderr[-2000:]}")
@@ -49,12 +50,26 @@ EVAL_SEED = 1000  # evaluation seeds start here: never a training seed
 
 def _eval(recipe: str, brain: str, hours: float, seeds: int) -> dict:
     cmd = [*GLASSTWIN, "eval", recipe, "--policy", brain, "--hours", str(hours), "--seeds", str(seeds)]
-    ev = _json([*cmd, "--seed", str(EVAL_SEED), "--engine", "physics", "--json"])
+    ev = run_json([*cmd, "--seed", str(EVAL_SEED), "--engine", "physics", "--json"])
     clean = [b for b in ev["baselines"] if b["lost"] == 0] or ev["baselines"]
     best = max(clean, key=lambda b: b["throughput_per_h"])
     ev["best"] = best
     ev["ratio"] = ev["brain"]["throughput_per_h"] / best["throughput_per_h"] if best["throughput_per_h"] > 0 else float("inf")
     return ev
+
+
+def open_results(out: Path) -> tuple[Path, list[dict]]:
+    """``OUT/results.jsonl`` and the rows already in it (a benchmark started again skips them)."""
+    out.mkdir(parents=True, exist_ok=True)
+    results_file = out / "results.jsonl"
+    done = [json.loads(line) for line in results_file.read_text().splitlines()] if results_file.exists() else []
+    return results_file, done
+
+
+def append_result(results_file: Path, row: dict) -> None:
+    """Add one finished row to ``results.jsonl`` (one JSON object per line)."""
+    with results_file.open("a") as f:
+        f.write(json.dumps(row) + "\n")
 
 
 def scaled_recipe(recipe: str, scale: float, folder: Path) -> str:
@@ -97,7 +112,7 @@ def bench_one(
     cmd = [*GLASSTWIN, "train", recipe, "--config", config, "--out", str(run), "--minutes", str(minutes), "--seed", str(seed)]
     if (run / "checkpoints" / "last.pt").exists():  # a run killed with the benchmark: resume it (one more budget)
         cmd = [*GLASSTWIN, "train", recipe, "--out", str(run), "--resume", "--minutes", str(minutes)]
-    train = _json([*cmd, "--json"])
+    train = run_json([*cmd, "--json"])
     wall_s = time.perf_counter() - t0
     brain_file = str(run / "brain.onnx")
     ev = _eval(recipe, brain_file, eval_hours, eval_seeds)
@@ -168,9 +183,7 @@ def main() -> None:
     ap.add_argument("--json", action="store_true")
     a = ap.parse_args()
     out = (ROOT / a.out).resolve()
-    out.mkdir(parents=True, exist_ok=True)
-    results_file = out / "results.jsonl"
-    done = [json.loads(line) for line in results_file.read_text().splitlines()] if results_file.exists() else []
+    results_file, done = open_results(out)
     rows = []
     for layout in a.layout:
         for seed in a.seeds:
@@ -184,13 +197,11 @@ def main() -> None:
                     r["process_time_scaled"] = robustness_rows(
                         recipe, str(Path(r["run"]) / "brain.onnx"), a.eval_hours, a.eval_seeds
                     )
-                    with results_file.open("a") as f:
-                        f.write(json.dumps(r) + "\n")
+                    append_result(results_file, r)
                 rows.append(r)
                 continue
             r = bench_one(layout, a.config, a.minutes, seed, a.eval_hours, a.eval_seeds, out, a.robustness)
-            with results_file.open("a") as f:
-                f.write(json.dumps(r) + "\n")
+            append_result(results_file, r)
             rows.append(r)
             if not a.json:
                 print(table([r]).splitlines()[-1], flush=True)
