@@ -50,6 +50,7 @@ EVAL_SEED = 1000  # evaluation seeds start here: never a training seed
 
 def _eval(recipe: str, brain: str, hours: float, seeds: int) -> dict:
     cmd = [*GLASSTWIN, "eval", recipe, "--policy", brain, "--hours", str(hours), "--seeds", str(seeds)]
+    cmd += ["--workers", str(os.cpu_count() or 1)]  # the runs side by side: the same figures, sooner
     ev = run_json([*cmd, "--seed", str(EVAL_SEED), "--engine", "physics", "--json"])
     clean = [b for b in ev["baselines"] if b["lost"] == 0] or ev["baselines"]
     best = max(clean, key=lambda b: b["throughput_per_h"])
@@ -116,6 +117,7 @@ def bench_one(
     wall_s = time.perf_counter() - t0
     brain_file = str(run / "brain.onnx")
     ev = _eval(recipe, brain_file, eval_hours, eval_seeds)
+    (run / "eval.json").write_text(json.dumps(ev, indent=1))  # every policy's figures, for the record
     brain, best = ev["brain"], ev["best"]
     robust = robustness_rows(recipe, brain_file, eval_hours, eval_seeds) if robustness else {}
     return {
@@ -137,6 +139,7 @@ def bench_one(
         "brain_lost": brain["lost"],
         "best_scripted": best["policy"],
         "best_scripted_fraction": best["fraction_of_bound"],
+        "best_scripted_fraction_ci95": best.get("fraction_of_bound_ci95", 0.0),
         "ratio": ev["ratio"],
         "process_time_scaled": robust,
         "run": str(run),

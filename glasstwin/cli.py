@@ -225,11 +225,11 @@ SeedOpt = Annotated[int, typer.Option(help="Seed of the run (arrival jitter, the
 RrdOpt = Annotated[Path | None, typer.Option("--rrd", help="Write a Rerun recording of the run to this .rrd file.")]
 
 
-def _progress(json_out: bool) -> Progress:
+def _progress(json_out: bool, unit: str = "sim s") -> Progress:
     return Progress(
         TextColumn("[bold]{task.description}"),
         BarColumn(),
-        TextColumn("{task.completed:.0f}/{task.total:.0f} sim s"),
+        TextColumn(f"{{task.completed:.0f}}/{{task.total:.0f}} {unit}"),
         TimeElapsedColumn(),
         TimeRemainingColumn(),
         console=err,
@@ -240,42 +240,65 @@ def _progress(json_out: bool) -> Progress:
 _WARNED: set[str] = set()
 
 
+def _warn_once(k: dict) -> None:
+    """Print a run's warnings, each once per command (not once per policy and seed)."""
+    for w in k["warnings"]:
+        if w not in _WARNED:
+            _WARNED.add(w)
+            err.print(f"[yellow]warning:[/yellow] {w}", highlight=False)
+
+
 def _run_one(
     scene, policy: str, hours: float, seed: int, rrd: Path | None, json_out: bool, bound: dict, engine: str = "physics"
 ) -> dict:
     """Run a policy or brain in one cell with a progress bar; record it if asked; KPIs against the bound."""
-    from glasstwin.metrics.kpis import against_bound
-    from glasstwin.runs.simulate import run_spec
+    from glasstwin.runs.simulate import policy_kpis
 
-    recorder = None
-    if rrd is not None:
-        from glasstwin.review.recorder import RerunRecorder, check_recordable
-
-        check_recordable(engine)
-        try:
-            name = Path(policy).name if Path(policy).exists() else policy
-            recorder = RerunRecorder(rrd, scene, name, seed=seed, bound_per_h=bound["bound_per_h"])
-        except OSError as exc:
-            _fail(GlasstwinError(f"--rrd: cannot write {rrd}: {exc}"))
     horizon = hours * 3600.0
     with _progress(json_out) as prog:
         task = prog.add_task(f"{scene.recipe.name} / {Path(policy).name}", total=horizon)
-        res = run_spec(
-            scene, policy, hours, seed=seed, progress=lambda t: prog.update(task, completed=t), recorder=recorder, engine=engine
-        )
+        k = policy_kpis(scene, policy, hours, seed, bound, engine, lambda t: prog.update(task, completed=t), rrd)
         prog.update(task, completed=horizon)
-    for w in res["warnings"]:
-        if w not in _WARNED:  # once per command, not once per policy and seed
-            _WARNED.add(w)
-            err.print(f"[yellow]warning:[/yellow] {w}", highlight=False)
-    k = against_bound(res["kpis"], bound)
-    k.update(policy=policy, recipe=scene.recipe.name, warnings=res["warnings"])
-    if recorder is not None:
-        from glasstwin.review.recorder import recording_summary
-
-        recorder.close(recording_summary(scene, policy, res["cell"], k, bound["bound_per_h"]))
-        k["rrd"] = str(rrd)
+    _warn_once(k)
     return k
+
+
+def _pooled_runs(
+    recipe: Path,
+    title: str,
+    jobs: list[tuple[str, int]],
+    hours: float,
+    rrd: Path | None,
+    json_out: bool,
+    bound: dict,
+    engine: str,
+    workers: int,
+) -> dict[tuple[str, int], dict]:
+    """The (policy, seed) runs in ``workers`` spawned processes, one MuJoCo thread each; the first job is recorded
+    if asked. Each worker compiles the scene again (a second or two), so this pays on runs of minutes."""
+    from concurrent.futures import ProcessPoolExecutor, as_completed
+    from multiprocessing import get_context
+
+    from glasstwin.runs.simulate import policy_kpis_in_worker
+
+    results: dict[tuple[str, int], dict] = {}
+    n = min(workers, len(jobs))
+    with _progress(json_out, "runs") as prog, ProcessPoolExecutor(n, mp_context=get_context("spawn")) as pool:
+        task = prog.add_task(f"{title}: {len(jobs)} runs of {hours:g} h on {n} processes", total=len(jobs))
+        futures = {
+            pool.submit(policy_kpis_in_worker, str(recipe), p, hours, s, bound, engine, rrd if i == 0 else None): (p, s)
+            for i, (p, s) in enumerate(jobs)
+        }
+        try:
+            for fut in as_completed(futures):
+                results[futures[fut]] = fut.result()
+                _warn_once(results[futures[fut]])
+                prog.advance(task)
+        except BaseException:  # a failed run fails the command: do not start the others
+            for f in futures:
+                f.cancel()
+            raise
+    return results
 
 
 # Counters summed over seeds (a glass lost in any seed shows); every other figure is a mean.
@@ -284,14 +307,11 @@ _SUMMED += ("residency_violations", "slipped", "lost", "inside", "faults", "clea
 _SUMMED += ("invalid_actions", "missed_gets", "divergences", "decisions")
 
 
-def _run_seeds(
-    scene, policy: str, hours: float, seed: int, seeds: int, rrd: Path | None, json_out: bool, bound: dict, engine: str
-) -> dict:
-    """``_run_one`` over seeds seed..seed+seeds-1 (the recording, if any, of the first): means, sums and 95 % intervals."""
+def _over_seeds(runs: list[dict]) -> dict:
+    """One policy's runs on seeds seed..seed+n-1 as one row: means, sums and 95 % intervals."""
     from glasstwin.metrics.stats import mean_ci95
 
-    runs = [_run_one(scene, policy, hours, seed + i, rrd if i == 0 else None, json_out, bound, engine) for i in range(seeds)]
-    if seeds == 1:
+    if len(runs) == 1:
         return runs[0]
     k = dict(runs[0])
     for key, value in runs[0].items():
@@ -303,7 +323,7 @@ def _run_seeds(
                 k[f"{key}_ci95"] = half
     k["fault"] = any(r["fault"] for r in runs)
     k["max_glass_offset_mm"] = max((r["max_glass_offset_mm"] for r in runs if r["max_glass_offset_mm"] is not None), default=None)
-    k["seeds"] = [seed + i for i in range(seeds)]
+    k["seeds"] = [r["seed"] for r in runs]
     k["throughput_per_h_per_seed"] = [r["throughput_per_h"] for r in runs]
     return k
 
@@ -354,26 +374,43 @@ def eval_(
     ] = 1,
     rrd: RrdOpt = None,
     engine: EngineOpt = "physics",
+    workers: Annotated[
+        int,
+        typer.Option(
+            help="Processes to share the (policy, seed) runs; the figures are the same as with 1. "
+            "Each compiles the scene again, so use it for runs of minutes (hours of physics).",
+            min=1,
+        ),
+    ] = 1,
     json_out: JsonOpt = False,
 ) -> None:
     """Run a trained brain in the twin (onnxruntime, no torch) beside the scripted heuristics and the bound."""
     from glasstwin.metrics.bound import compute_bound
+    from glasstwin.policies import SCRIPTED
 
     scene = _compile(recipe)
     engine = _engine(engine, scene, json_out)
+    policies = [str(policy)]
+    if baselines:  # swap is backward on one hand
+        policies += [name for name in SCRIPTED if name != "swap" or scene.recipe.robot.arms >= 2]
+    jobs = [(p, seed + i) for p in policies for i in range(seeds)]
     try:
         b = compute_bound(scene, engine=engine)
-        rows = [_run_seeds(scene, str(policy), hours, seed, seeds, rrd, json_out, b, engine)]
-        rows[0]["policy"] = f"brain ({policy})"
-        if baselines:
-            from glasstwin.policies import SCRIPTED
+        if workers > 1 and len(jobs) > 1:
+            if rrd is not None:
+                from glasstwin.review.recorder import check_recordable
 
-            for name in SCRIPTED:
-                if name == "swap" and scene.recipe.robot.arms < 2:
-                    continue  # swap is backward on one hand
-                rows.append(_run_seeds(scene, name, hours, seed, seeds, None, json_out, b, engine))
+                check_recordable(engine)  # before any worker starts
+            runs = _pooled_runs(recipe, scene.recipe.name, jobs, hours, rrd, json_out, b, engine, workers)
+        else:
+            runs = {
+                (p, s): _run_one(scene, p, hours, s, rrd if i == 0 else None, json_out, b, engine)
+                for i, (p, s) in enumerate(jobs)
+            }
     except GlasstwinError as exc:
         _fail(exc)
+    rows = [_over_seeds([runs[p, seed + i] for i in range(seeds)]) for p in policies]
+    rows[0]["policy"] = f"brain ({policy})"
     best_scripted = max((r["throughput_per_h"] for r in rows[1:] if r["lost"] == 0), default=None)
     result = {
         "recipe": scene.recipe.name,

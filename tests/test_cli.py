@@ -122,6 +122,17 @@ def test_train_eval_review_timetable_through_the_cli(tmp_path):
     assert two["seeds"] == 2 and len(two["brain"]["throughput_per_h_per_seed"]) == 2
     assert two["brain"]["throughput_per_h"] == sum(two["brain"]["throughput_per_h_per_seed"]) / 2
     assert two["brain"]["throughput_per_h_ci95"] >= 0.0 and "fraction_of_bound_ci95" in two["baselines"][0]
+    # The same runs shared by two worker processes: the same figures, and the brain's first seed recorded.
+    rrd2 = tmp_path / "pooled.rrd"
+    r = CliRunner().invoke(
+        app,
+        ["eval", basic, "--policy", str(run_dir / "brain.onnx"), "--hours", "0.02", "--seeds", "2", "--workers", "2"]
+        + ["--rrd", str(rrd2), "--json"],
+    )
+    assert r.exit_code == 0, r.output
+    pooled = json.loads(r.output)
+    assert pooled["brain"].pop("rrd") == str(rrd2) and read_recording(rrd2)["brain_choices"]
+    assert pooled == two
     r = CliRunner().invoke(app, ["review", str(rrd), "--json"])
     assert r.exit_code == 0, r.output
     rv = json.loads(r.output)

@@ -41,6 +41,18 @@ def test_masked_categorical_never_samples_an_invalid_action():
     assert torch.allclose(kl, torch.zeros_like(kl), atol=1e-6)
 
 
+def test_brain_choice_prefers_fewer_lost_then_throughput_and_keeps_the_earlier_on_a_tie():
+    from glasstwin.training.trainer import better_evaluation
+
+    best = {"lost": 0, "throughput_per_h": 86.33958260743461}
+    assert better_evaluation(best, None) and not better_evaluation(None, best)
+    assert not better_evaluation({"lost": 0, "throughput_per_h": 86.33958260743343}, best)  # float rounding
+    assert not better_evaluation(dict(best), best)
+    assert better_evaluation({"lost": 0, "throughput_per_h": 86.34}, best)
+    assert better_evaluation({"lost": 0, "throughput_per_h": 50.0}, {"lost": 1, "throughput_per_h": 90.0})
+    assert not better_evaluation({"lost": 2, "throughput_per_h": 90.0}, {"lost": 1, "throughput_per_h": 50.0})
+
+
 def test_semi_markov_discount_follows_step_durations(small_config):
     from glasstwin.training.trainer import Trainer
 

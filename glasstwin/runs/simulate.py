@@ -13,7 +13,8 @@ from pathlib import Path
 
 import numpy as np
 
-from glasstwin.metrics.kpis import kpis_from_events
+from glasstwin.errors import GlasstwinError
+from glasstwin.metrics.kpis import against_bound, kpis_from_events
 from glasstwin.motion import cruise_warnings
 from glasstwin.policies import POLICY_NAMES, Policy, get_policy
 from glasstwin.runs.rollout import StepHook, rollout, scripted
@@ -107,3 +108,50 @@ def run_spec(
     res = run_policy(scene, policy, hours, seed=seed, progress=progress, on_step=hook, cell=cell)
     res["warnings"] = warnings + cruise_warnings(scene.recipe.robot, scene.geometry)
     return res
+
+
+def policy_kpis(
+    scene: CompiledScene,
+    spec: str,
+    hours: float,
+    seed: int,
+    bound: dict,
+    engine: str = "physics",
+    progress: Callable[[float], None] | None = None,
+    rrd: Path | None = None,
+) -> dict:
+    """One run of a policy or brain and its KPIs against the bound: a row of ``glasstwin run`` and ``eval``.
+
+    The KPIs carry ``policy``, ``recipe``, ``seed`` and ``warnings``; with ``rrd``, the run is recorded to that
+    Rerun file (and ``rrd`` is in the KPIs).
+    """
+    recorder = None
+    if rrd is not None:
+        from glasstwin.review.recorder import RerunRecorder, check_recordable
+
+        check_recordable(engine)
+        try:
+            name = Path(spec).name if Path(spec).exists() else spec
+            recorder = RerunRecorder(rrd, scene, name, seed=seed, bound_per_h=bound["bound_per_h"])
+        except OSError as exc:
+            raise GlasstwinError(f"--rrd: cannot write {rrd}: {exc}") from None
+    res = run_spec(scene, spec, hours, seed=seed, progress=progress, recorder=recorder, engine=engine)
+    k = against_bound(res["kpis"], bound)
+    k.update(policy=spec, recipe=scene.recipe.name, seed=seed, warnings=res["warnings"])
+    if recorder is not None:
+        from glasstwin.review.recorder import recording_summary
+
+        recorder.close(recording_summary(scene, spec, res["cell"], k, bound["bound_per_h"]))
+        k["rrd"] = str(rrd)
+    return k
+
+
+def policy_kpis_in_worker(
+    recipe_path: str, spec: str, hours: float, seed: int, bound: dict, engine: str, rrd: Path | None = None
+) -> dict:
+    """:func:`policy_kpis` in a worker process (``glasstwin eval --workers``): the recipe, already checked by the
+    parent, is compiled again here; the bound is the parent's, so every row is measured against the same one."""
+    from glasstwin.recipe.loading import load_recipe
+    from glasstwin.scene.compiler import compile_recipe
+
+    return policy_kpis(compile_recipe(load_recipe(recipe_path)), spec, hours, seed, bound, engine, rrd=rrd)

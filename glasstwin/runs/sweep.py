@@ -261,15 +261,12 @@ def plan_sweep(
 def run_point(recipe_text: str, policy: str, hours: float, seed: int, engine: str = "physics") -> dict:
     """One (point, seed) in a worker process: the twin with one cell on one thread."""
     from glasstwin.metrics.bound import compute_bound
-    from glasstwin.metrics.kpis import against_bound
-    from glasstwin.runs.simulate import run_spec
+    from glasstwin.runs.simulate import policy_kpis
     from glasstwin.scene.compiler import compile_recipe
 
     recipe, _ = parse_recipe_text(recipe_text, "point")
     scene = compile_recipe(recipe)
-    res = run_spec(scene, policy, hours, seed=seed, engine=engine)
-    k = against_bound(res["kpis"], compute_bound(scene, engine=engine))
-    k["warnings"] = res["warnings"]
+    k = policy_kpis(scene, policy, hours, seed, compute_bound(scene, engine=engine), engine)
     return {key: v for key, v in k.items() if not key.startswith("chamber_")}
 
 

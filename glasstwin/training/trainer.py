@@ -63,11 +63,21 @@ def read_checkpoint(path: Path) -> dict:
     return ck
 
 
+THROUGHPUT_TIE_PER_H = 1e-6
+"""Throughputs closer than this are a tie: a later checkpoint whose greedy schedule is the same one (its
+figure differs only in float rounding, 86.33958260743461 against ...343) does not replace the brain."""
+
+
 def better_evaluation(a: dict | None, b: dict | None) -> bool:
-    """Greedy evaluation ``a`` beats ``b``: fewer glass lost, then higher throughput (how a brain is picked)."""
+    """Greedy evaluation ``a`` beats ``b``: fewer glass lost, then higher throughput (how a brain is picked).
+
+    A tie within :data:`THROUGHPUT_TIE_PER_H` keeps ``b``, the earlier checkpoint.
+    """
     if a is None:
         return False
-    return b is None or (a["lost"], -a["throughput_per_h"]) < (b["lost"], -b["throughput_per_h"])
+    if b is None or a["lost"] != b["lost"]:
+        return b is None or a["lost"] < b["lost"]
+    return a["throughput_per_h"] > b["throughput_per_h"] + THROUGHPUT_TIE_PER_H
 
 
 def atomic_torch_save(obj: dict, path: Path) -> None:
