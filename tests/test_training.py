@@ -53,6 +53,21 @@ def test_brain_choice_prefers_fewer_lost_then_throughput_and_keeps_the_earlier_o
     assert not better_evaluation({"lost": 2, "throughput_per_h": 90.0}, {"lost": 1, "throughput_per_h": 50.0})
 
 
+def test_entropy_bonus_decays_linearly_to_its_final_value_in_the_updates(tmp_path):
+    from glasstwin.training.config import AlgorithmConfig
+    from glasstwin.training.trainer import Trainer
+
+    a = AlgorithmConfig(entropy_coef=0.2, entropy_coef_final=0.02, entropy_decay_iterations=4)
+    assert [round(a.entropy_coef_at(i), 6) for i in (0, 2, 4, 9)] == [0.2, 0.11, 0.02, 0.02]
+    assert AlgorithmConfig(entropy_coef=0.2).entropy_coef_at(1000) == 0.2  # no decay unless asked
+    decay = {"entropy_coef": 0.2, "entropy_coef_final": 0.0, "entropy_decay_iterations": 2}
+    cfg = tmp_path / "decay.yaml"
+    cfg.write_text(yaml.safe_dump({**SMALL, "algorithm": {**SMALL["algorithm"], **decay}}))
+    tr = Trainer(ROOT / "layouts/basic.yaml", tmp_path / "run", cfg)
+    used = [tr.iterate(3)["entropy_coef"] for _ in range(3)]
+    assert used == pytest.approx([0.2, 0.1, 0.0])
+
+
 def test_semi_markov_discount_follows_step_durations(small_config):
     from glasstwin.training.trainer import Trainer
 

@@ -83,9 +83,23 @@ class AlgorithmConfig(_Strict):
         description="Entropy bonus (the paper's beta). Advantages are normalised to unit spread, so 0.01 hardly "
         "counts: 0.2 keeps the learner exploring past its first schedule (docs/training.md).",
     )
+    entropy_coef_final: float | None = Field(
+        None,
+        ge=0,
+        description="Entropy bonus after entropy_decay_iterations, reached linearly from entropy_coef: explore "
+        "first, then let the policy settle on what it found. Null: entropy_coef throughout.",
+    )
+    entropy_decay_iterations: int = Field(200, gt=0, description="PPO iterations over which the bonus decays.")
     max_grad_norm: float = Field(1.0, gt=0, description="Gradient clip.")
     schedule: Literal["adaptive", "fixed"] = Field("fixed", description="Learning-rate schedule.")
     desired_kl: float = Field(0.01, gt=0, description="Target KL for the adaptive schedule.")
+
+    def entropy_coef_at(self, iteration: int) -> float:
+        """The entropy bonus of the update after ``iteration`` PPO iterations (the decay, if any, is linear)."""
+        if self.entropy_coef_final is None:
+            return self.entropy_coef
+        done = min(iteration / self.entropy_decay_iterations, 1.0)
+        return self.entropy_coef + done * (self.entropy_coef_final - self.entropy_coef)
 
 
 class NetworkConfig(_Strict):
@@ -158,7 +172,7 @@ def load_train_config(path: str | Path | None) -> TrainConfig:
 
 def rsl_rl_config(cfg: TrainConfig, n_choices: int) -> dict:
     """The nested dictionary rsl-rl's PPO is built from; our pieces are picked by ``class_name``."""
-    alg = cfg.algorithm.model_dump()
+    alg = cfg.algorithm.model_dump(exclude={"entropy_coef_final", "entropy_decay_iterations"})  # the trainer's schedule
     return {
         "algorithm": {"class_name": "glasstwin.training.ppo:SemiMarkovPPO", **alg, "rnd_cfg": None, "symmetry_cfg": None},
         "actor": {

@@ -359,6 +359,7 @@ class Trainer:
             self.alg.compute_returns(obs)
         self._obs = obs
         collect_s = time.perf_counter() - t0
+        self.alg.entropy_coef = self.cfg.algorithm.entropy_coef_at(self.iteration)
         losses = self.alg.update()
         self.iteration += 1
         step_s = time.perf_counter() - t0
@@ -375,6 +376,7 @@ class Trainer:
             "collect_s": collect_s,
             "learn_s": step_s - collect_s,
             "learning_rate": self.alg.learning_rate,
+            "entropy_coef": self.alg.entropy_coef,
             **{f"loss_{k}": v for k, v in losses.items()},
         }
         for k, v in stats.items():
