@@ -505,12 +505,18 @@ def train(
     ) as prog:
         im = trainer.cfg.imitation
         first = "imitation" if im.teacher and trainer.imitation is None else "ppo"
-        task = prog.add_task(first, total=im.decisions, count="", info="")
+        task = prog.add_task(first, total=None, count="", info="")
         start = time.perf_counter()
 
         def report(d: dict) -> None:
             if d["phase"] == "imitation":
-                prog.update(task, completed=d["decisions"], count=f"{d['decisions']} decisions", info=f"teacher {im.teacher}")
+                prog.update(
+                    task,
+                    completed=d["decisions"],
+                    total=d["total"],
+                    count=f"{d['decisions']} decisions",
+                    info=f"teacher {im.teacher}",
+                )
                 return
             # The bar runs to whichever limit ends the run first: the iterations or the wall-time budget.
             elapsed = time.perf_counter() - start

@@ -199,6 +199,26 @@ def test_warm_start_clones_the_teacher(tmp_path):
     assert ev["iteration"] == 0 and ev["lost"] == 0 and ev["fraction_of_bound"] > 0.5
 
 
+def test_warm_start_record_reaches_the_steady_state_of_a_slow_cell(tmp_path):
+    """The teacher's record covers each cell well past its start: on two_step_cluster (60 s depositions in two
+    chambers) 32 decisions per cell saw only the filling of an empty cell and the clone of swap deadlocked
+    (0 % of the ceiling); 256 decisions per cell give a clone at swap's level."""
+    from glasstwin.training.trainer import Trainer
+
+    cfg = {
+        "env": {"n_cells": 64, "episode_hours": 0.25, "engine": "timed"},
+        "imitation": {"teacher": "swap", "steps_per_cell": 256, "decisions": 8192},
+        "runner": {"population": 1, "eval_hours": 0.5, "eval_cells": 1, "eval_engine": "timed"},
+    }
+    p = tmp_path / "bc.yaml"
+    p.write_text(yaml.safe_dump(cfg))
+    tr = Trainer(ROOT / "layouts/two_step_cluster.yaml", tmp_path / "run", p, seed=1)
+    tr.warm_start()
+    assert tr.imitation["recorded"] == 64 * 256 and tr.imitation["demonstrations"] == 8192
+    ev = tr.history[-1]
+    assert ev["lost"] == 0 and ev["fraction_of_bound"] > 0.85  # swap: 89 %
+
+
 def test_unmasked_actor_leaves_invalid_actions_to_the_penalty(tmp_path):
     """env.masked: false is the paper's set-up: every action keeps a probability; the twin charges invalid ones."""
     from glasstwin.training.trainer import Trainer

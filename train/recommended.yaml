@@ -41,7 +41,8 @@ actor: {hidden_dims: [128, 128], activation: tanh, obs_normalization: true}
 critic: {hidden_dims: [128, 128], activation: tanh, obs_normalization: true}
 imitation:
   teacher: swap
-  decisions: 8192
+  steps_per_cell: 256  # each cell runs 256 teacher decisions: the clone must see the steady state, not only the start
+  decisions: 8192      # fitted on 8192 of them, drawn at random
   epochs: 20
   batch_size: 512
   learning_rate: 1.0e-3

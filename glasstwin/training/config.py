@@ -114,7 +114,16 @@ class ImitationConfig(_Strict):
         description="Warm start: clone a scripted dispatcher before PPO (swap falls back to backward on one "
         "hand). Null: PPO from random weights.",
     )
-    decisions: int = Field(8192, gt=0, description="Teacher decisions collected in the twin.")
+    steps_per_cell: int = Field(
+        256,
+        gt=0,
+        description="Decisions each training cell makes under the teacher, from an empty cell. Enough to reach "
+        "the steady state and its cleanings: 32 (the old default) saw only the first minutes, and the clone "
+        "of swap reached 0-58 % of the ceiling on the hard layouts instead of swap's 75-92 %.",
+    )
+    decisions: int = Field(
+        8192, gt=0, description="Teacher decisions the actor and critic are fitted on, drawn at random from that record."
+    )
     epochs: int = Field(20, gt=0, description="Passes over the demonstrations.")
     batch_size: int = Field(512, gt=0, description="Minibatch size for the cloning loss.")
     learning_rate: float = Field(1e-3, gt=0, description="Adam step size for cloning.")

@@ -23,11 +23,11 @@ from glasstwin.training.vecenv import CellVecEnv
 
 
 def collect_demonstrations(
-    env: CellVecEnv, teacher: str, decisions: int, progress: Callable[[int], None] | None = None
+    env: CellVecEnv, teacher: str, steps: int, progress: Callable[[int], None] | None = None
 ) -> dict[str, np.ndarray]:
+    """The teacher drives every training cell for ``steps`` decisions: arrays of shape (steps, cells, ...)."""
     policy = get_policy(teacher)
     cells = env.cells.cell
-    steps = max(1, decisions // env.num_envs)
     obs, mask, act, rew, dur, done = [], [], [], [], [], []
     o, m = env._obs, env._mask
     for i in range(steps):
@@ -60,7 +60,8 @@ def discounted_returns(demo: dict[str, np.ndarray], gamma: float, unit_s: float 
 
 
 def clone(alg, demo: dict[str, np.ndarray], cfg: ImitationConfig, gamma: float, unit_s: float | None, seed: int) -> dict:
-    """Fit actor (cross-entropy) and critic (returns) to the demonstrations; return the final losses."""
+    """Fit actor (cross-entropy) and critic (returns) to ``cfg.decisions`` of the demonstrations, drawn at random
+    from the whole record (its returns computed on the whole record); return the final losses."""
     T, N = demo["act"].shape
     ret = discounted_returns(demo, gamma, unit_s)
     # Critic targets only where at least ~one effective horizon of record follows.
@@ -79,11 +80,12 @@ def clone(alg, demo: dict[str, np.ndarray], cfg: ImitationConfig, gamma: float, 
     params = list(actor.parameters()) + list(critic.parameters())
     opt = torch.optim.Adam(params, lr=cfg.learning_rate)
     gen = torch.Generator().manual_seed(seed)
+    fit = torch.randperm(T * N, generator=gen)[: cfg.decisions]  # spread over every cell's whole record
     ce_loss = v_loss = float("nan")
     scale = float(ret_t[ok].std().clamp(min=1e-3)) if ok.any() else 1.0
     for _ in range(cfg.epochs):
-        perm = torch.randperm(T * N, generator=gen)
-        for start in range(0, T * N, cfg.batch_size):
+        perm = fit[torch.randperm(len(fit), generator=gen)]
+        for start in range(0, len(fit), cfg.batch_size):
             idx = perm[start : start + cfg.batch_size]
             td = TensorDict({"policy": obs[idx], MASK_GROUP: mask[idx]}, batch_size=[len(idx)])
             logits = actor.logits(td)
@@ -99,4 +101,10 @@ def clone(alg, demo: dict[str, np.ndarray], cfg: ImitationConfig, gamma: float, 
             ce_loss, v_loss = ce.item(), vl.item()
     with torch.no_grad():
         agree = float((actor.logits(td_all).argmax(-1) == act).float().mean())
-    return {"cross_entropy": ce_loss, "value_loss": v_loss, "teacher_agreement": agree, "demonstrations": T * N}
+    return {
+        "cross_entropy": ce_loss,
+        "value_loss": v_loss,
+        "teacher_agreement": agree,  # over the whole record, fitted or not
+        "demonstrations": len(fit),
+        "recorded": T * N,
+    }

@@ -295,11 +295,12 @@ class Trainer:
         if im.teacher is None or self.imitation is not None:
             return
         t0 = time.perf_counter()
+        record = im.steps_per_cell * self.env.num_envs
         demo = collect_demonstrations(
             self.env,
             im.teacher,
-            im.decisions,
-            None if report is None else lambda n: report({"phase": "imitation", "decisions": n}),
+            im.steps_per_cell,
+            None if report is None else lambda n: report({"phase": "imitation", "decisions": n, "total": record}),
         )
         a = self.cfg.algorithm
         self.imitation = clone(self.alg, demo, im, a.gamma, a.discount_unit_s, self.seed)
