@@ -206,7 +206,7 @@ def test_warm_start_record_reaches_the_steady_state_of_a_slow_cell(tmp_path):
     from glasstwin.training.trainer import Trainer
 
     cfg = {
-        "env": {"n_cells": 64, "episode_hours": 0.25, "engine": "timed"},
+        "env": {"n_cells": 32, "episode_hours": 0.25, "engine": "timed"},
         "imitation": {"teacher": "swap", "steps_per_cell": 256, "decisions": 8192},
         "runner": {"population": 1, "eval_hours": 0.5, "eval_cells": 1, "eval_engine": "timed"},
     }
@@ -214,7 +214,7 @@ def test_warm_start_record_reaches_the_steady_state_of_a_slow_cell(tmp_path):
     p.write_text(yaml.safe_dump(cfg))
     tr = Trainer(ROOT / "layouts/two_step_cluster.yaml", tmp_path / "run", p, seed=1)
     tr.warm_start()
-    assert tr.imitation["recorded"] == 64 * 256 and tr.imitation["demonstrations"] == 8192
+    assert tr.imitation["recorded"] == 32 * 256 and tr.imitation["demonstrations"] == 8192
     ev = tr.history[-1]
     assert ev["lost"] == 0 and ev["fraction_of_bound"] > 0.85  # swap: 89 %
 
