@@ -11,6 +11,10 @@ With ``--robustness``, each brain is also evaluated on the recipe with every pro
 variant; the row gets the brain's fraction of that variant's ceiling and its ratio to the best heuristic there.
 The evaluation seeds (1000 + i) are never training seeds.
 
+The scripted policies are evaluated once per (recipe, hours, seeds) in an ``OUT``: a later row on the same
+layout (another configuration or training seed) runs only its brain and copies their rows from the earlier
+row's ``eval.json`` (named in its ``baselines_from``); each ``eval.json`` keeps the recipe's digest for that.
+
 Rows are appended to ``OUT/results.jsonl`` as they finish; a row already there is not run again, so a
 killed benchmark started again with the same ``--out`` continues.
 
@@ -23,6 +27,7 @@ Usage:
 from __future__ import annotations
 
 import argparse
+import hashlib
 import json
 import os
 import subprocess
@@ -48,15 +53,48 @@ def run_json(cmd: list[str]) -> dict:
 EVAL_SEED = 1000  # evaluation seeds start here: never a training seed
 
 
-def _eval(recipe: str, brain: str, hours: float, seeds: int) -> dict:
+def recipe_sha256(recipe: str) -> str:
+    """The recipe file's digest: scripted figures are reused only for the very same recipe."""
+    return hashlib.sha256(Path(recipe).read_bytes()).hexdigest()
+
+
+def _eval(recipe: str, brain: str, hours: float, seeds: int, baselines: tuple[list[dict], str] | None = None) -> dict:
+    """The brain beside every scripted heuristic on the physics engine, the same seeds.
+
+    ``baselines`` (the rows and the ``eval.json`` they came from) are an earlier evaluation's scripted
+    rows for the same recipe, hours and seeds: a scripted policy runs the same on every seed whatever
+    brain it is compared with, so only the brain is run and the heuristics' rows are copied.
+    """
     cmd = [*GLASSTWIN, "eval", recipe, "--policy", brain, "--hours", str(hours), "--seeds", str(seeds)]
     cmd += ["--workers", str(os.cpu_count() or 1)]  # the runs side by side: the same figures, sooner
+    if baselines is not None:
+        cmd.append("--no-baselines")
     ev = run_json([*cmd, "--seed", str(EVAL_SEED), "--engine", "physics", "--json"])
+    ev["recipe_sha256"] = recipe_sha256(recipe)
+    if baselines is not None:
+        ev["baselines"], ev["baselines_from"] = baselines
     clean = [b for b in ev["baselines"] if b["lost"] == 0] or ev["baselines"]
     best = max(clean, key=lambda b: b["throughput_per_h"])
     ev["best"] = best
     ev["ratio"] = ev["brain"]["throughput_per_h"] / best["throughput_per_h"] if best["throughput_per_h"] > 0 else float("inf")
+    if baselines is not None:  # as glasstwin eval gives them: against the best scripted policy that lost no glass
+        clean_per_h = [b["throughput_per_h"] for b in ev["baselines"] if b["lost"] == 0]
+        ev["best_scripted_per_h"] = max(clean_per_h, default=None)
+        ev["brain_vs_best_scripted"] = ev["brain"]["throughput_per_h"] / max(clean_per_h) if clean_per_h else None
     return ev
+
+
+def earlier_baselines(done: list[dict], layout: str, recipe: str, hours: float, seeds: int) -> tuple[list[dict], str] | None:
+    """The scripted rows of an earlier row of this benchmark on the same recipe, hours and seeds, if any."""
+    sha = recipe_sha256(recipe)
+    for r in reversed(done):
+        f = Path(r["run"]) / "eval.json"
+        if (r["layout"], r["eval_hours"], r["eval_seeds"]) != (layout, hours, seeds) or not f.exists():
+            continue
+        ev = json.loads(f.read_text())
+        if ev.get("recipe_sha256") == sha and ev.get("seeds") == seeds and ev.get("hours") == hours:
+            return ev["baselines"], str(f)
+    return None
 
 
 def open_results(out: Path) -> tuple[Path, list[dict]]:
@@ -105,7 +143,15 @@ def robustness_rows(recipe: str, brain_file: str, eval_hours: float, eval_seeds:
 
 
 def bench_one(
-    layout: str, config: str, minutes: float, seed: int, eval_hours: float, eval_seeds: int, out: Path, robustness: bool
+    layout: str,
+    config: str,
+    minutes: float,
+    seed: int,
+    eval_hours: float,
+    eval_seeds: int,
+    out: Path,
+    robustness: bool,
+    done: list[dict],
 ) -> dict:
     recipe = str(ROOT / "layouts" / f"{layout}.yaml")
     run = out / f"{layout}-{Path(config).stem}-seed{seed}"
@@ -116,7 +162,7 @@ def bench_one(
     train = run_json([*cmd, "--json"])
     wall_s = time.perf_counter() - t0
     brain_file = str(run / "brain.onnx")
-    ev = _eval(recipe, brain_file, eval_hours, eval_seeds)
+    ev = _eval(recipe, brain_file, eval_hours, eval_seeds, earlier_baselines(done, layout, recipe, eval_hours, eval_seeds))
     (run / "eval.json").write_text(json.dumps(ev, indent=1))  # every policy's figures, for the record
     brain, best = ev["brain"], ev["best"]
     robust = robustness_rows(recipe, brain_file, eval_hours, eval_seeds) if robustness else {}
@@ -141,6 +187,7 @@ def bench_one(
         "best_scripted_fraction": best["fraction_of_bound"],
         "best_scripted_fraction_ci95": best.get("fraction_of_bound_ci95", 0.0),
         "ratio": ev["ratio"],
+        "baselines_from": ev.get("baselines_from"),
         "process_time_scaled": robust,
         "run": str(run),
     }
@@ -203,9 +250,10 @@ def main() -> None:
                     append_result(results_file, r)
                 rows.append(r)
                 continue
-            r = bench_one(layout, a.config, a.minutes, seed, a.eval_hours, a.eval_seeds, out, a.robustness)
+            r = bench_one(layout, a.config, a.minutes, seed, a.eval_hours, a.eval_seeds, out, a.robustness, done)
             append_result(results_file, r)
             rows.append(r)
+            done.append(r)
             if not a.json:
                 print(table([r]).splitlines()[-1], flush=True)
     print(json.dumps(rows, indent=2) if a.json else "\n" + table(rows))

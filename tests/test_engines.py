@@ -2,8 +2,8 @@
 
 For every shipped layout under every scripted policy, the action sequence the physics engine chose
 is replayed on the timed engine: the event sequences must be the same and the throughputs agree
-within 0.5 %. The full hour of every pair is marked slow (``pytest -m slow``); ``make test`` runs a
-tenth of an hour of the first layouts under the fab rule and swap, and the full hour of the default layout under swap.
+within 0.5 %. The full hour of every pair is marked slow (``pytest -m slow``); ``make test`` runs
+0.05 h of the first layouts under the fab rule and swap, and the full hour of the default layout under swap.
 """
 
 import json
@@ -80,15 +80,15 @@ def _agree(name: str, policy: str, hours: float) -> None:
 HARD = ("extension_variable", "cleaning", "residency", "faults", "fab_mix")
 PAIRS = [(p.stem, pol) for p in LAYOUTS for pol in SCRIPTED]
 # make test: the first layouts under the fab rule and the swap sequence (the backward sequence on the one-hand
-# basic layout), and fab_mix (every source of variation at once) under least-slack; every pair runs for an hour
-# under -m slow. (fab_mix delivers nothing steady in 0.05 h: a tenth of an hour is the least.)
+# basic layout) for 0.05 h, and fab_mix (every source of variation at once) under least-slack for 0.1 h (it
+# delivers nothing steady in 0.05 h); every pair runs for an hour under -m slow.
 QUICK_PAIRS = [(n, p) for n, p in PAIRS if n not in HARD and (p in ("fab-rule", "swap") or (n, p) == ("basic", "backward"))]
 QUICK_PAIRS += [("fab_mix", "least-slack")]
 
 
 @pytest.mark.parametrize(("name", "policy"), QUICK_PAIRS, ids=[f"{n}-{p}" for n, p in QUICK_PAIRS])
-def test_timed_replays_physics_tenth_hour(name, policy):
-    _agree(name, policy, 0.1)
+def test_timed_replays_physics_briefly(name, policy):
+    _agree(name, policy, 0.1 if name == "fab_mix" else 0.05)
 
 
 def test_timed_replays_physics_default_layout_one_hour():
@@ -170,7 +170,9 @@ JITTER = ROOT / "layouts" / "extension.yaml"
 def test_gymnasium_registration_and_seeded_resets(engine):
     recipe = load_recipe(JITTER).model_copy(deep=True)
     recipe.line.input_jitter_s = 4.0
-    env = gymnasium.make("glasstwin/Cell-v0", recipe=recipe, engine=engine, episode_hours=0.05)
+    # The planner's durations: this pins the registration and the seeding, not the timing (the replays do).
+    cal = Calibration.from_planner(compile_recipe(recipe)) if engine == "timed" else None
+    env = gymnasium.make("glasstwin/Cell-v0", recipe=recipe, engine=engine, episode_hours=0.05, calibration=cal)
 
     def trajectory(seed):
         obs, info = env.reset(seed=seed)

@@ -27,6 +27,7 @@ from glasstwin.envs.episode import episode_end
 from glasstwin.recipe import Recipe
 from glasstwin.scene.compiler import compile_recipe
 from glasstwin.twin import make_cell
+from glasstwin.twin.calibration import Calibration
 from glasstwin.twin.observations import observation_size, observe
 
 
@@ -39,7 +40,10 @@ class GlassTwinGymEnv(gym.Env):
         episode_hours: float = 1.0,
         render_mode: str | None = None,
         engine: str = "physics",
+        calibration: Calibration | None = None,
     ) -> None:
+        """``calibration``: the timed engine's durations (``Calibration.from_planner(scene)`` for the planner's,
+        which needs no physics); ``None`` reads them from the cache or measures them on the physics engine."""
         if not isinstance(recipe, Recipe):
             from glasstwin.recipe.loading import load_recipe
 
@@ -49,7 +53,7 @@ class GlassTwinGymEnv(gym.Env):
         self.episode_s = episode_hours * 3600.0
         self.render_mode = render_mode
         self.scene = compile_recipe(recipe)
-        self.cell = make_cell(self.scene, 1, engine=engine, nthread=1)
+        self.cell = make_cell(self.scene, 1, engine=engine, nthread=1, calibration=calibration)
         self.engine = engine
         self.kind = recipe.observation
         size = observation_size(self.cell, self.kind)

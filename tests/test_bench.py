@@ -1,0 +1,40 @@
+"""The training benchmark's bookkeeping: which earlier scripted figures a new row may reuse."""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+
+from tests.conftest import ROOT
+
+
+def _bench_training():
+    spec = importlib.util.spec_from_file_location("bench_training", ROOT / "bench" / "bench_training.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def _row(tmp_path, name, recipe, hours, seeds, sha):
+    run = tmp_path / name
+    run.mkdir()
+    baselines = [{"policy": "swap", "throughput_per_h": 80.0, "lost": 0}]
+    ev = {"hours": hours, "seeds": seeds, "recipe_sha256": sha, "baselines": baselines}
+    (run / "eval.json").write_text(json.dumps(ev))
+    return {"layout": "extension", "eval_hours": hours, "eval_seeds": seeds, "run": str(run)}
+
+
+def test_scripted_figures_are_reused_only_for_the_same_recipe_hours_and_seeds(tmp_path):
+    bench = _bench_training()
+    recipe = tmp_path / "extension.yaml"
+    recipe.write_text("name: extension\n")
+    sha = bench.recipe_sha256(str(recipe))
+    same = _row(tmp_path, "same", recipe, 2.0, 5, sha)
+    done = [same, _row(tmp_path, "other_hours", recipe, 1.0, 5, sha), _row(tmp_path, "other_seeds", recipe, 2.0, 3, sha)]
+    reused = bench.earlier_baselines(done, "extension", str(recipe), 2.0, 5)
+    assert reused is not None and reused[1] == str(tmp_path / "same" / "eval.json")
+    assert reused[0][0]["policy"] == "swap"
+    assert bench.earlier_baselines(done, "extension", str(recipe), 2.0, 4) is None
+    assert bench.earlier_baselines(done, "basic", str(recipe), 2.0, 5) is None
+    recipe.write_text("name: extension\n# edited\n")  # the recipe changed since: its heuristics run again
+    assert bench.earlier_baselines(done, "extension", str(recipe), 2.0, 5) is None
