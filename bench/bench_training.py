@@ -15,8 +15,10 @@ The scripted policies are evaluated once per (recipe, hours, seeds) in an ``OUT`
 layout (another configuration or training seed) runs only its brain and copies their rows from the earlier
 row's ``eval.json`` (named in its ``baselines_from``); each ``eval.json`` keeps the recipe's digest for that.
 
-Rows are appended to ``OUT/results.jsonl`` as they finish; a row already there is not run again, so a
-killed benchmark started again with the same ``--out`` continues.
+Rows are appended to ``OUT/results.jsonl`` as they finish; a row already there (the same layout, seed,
+budget, evaluation, and a run trained with the same configuration, as read with its defaults) is not run
+again, so a killed benchmark started again with the same ``--out`` continues, and an edited configuration
+gets rows of its own (its run folder names the configuration's digest).
 
 Usage:
   python bench/bench_training.py --layout extension --config train/from_scratch.yaml --minutes 10 --seeds 1 2 3
@@ -82,6 +84,24 @@ def _eval(recipe: str, brain: str, hours: float, seeds: int, baselines: tuple[li
         ev["best_scripted_per_h"] = max(clean_per_h, default=None)
         ev["brain_vs_best_scripted"] = ev["brain"]["throughput_per_h"] / max(clean_per_h) if clean_per_h else None
     return ev
+
+
+def config_digest(config: str | Path) -> str:
+    """The digest of the configuration as the trainer reads it (defaults filled in, comments ignored)."""
+    from glasstwin.training.config import load_train_config
+
+    return hashlib.sha256(json.dumps(load_train_config(config).model_dump(), sort_keys=True).encode()).hexdigest()
+
+
+def trained_with(row: dict, digest: str) -> bool:
+    """Whether the row's run was trained with the configuration of this ``digest`` (its stored ``config.yaml``)."""
+    from glasstwin.training.config import TrainConfig
+
+    stored = Path(row["run"]) / "config.yaml"
+    if not stored.exists():
+        return False
+    cfg = TrainConfig.model_validate(yaml.safe_load(stored.read_text()))
+    return hashlib.sha256(json.dumps(cfg.model_dump(), sort_keys=True).encode()).hexdigest() == digest
 
 
 def earlier_baselines(done: list[dict], layout: str, recipe: str, hours: float, seeds: int) -> tuple[list[dict], str] | None:
@@ -154,10 +174,10 @@ def bench_one(
     done: list[dict],
 ) -> dict:
     recipe = str(ROOT / "layouts" / f"{layout}.yaml")
-    run = out / f"{layout}-{Path(config).stem}-seed{seed}"
+    run = out / f"{layout}-{Path(config).stem}-{config_digest(config)[:8]}-seed{seed}"
     t0 = time.perf_counter()
     cmd = [*GLASSTWIN, "train", recipe, "--config", config, "--out", str(run), "--minutes", str(minutes), "--seed", str(seed)]
-    if (run / "checkpoints" / "last.pt").exists():  # a run killed with the benchmark: resume it (one more budget)
+    if (run / "checkpoints" / "last.pt").exists() or (run / "members").is_dir():  # killed with the benchmark: resume it
         cmd = [*GLASSTWIN, "train", recipe, "--out", str(run), "--resume", "--minutes", str(minutes)]
     train = run_json([*cmd, "--json"])
     wall_s = time.perf_counter() - t0
@@ -239,7 +259,8 @@ def main() -> None:
         for seed in a.seeds:
             key = (layout, a.config, seed, a.minutes, a.eval_hours, a.eval_seeds)
             fields = ("layout", "config", "seed", "minutes_budget", "eval_hours", "eval_seeds")
-            old = [r for r in done if tuple(r[f] for f in fields) == key]
+            digest = config_digest(ROOT / a.config)  # an edited configuration is a new row
+            old = [r for r in done if tuple(r[f] for f in fields) == key and trained_with(r, digest)]
             if old:
                 r = old[-1]
                 if a.robustness and not r.get("process_time_scaled"):  # the brain exists: evaluate it, do not retrain

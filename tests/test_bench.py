@@ -38,3 +38,20 @@ def test_scripted_figures_are_reused_only_for_the_same_recipe_hours_and_seeds(tm
     assert bench.earlier_baselines(done, "basic", str(recipe), 2.0, 5) is None
     recipe.write_text("name: extension\n# edited\n")  # the recipe changed since: its heuristics run again
     assert bench.earlier_baselines(done, "extension", str(recipe), 2.0, 5) is None
+
+
+def test_a_row_counts_as_done_only_for_the_configuration_its_run_was_trained_with(tmp_path):
+    import yaml
+
+    from glasstwin.training.config import load_train_config
+
+    bench = _bench_training()
+    run = tmp_path / "run"
+    run.mkdir()
+    stored = load_train_config(ROOT / "train/from_scratch.yaml").model_dump()
+    stored["imitation"].pop("warm_members")  # a run stored before a new field: its default fills in
+    (run / "config.yaml").write_text(yaml.safe_dump(stored))
+    row = {"run": str(run)}
+    assert bench.trained_with(row, bench.config_digest(ROOT / "train/from_scratch.yaml"))
+    assert not bench.trained_with(row, bench.config_digest(ROOT / "train/recommended.yaml"))
+    assert not bench.trained_with({"run": str(tmp_path / "missing")}, bench.config_digest(ROOT / "train/from_scratch.yaml"))

@@ -199,6 +199,32 @@ def test_warm_start_clones_the_teacher(tmp_path):
     assert ev["iteration"] == 0 and ev["lost"] == 0 and ev["fraction_of_bound"] > 0.5
 
 
+def test_population_warm_starts_only_its_warm_members(tmp_path):
+    """imitation.warm_members: 1 of 2: member 0 is cloned from swap, member 1 learns from random weights,
+    and the run's sidecar and summary say which member started how; a count the population cannot hold is
+    an error naming the field."""
+    from glasstwin.training.config import load_train_config
+    from glasstwin.training.population import make_trainer
+
+    cfg = dict(SMALL, env={"n_cells": 4, "episode_hours": 0.1}, imitation={"teacher": "swap", "warm_members": 1})
+    cfg["imitation"] |= {"steps_per_cell": 64, "decisions": 256, "epochs": 2}
+    cfg["runner"] = dict(SMALL["runner"], population=2, eval_hours=0.05)
+    path = tmp_path / "mixed.yaml"
+    path.write_text(yaml.safe_dump(cfg))
+    tr = make_trainer(ROOT / "layouts/extension.yaml", tmp_path / "run", path, seed=1)
+    summary = tr.train(iterations=1)
+    warm, scratch = tr.members
+    assert warm.imitation is not None and warm.imitation["demonstrations"] == 2 * 64 and scratch.imitation is None
+    assert summary["population"]["member_teachers"] == ["swap", None]
+    sidecar = yaml.safe_load((tmp_path / "run/brain.json").read_text())
+    assert sidecar["trained"]["population"]["member_teachers"] == ["swap", None]
+    member_sidecar = yaml.safe_load((tmp_path / "run/members/m1/brain.json").read_text())
+    assert member_sidecar["trained"]["trained_on"]["from_random_weights"] is True
+    path.write_text(yaml.safe_dump(dict(cfg, imitation=cfg["imitation"] | {"warm_members": 3})))
+    with pytest.raises(GlasstwinError, match="imitation.warm_members: 3 is more than the 2 members"):
+        load_train_config(path)
+
+
 def test_warm_start_record_reaches_the_steady_state_of_a_slow_cell(tmp_path):
     """The teacher's record covers each cell well past its start: on two_step_cluster (60 s depositions in two
     chambers) 32 decisions per cell saw only the filling of an empty cell and the clone of swap deadlocked

@@ -9,12 +9,16 @@
 #   - Masked actions: invalid actions get zero probability instead of a penalty.
 #   - Semi-Markov discount: gamma 0.99 per simulated second (discount_unit_s), not per decision, so the
 #     return measures time, not decisions.
-#   - Warm start by behaviour cloning from the swap sequence, as ML-Agents offers; PPO then explores from
-#     there with the from-scratch step size and entropy. Report warm-started results apart from scratch.
+#   - Warm start by behaviour cloning from the swap sequence, as ML-Agents offers, for one learner of three;
+#     PPO then explores from there with the from-scratch step size and entropy. The other two learn from
+#     random weights (imitation.warm_members): a clone held its learner at swap's schedule where learners from
+#     random weights found better ones (extension_variable, cleaning), and from random weights no learner
+#     delivered at all on residency, where random play only scraps glass. Report warm-started results apart
+#     from scratch.
 #   - Three learners side by side (runner.population), each on 256 cells with its own seed; the brain is the
 #     checkpoint with the best greedy evaluation over all of them (fewest glass lost, then throughput), on
 #     4 cells x 1 simulated hour of the timed engine.
-description: Recommended - masked PPO on the timed engine, discount per simulated second, warm start from the swap sequence.
+description: Recommended - masked PPO on the timed engine, discount per simulated second, one learner of three warm-started from the swap sequence.
 env:
   n_cells: 768         # three learners of 256 cells (runner.population)
   episode_hours: 0.25
@@ -43,12 +47,13 @@ imitation:
   teacher: swap
   steps_per_cell: 256  # each cell runs 256 teacher decisions: the clone must see the steady state, not only the start
   decisions: 8192      # fitted on 8192 of them, drawn at random
+  warm_members: 1      # the first learner starts from the clone, the other two from random weights
   epochs: 20
   batch_size: 512
   learning_rate: 1.0e-3
 runner:
   iterations: 3000
-  population: 3        # three learners of 256 cells, each warm-started; the brain is the best one
+  population: 3        # three learners of 256 cells (one warm-started); the brain is the best one
   num_steps_per_env: 32
   save_interval: 20
   eval_interval: 10

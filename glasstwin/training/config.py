@@ -124,6 +124,14 @@ class ImitationConfig(_Strict):
     decisions: int = Field(
         8192, gt=0, description="Teacher decisions the actor and critic are fitted on, drawn at random from that record."
     )
+    warm_members: int | None = Field(
+        1,
+        ge=1,
+        description="With runner.population > 1: how many members (the first ones) start from the teacher's clone; "
+        "the others learn from random weights. Null: every member. A clone holds its learner near the teacher's "
+        "schedule; from random weights a learner can find a better one, or none on a cell whose random play "
+        "only scraps glass (residency). Ignored without a teacher.",
+    )
     epochs: int = Field(20, gt=0, description="Passes over the demonstrations.")
     batch_size: int = Field(512, gt=0, description="Minibatch size for the cloning loss.")
     learning_rate: float = Field(1e-3, gt=0, description="Adam step size for cloning.")
@@ -169,6 +177,30 @@ class TrainConfig(_Strict):
     critic: NetworkConfig = NetworkConfig()
     imitation: ImitationConfig = ImitationConfig()
     runner: RunnerConfig = RunnerConfig()
+
+    @model_validator(mode="after")
+    def _warm_members(self) -> TrainConfig:
+        warm = self.imitation.warm_members
+        if warm is not None and self.imitation.teacher is not None and warm > self.runner.population:
+            raise ValueError(
+                f"imitation.warm_members: {warm} is more than the {self.runner.population} members (runner.population)"
+            )
+        return self
+
+    def member_config(self, warm: bool) -> TrainConfig:
+        """The configuration of one population member: its share of the cells, with or without the teacher."""
+        member = self.model_copy(deep=True)
+        member.runner.population = 1
+        member.env.n_cells = max(1, self.env.n_cells // self.runner.population)
+        member.imitation.warm_members = None
+        if not warm:
+            member.imitation.teacher = None
+        return member
+
+    def warm_member(self, i: int) -> bool:
+        """Whether population member ``i`` starts from the teacher's clone (the first ``warm_members``)."""
+        warm = self.imitation.warm_members
+        return self.imitation.teacher is not None and (warm is None or i < warm)
 
 
 def load_train_config(path: str | Path | None) -> TrainConfig:

@@ -9,6 +9,12 @@ and every member evaluated on the same cells (the run's evaluation seed). The ru
 member's brain. Nothing is shared between members, so a member that settles early costs only its share
 of the samples.
 
+With a teacher, ``imitation.warm_members: W`` warm-starts only the first W members from its clone and
+starts the others from random weights, so one run holds both: the clone is what a cell whose random
+play only scraps glass needs (``residency``), and from random weights a learner can leave the teacher's
+schedule for a better one, which a clone's learner did not (``extension_variable``, ``cleaning``;
+docs/benchmarks.md).
+
 The run folder holds ``config.yaml`` and ``recipe.yaml`` (what it was started with), ``members/mI/``
 (each a complete run folder: checkpoints, TensorBoard logs, history, curves, brain), and, for the
 run, the chosen member's brain files (their sidecar names the member), ``curves.png`` of the chosen
@@ -90,21 +96,22 @@ class PopulationTrainer:
             cfg.env.n_cells = n_cells
         self.cfg, self.seed = cfg, seed
         size = cfg.runner.population
-        member_cfg = cfg.model_copy(deep=True)
-        member_cfg.runner.population = 1
-        member_cfg.env.n_cells = max(1, cfg.env.n_cells // size)
         self.out.mkdir(parents=True, exist_ok=True)
-        member_file = self.out / "members" / "member.yaml"
+        member_files = {
+            warm: self.out / "members" / ("member.yaml" if warm else "member_from_scratch.yaml") for warm in (True, False)
+        }
         if not resume:
-            member_file.parent.mkdir(parents=True, exist_ok=True)
+            member_files[True].parent.mkdir(parents=True, exist_ok=True)
             atomic_write_text(stored, yaml.safe_dump(cfg.model_dump(), sort_keys=False))
-            atomic_write_text(member_file, yaml.safe_dump(member_cfg.model_dump(), sort_keys=False))
+            for warm in {cfg.warm_member(i) for i in range(size)}:
+                member_cfg = cfg.member_config(warm)
+                atomic_write_text(member_files[warm], yaml.safe_dump(member_cfg.model_dump(), sort_keys=False))
             atomic_write_text(self.out / "population.json", json.dumps({"seed": seed, "members": size}))
         self.members = [
             Trainer(
                 recipe_path,
                 self.out / "members" / f"m{i}",
-                None if resume else member_file,
+                None if resume else member_files[cfg.warm_member(i)],
                 seed=seed + i * MEMBER_SEED_STRIDE,
                 resume=resume,
                 engine=engine,
@@ -126,7 +133,9 @@ class PopulationTrainer:
 
     @property
     def imitation(self) -> dict | None:
-        return self.members[0].imitation if all(m.imitation is not None for m in self.members) else None
+        """The first warm member's cloning figures, once every warm member has cloned (None before, or with none)."""
+        warm = [m for m in self.members if m.cfg.imitation.teacher is not None]
+        return warm[0].imitation if warm and all(m.imitation is not None for m in warm) else None
 
     @property
     def history(self) -> list[dict]:
@@ -206,6 +215,7 @@ class PopulationTrainer:
             "selected_by": "best greedy evaluation over the members (fewest glass lost, then highest throughput)",
             "member_best": [m.best for m in self.members],
             "member_seeds": [m.seed for m in self.members],
+            "member_teachers": [m.cfg.imitation.teacher for m in self.members],
         }
         atomic_write_text(side_path, json.dumps(sidecar, indent=2))
         atomic_write_text(self.out / "history.json", json.dumps(self.history, indent=2))
@@ -219,7 +229,12 @@ class PopulationTrainer:
             "decisions": self.env.decisions_total,
             "wall_s": sum(m.wall_s for m in self.members),
             "best": self.members[chosen].best,
-            "population": {"members": len(self.members), "chosen": chosen, "member_best": [m.best for m in self.members]},
+            "population": {
+                "members": len(self.members),
+                "chosen": chosen,
+                "member_best": [m.best for m in self.members],
+                "member_teachers": [m.cfg.imitation.teacher for m in self.members],
+            },
             "brain": str(self.out / "brain.onnx"),
             "curves": str(self.out / "curves.png"),
         }
