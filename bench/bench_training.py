@@ -16,7 +16,7 @@ layout (another configuration or training seed) runs only its brain and copies t
 row's ``eval.json`` (named in its ``baselines_from``); each ``eval.json`` keeps the recipe's digest for that.
 
 Rows are appended to ``OUT/results.jsonl`` as they finish; a row already there (the same layout, seed,
-budget, evaluation, and a run trained with the same configuration, as read with its defaults) is not run
+budget, evaluation, and a run trained with the same configuration, every field the same) is not run
 again, so a killed benchmark started again with the same ``--out`` continues, and an edited configuration
 gets rows of its own (its run folder names the configuration's digest).
 
@@ -94,14 +94,13 @@ def config_digest(config: str | Path) -> str:
 
 
 def trained_with(row: dict, digest: str) -> bool:
-    """Whether the row's run was trained with the configuration of this ``digest`` (its stored ``config.yaml``)."""
-    from glasstwin.training.config import TrainConfig
-
+    """Whether the row's run was trained with the configuration of this ``digest``: its stored ``config.yaml``
+    holds every field with the same value. A run stored before a field existed was trained by older code,
+    which may not have done what the field's default does now, so it does not count."""
     stored = Path(row["run"]) / "config.yaml"
     if not stored.exists():
         return False
-    cfg = TrainConfig.model_validate(yaml.safe_load(stored.read_text()))
-    return hashlib.sha256(json.dumps(cfg.model_dump(), sort_keys=True).encode()).hexdigest() == digest
+    return hashlib.sha256(json.dumps(yaml.safe_load(stored.read_text()), sort_keys=True).encode()).hexdigest() == digest
 
 
 def earlier_baselines(done: list[dict], layout: str, recipe: str, hours: float, seeds: int) -> tuple[list[dict], str] | None:

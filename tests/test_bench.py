@@ -49,9 +49,11 @@ def test_a_row_counts_as_done_only_for_the_configuration_its_run_was_trained_wit
     run = tmp_path / "run"
     run.mkdir()
     stored = load_train_config(ROOT / "train/from_scratch.yaml").model_dump()
-    stored["imitation"].pop("warm_members")  # a run stored before a new field: its default fills in
-    (run / "config.yaml").write_text(yaml.safe_dump(stored))
+    (run / "config.yaml").write_text(yaml.safe_dump(stored, sort_keys=False))
     row = {"run": str(run)}
     assert bench.trained_with(row, bench.config_digest(ROOT / "train/from_scratch.yaml"))
     assert not bench.trained_with(row, bench.config_digest(ROOT / "train/recommended.yaml"))
+    stored["imitation"].pop("warm_members")  # stored before the field existed: older code trained it
+    (run / "config.yaml").write_text(yaml.safe_dump(stored, sort_keys=False))
+    assert not bench.trained_with(row, bench.config_digest(ROOT / "train/from_scratch.yaml"))
     assert not bench.trained_with({"run": str(tmp_path / "missing")}, bench.config_digest(ROOT / "train/from_scratch.yaml"))
