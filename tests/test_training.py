@@ -41,7 +41,7 @@ def test_masked_categorical_never_samples_an_invalid_action():
     assert torch.allclose(kl, torch.zeros_like(kl), atol=1e-6)
 
 
-def test_brain_choice_prefers_fewer_lost_then_throughput_and_keeps_the_earlier_on_a_tie():
+def test_brain_choice_prefers_fewer_avoidable_losses_then_throughput_and_keeps_the_earlier_on_a_tie():
     from glasstwin.training.trainer import better_evaluation
 
     best = {"lost": 0, "throughput_per_h": 86.33958260743461}
@@ -51,6 +51,12 @@ def test_brain_choice_prefers_fewer_lost_then_throughput_and_keeps_the_earlier_o
     assert better_evaluation({"lost": 0, "throughput_per_h": 86.34}, best)
     assert better_evaluation({"lost": 0, "throughput_per_h": 50.0}, {"lost": 1, "throughput_per_h": 90.0})
     assert not better_evaluation({"lost": 2, "throughput_per_h": 90.0}, {"lost": 1, "throughput_per_h": 50.0})
+    # A fault's scrap is not the dispatcher's: the fuller cell wins (fab_mix: 54 % with one, against 25 %).
+    faulted = {"lost": 1, "fault_scrapped": 1, "throughput_per_h": 54.0}
+    assert better_evaluation(faulted, {"lost": 0, "fault_scrapped": 0, "throughput_per_h": 25.0})
+    assert not better_evaluation(
+        {"lost": 1, "fault_scrapped": 0, "throughput_per_h": 54.0}, {"lost": 0, "throughput_per_h": 25.0}
+    )
 
 
 def test_entropy_bonus_decays_linearly_to_its_final_value_in_the_updates(tmp_path):

@@ -16,7 +16,7 @@
 #     delivered at all on residency, where random play only scraps glass. Report warm-started results apart
 #     from scratch.
 #   - Three learners side by side (runner.population), each on 256 cells with its own seed; the brain is the
-#     checkpoint with the best greedy evaluation over all of them (fewest glass lost, then throughput), on
+#     checkpoint with the best greedy evaluation over all of them (fewest glass lost but to faults, then throughput), on
 #     4 cells x 1 simulated hour of the timed engine.
 description: Recommended - masked PPO on the timed engine, discount per simulated second, one learner of three warm-started from the swap sequence.
 env:

@@ -212,7 +212,7 @@ class PopulationTrainer:
         sidecar["trained"]["population"] = {
             "members": len(self.members),
             "chosen": chosen,
-            "selected_by": "best greedy evaluation over the members (fewest glass lost, then highest throughput)",
+            "selected_by": "best greedy evaluation over the members (fewest glass lost but to faults, then highest throughput)",
             "member_best": [m.best for m in self.members],
             "member_seeds": [m.seed for m in self.members],
             "member_teachers": [m.cfg.imitation.teacher for m in self.members],

@@ -68,15 +68,22 @@ THROUGHPUT_TIE_PER_H = 1e-6
 figure differs only in float rounding, 86.33958260743461 against ...343) does not replace the brain."""
 
 
-def better_evaluation(a: dict | None, b: dict | None) -> bool:
-    """Greedy evaluation ``a`` beats ``b``: fewer glass lost, then higher throughput (how a brain is picked).
+def avoidable_lost(ev: dict) -> float:
+    """The glass an evaluation lost that its dispatcher could have kept: all lost glass but the glass a chamber
+    fault scrapped (``on_fault: scrap``), which a fault takes whatever the dispatcher does. Ranking brains by
+    every loss made the emptiest cell win: on ``fab_mix`` a learner at 25 % of the ceiling that lost nothing
+    beat one at 54 % that lost one glass to a coater fault, and delivered 31 % on physics instead of 66 %."""
+    return ev["lost"] - ev.get("fault_scrapped", 0)
 
-    A tie within :data:`THROUGHPUT_TIE_PER_H` keeps ``b``, the earlier checkpoint.
+
+def better_evaluation(a: dict | None, b: dict | None) -> bool:
+    """Greedy evaluation ``a`` beats ``b``: fewer avoidable losses (:func:`avoidable_lost`), then higher
+    throughput (how a brain is picked). A tie within :data:`THROUGHPUT_TIE_PER_H` keeps ``b``, the earlier checkpoint.
     """
     if a is None:
         return False
-    if b is None or a["lost"] != b["lost"]:
-        return b is None or a["lost"] < b["lost"]
+    if b is None or avoidable_lost(a) != avoidable_lost(b):
+        return b is None or avoidable_lost(a) < avoidable_lost(b)
     return a["throughput_per_h"] > b["throughput_per_h"] + THROUGHPUT_TIE_PER_H
 
 
@@ -276,6 +283,7 @@ class Trainer:
             "throughput_per_h": m["throughput_per_h"],
             "fraction_of_bound": fraction_of_bound(m["throughput_per_h"], self.bound["bound_per_h"]),
             "lost": m["lost"],
+            "fault_scrapped": m["fault_scrapped"],
             "invalid_actions": m["invalid_actions"],
             "engine": r.eval_engine,
         }
@@ -443,7 +451,7 @@ class Trainer:
         self.alg.load(src["alg"], {"actor": True}, strict=True)
         info = {
             "iteration": src["iteration"],
-            "selected_by": "best greedy evaluation (fewest glass lost, then highest throughput)",
+            "selected_by": "best greedy evaluation (fewest glass lost but to faults, then highest throughput)",
             "evaluation": src["best"],
             "config": self.cfg.model_dump(),
             "imitation": self.imitation,
