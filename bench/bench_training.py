@@ -86,11 +86,15 @@ def _eval(recipe: str, brain: str, hours: float, seeds: int, baselines: tuple[li
     return ev
 
 
+def _digest(fields: dict) -> str:
+    return hashlib.sha256(json.dumps(fields, sort_keys=True).encode()).hexdigest()
+
+
 def config_digest(config: str | Path) -> str:
     """The digest of the configuration as the trainer reads it (defaults filled in, comments ignored)."""
     from glasstwin.training.config import load_train_config
 
-    return hashlib.sha256(json.dumps(load_train_config(config).model_dump(), sort_keys=True).encode()).hexdigest()
+    return _digest(load_train_config(config).model_dump())
 
 
 def trained_with(row: dict, digest: str) -> bool:
@@ -100,7 +104,7 @@ def trained_with(row: dict, digest: str) -> bool:
     stored = Path(row["run"]) / "config.yaml"
     if not stored.exists():
         return False
-    return hashlib.sha256(json.dumps(yaml.safe_load(stored.read_text()), sort_keys=True).encode()).hexdigest() == digest
+    return _digest(yaml.safe_load(stored.read_text())) == digest
 
 
 def earlier_baselines(done: list[dict], layout: str, recipe: str, hours: float, seeds: int) -> tuple[list[dict], str] | None:
