@@ -95,7 +95,10 @@ def _engine(engine: str, scene=None, json_out: bool = False) -> str:
     if engine == "timed" and scene is not None:
         from glasstwin.twin.calibration import load_or_measure
 
-        load_or_measure(scene, progress=None if json_out else lambda msg: err.print(f"[dim]{msg}[/dim]", highlight=False))
+        try:
+            load_or_measure(scene, progress=None if json_out else lambda msg: err.print(f"[dim]{msg}[/dim]", highlight=False))
+        except GlasstwinError as exc:
+            _fail(exc)
     return engine
 
 

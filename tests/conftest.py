@@ -13,6 +13,9 @@ if _run:
 else:
     _cache = Path(tempfile.mkdtemp(prefix="glasstwin-test-cache-"))
 os.environ.setdefault("GLASSTWIN_CACHE", str(_cache))
+# 0.1 simulated hours per dispatcher instead of 0.25: a steady cycle repeats its motions within minutes, so
+# the scripted runs the tests replay are still measured whole (test_engines checks it), at 40 % of the time.
+os.environ.setdefault("GLASSTWIN_CALIBRATION_HOURS", "0.1")
 ROOT = Path(__file__).resolve().parents[1]
 LAYOUTS = sorted((ROOT / "layouts").glob("*.yaml"))
 

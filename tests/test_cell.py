@@ -16,7 +16,9 @@ def _scene(name):
     return compile_recipe(load_recipe(ROOT / "layouts" / f"{name}.yaml"))
 
 
-@pytest.mark.parametrize(("layout", "policy"), [("basic", "backward"), ("extension", "swap")])
+# The extension layout's swap sequence is checked so in test_engines, beside its hour of physics replayed on the
+# timed engine (one physics hour for both checks).
+@pytest.mark.parametrize(("layout", "policy"), [("basic", "backward")])
 def test_scripted_policy_reaches_bound(layout, policy):
     scene = _scene(layout)
     b = compute_bound(scene)

@@ -22,8 +22,10 @@ from glasstwin.recipe.loading import load_recipe, parse_recipe_text
 from glasstwin.scene.compiler import compile_recipe
 from glasstwin.twin import make_cell
 from glasstwin.twin.calibration import (
+    DEFAULT_HOURS_PER_RUN,
     Calibration,
     cache_dir,
+    calibration_hours,
     load_or_measure,
     motion_key_space,
     planned_durations,
@@ -60,7 +62,8 @@ def _replay(name: str, policy: str, hours: float):
     return phys, timed
 
 
-def _agree(name: str, policy: str, hours: float) -> None:
+def _agree(name: str, policy: str, hours: float) -> dict:
+    """Replay and compare; returns the physics run's KPIs."""
     phys, timed = _replay(name, policy, hours)
     key = lambda e: (e["event"], e["glass"], e["chamber"], e["hand"])  # noqa: E731
     ep, et = [key(e) for e in phys.events[0]], [key(e) for e in timed.events[0]]
@@ -72,9 +75,12 @@ def _agree(name: str, policy: str, hours: float) -> None:
     assert kp["delivered"] > 0
     assert abs(kt["throughput_per_h"] / kp["throughput_per_h"] - 1.0) < 0.005, (kp["throughput_per_h"], kt["throughput_per_h"])
     if name in HARD:  # random states the calibration's own streams did not visit: timed by the planner, counted
-        assert timed.uncalibrated[0] <= 0.01 * len(timed.events[0]), timed.uncalibrated[0]
+        # 1 % of the events with the default 0.25 h calibration; a shorter one (the tests' 0.1 h) meets fewer states.
+        share = 0.01 * max(1.0, DEFAULT_HOURS_PER_RUN / calibration_hours())
+        assert timed.uncalibrated[0] <= share * len(timed.events[0]), (timed.uncalibrated[0], len(timed.events[0]))
     else:
         assert timed.uncalibrated[0] == 0, "every action of a scripted run was measured in the calibration"
+    return kp
 
 
 HARD = ("extension_variable", "cleaning", "residency", "faults", "fab_mix")
@@ -92,7 +98,16 @@ def test_timed_replays_physics_briefly(name, policy):
 
 
 def test_timed_replays_physics_default_layout_one_hour():
-    _agree("extension", "swap", 1.0)
+    """The hour of physics also checks the swap sequence against its own cycle and the ceiling (the basic
+    layout's backward sequence is checked so in test_cell)."""
+    from glasstwin.metrics.bound import compute_bound
+
+    k = _agree("extension", "swap", 1.0)
+    assert k["broken"] == k["dropped"] == 0
+    b = compute_bound(_scene("extension"))
+    cycle = b["sequences"]["swap"]["per_h"]  # the sequence's own steady-state cycle
+    assert abs(k["throughput_per_h"] / cycle - 1.0) < 0.02, (k["throughput_per_h"], cycle)
+    assert k["throughput_per_h"] <= b["bound_per_h"] * 1.005, "no policy beats the ceiling"
 
 
 @pytest.mark.slow
@@ -124,6 +139,16 @@ def test_calibration_is_cached_by_content_and_measured_values_match_the_planner(
     # A different recipe is a different entry.
     faster = scene.recipe.model_copy(update={"robot": scene.recipe.robot.model_copy(update={"rotation_speed_dps": 200.0})})
     assert recipe_hash(compile_recipe(faster)) != recipe_hash(scene)
+    # So is a calibration of another length (the tests run 0.1 h per dispatcher, users 0.25 h by default).
+    assert recipe_hash(scene, 0.25) != recipe_hash(scene, 0.1)
+    assert cal.recipe_hash == recipe_hash(scene) == recipe_hash(scene, calibration_hours())
+
+
+def test_a_bad_calibration_length_is_named(monkeypatch):
+    monkeypatch.setenv("GLASSTWIN_CALIBRATION_HOURS", "soon")
+    res = CliRunner().invoke(app, ["run", str(ROOT / "layouts" / "basic.yaml"), "--engine", "timed", "--hours", "0.01"])
+    assert res.exit_code == 2, res.output
+    assert "GLASSTWIN_CALIBRATION_HOURS" in res.output
 
 
 def test_timed_engine_never_loses_glass_where_physics_does():

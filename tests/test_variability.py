@@ -211,26 +211,29 @@ def test_random_policy_conserves_glass_over_long_runs(name):
 
 
 def _no_deadlock(name: str, hours: int) -> None:
-    """Every scripted policy runs ``hours`` on the hard layout and delivers glass in every hour."""
+    """Every scripted policy runs ``hours`` on the hard layout and delivers glass in every hour.
+
+    The policies run side by side, one cell each, so that each step call advances all of them."""
     scene = _scene(name)
-    for policy_name in SCRIPTED:
-        if policy_name == "swap" and scene.recipe.robot.arms < 2:
-            continue
-        cell = _timed(name, log_events=False)
-        cell.reset(seed=1)
-        policy = get_policy(policy_name)
-        delivered_by_hour = []
-        for _ in range(200_000):
-            cell.step([policy(cell, 0)])
-            hour = int(cell.time[0] // 3600)
-            while len(delivered_by_hour) <= hour:
-                delivered_by_hour.append(int(cell.counters.delivered[0]))
-            if cell.time[0] >= hours * 3600.0:
-                break
-        assert cell.time[0] >= hours * 3600.0, (name, policy_name, "stuck at", float(cell.time[0]))
-        per_hour = np.diff(delivered_by_hour)
+    names = [p for p in SCRIPTED if p != "swap" or scene.recipe.robot.arms >= 2]
+    policies = [get_policy(p) for p in names]
+    cell = _timed(name, n=len(names), log_events=False)
+    cell.reset(seed=1)
+    horizon_s = hours * 3600.0
+    delivered_by_hour: list[list[int]] = [[] for _ in names]
+    for _ in range(200_000):
+        ids = np.flatnonzero(cell.time < horizon_s)
+        if len(ids) == 0:
+            break
+        cell.step([policies[c](cell, int(c)) for c in ids], ids=ids)
+        for c in ids:
+            while len(delivered_by_hour[c]) <= int(cell.time[c] // 3600):
+                delivered_by_hour[c].append(int(cell.counters.delivered[c]))
+    for c, policy_name in enumerate(names):
+        assert cell.time[c] >= horizon_s, (name, policy_name, "stuck at", float(cell.time[c]))
+        per_hour = np.diff(delivered_by_hour[c])
         assert (per_hour > 0).all(), (name, policy_name, per_hour.tolist())
-        cell.check_conservation()
+    cell.check_conservation()
 
 
 @pytest.mark.parametrize("name", HARD)

@@ -10,7 +10,10 @@ when its glass rests on the stage: if the physics showed a glass still settling 
 mean delay is added to that station's puts.
 
 Tables are cached by the recipe's content hash under ``$GLASSTWIN_CACHE`` (default
-``~/.cache/glasstwin``), so each recipe is measured once.
+``~/.cache/glasstwin``), so each recipe is measured once. Each dispatcher runs
+``$GLASSTWIN_CALIBRATION_HOURS`` simulated hours (default 0.25): a steady cycle repeats its motions
+within minutes, so a shorter calibration (the test suite uses 0.1 h) covers a deterministic cell's
+scripted runs; the hours are part of the cache key.
 """
 
 from __future__ import annotations
@@ -25,6 +28,7 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
+from glasstwin.errors import GlasstwinError
 from glasstwin.io import atomic_write_text
 from glasstwin.motion import plan_controls
 from glasstwin.scene.compiler import CompiledScene
@@ -124,11 +128,29 @@ def planned_durations(scene: CompiledScene) -> np.ndarray:
     return out
 
 
-def recipe_hash(scene: CompiledScene) -> str:
-    """Content hash of everything a duration depends on: the recipe, the compiled scene, the MuJoCo version."""
+def calibration_hours() -> float:
+    """Simulated hours per dispatcher of a calibration: ``$GLASSTWIN_CALIBRATION_HOURS``, else 0.25."""
+    text = os.environ.get("GLASSTWIN_CALIBRATION_HOURS")
+    if text is None:
+        return DEFAULT_HOURS_PER_RUN
+    try:
+        hours = float(text)
+    except ValueError:
+        hours = float("nan")
+    if not hours > 0 or not np.isfinite(hours):
+        raise GlasstwinError(f"GLASSTWIN_CALIBRATION_HOURS={text!r}: expected a positive number of simulated hours")
+    return hours
+
+
+def recipe_hash(scene: CompiledScene, hours_per_run: float | None = None) -> str:
+    """Content hash of everything a table depends on: the recipe, the compiled scene, the MuJoCo version,
+    and how long the calibration runs (``calibration_hours()`` unless given)."""
     h = hashlib.sha256()
     h.update(CALIBRATION_FORMAT.encode())
     h.update(mujoco.__version__.encode())
+    hours = calibration_hours() if hours_per_run is None else hours_per_run
+    if hours != DEFAULT_HOURS_PER_RUN:  # the default keeps the keys of tables measured before the setting existed
+        h.update(f"hours={hours!r}".encode())
     h.update(scene.recipe.model_dump_json().encode())
     h.update(scene.xml.encode())
     return h.hexdigest()[:20]
@@ -225,7 +247,7 @@ def _settle_delays(events: list[dict], chamber_names: list[str]) -> dict[str, li
 
 
 def measure_calibration(
-    scene: CompiledScene, hours_per_run: float = DEFAULT_HOURS_PER_RUN, random_seeds: tuple[int, ...] = DEFAULT_RANDOM_SEEDS
+    scene: CompiledScene, hours_per_run: float | None = None, random_seeds: tuple[int, ...] = DEFAULT_RANDOM_SEEDS
 ) -> Calibration:
     """Run the scripted dispatchers and random ones side by side on the physics engine; time every action."""
     from glasstwin.policies import SCRIPTED, make_random
@@ -234,6 +256,7 @@ def measure_calibration(
     # A cell with random process times, faults or jitter visits other states under another stream: each
     # scripted dispatcher runs in two cells there (each cell has its own streams), to cover more of them.
     var = chamber_randomness(scene.recipe)
+    hours_per_run = calibration_hours() if hours_per_run is None else hours_per_run
     random_cell = bool(var.varies or var.fails or scene.recipe.line.input_jitter_s > 0)
     replicas = 2 if random_cell else 1
     policies = [(name, SCRIPTED[name]) for name in SCRIPTED for _ in range(replicas)]
@@ -276,7 +299,7 @@ def measure_calibration(
                 delays[k] = max(delays[k], float(np.mean(ds)))
     return Calibration(
         recipe=scene.recipe.name,
-        recipe_hash=recipe_hash(scene),
+        recipe_hash=recipe_hash(scene, hours_per_run),
         measured_s=measured,
         planned_s=planned_durations(scene),
         samples=count,
