@@ -8,14 +8,11 @@ import json
 from tests.conftest import ROOT
 
 
-def _bench(name: str = "bench_training"):
+def _bench(name: str):
     spec = importlib.util.spec_from_file_location(name, ROOT / "bench" / f"{name}.py")
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
     return module
-
-
-_bench_training = _bench
 
 
 def test_the_two_step_tour_beats_swap_with_one_turn_fewer_per_glass():
@@ -58,7 +55,7 @@ def _row(tmp_path, name, recipe, hours, seeds, sha):
 
 
 def test_scripted_figures_are_reused_only_for_the_same_recipe_hours_and_seeds(tmp_path):
-    bench = _bench_training()
+    bench = _bench("bench_training")
     recipe = tmp_path / "extension.yaml"
     recipe.write_text("name: extension\n")
     sha = bench.recipe_sha256(str(recipe))
@@ -78,7 +75,7 @@ def test_a_row_counts_as_done_only_for_the_configuration_its_run_was_trained_wit
 
     from glasstwin.training.config import load_train_config
 
-    bench = _bench_training()
+    bench = _bench("bench_training")
     run = tmp_path / "run"
     run.mkdir()
     stored = load_train_config(ROOT / "train/from_scratch.yaml").model_dump()
