@@ -52,7 +52,7 @@ def make_tour():
         empty = any(cell.hand_glass[c, h] < 0 for h in range(2))
         done = s["done"]
         if station == UNLOADER:
-            finished = [h for h in puts if cell.glass_steps[c, cell.hand_glass[c, h]] >= cell.n_steps]
+            finished = [h for h in puts if rules.route_done(cell, c, cell.hand_glass[c, h])]
             if finished:
                 return A.put(finished[0])
         else:
