@@ -6,6 +6,7 @@ within 0.5 %. The full hour of every pair is marked slow (``pytest -m slow``); `
 0.05 h of the first layouts under the fab rule and swap, and the full hour of the default layout under swap.
 """
 
+import dataclasses
 import json
 
 import gymnasium
@@ -142,6 +143,32 @@ def test_calibration_is_cached_by_content_and_measured_values_match_the_planner(
     # So is a calibration of another length (the tests run 0.1 h per dispatcher, users 0.25 h by default).
     assert recipe_hash(scene, 0.25) != recipe_hash(scene, 0.1)
     assert cal.recipe_hash == recipe_hash(scene) == recipe_hash(scene, calibration_hours())
+
+
+@pytest.mark.parametrize("name", ["two_step_cluster", "inline"])
+def test_an_unmeasured_motion_takes_the_lag_of_its_kind(name):
+    """A key no calibration run met is timed as the planner's profile plus the in-position lag of measured
+    keys of its kind, not by the bare planner (which was shorter than every measurement, and learners on the
+    timed engine favoured such keys). Held out, each measured key is predicted from the others."""
+    scene = _scene(name)
+    cal = load_or_measure(scene)
+    space = motion_key_space(make_cell(scene, 1, "timed"))
+    seen = np.flatnonzero(~np.isnan(cal.measured_s) & (cal.planned_s > 0))
+    assert len(seen) > 10
+    worst_planner = worst_estimate = 0.0
+    for key in seen:
+        held = np.array(cal.measured_s)
+        held[key] = np.nan
+        estimate = dataclasses.replace(cal, measured_s=held).durations(space)[key]
+        worst_estimate = max(worst_estimate, abs(estimate - cal.measured_s[key]))
+        worst_planner = max(worst_planner, abs(cal.planned_s[key] - cal.measured_s[key]))
+    # The bare planner misses by a tenth of a second or more. The estimate hits: the lag is the same for
+    # every key of a group (inline's turns include a travel along the track, so there it is per station pair).
+    assert worst_planner >= 0.1, worst_planner
+    assert worst_estimate <= 1e-9, worst_estimate
+    # Measured keys keep their measurement, and a table with no measurement is the planner's.
+    np.testing.assert_array_equal(cal.durations(space)[seen], cal.measured_s[seen])
+    np.testing.assert_array_equal(Calibration.from_planner(scene).durations(space), cal.planned_s)
 
 
 def test_a_bad_calibration_length_is_named(monkeypatch):

@@ -4,8 +4,9 @@ An action's duration depends only on the motion state it starts from, which a :c
 names: for a rotate the stations it turns between, the hand in front and whether a glass is on
 board; for a get or a put the station, the hand, the hand in front and where the lifts stand. The
 table holds, per key, the duration the physics engine measured for it while running the scripted
-dispatchers and a random one on the recipe; keys no run met keep the duration the physics engine's
-motion planner gives them (``planned_s``), and the timed engine counts each use of one. A put ends
+dispatchers and random ones on the recipe; a key no run met takes the duration the physics engine's
+motion planner gives it (``planned_s``) plus the in-position lag that measured keys of its kind show
+(:meth:`Calibration.durations`), and the timed engine counts each use of one. A put ends
 when its glass rests on the stage: if the physics showed a glass still settling after a put, the
 mean delay is added to that station's puts.
 
@@ -174,8 +175,9 @@ class Calibration:
     def from_planner(cls, scene: CompiledScene) -> Calibration:
         """A table with no physics measurement: every action takes its planned profile length.
 
-        Today that is also what the physics engine measures; searches over many generated layouts use
-        it to avoid a physics calibration per layout.
+        The physics engine takes a little longer (it ends a motion when the robot is in position, about
+        0.12 s after the profile); searches over many generated layouts use this table to avoid a physics
+        calibration per layout, and every action there is timed alike.
         """
         planned = planned_durations(scene)
         nan = np.full_like(planned, np.nan)
@@ -184,9 +186,35 @@ class Calibration:
             scene.recipe.name, recipe_hash(scene), nan, planned, np.zeros(len(planned), np.int64), nan, np.zeros(K), 0.0, []
         )
 
-    @property
-    def duration_s(self) -> np.ndarray:
-        return np.where(np.isnan(self.measured_s), self.planned_s, self.measured_s)
+    def durations(self, space: MotionKey) -> np.ndarray:
+        """Each key's duration: the measurement; where no run met the key, the planner's plus the lag of its kind.
+
+        A physics motion ends when the robot is in position, a little after its planned profile (0.12 s
+        for a get or put, 0.14 s for a turn on the shipped layouts, the same for every key of a kind).
+        A key timed by the bare planner was therefore that much shorter than anything measured, and a
+        learner on the timed engine drifted towards the hand and station orders no scripted run had met
+        (on ``two_step_cluster`` a brain read 93.1 glass/h on the timed engine and 91.0 on physics). So an
+        unmeasured key gets the median lag (measured minus planned) of the measured keys of its group: the
+        same pair of stations for a turn, or the same station and get-or-put for a hand's motion, else the
+        same kind; with nothing measured of its kind, the planner's duration alone.
+        """
+        measured = ~np.isnan(self.measured_s)
+        reach = self.planned_s > 0
+        lag = np.where(measured & reach, self.measured_s - self.planned_s, np.nan)
+        keys = np.arange(space.size)
+        rotate = keys < space.n_rotate
+        # Groups: (src, dst) for a turn; (is_put, station) for a get or put; and the three kinds.
+        pair = np.where(rotate, keys // (space.H * 2), 0)
+        hand_rest = np.maximum(keys - space.n_rotate, 0) // (space.H * space.H * space.n_lift)
+        fine = np.where(rotate, pair, space.K * space.K + hand_rest)
+        coarse = np.where(rotate, 0, 1 + hand_rest // space.K)  # 0 turn, 1 get, 2 put
+        estimate = np.zeros(space.size)
+        for groups in (coarse, fine):  # the finer group, where it has a measurement, wins
+            for g in np.unique(groups):
+                sel = groups == g
+                if np.isfinite(lag[sel]).any():
+                    estimate[sel] = np.nanmedian(lag[sel])
+        return np.where(measured, self.measured_s, np.where(reach, self.planned_s + estimate, self.planned_s))
 
     def coverage(self) -> dict:
         reach = self.planned_s > 0

@@ -18,7 +18,7 @@ import numpy as np
 
 from glasstwin.scene.compiler import CompiledScene
 from glasstwin.twin.actions import PUT, WAIT
-from glasstwin.twin.calibration import Calibration, load_or_measure, motion_keys
+from glasstwin.twin.calibration import Calibration, load_or_measure, motion_key_space, motion_keys
 from glasstwin.twin.model import EPS_S, CellModel
 
 
@@ -33,12 +33,12 @@ class TimedCell(CellModel):
     ) -> None:
         super().__init__(scene, n_cells, log_events)
         self.calibration = calibration if calibration is not None else load_or_measure(scene)
-        table = self.calibration.duration_s.copy()
+        table = self.calibration.durations(motion_key_space(self))
         self._measured = ~np.isnan(self.calibration.measured_s)
         self._settle_s = self.calibration.settle_delay_s
         self._duration_s = table
         self.time = np.zeros(n_cells)
-        self.uncalibrated = np.zeros(n_cells, dtype=np.int64)  # actions timed by the planner, not by a measurement
+        self.uncalibrated = np.zeros(n_cells, dtype=np.int64)  # actions no measurement timed (the planner's plus its kind's lag)
         self.reset()
 
     def heading_rad(self) -> np.ndarray:
