@@ -38,6 +38,11 @@ SETTINGS: dict[str, dict[str, object]] = {
     "entropy 0.01, gamma 0.995": {"algorithm.entropy_coef": 0.01, "algorithm.gamma": 0.995},
     "entropy 0.01, lr 1e-4": {"algorithm.entropy_coef": 0.01, "algorithm.learning_rate": 1e-4},
     "entropy 0.01, adaptive kl 0.01": {"algorithm.entropy_coef": 0.01, "algorithm.schedule": "adaptive"},
+    # Explore, then settle: the bonus falls linearly from 0.2 to 0.01 over the first 100 iterations.
+    "entropy 0.2 to 0.01 over 100 it": {"algorithm.entropy_coef_final": 0.01, "algorithm.entropy_decay_iterations": 100},
+    "gamma 0.995": {"algorithm.gamma": 0.995},
+    "gamma 0.998": {"algorithm.gamma": 0.998},
+    "actor and critic 256x256": {"actor.hidden_dims": [256, 256], "critic.hidden_dims": [256, 256]},
 }
 
 
@@ -88,13 +93,13 @@ def probe(layout: str, setting: str, seed: int, minutes: float, out: Path) -> di
 
 def table(rows: list[dict]) -> str:
     lines = [
-        "| setting | seed | decisions | brain % of ceiling (timed, 1 h) | first iteration at 90 % | final entropy |",
-        "|---|---|---|---|---|---|",
+        "| layout | setting | seed | decisions | brain % of ceiling (timed, 1 h) | first iteration at 90 % | final entropy |",
+        "|---|---|---|---|---|---|---|",
     ]
     for r in rows:
         first = "-" if r["first_iteration_at_90pct"] is None else str(r["first_iteration_at_90pct"])
         lines.append(
-            f"| {r['setting']} | {r['seed']} | {r['decisions'] / 1e6:.2f} M | {100 * r['brain_fraction']:.1f} | "
+            f"| {r['layout']} | {r['setting']} | {r['seed']} | {r['decisions'] / 1e6:.2f} M | {100 * r['brain_fraction']:.1f} | "
             f"{first} | {r['final_entropy']:.3f} |"
         )
     return "\n".join(lines)
