@@ -7,8 +7,12 @@
 2. Agreement (``--agreement``): every shipped layout under every scripted policy for ``--hours``
    simulated hours: the physics engine chooses, the timed engine replays the same actions; the
    event sequences must be identical and the throughputs agree within 0.5 %.
+3. Replay (``--replay SPEC``, repeatable): the same on ``--layout`` for a named policy or a brain
+   (``RUN/brain.onnx``). A brain visits motions no scripted calibration run met; the line says how many
+   of its actions the timed engine had to estimate, and whether the estimate held.
 
-Usage: python bench/bench_engines.py [--layout extension] [--cells 1024] [--seconds 5] [--agreement] [--json]
+Usage: python bench/bench_engines.py [--layout extension] [--cells 1024] [--seconds 5] [--agreement]
+                                     [--replay RUN/brain.onnx] [--hours 1] [--json]
 """
 
 from __future__ import annotations
@@ -26,8 +30,9 @@ from pathlib import Path  # noqa: E402
 import numpy as np  # noqa: E402
 
 from glasstwin.metrics.kpis import kpis_from_events  # noqa: E402
-from glasstwin.policies import SCRIPTED, get_policy  # noqa: E402
+from glasstwin.policies import SCRIPTED  # noqa: E402
 from glasstwin.recipe.loading import load_recipe  # noqa: E402
+from glasstwin.runs.simulate import resolve_policy  # noqa: E402
 from glasstwin.scene.compiler import compile_recipe  # noqa: E402
 from glasstwin.twin import make_cell  # noqa: E402
 from glasstwin.twin.calibration import load_or_measure  # noqa: E402
@@ -57,7 +62,7 @@ def agreement(name: str, policy: str, hours: float) -> dict:
     scene = compile_recipe(load_recipe(ROOT / "layouts" / f"{name}.yaml"))
     phys = make_cell(scene, 1, "physics", nthread=1)
     phys.reset(seed=0)
-    choose = get_policy(policy)
+    choose, _ = resolve_policy(scene, policy)
     actions = []
     t0 = time.perf_counter()
     while phys.time[0] < hours * 3600.0:
@@ -98,6 +103,8 @@ def main() -> None:
     ap.add_argument("--physics-cells", type=int, default=16, help="cells of the physics engine")
     ap.add_argument("--seconds", type=float, default=5.0, help="CPU seconds per speed measurement")
     ap.add_argument("--agreement", action="store_true", help="also replay every layout x scripted policy")
+    ap.add_argument("--replay", action="append", default=[], metavar="SPEC",
+                    help="a policy name or brain path to replay on --layout (repeatable)")  # fmt: skip
     ap.add_argument("--hours", type=float, default=1.0, help="simulated hours per agreement run")
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args()
@@ -120,6 +127,8 @@ def main() -> None:
         out["agreement"] = [
             agreement(p.stem, pol, args.hours) for p in sorted((ROOT / "layouts").glob("*.yaml")) for pol in SCRIPTED
         ]
+    if args.replay:
+        out.setdefault("agreement", []).extend(agreement(args.layout, spec, args.hours) for spec in args.replay)
     if args.json:
         print(json.dumps(out, indent=2))
         return
@@ -132,10 +141,12 @@ def main() -> None:
         print(f"  {r['engine']:>7}, {r['cells']:>5} cells: {r['decisions_per_cpu_s']:>12,.0f} decisions per CPU second")
     print(f"  timed / physics: {out['timed_vs_physics']:,.0f} x (targets: timed >= 50,000 /s per core, ratio >= 300 x)")
     for r in out.get("agreement", []):
+        label = r["policy"] if r["policy"] in SCRIPTED else f"{Path(r['policy']).parent.name}/{Path(r['policy']).name}"
         print(
-            f"  {r['layout']:>16} {r['policy']:>8}: events {'identical' if r['same_events'] else 'DIFFER'} "
+            f"  {r['layout']:>16} {label:>8}: events {'identical' if r['same_events'] else 'DIFFER'} "
             f"({r['events']}), max time diff {r['max_event_time_diff_s']:.2e} s, "
             f"{r['physics_per_h']:.2f} vs {r['timed_per_h']:.2f} glass/h (ratio {r['throughput_ratio']:.5f}), "
+            f"{r['uncalibrated_actions']} of {r['decisions']} actions estimated, "
             f"physics {r['physics_wall_s']:.1f} s, timed {r['timed_wall_s']:.2f} s wall"
         )
 
