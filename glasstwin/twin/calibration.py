@@ -193,8 +193,8 @@ class Calibration:
         for a get or put, 0.14 s for a turn on the shipped layouts, the same for every key of a kind).
         A key timed by the bare planner was therefore that much shorter than anything measured, and a
         learner on the timed engine drifted towards the hand and station orders no scripted run had met
-        (on ``two_step_cluster`` a brain read 93.1 glass/h on the timed engine and 91.0 on physics). So an
-        unmeasured key gets the median lag (measured minus planned) of the measured keys of its group: the
+        (on ``two_step_cluster`` a brain's 90.96 glass/h of physics replayed at 92.08 on the timed
+        engine). So an unmeasured key gets the median lag (measured minus planned) of the measured keys of its group: the
         same pair of stations for a turn, or the same station and get-or-put for a hand's motion, else the
         same kind; with nothing measured of its kind, the planner's duration alone.
         """
