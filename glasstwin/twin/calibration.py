@@ -72,6 +72,17 @@ class MotionKey:
             + lift
         )
 
+    def groups(self) -> tuple[np.ndarray, np.ndarray]:
+        """Two groupings of every key: by station pair (a turn) or station and get-or-put (a hand's
+        motion), and by kind (0 turn, 1 get, 2 put); keys of a group share their in-position lag."""
+        keys = np.arange(self.size)
+        rotate = keys < self.n_rotate
+        pair = keys // (self.H * 2)  # src * K + dst, for a turn
+        station_op = np.maximum(keys - self.n_rotate, 0) // (self.H * self.H * self.n_lift)  # is_put * K + station
+        fine = np.where(rotate, pair, self.K * self.K + station_op)
+        kind = np.where(rotate, 0, 1 + station_op // self.K)
+        return fine, kind
+
     def decode(self, key: int) -> tuple[int, int, int, int, tuple[int, ...]]:
         """(kind, station-or-source, destination-or-hand, front, loaded-or-lift codes) of a flat key."""
         if key < self.n_rotate:
@@ -202,13 +213,7 @@ class Calibration:
         measured = ~np.isnan(self.measured_s)
         reach = self.planned_s > 0
         lag = np.where(measured & reach, self.measured_s - self.planned_s, np.nan)
-        keys = np.arange(space.size)
-        rotate = keys < space.n_rotate
-        # Groups: (src, dst) for a turn; (is_put, station) for a get or put; and the three kinds.
-        pair = np.where(rotate, keys // (space.H * 2), 0)
-        hand_rest = np.maximum(keys - space.n_rotate, 0) // (space.H * space.H * space.n_lift)
-        fine = np.where(rotate, pair, space.K * space.K + hand_rest)
-        coarse = np.where(rotate, 0, 1 + hand_rest // space.K)  # 0 turn, 1 get, 2 put
+        fine, coarse = space.groups()
         estimate = np.zeros(space.size)
         for groups in (coarse, fine):  # the finer group, where it has a measurement, wins
             for g in np.unique(groups):
