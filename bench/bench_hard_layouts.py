@@ -48,7 +48,7 @@ def main() -> None:
 
     from glasstwin.metrics.bound import compute_bound
     from glasstwin.metrics.stats import mean_ci95
-    from glasstwin.policies import SCRIPTED
+    from glasstwin.policies import SCRIPTED, scripted_for
     from glasstwin.recipe.loading import load_recipe
     from glasstwin.scene.compiler import compile_recipe
     from glasstwin.twin.calibration import load_or_measure
@@ -59,9 +59,7 @@ def main() -> None:
         ceilings[name] = compute_bound(scene)["bound_per_h"]
         if args.engine == "timed":
             load_or_measure(scene)  # measured once here, not in every worker
-        for policy in SCRIPTED:
-            if policy == "swap" and scene.recipe.robot.arms < 2:
-                continue
+        for policy in scripted_for(scene.recipe.robot.arms):
             jobs += [(name, policy, s, args.hours, args.engine) for s in range(args.seeds)]
     with ProcessPoolExecutor(args.workers, mp_context=get_context("spawn")) as pool:
         runs = list(pool.map(_one, jobs))

@@ -222,7 +222,9 @@ def bound(recipe: RecipeArg, engine: EngineOpt = "physics", json_out: JsonOpt = 
 
 PolicyOpt = Annotated[
     str,
-    typer.Option(help="fab-rule, backward, swap, random, or a brain file (runs/NAME/brain.onnx) or run folder."),
+    typer.Option(
+        help="fab-rule, backward, swap, fetch-ahead, least-slack, random, or a brain file (runs/NAME/brain.onnx) or run folder."
+    ),
 ]
 SeedOpt = Annotated[int, typer.Option(help="Seed of the run (arrival jitter, the random policy).")]
 RrdOpt = Annotated[Path | None, typer.Option("--rrd", help="Write a Rerun recording of the run to this .rrd file.")]
@@ -389,13 +391,13 @@ def eval_(
 ) -> None:
     """Run a trained brain in the twin (onnxruntime, no torch) beside the scripted heuristics and the bound."""
     from glasstwin.metrics.bound import compute_bound
-    from glasstwin.policies import SCRIPTED
+    from glasstwin.policies import scripted_for
 
     scene = _compile(recipe)
     engine = _engine(engine, scene, json_out)
     policies = [str(policy)]
-    if baselines:  # swap is backward on one hand
-        policies += [name for name in SCRIPTED if name != "swap" or scene.recipe.robot.arms >= 2]
+    if baselines:
+        policies += scripted_for(scene.recipe.robot.arms)
     jobs = [(p, seed + i) for p in policies for i in range(seeds)]
     try:
         b = compute_bound(scene, engine=engine)

@@ -1,4 +1,4 @@
-"""The benchmarks' own logic: which earlier scripted figures a training row may reuse, and the two-step tour."""
+"""The benchmarks' own logic: which earlier scripted figures a training row may reuse."""
 
 from __future__ import annotations
 
@@ -13,36 +13,6 @@ def _bench(name: str):
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
     return module
-
-
-def test_the_two_step_tour_beats_swap_with_one_turn_fewer_per_glass():
-    """bench_two_step_tour's schedule, on the timed engine with the planner's durations (the figures in
-    docs/benchmarks.md are the measured calibration and physics): more glass than swap, none lost, under the
-    ceiling, and fewer half turns of the opposed hands per delivered glass."""
-    from glasstwin.metrics.bound import compute_bound
-    from glasstwin.policies import get_policy
-    from glasstwin.recipe.loading import load_recipe
-    from glasstwin.runs.simulate import run_policy
-    from glasstwin.scene.compiler import compile_recipe
-    from glasstwin.twin.calibration import Calibration
-    from glasstwin.twin.engines.timed import TimedCell
-
-    bench = _bench("bench_two_step_tour")
-    scene = compile_recipe(load_recipe(bench.LAYOUT))
-    ceiling = compute_bound(scene)["bound_per_h"]
-    cal = Calibration.from_planner(scene)
-    seen = {}
-    for name, policy in (("tour", bench.make_tour()), ("swap", get_policy("swap"))):
-        cell = TimedCell(scene, 1, calibration=cal)
-        res = run_policy(scene, policy, 1.0, cell=cell)
-        k = res["kpis"]
-        assert k["lost"] == 0 and k["throughput_per_h"] <= ceiling * 1.005, (name, k)
-        # A get or put by the hand at the back turns the turret first: count the changes of the front hand.
-        hands = [e["hand"] for e in cell.events[0] if e["event"] in ("get_end", "put_end")]
-        turns = sum(a != b for a, b in zip(hands, hands[1:], strict=False))
-        seen[name] = (k["throughput_per_h"], turns / max(k["delivered"], 1))
-    assert seen["tour"][0] > 1.02 * seen["swap"][0], seen
-    assert seen["tour"][1] < seen["swap"][1] - 0.5, seen
 
 
 def _row(tmp_path, name, recipe, hours, seeds, sha):

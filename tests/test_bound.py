@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from glasstwin.metrics.bound import compute_bound
-from glasstwin.policies import SCRIPTED, get_policy
+from glasstwin.policies import get_policy, scripted_for
 from glasstwin.recipe.loading import load_recipe, parse_recipe_text
 from glasstwin.runs.search import beam_search
 from glasstwin.runs.simulate import run_policy
@@ -54,13 +54,29 @@ GENERATED = [
 
 
 def _policies(hands: int):
-    names = [n for n in SCRIPTED if not (n == "swap" and hands < 2)]
+    names = scripted_for(hands)
     return [(n, get_policy(n)) for n in names] + [(f"random{s}", get_policy("random", seed=s)) for s in (1, 2)]
+
+
+def _run_ceiling(scene) -> float:
+    """The ceiling a half-hour run is held to.
+
+    A chamber that fails is counted by its expected up time (docs/bound.md), and half an hour with a
+    two-hour MTBF often holds no fault: fetch-ahead then delivered 2.9 % above the expected-value ceiling
+    on ``faults``, as a run may. Its faults can only take time away, so the run is held to the ceiling of
+    the same cell with no faults; over 10 h the same policy stays under the expected ceiling
+    (docs/benchmarks.md).
+    """
+    if not any(ch.mtbf_h for ch in scene.recipe.chambers):
+        return compute_bound(scene)["bound_per_h"]
+    no_faults = [ch.model_copy(update={"mtbf_h": None, "mttr_min": None}) for ch in scene.recipe.chambers]
+    recipe = scene.recipe.model_copy(update={"chambers": no_faults})
+    return compute_bound(compile_recipe(recipe))["bound_per_h"]
 
 
 def _check(scene, calibration, hours: float, search: bool) -> dict:
     b = compute_bound(scene)
-    ceiling = b["bound_per_h"]
+    ceiling = _run_ceiling(scene)
     seen = {}
     for name, policy in _policies(scene.recipe.robot.arms):
         cell = TimedCell(scene, 1, calibration=calibration)
@@ -72,7 +88,7 @@ def _check(scene, calibration, hours: float, search: bool) -> dict:
     assert not over, (scene.recipe.name, ceiling, seen)
     # Each sequence's own cycle is reached or beaten by its policy, and is itself under the ceiling.
     for name, seq in b["sequences"].items():
-        assert seq["per_h"] <= ceiling * (1 + 1e-9), (name, seq["per_h"], ceiling)
+        assert seq["per_h"] <= b["bound_per_h"] * (1 + 1e-9), (name, seq["per_h"], b["bound_per_h"])
     return seen
 
 

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from glasstwin.metrics.kpis import kpis_from_events
-from glasstwin.policies import SCRIPTED, get_policy
+from glasstwin.policies import get_policy, scripted_for
 from glasstwin.recipe.loading import load_recipe, parse_recipe_text
 from glasstwin.scene.compiler import compile_recipe
 from glasstwin.twin import rules
@@ -215,7 +215,7 @@ def _no_deadlock(name: str, hours: int) -> None:
 
     The policies run side by side, one cell each, so that each step call advances all of them."""
     scene = _scene(name)
-    names = [p for p in SCRIPTED if p != "swap" or scene.recipe.robot.arms >= 2]
+    names = scripted_for(scene.recipe.robot.arms)
     policies = [get_policy(p) for p in names]
     cell = _timed(name, n=len(names), log_events=False)
     cell.reset(seed=1)

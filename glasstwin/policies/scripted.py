@@ -10,6 +10,10 @@ paper's actions. They serve as baselines and as the proof that the twin reaches 
   free goes first.
 * ``swap``: two hands: wait at a process chamber holding the next glass, take the processed one
   with the free hand and put the new one in with the other.
+* ``fetch-ahead``: swap, except that the next glass comes from the loader before a finished one goes to
+  the unloader. The order decides where the robot stands for its next get at a chamber: measured on the
+  timed engine it takes ``extension`` from 94.4 to 98.9 % of the ceiling and ``two_step_cluster`` from
+  89.3 to 92.4 % (docs/benchmarks.md, "A rule for the loader first").
 * ``least-slack``: the residency-aware rule a fab engineer writes for queue-time limits: a processed
   glass in a chamber with ``max_wait_s`` is taken out first, the least slack first, even when its
   next chamber is busy (a hand holds it safely); otherwise the swap sequence (backward on one hand).
@@ -161,6 +165,34 @@ def swap(cell: CellModel, c: int) -> int:
     return A.wait
 
 
+def fetch_ahead(cell: CellModel, c: int) -> int:
+    """Swap, but with a finished glass for the unloader on one hand and the other hand empty, fetch the
+    next glass from the loader first.
+
+    Why the order matters: after a swap at the last process step the next motion that waits on the
+    process is the get at that chamber, one cycle later. Swap fetches the next glass last, so that get
+    always starts from the state the loader's get by the *other* hand left: on stacked hands (one lift)
+    the lift stands at the other hand's level and must travel first (5.58 or 6.11 s against 4.26 s on
+    ``extension``); on opposed hands the hand that will get is at the back (a half turn first). Here the
+    last motion before the chamber is the unloader's put by the hand that gets next, which leaves the lift
+    (or the turret) where that get starts fastest. It is what the hand-written tour of
+    ``bench/bench_two_step_tour.py`` does on ``two_step_cluster``, as a rule for any layout.
+    """
+    if cell.H < 2:
+        return backward(cell, c)
+    full = [h for h in range(cell.H) if cell.hand_glass[c, h] >= 0]
+    if len(full) == 1 and cell.chamber_glass[c, cell.loader] >= 0:
+        h = full[0]
+        empty = 1 - h
+        if cell.destination_step(c, cell.hand_glass[c, h]) == cell.n_steps + 1:
+            A = cell.actions
+            if cell.station[c] != cell.loader:
+                return A.rotate(cell.loader)
+            if cell.valid_mask()[c, A.get(empty)]:
+                return A.get(empty)
+    return swap(cell, c)
+
+
 def least_slack(cell: CellModel, c: int) -> int:
     """Rescue the glass closest to its residency limit first; otherwise swap (backward on one hand)."""
     A = cell.actions
@@ -194,8 +226,23 @@ def make_random(seed: int | None = None) -> Policy:
     return random_policy
 
 
-SCRIPTED: dict[str, Policy] = {"fab-rule": fab_rule, "backward": backward, "swap": swap, "least-slack": least_slack}
+SCRIPTED: dict[str, Policy] = {
+    "fab-rule": fab_rule,
+    "backward": backward,
+    "swap": swap,
+    "fetch-ahead": fetch_ahead,
+    "least-slack": least_slack,
+}
 POLICY_NAMES: tuple[str, ...] = (*SCRIPTED, "random")  # every policy a user can name (brains are files)
+TWO_HAND_ONLY = frozenset({"swap", "fetch-ahead"})  # on one hand each is the backward sequence
+
+
+def scripted_for(arms: int) -> list[str]:
+    """The scripted dispatchers that differ on a robot with ``arms`` hands, in :data:`SCRIPTED`'s order.
+
+    On one hand swap and fetch-ahead run the backward sequence, so comparing them there would repeat it.
+    """
+    return [name for name in SCRIPTED if arms >= 2 or name not in TWO_HAND_ONLY]
 
 
 def get_policy(name: str, seed: int | None = None) -> Policy:

@@ -1,6 +1,6 @@
 """Running a policy in the twin for a span of simulated time, and summarising it against the bound.
 
-A policy is named by a string: a scripted dispatcher (``fab-rule``, ``backward``, ``swap``,
+A policy is named by a string: a scripted dispatcher (``fab-rule``, ``backward``, ``swap``, ``fetch-ahead``, ``least-slack``,
 ``random``) or a brain file (``runs/NAME/brain.onnx``, or its run folder), run through
 onnxruntime. :func:`run_spec` runs either in one cell, with the same hooks for progress and for
 a Rerun recording.
