@@ -107,15 +107,19 @@ def trained_with(row: dict, digest: str) -> bool:
     return _digest(yaml.safe_load(stored.read_text())) == digest
 
 
-def earlier_baselines(done: list[dict], layout: str, recipe: str, hours: float, seeds: int) -> tuple[list[dict], str] | None:
-    """The scripted rows of an earlier row of this benchmark on the same recipe, hours and seeds, if any."""
+def earlier_baselines(
+    done: list[dict], layout: str, recipe: str, hours: float, seeds: int, policies: set[str]
+) -> tuple[list[dict], str] | None:
+    """The scripted rows of an earlier row of this benchmark on the same recipe, hours and seeds, if any,
+    and only if they hold every scripted dispatcher of ``policies`` (a dispatcher added since runs again)."""
     sha = recipe_sha256(recipe)
     for r in reversed(done):
         f = Path(r["run"]) / "eval.json"
         if (r["layout"], r["eval_hours"], r["eval_seeds"]) != (layout, hours, seeds) or not f.exists():
             continue
         ev = json.loads(f.read_text())
-        if ev.get("recipe_sha256") == sha and ev.get("seeds") == seeds and ev.get("hours") == hours:
+        ran = {b["policy"] for b in ev["baselines"]}
+        if ev.get("recipe_sha256") == sha and ev.get("seeds") == seeds and ev.get("hours") == hours and policies <= ran:
             return ev["baselines"], str(f)
     return None
 
@@ -185,7 +189,12 @@ def bench_one(
     train = run_json([*cmd, "--json"])
     wall_s = time.perf_counter() - t0
     brain_file = str(run / "brain.onnx")
-    ev = _eval(recipe, brain_file, eval_hours, eval_seeds, earlier_baselines(done, layout, recipe, eval_hours, eval_seeds))
+    from glasstwin.policies import scripted_for
+    from glasstwin.recipe.loading import load_recipe
+
+    scripted = set(scripted_for(load_recipe(recipe).robot.arms))
+    reused = earlier_baselines(done, layout, recipe, eval_hours, eval_seeds, scripted)
+    ev = _eval(recipe, brain_file, eval_hours, eval_seeds, reused)
     (run / "eval.json").write_text(json.dumps(ev, indent=1))  # every policy's figures, for the record
     brain, best = ev["brain"], ev["best"]
     robust = robustness_rows(recipe, brain_file, eval_hours, eval_seeds) if robustness else {}

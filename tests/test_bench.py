@@ -18,7 +18,7 @@ def _bench(name: str):
 def _row(tmp_path, name, recipe, hours, seeds, sha):
     run = tmp_path / name
     run.mkdir()
-    baselines = [{"policy": "swap", "throughput_per_h": 80.0, "lost": 0}]
+    baselines = [{"policy": p, "throughput_per_h": 80.0, "lost": 0} for p in ("swap", "backward")]
     ev = {"hours": hours, "seeds": seeds, "recipe_sha256": sha, "baselines": baselines}
     (run / "eval.json").write_text(json.dumps(ev))
     return {"layout": "extension", "eval_hours": hours, "eval_seeds": seeds, "run": str(run)}
@@ -31,13 +31,16 @@ def test_scripted_figures_are_reused_only_for_the_same_recipe_hours_and_seeds(tm
     sha = bench.recipe_sha256(str(recipe))
     same = _row(tmp_path, "same", recipe, 2.0, 5, sha)
     done = [same, _row(tmp_path, "other_hours", recipe, 1.0, 5, sha), _row(tmp_path, "other_seeds", recipe, 2.0, 3, sha)]
-    reused = bench.earlier_baselines(done, "extension", str(recipe), 2.0, 5)
+    ran = {"swap", "backward"}
+    reused = bench.earlier_baselines(done, "extension", str(recipe), 2.0, 5, ran)
     assert reused is not None and reused[1] == str(tmp_path / "same" / "eval.json")
     assert reused[0][0]["policy"] == "swap"
-    assert bench.earlier_baselines(done, "extension", str(recipe), 2.0, 4) is None
-    assert bench.earlier_baselines(done, "basic", str(recipe), 2.0, 5) is None
+    assert bench.earlier_baselines(done, "extension", str(recipe), 2.0, 4, ran) is None
+    assert bench.earlier_baselines(done, "basic", str(recipe), 2.0, 5, ran) is None
+    # A scripted dispatcher added since (fetch-ahead) was not among them: every heuristic runs again.
+    assert bench.earlier_baselines(done, "extension", str(recipe), 2.0, 5, ran | {"fetch-ahead"}) is None
     recipe.write_text("name: extension\n# edited\n")  # the recipe changed since: its heuristics run again
-    assert bench.earlier_baselines(done, "extension", str(recipe), 2.0, 5) is None
+    assert bench.earlier_baselines(done, "extension", str(recipe), 2.0, 5, ran) is None
 
 
 def test_a_row_counts_as_done_only_for_the_configuration_its_run_was_trained_with(tmp_path):
