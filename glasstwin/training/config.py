@@ -110,9 +110,9 @@ class NetworkConfig(_Strict):
 
 class ImitationConfig(_Strict):
     teacher: Literal[tuple(SCRIPTED)] | None = Field(  # type: ignore[valid-type]
-        "swap",
-        description="Warm start: clone a scripted dispatcher before PPO (swap falls back to backward on one "
-        "hand). Null: PPO from random weights.",
+        "fetch-ahead",
+        description="Warm start: clone a scripted dispatcher before PPO (swap and fetch-ahead fall back to "
+        "backward on one hand). Null: PPO from random weights.",
     )
     steps_per_cell: int = Field(
         256,
