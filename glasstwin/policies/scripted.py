@@ -175,8 +175,8 @@ def fetch_ahead(cell: CellModel, c: int) -> int:
     the lift stands at the other hand's level and must travel first (5.58 or 6.11 s against 4.26 s on
     ``extension``); on opposed hands the hand that will get is at the back (a half turn first). Here the
     last motion before the chamber is the unloader's put by the hand that gets next, which leaves the lift
-    (or the turret) where that get starts fastest. It is what the hand-written tour of
-    ``bench/bench_two_step_tour.py`` does on ``two_step_cluster``, as a rule for any layout.
+    (or the turret) where that get starts fastest. It is the hand-written tour that session 12 found on
+    ``two_step_cluster`` (docs/benchmarks.md), as a rule for any layout.
     """
     if cell.H < 2:
         return backward(cell, c)
