@@ -13,7 +13,7 @@ paper's actions. They serve as baselines and as the proof that the twin reaches 
 * ``fetch-ahead``: swap, except that the next glass comes from the loader before a finished one goes to
   the unloader. The order decides where the robot stands for its next get at a chamber: measured on the
   timed engine it takes ``extension`` from 94.4 to 98.9 % of the ceiling and ``two_step_cluster`` from
-  89.3 to 92.4 % (docs/benchmarks.md, "A rule for the loader first").
+  89.3 to 92.4 % (docs/benchmarks.md, "A rule that fetches ahead").
 * ``least-slack``: the residency-aware rule a fab engineer writes for queue-time limits: a processed
   glass in a chamber with ``max_wait_s`` is taken out first, the least slack first, even when its
   next chamber is busy (a hand holds it safely); otherwise the swap sequence (backward on one hand).
