@@ -64,8 +64,7 @@ def _run_ceiling(scene) -> float:
     A chamber that fails is counted by its expected up time (docs/bound.md), and half an hour with a
     two-hour MTBF often holds no fault: fetch-ahead then delivered 2.9 % above the expected-value ceiling
     on ``faults``, as a run may. Its faults can only take time away, so the run is held to the ceiling of
-    the same cell with no faults; over 10 h the same policy stays under the expected ceiling
-    (docs/benchmarks.md).
+    the same cell with no faults (docs/bound.md, "How it is checked").
     """
     if not any(ch.mtbf_h for ch in scene.recipe.chambers):
         return compute_bound(scene)["bound_per_h"]
