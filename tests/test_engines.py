@@ -143,6 +143,15 @@ def test_calibration_is_cached_by_content_and_measured_values_match_the_planner(
     # So is a calibration of another length (the tests run 0.1 h per dispatcher, users 0.25 h by default).
     assert recipe_hash(scene, 0.25) != recipe_hash(scene, 0.1)
     assert cal.recipe_hash == recipe_hash(scene) == recipe_hash(scene, calibration_hours())
+    assert cal.policies[: len(SCRIPTED)] == list(SCRIPTED)  # every scripted dispatcher's motions are in it
+
+
+def test_a_calibration_of_other_dispatchers_is_another_entry(monkeypatch):
+    """A table measured before a dispatcher existed lacks its motions: adding one changes the key."""
+    scene = _scene("extension")
+    before = recipe_hash(scene)
+    monkeypatch.setitem(SCRIPTED, "another-rule", get_policy("swap"))
+    assert recipe_hash(scene) != before
 
 
 @pytest.mark.parametrize("name", ["two_step_cluster", "inline"])

@@ -154,15 +154,24 @@ def calibration_hours() -> float:
     return hours
 
 
+def calibration_dispatchers(random_seeds: tuple[int, ...] = DEFAULT_RANDOM_SEEDS) -> list[str]:
+    """The dispatchers a calibration runs: every scripted one, then random ones with these seeds."""
+    from glasstwin.policies import SCRIPTED
+
+    return [*SCRIPTED, *(f"random:{s}" for s in random_seeds)]
+
+
 def recipe_hash(scene: CompiledScene, hours_per_run: float | None = None) -> str:
     """Content hash of everything a table depends on: the recipe, the compiled scene, the MuJoCo version,
-    and how long the calibration runs (``calibration_hours()`` unless given)."""
+    how long the calibration runs (``calibration_hours()`` unless given) and which dispatchers it runs
+    (a table measured before ``fetch-ahead`` existed lacks that rule's motions)."""
     h = hashlib.sha256()
     h.update(CALIBRATION_FORMAT.encode())
     h.update(mujoco.__version__.encode())
     hours = calibration_hours() if hours_per_run is None else hours_per_run
     if hours != DEFAULT_HOURS_PER_RUN:  # the default keeps the keys of tables measured before the setting existed
         h.update(f"hours={hours!r}".encode())
+    h.update(("dispatchers=" + ",".join(calibration_dispatchers())).encode())
     h.update(scene.recipe.model_dump_json().encode())
     h.update(scene.xml.encode())
     return h.hexdigest()[:20]
@@ -293,8 +302,12 @@ def measure_calibration(
     hours_per_run = calibration_hours() if hours_per_run is None else hours_per_run
     random_cell = bool(var.varies or var.fails or scene.recipe.line.input_jitter_s > 0)
     replicas = 2 if random_cell else 1
-    policies = [(name, SCRIPTED[name]) for name in SCRIPTED for _ in range(replicas)]
-    policies += [(f"random:{s}", make_random(s)) for s in random_seeds]
+    policies = []
+    for name in calibration_dispatchers(random_seeds):  # the list the cache key names
+        if name in SCRIPTED:
+            policies += [(name, SCRIPTED[name])] * replicas
+        else:
+            policies.append((name, make_random(int(name.removeprefix("random:")))))
     n = len(policies)
     cell = PhysicsCell(scene, n, nthread=0)
     cell.reset(seed=0)
