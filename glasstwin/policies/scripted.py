@@ -184,7 +184,7 @@ def fetch_ahead(cell: CellModel, c: int) -> int:
     if len(full) == 1 and cell.chamber_glass[c, cell.loader] >= 0:
         h = full[0]
         empty = 1 - h
-        if cell.destination_step(c, cell.hand_glass[c, h]) == cell.n_steps + 1:
+        if rules.route_done(cell, c, cell.hand_glass[c, h]):  # a finished glass, for the unloader
             A = cell.actions
             if cell.station[c] != cell.loader:
                 return A.rotate(cell.loader)
