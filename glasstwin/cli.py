@@ -327,9 +327,11 @@ def _over_seeds(runs: list[dict]) -> dict:
             if key in ("throughput_per_h", "fraction_of_bound"):
                 k[f"{key}_ci95"] = half
     k["fault"] = any(r["fault"] for r in runs)
+    k["longest_stall_s"] = max(r["longest_stall_s"] for r in runs)  # the worst seed's, not a mean
     k["max_glass_offset_mm"] = max((r["max_glass_offset_mm"] for r in runs if r["max_glass_offset_mm"] is not None), default=None)
     k["seeds"] = [r["seed"] for r in runs]
     k["throughput_per_h_per_seed"] = [r["throughput_per_h"] for r in runs]
+    k["longest_stall_s_per_seed"] = [r["longest_stall_s"] for r in runs]
     return k
 
 
@@ -433,7 +435,7 @@ def eval_(
         return
     per = f"{hours:g} simulated h x {seeds} seeds" if seeds > 1 else f"{hours:g} simulated h"
     table = Table(title=f"{scene.recipe.name}: {per} per policy on the {engine} engine, bound {b['bound_per_h']:.2f} glass/h")
-    for col in ("policy", "glass/h", "of bound", "delivered", "lost", "slipped", "invalid", "robot util."):
+    for col in ("policy", "glass/h", "of bound", "delivered", "lost", "slipped", "invalid", "robot util.", "longest stall"):
         table.add_column(col, justify="right" if col != "policy" else "left")
     for r in rows:
         spread = f" ± {r['throughput_per_h_ci95']:.2f}" if seeds > 1 else ""
@@ -446,8 +448,10 @@ def eval_(
             str(r["slipped"]),
             str(r["invalid_actions"]),
             f"{100 * r['robot_utilisation']:.1f} %",
+            f"{r['longest_stall_s'] / 60:.1f} min",
         )
     out.print(table)
+    out.print("longest stall: the longest time without a get or a put while every chamber was up (worst seed)")
     if rrd is not None:
         out.print(f"wrote {rrd} (open it with: rerun {rrd})")
 
@@ -799,6 +803,7 @@ def _print_kpis(k: dict) -> None:
         ("slipped", str(k["slipped"])),
         ("inside at end", str(k["inside"])),
         ("robot utilisation", f"{100 * k['robot_utilisation']:.1f} %"),
+        ("longest stall (no get or put, every chamber up)", f"{k['longest_stall_s']:.0f} s"),
         ("mean flow time (s)", f"{k['mean_flow_time_s']:.1f}"),
         ("lead time p50 / p95 (s)", _pair(k["lead_time_p50_s"], k["lead_time_p95_s"])),
         ("work in process", f"{k['work_in_process']:.2f}"),

@@ -60,3 +60,13 @@ def test_a_row_counts_as_done_only_for_the_configuration_its_run_was_trained_wit
     (run / "config.yaml").write_text(yaml.safe_dump(stored, sort_keys=False))
     assert not bench.trained_with(row, bench.config_digest(ROOT / "train/from_scratch.yaml"))
     assert not bench.trained_with({"run": str(tmp_path / "missing")}, bench.config_digest(ROOT / "train/from_scratch.yaml"))
+
+
+def test_the_brain_is_picked_on_cells_that_no_benchmark_evaluates_on():
+    """The benchmarks evaluate brains on seeds 1000, 1001, ... (cell 0 each); selection cells must not be those."""
+    from glasstwin.training.trainer import selection_seed
+
+    eval_seed = _bench("bench_training").EVAL_SEED
+    for training_seed in range(10):
+        assert selection_seed(training_seed) not in range(eval_seed, eval_seed + 100)
+        assert selection_seed(training_seed) not in range(0, 100)  # glasstwin eval's default seeds

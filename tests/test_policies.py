@@ -4,6 +4,7 @@ On the timed engine with the planner's durations (the figures in docs/benchmarks
 measured calibration and physics), so that these pin the rules, not the timing.
 """
 
+import numpy as np
 import pytest
 
 from glasstwin.metrics.bound import compute_bound
@@ -55,3 +56,40 @@ def test_the_two_hand_rules_are_left_out_on_one_hand():
     """On one hand swap and fetch-ahead are the backward sequence: reports list them only with two hands."""
     assert "swap" not in scripted_for(1) and "fetch-ahead" not in scripted_for(1) and "backward" in scripted_for(1)
     assert {"swap", "fetch-ahead"} <= set(scripted_for(2))
+
+
+def _faults_cell_holding(hands: list[int], chambers: list[int], steps: dict[int, int]) -> TimedCell:
+    """A ``faults`` cell (LD, CLN, DEP1, DEP2, ULD) with the robot at the loader, the given glass on the hands
+    and stations (-1: none), and each glass's route steps done."""
+    scene = compile_recipe(load_recipe(ROOT / "layouts" / "faults.yaml"))
+    cell = TimedCell(scene, 1, calibration=Calibration.from_planner(scene))
+    cell.reset(seed=0)
+    cell.station[0] = cell.loader
+    cell.hand_glass[0] = hands
+    cell.chamber_glass[0] = chambers
+    cell.proc_end[0] = np.inf  # every glass on a chamber has finished there
+    for g, s in steps.items():
+        cell.glass_steps[0, g] = s
+    return cell
+
+
+def test_swap_never_takes_a_glass_that_would_strand_the_robot_and_unloads_one_when_stranded():
+    """The state a brain reached on ``faults`` by copying swap: hand 1 holds a glass for the deposition step,
+    both deposition chambers and the cleaner are full, a new glass waits at the loader. Taking it leaves
+    both hands full with nowhere to put either glass; the cell then stood still to the end of the run."""
+    from glasstwin.twin import rules
+
+    steps = {0: 2, 1: 1, 2: 0, 4: 2, 5: 1}  # DEP1: 0, DEP2: 4 done; CLN: 1 cleaned; LD: 2 new; hand 1: 5 cleaned
+    cell = _faults_cell_holding([-1, 5], [2, 1, 0, 4, -1], steps)
+    A = cell.actions
+    assert cell.valid_mask()[0, A.get(0)] and rules.get_strands(cell)[0, 0] and not rules.stranded(cell)[0]
+    for name in ("swap", "fetch-ahead"):
+        assert get_policy(name)(cell, 0) != A.get(0), name
+    # With DEP2 empty the same get is safe: hand 1's glass has a place.
+    assert not rules.get_strands(_faults_cell_holding([-1, 5], [2, 1, 0, -1, -1], steps))[0, 0]
+    # Stranded (both hands full, every station they need full): go to the unloader with the newest glass.
+    stuck = _faults_cell_holding([2, 5], [3, 1, 0, 4, -1], {**steps, 3: 0})
+    assert rules.stranded(stuck)[0]
+    assert get_policy("swap")(stuck, 0) == A.rotate(stuck.unloader)
+    stuck.station[0] = stuck.unloader
+    assert get_policy("swap")(stuck, 0) == A.put(0)  # glass 2: no step done

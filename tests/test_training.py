@@ -41,7 +41,7 @@ def test_masked_categorical_never_samples_an_invalid_action():
     assert torch.allclose(kl, torch.zeros_like(kl), atol=1e-6)
 
 
-def test_brain_choice_prefers_fewer_avoidable_losses_then_throughput_and_keeps_the_earlier_on_a_tie():
+def test_brain_choice_prefers_fewer_stalls_then_fewer_avoidable_losses_then_throughput_and_keeps_the_earlier_on_a_tie():
     from glasstwin.training.trainer import better_evaluation
 
     best = {"lost": 0, "throughput_per_h": 86.33958260743461}
@@ -57,6 +57,10 @@ def test_brain_choice_prefers_fewer_avoidable_losses_then_throughput_and_keeps_t
     assert not better_evaluation(
         {"lost": 1, "fault_scrapped": 0, "throughput_per_h": 54.0}, {"lost": 0, "throughput_per_h": 25.0}
     )
+    # A stalled cell outranks losses and throughput: a brain that waits forever loses nothing.
+    assert better_evaluation({"lost": 1, "throughput_per_h": 80.0}, {"lost": 0, "stalled_cells": 1, "throughput_per_h": 90.0})
+    fewer = {"stalled_cells": 1, "lost": 0, "throughput_per_h": 1.0}
+    assert better_evaluation(fewer, {"stalled_cells": 2, "lost": 0, "throughput_per_h": 90.0})
 
 
 def test_entropy_bonus_decays_linearly_to_its_final_value_in_the_updates(tmp_path):
@@ -195,7 +199,7 @@ def test_warm_start_clones_the_teacher(tmp_path):
     """Behaviour cloning from the swap sequence gives a greedy policy that moves glass like its teacher."""
     from glasstwin.training.trainer import Trainer
 
-    cfg = dict(SMALL, imitation={"teacher": "swap", "decisions": 1024, "epochs": 30})
+    cfg = dict(SMALL, imitation={"teacher": "swap", "decisions": 1024, "epochs": 30, "dagger_rounds": 0})
     p = tmp_path / "bc.yaml"
     p.write_text(yaml.safe_dump(cfg))
     tr = Trainer(ROOT / "layouts/extension.yaml", tmp_path / "run", p)
@@ -213,7 +217,7 @@ def test_population_warm_starts_only_its_warm_members(tmp_path):
     from glasstwin.training.population import make_trainer
 
     cfg = dict(SMALL, env={"n_cells": 4, "episode_hours": 0.1}, imitation={"teacher": "swap", "warm_members": 1})
-    cfg["imitation"] |= {"steps_per_cell": 64, "decisions": 256, "epochs": 2}
+    cfg["imitation"] |= {"steps_per_cell": 64, "decisions": 256, "epochs": 2, "dagger_rounds": 0}
     cfg["runner"] = dict(SMALL["runner"], population=2, eval_hours=0.05)
     path = tmp_path / "mixed.yaml"
     path.write_text(yaml.safe_dump(cfg))
@@ -239,7 +243,7 @@ def test_warm_start_record_reaches_the_steady_state_of_a_slow_cell(tmp_path):
 
     cfg = {
         "env": {"n_cells": 32, "episode_hours": 0.25, "engine": "timed"},
-        "imitation": {"teacher": "swap", "steps_per_cell": 256, "decisions": 8192},
+        "imitation": {"teacher": "swap", "steps_per_cell": 256, "decisions": 8192, "dagger_rounds": 0},
         "runner": {"population": 1, "eval_hours": 0.5, "eval_cells": 1, "eval_engine": "timed"},
     }
     p = tmp_path / "bc.yaml"
@@ -249,6 +253,28 @@ def test_warm_start_record_reaches_the_steady_state_of_a_slow_cell(tmp_path):
     assert tr.imitation["recorded"] == 32 * 256 and tr.imitation["demonstrations"] == 8192
     ev = tr.history[-1]
     assert ev["lost"] == 0 and ev["fraction_of_bound"] > 0.85  # swap: 89 %
+
+
+def test_a_dagger_round_records_the_teachers_answers_in_the_states_the_clone_reaches(tmp_path):
+    """In a DAgger round the clone drives and the teacher labels: ``act`` is the teacher's action in the
+    driver's state, ``took`` the driver's; the critic learns only from the teacher's own record; the
+    warm start refits on every record and reports how often the clone agreed in its own states."""
+    from glasstwin.training.imitation import _value_targets, collect_demonstrations
+    from glasstwin.training.trainer import Trainer
+
+    cfg = dict(SMALL, env=dict(SMALL["env"], n_cells=4), imitation={"teacher": "swap", "steps_per_cell": 64})
+    cfg["imitation"] |= {"decisions": 128, "epochs": 2, "dagger_rounds": 1}
+    p = tmp_path / "dagger.yaml"
+    p.write_text(yaml.safe_dump(cfg))
+    tr = Trainer(ROOT / "layouts/extension.yaml", tmp_path / "run", p)
+    wait = tr.env.cells.cell.actions.wait
+    demo = collect_demonstrations(tr.env, "swap", 8, driver=lambda obs, mask: np.full(len(obs), wait))
+    assert (demo["took"] == wait).all() and (demo["act"] != wait).any()  # swap would have moved
+    assert not bool(demo["teacher_drove"]) and not _value_targets(demo, 0.99, 1.0)[1].any()
+    tr.warm_start()
+    im = tr.imitation
+    assert im["dagger_rounds"] == 1 and im["recorded"] == 2 * 4 * 64 and im["demonstrations"] == 2 * 128
+    assert len(im["clone_agreement_in_its_own_states"]) == 1 and 0.0 <= im["clone_agreement_in_its_own_states"][0] <= 1.0
 
 
 def test_unmasked_actor_leaves_invalid_actions_to_the_penalty(tmp_path):

@@ -9,7 +9,7 @@ import math
 import numpy as np
 import pytest
 
-from glasstwin.metrics.kpis import kpis_from_events
+from glasstwin.metrics.kpis import kpis_from_events, longest_stall_s
 from glasstwin.policies import get_policy, scripted_for
 from glasstwin.recipe.loading import load_recipe, parse_recipe_text
 from glasstwin.scene.compiler import compile_recipe
@@ -245,6 +245,38 @@ def test_no_scripted_deadlock_in_four_hours(name):
 @pytest.mark.parametrize("name", HARD)
 def test_no_scripted_deadlock_in_ten_hours(name):
     _no_deadlock(name, 10)
+
+
+def test_a_stall_counts_the_time_without_a_transfer_while_every_chamber_is_up():
+    ev = lambda t, name, ch="P1": {"t": t, "event": name, "chamber": ch}  # noqa: E731
+    events = [ev(0, "get_end"), ev(100, "put_end"), ev(150, "fault"), ev(650, "repair"), ev(700, "get_end")]
+    assert longest_stall_s(events, 800.0) == pytest.approx(100.0)  # 100-150 and 650-700; the repair is not a stall
+    assert longest_stall_s(events, 2000.0) == pytest.approx(1300.0)  # a stall that runs to the end counts
+    # Events may be logged after later ones (a fault is booked at its own time): the order is the clock's.
+    assert longest_stall_s([events[2], *events[:2], *events[3:]], 800.0) == pytest.approx(100.0)
+    assert longest_stall_s([], 60.0) == pytest.approx(60.0)
+
+
+def test_a_dispatcher_that_turns_in_a_loop_stalls_and_fetch_ahead_does_not():
+    """The livelock a brain fell into on ``faults`` (turning between chambers with no get or put) shows as a
+    stall of nearly the whole run; the scripted rule, faults and all, never stops that long."""
+    from glasstwin.training.config import RunnerConfig
+
+    stall_after_s = RunnerConfig().stall_after_s
+    fetch_ahead = get_policy("fetch-ahead")
+    cell = _timed("faults", n=2)
+    cell.reset(seed=3)
+    k_cln, k_dep = cell.chamber_names.index("CLN"), cell.chamber_names.index("DEP1")
+    horizon_s = 2 * 3600.0
+    while (cell.time < horizon_s).any():
+        ids = np.flatnonzero(cell.time < horizon_s)
+        looping = cell.time[1] > 600.0
+        loop = cell.actions.rotate(k_dep if cell.station[1] == k_cln else k_cln)
+        cell.step([loop if c == 1 and looping else fetch_ahead(cell, int(c)) for c in ids], ids=ids)
+    stall = [longest_stall_s(cell.events[c], float(cell.time[c])) for c in range(2)]
+    assert stall[0] < stall_after_s, stall
+    assert stall[1] > horizon_s - 600.0 - 3600.0, stall  # nearly all of the run after 10 min, less faults' time
+    cell.check_conservation()
 
 
 def test_compact_observation_names_the_new_features():

@@ -10,7 +10,9 @@
 #   - Masked actions: invalid actions get zero probability instead of a penalty.
 #   - Semi-Markov discount: gamma 0.99 per simulated second (discount_unit_s), not per decision, so the
 #     return measures time, not decisions.
-#   - Warm start by behaviour cloning from fetch-ahead, as ML-Agents offers, for one learner of three (it
+#   - Warm start by behaviour cloning from fetch-ahead, as ML-Agents offers, then two DAgger rounds (the clone
+#     drives, the teacher labels the states it reaches: a clone that agreed on 99.7 % of the teacher's own
+#     decisions still drifted into states the teacher never visits, 60 % of the ceiling on faults), for one learner of three (it
 #     was swap until session 14, when fetch-ahead beat swap and every brain on the robot- and chamber-bound
 #     two-hand layouts: 98.9 % of the ceiling on extension against swap's 94.4 %);
 #     PPO then explores from there with the from-scratch step size and entropy. The other two learn from
@@ -19,8 +21,8 @@
 #     delivered at all on residency, where random play only scraps glass. Report warm-started results apart
 #     from scratch.
 #   - Three learners side by side (runner.population), each on 256 cells with its own seed; the brain is the
-#     checkpoint with the best greedy evaluation over all of them (fewest glass lost but to faults, then throughput), on
-#     4 cells x 1 simulated hour of the timed engine.
+#     checkpoint with the best greedy evaluation over all of them (fewest stalled cells, then fewest glass lost
+#     but to faults, then throughput), on 4 cells x 1 simulated hour of the timed engine.
 description: Recommended - masked PPO on the timed engine, discount per simulated second, one learner of three warm-started from fetch-ahead.
 env:
   n_cells: 768         # three learners of 256 cells (runner.population)
@@ -51,6 +53,7 @@ imitation:
   steps_per_cell: 256  # each cell runs 256 teacher decisions: the clone must see the steady state, not only the start
   decisions: 8192      # fitted on 8192 of them, drawn at random
   warm_members: 1      # the first learner starts from the clone, the other two from random weights
+  dagger_rounds: 2     # then the clone drives twice more and fetch-ahead labels its states (faults: 60 -> 95 %)
   epochs: 20
   batch_size: 512
   learning_rate: 1.0e-3

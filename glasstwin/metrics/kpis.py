@@ -22,6 +22,38 @@ def steady_throughput_per_h(delivery_times_s: Sequence[float], sim_s: float) -> 
     return 3600.0 * (len(t) - 1) / (sim_s - t[0])
 
 
+TRANSFER_EVENTS = ("get_end", "put_end")  # a glass changed place: the robot made progress
+
+
+def longest_stall_s(events: Sequence[dict], sim_s: float) -> float:
+    """The longest span of simulated time without a transfer (a get or a put) while every chamber was up.
+
+    A cell whose dispatcher has locked itself into a loop (turning between stations without a get or a
+    put, or waiting forever) shows it here as a span that runs to the end of the run; a cell that waits
+    for a failed chamber's repair does not, since time while any chamber is down is not counted. Why it
+    exists: a brain on ``faults`` kept turning between three chambers for the last 1.7 of 2 hours on one
+    seed, and the figures picking it (mean throughput of four cells) never met that state.
+    """
+    down: set[str] = set()
+    span = longest = 0.0
+    last_t = 0.0
+    for e in sorted(events, key=lambda e: e["t"]):
+        t = float(e["t"])
+        if not down:
+            span += t - last_t
+        last_t = t
+        ev = e["event"]
+        if ev in TRANSFER_EVENTS:
+            longest, span = max(longest, span), 0.0
+        elif ev == "fault":
+            down.add(e["chamber"])
+        elif ev == "repair":
+            down.discard(e["chamber"])
+    if not down:
+        span += max(0.0, sim_s - last_t)
+    return max(longest, span)
+
+
 def kpis_from_events(events: Sequence[dict], sim_s: float, chamber_names: Sequence[str], n_hands: int) -> dict:
     """Throughput, losses, cycle time, utilisation and work in process of one cell's log."""
     deliveries = [e["t"] for e in events if e["event"] == "delivered"]
@@ -96,6 +128,7 @@ def kpis_from_events(events: Sequence[dict], sim_s: float, chamber_names: Sequen
         "faults": count("fault"),
         "cleanings": count("clean_start"),
         "work_in_process": (sum(flow) / sim_s) if sim_s > 0 else 0.0,
+        "longest_stall_s": longest_stall_s(events, sim_s),
     }
 
 

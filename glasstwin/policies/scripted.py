@@ -117,12 +117,24 @@ def fab_rule(cell: CellModel, c: int) -> int:
     return A.wait
 
 
+def _unstrand(cell: CellModel, c: int, mask: np.ndarray) -> int:
+    """The robot is :func:`~glasstwin.twin.rules.stranded`: put the glass furthest from done on the unloader
+    unprocessed (its penalty, not a loss), the one way the cell moves again."""
+    A = cell.actions
+    h = min(range(cell.H), key=lambda h: (cell.glass_steps[c, cell.hand_glass[c, h]], h))
+    return A.put(h) if cell.station[c] == cell.unloader and mask[A.put(h)] else _go(cell, c, cell.unloader)
+
+
 def swap(cell: CellModel, c: int) -> int:
-    """Two-hand swap sequence; falls back to the backward sequence on one hand."""
+    """Two-hand swap sequence; falls back to the backward sequence on one hand. It never takes a glass into
+    its last free hand when that would leave it stranded (:func:`~glasstwin.twin.rules.get_strands`), and
+    a robot stranded all the same (a brain it taught can get there) unloads one glass unprocessed."""
     if cell.H < 2:
         return backward(cell, c)
     A = cell.actions
     mask = cell.valid_mask()[c]
+    if rules.stranded(cell)[c]:
+        return _unstrand(cell, c, mask)
     k = int(cell.station[c])
     st = cell.geo.stations[k]
     full = [h for h in range(cell.H) if cell.hand_glass[c, h] >= 0]
@@ -140,7 +152,7 @@ def swap(cell: CellModel, c: int) -> int:
             swapping = any(dests[f] == st.step for f in full)
             onward = bool(_free_targets(cell, c, cell.destination_step(c, g_here)))
             if st.role is Role.loader:
-                if not any(dests[f] == 1 for f in full):
+                if not any(dests[f] == 1 for f in full) and not rules.get_strands(cell)[c, h]:
                     return A.get(h)
             elif swapping or onward or not full:
                 return A.get(h)

@@ -17,12 +17,13 @@ from glasstwin.twin.model import CellModel
 
 
 def mean_kpis(per_cell: list[dict]) -> dict:
-    """Averages of the per-cell KPIs (losses summed), for one line of a table."""
+    """Averages of the per-cell KPIs (losses summed, the longest stall the worst cell's), for one line of a table."""
     n = len(per_cell)
     mean = {k: sum(p[k] for p in per_cell) / n for k in ("throughput_per_h", "robot_utilisation", "mean_flow_time_s")}
     summed = ("entered", "delivered", "broken", "dropped", "scrapped", "fault_scrapped", "lost", "slipped", "invalid_actions")
     for k in (*summed, "divergences", "inside"):
         mean[k] = sum(p[k] for p in per_cell)
+    mean["longest_stall_s"] = max(p["longest_stall_s"] for p in per_cell)  # the worst cell's
     mean["sim_hours"] = sum(p["sim_hours"] for p in per_cell)
     mean["cells"] = n
     return mean

@@ -132,7 +132,16 @@ class ImitationConfig(_Strict):
         "schedule; from random weights a learner can find a better one, or none on a cell whose random play "
         "only scraps glass (residency). Ignored without a teacher.",
     )
-    epochs: int = Field(20, gt=0, description="Passes over the demonstrations.")
+    dagger_rounds: int = Field(
+        2,
+        ge=0,
+        description="After the first fit, records in which the clone drives the cells greedily and the teacher "
+        "labels each decision (DAgger), each followed by a fit on everything recorded so far. Each round costs "
+        "about what the first record did (steps_per_cell decisions per cell). A clone drifts into states its "
+        "teacher never visits, and there it has learned nothing: on faults the clone of fetch-ahead delivered "
+        "60 % of the ceiling where its teacher delivers 92 %.",
+    )
+    epochs: int = Field(20, gt=0, description="Passes over the demonstrations (in each fit).")
     batch_size: int = Field(512, gt=0, description="Minibatch size for the cloning loss.")
     learning_rate: float = Field(1e-3, gt=0, description="Adam step size for cloning.")
 
@@ -151,6 +160,14 @@ class RunnerConfig(_Strict):
     eval_interval: int = Field(10, gt=0, description="Iterations between greedy evaluations.")
     eval_hours: float = Field(1.0, gt=0, description="Simulated hours per evaluation cell.")
     eval_cells: int = Field(4, gt=0, description="Cells per evaluation.")
+    stall_after_s: float = Field(
+        600.0,
+        gt=0,
+        description="An evaluation cell is stalled when its robot went this long (simulated seconds) without a get "
+        "or a put while every chamber was up; a brain with fewer stalled cells is picked before one that loses "
+        "less or delivers more. A greedy brain can lock itself in a loop after a state it never met in training "
+        "(on faults, turning between three chambers to the end of the run after a long repair).",
+    )
     eval_engine: EngineName = Field(
         "timed",
         description="Engine of the greedy evaluations that pick the brain (evaluate the brain on physics afterwards "

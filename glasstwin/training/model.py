@@ -9,7 +9,9 @@ penalty (a no-op of one substep).
 from __future__ import annotations
 
 import copy
+from collections.abc import Callable
 
+import numpy as np
 import torch
 import torch.nn as nn
 from rsl_rl.models import MLPModel
@@ -68,3 +70,17 @@ class BrainModule(nn.Module):
         if self.masked:
             logits = masked_logits(logits, action_mask)
         return torch.argmax(logits, dim=-1), logits
+
+
+def torch_chooser(actor) -> Callable[[np.ndarray, np.ndarray], np.ndarray]:
+    """Greedy actions of a torch actor, as a chooser for :func:`glasstwin.runs.evaluate.run_chooser`."""
+
+    def choose(obs: np.ndarray, mask: np.ndarray) -> np.ndarray:
+        with torch.inference_mode():
+            td = TensorDict(
+                {"policy": torch.from_numpy(obs), MASK_GROUP: torch.from_numpy(mask.astype(np.float32))},
+                batch_size=[len(obs)],
+            )
+            return actor.logits(td).argmax(-1).numpy()
+
+    return choose

@@ -36,7 +36,7 @@ import yaml
 from glasstwin.errors import GlasstwinError
 from glasstwin.io import atomic_write_text
 from glasstwin.training.config import TrainConfig, load_train_config
-from glasstwin.training.trainer import Trainer, better_evaluation
+from glasstwin.training.trainer import Trainer, better_evaluation, selection_seed
 
 MEMBER_SEED_STRIDE = 7919  # member i trains with seed + i * stride (member 0: the run's seed)
 BRAIN_FILES = ("brain.onnx", "brain.pt", "brain.json")
@@ -119,7 +119,7 @@ class PopulationTrainer:
             for i in range(size)
         ]
         for m in self.members:
-            m.eval_seed = seed + 1000
+            m.eval_seed = selection_seed(seed)
         lead = self.members[0]
         self.recipe, self.scene, self.observation, self.bound = lead.recipe, lead.scene, lead.observation, lead.bound
         self.env = _Counters(self.members)
@@ -212,7 +212,8 @@ class PopulationTrainer:
         sidecar["trained"]["population"] = {
             "members": len(self.members),
             "chosen": chosen,
-            "selected_by": "best greedy evaluation over the members (fewest glass lost but to faults, then highest throughput)",
+            "selected_by": "best greedy evaluation over the members (fewest stalled cells, then fewest glass lost but to faults, "
+            "then highest throughput)",
             "member_best": [m.best for m in self.members],
             "member_seeds": [m.seed for m in self.members],
             "member_teachers": [m.cfg.imitation.teacher for m in self.members],

@@ -42,7 +42,7 @@ from glasstwin.training.config import TrainConfig, load_train_config, rsl_rl_con
 from glasstwin.training.curves import plot_curves
 from glasstwin.training.export import export_brain
 from glasstwin.training.imitation import clone, collect_demonstrations
-from glasstwin.training.model import MASK_GROUP
+from glasstwin.training.model import torch_chooser
 from glasstwin.training.ppo import SemiMarkovPPO
 from glasstwin.training.vecenv import CellVecEnv
 from glasstwin.twin import check_engine
@@ -63,6 +63,18 @@ def read_checkpoint(path: Path) -> dict:
     return ck
 
 
+SELECTION_SEED_OFFSET = 1_000_000
+"""The greedy evaluations that pick the brain run on seed ``training seed + SELECTION_SEED_OFFSET``. The
+offset was 1000 until session 15, and the benchmarks evaluate on seeds 1000, 1001, ...: the brain of
+training seed 1 was picked on cell (1001, 0), which is evaluation seed 1001's cell, so one test cell
+was also a selection cell. No figure in the docs or the benchmarks uses a seed this large."""
+
+
+def selection_seed(training_seed: int) -> int:
+    """The seed of the evaluation cells that pick the brain of a run with ``training_seed``."""
+    return training_seed + SELECTION_SEED_OFFSET
+
+
 THROUGHPUT_TIE_PER_H = 1e-6
 """Throughputs closer than this are a tie: a later checkpoint whose greedy schedule is the same one (its
 figure differs only in float rounding, 86.33958260743461 against ...343) does not replace the brain."""
@@ -77,33 +89,26 @@ def avoidable_lost(ev: dict) -> float:
 
 
 def better_evaluation(a: dict | None, b: dict | None) -> bool:
-    """Greedy evaluation ``a`` beats ``b``: fewer avoidable losses (:func:`avoidable_lost`), then higher
-    throughput (how a brain is picked). A tie within :data:`THROUGHPUT_TIE_PER_H` keeps ``b``, the earlier checkpoint.
+    """Greedy evaluation ``a`` beats ``b`` (how a brain is picked): fewer stalled cells, then fewer avoidable
+    losses (:func:`avoidable_lost`), then higher throughput. A tie within :data:`THROUGHPUT_TIE_PER_H` keeps
+    ``b``, the earlier checkpoint.
+
+    Stalls come first because a stalled cell stops the line until someone steps in, and because a brain
+    that does nothing loses nothing: ranked by losses first, a greedy brain that waits forever beat every
+    brain that lost one glass. An evaluation written before stalls were counted has none.
     """
     if a is None:
         return False
-    if b is None or avoidable_lost(a) != avoidable_lost(b):
-        return b is None or avoidable_lost(a) < avoidable_lost(b)
+    if b is None:
+        return True
+    for key in (lambda e: e.get("stalled_cells", 0), avoidable_lost):
+        if key(a) != key(b):
+            return key(a) < key(b)
     return a["throughput_per_h"] > b["throughput_per_h"] + THROUGHPUT_TIE_PER_H
 
 
 def atomic_torch_save(obj: dict, path: Path) -> None:
     atomic_write(path, lambda tmp: torch.save(obj, tmp))
-
-
-def torch_chooser(actor) -> Callable[[np.ndarray, np.ndarray], np.ndarray]:
-    """Greedy actions of a torch actor, as a chooser for :func:`glasstwin.runs.evaluate.run_chooser`."""
-    from tensordict import TensorDict
-
-    def choose(obs: np.ndarray, mask: np.ndarray) -> np.ndarray:
-        with torch.inference_mode():
-            td = TensorDict(
-                {"policy": torch.from_numpy(obs), MASK_GROUP: torch.from_numpy(mask.astype(np.float32))},
-                batch_size=[len(obs)],
-            )
-            return actor.logits(td).argmax(-1).numpy()
-
-    return choose
 
 
 class Trainer:
@@ -146,7 +151,7 @@ class Trainer:
         if engine is not None:  # e.g. continue on physics a run that trained on the timed engine
             self.cfg.env.engine = check_engine(engine)
         self.seed = seed
-        self.eval_seed = seed + 1000  # a population evaluates every member on the same cells
+        self.eval_seed = selection_seed(seed)  # a population evaluates every member on the same cells
         if self.cfg.env.observation is not None:
             self.recipe = self.recipe.model_copy(update={"observation": self.cfg.env.observation})
         self.observation = self.recipe.observation
@@ -284,6 +289,8 @@ class Trainer:
             "fraction_of_bound": fraction_of_bound(m["throughput_per_h"], self.bound["bound_per_h"]),
             "lost": m["lost"],
             "fault_scrapped": m["fault_scrapped"],
+            "stalled_cells": sum(p["longest_stall_s"] >= r.stall_after_s for p in res["per_cell"]),
+            "longest_stall_s": m["longest_stall_s"],
             "invalid_actions": m["invalid_actions"],
             "engine": r.eval_engine,
         }
@@ -304,14 +311,26 @@ class Trainer:
             return
         t0 = time.perf_counter()
         record = im.steps_per_cell * self.env.num_envs
-        demo = collect_demonstrations(
-            self.env,
-            im.teacher,
-            im.steps_per_cell,
-            None if report is None else lambda n: report({"phase": "imitation", "decisions": n, "total": record}),
-        )
+        total = record * (1 + im.dagger_rounds)
         a = self.cfg.algorithm
-        self.imitation = clone(self.alg, demo, im, a.gamma, a.discount_unit_s, self.seed)
+        demos: list[dict] = []
+        agreement = []
+        for r in range(1 + im.dagger_rounds):
+            driver = None
+            if r > 0:  # DAgger: the clone drives, the teacher labels
+                self.alg.eval_mode()
+                driver = torch_chooser(self.alg.actor)
+            progress = None
+            if report is not None:
+                progress = lambda n, d=r * record: report({"phase": "imitation", "decisions": d + n, "total": total})  # noqa: E731
+            demos.append(collect_demonstrations(self.env, im.teacher, im.steps_per_cell, progress, driver=driver))
+            if r > 0:
+                agreement.append(float((demos[-1]["took"] == demos[-1]["act"]).mean()))
+            self.alg.train_mode()
+            self.imitation = clone(self.alg, demos, im, a.gamma, a.discount_unit_s, self.seed + r)
+        self.imitation["dagger_rounds"] = im.dagger_rounds
+        # Before each refit, how often the clone did what the teacher would have done, in the states it reached.
+        self.imitation["clone_agreement_in_its_own_states"] = agreement
         self.imitation["teacher"] = im.teacher
         self.imitation["wall_s"] = time.perf_counter() - t0
         self._record_eval(self.evaluate())
@@ -451,7 +470,8 @@ class Trainer:
         self.alg.load(src["alg"], {"actor": True}, strict=True)
         info = {
             "iteration": src["iteration"],
-            "selected_by": "best greedy evaluation (fewest glass lost but to faults, then highest throughput)",
+            "selected_by": "best greedy evaluation (fewest stalled cells, then fewest glass lost but to faults, "
+            "then highest throughput)",
             "evaluation": src["best"],
             "config": self.cfg.model_dump(),
             "imitation": self.imitation,

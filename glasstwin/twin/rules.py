@@ -97,6 +97,44 @@ def may_put(m: CellModel) -> np.ndarray:
     return (dest[:, :, None] >= 0) & route_ok & accepts(m)[:, None, :]
 
 
+def _has_place(m: CellModel, dest: np.ndarray, empty: np.ndarray) -> np.ndarray:
+    """(N, X) a glass bound for route step ``dest`` (N, X; -1: no glass) has a station of that step that holds
+    no glass (``empty``: (N, K)), or is bound for the unloader. A station that is down or cleaning counts: it
+    takes the glass after its repair or cleaning. Only the robot empties a station that holds a glass."""
+    to_unloader = dest > m.n_steps
+    free = ((m.step_of[None, None, :] == dest[:, :, None]) & empty[:, None, :]).any(axis=2)
+    return (dest >= 0) & (to_unloader | free)
+
+
+def stranded(m: CellModel) -> np.ndarray:
+    """(N,) every hand holds a glass and none of them has anywhere to go: each station of each held glass's
+    next route step holds a glass, and only the robot, with no hand free, could take it out. Nothing but
+    putting a glass on the unloader unprocessed (or a scrap) moves the cell again."""
+    dest = hand_destination(m)
+    full = (m.hand_glass >= 0).all(axis=1)
+    return full & ~_has_place(m, dest, m.chamber_glass < 0).any(axis=1)
+
+
+def get_strands(m: CellModel) -> np.ndarray:
+    """(N, H) a get with hand h at the robot's station would leave the robot :func:`stranded`: h is the last
+    empty hand, and neither the held glass nor the glass taken (counting the station the get empties) has
+    anywhere to go. The swap sequence once got a new glass at the loader holding one bound for two full
+    deposition chambers, with the cleaning chamber full too; a brain that copied it waited for the rest of
+    the run on ``faults``."""
+    rows = np.arange(m.n)
+    k = m.station
+    empty = (m.chamber_glass < 0).copy()
+    empty[rows, k] = True  # the get empties this station
+    g_here = m.chamber_glass[rows, k]
+    taken_dest = np.where(g_here >= 0, np.take_along_axis(m.glass_steps, np.maximum(g_here, 0)[:, None], axis=1)[:, 0] + 1, -1)
+    held_dest = hand_destination(m)
+    held_ok = _has_place(m, held_dest, empty).any(axis=1)
+    taken_ok = _has_place(m, taken_dest[:, None], empty)[:, 0]
+    last_empty = (m.hand_glass < 0).sum(axis=1) == 1
+    strands = last_empty & (g_here >= 0) & ~held_ok & ~taken_ok
+    return strands[:, None] & (m.hand_glass < 0)
+
+
 def route_targets(m: CellModel, dest_step: np.ndarray) -> np.ndarray:
     """(N, K) stations of route step ``dest_step`` (one per cell) that can take a glass now."""
     return (m.step_of[None, :] == np.asarray(dest_step)[:, None]) & accepts(m)
