@@ -22,7 +22,7 @@
 #     from scratch.
 #   - Three learners side by side (runner.population), each on 256 cells with its own seed; the brain is the
 #     checkpoint with the best greedy evaluation over all of them (fewest stalled cells, then fewest glass lost
-#     but to faults, then throughput), on 4 cells x 1 simulated hour of the timed engine.
+#     but to faults, then throughput), on 16 cells x 1 simulated hour of the timed engine.
 description: Recommended - masked PPO on the timed engine, discount per simulated second, one learner of three warm-started from fetch-ahead.
 env:
   n_cells: 768         # three learners of 256 cells (runner.population)
@@ -64,6 +64,6 @@ runner:
   save_interval: 20
   eval_interval: 10
   eval_hours: 1.0
-  eval_cells: 4
+  eval_cells: 16       # 4 (from_scratch.yaml) picked a faults checkpoint that overfitted its 4 cells (docs/benchmarks.md)
   record_evals: false
   eval_engine: timed   # picks the brain; the figures that count come from `glasstwin eval` on physics

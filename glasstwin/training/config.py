@@ -159,7 +159,14 @@ class RunnerConfig(_Strict):
     save_interval: int = Field(20, gt=0, description="Iterations between checkpoints.")
     eval_interval: int = Field(10, gt=0, description="Iterations between greedy evaluations.")
     eval_hours: float = Field(1.0, gt=0, description="Simulated hours per evaluation cell.")
-    eval_cells: int = Field(4, gt=0, description="Cells per evaluation.")
+    eval_cells: int = Field(
+        16,
+        gt=0,
+        description="Cells per evaluation (each its own seed of arrivals, process times and faults). Cells run side "
+        "by side, so 16 cost about 1.5 times what 4 do on the timed engine. On faults 4 cells x 1 h picked a "
+        "checkpoint at 94.6 % that delivered 81.5 % on five evaluation seeds, where 16 cells ranked the clone it "
+        "came from (84.8 % against 82.1 %) first.",
+    )
     stall_after_s: float = Field(
         600.0,
         gt=0,
