@@ -173,7 +173,7 @@ class RunnerConfig(_Strict):
         description="An evaluation cell is stalled when its robot went this long (simulated seconds) without a get "
         "or a put while every chamber was up; a brain with fewer stalled cells is picked before one that loses "
         "less or delivers more. A greedy brain can lock itself in a loop after a state it never met in training "
-        "(on faults, turning between three chambers to the end of the run after a long repair).",
+        "(on faults, a brain that had stranded its robot turned between three chambers to the end of the run).",
     )
     eval_engine: EngineName = Field(
         "timed",
