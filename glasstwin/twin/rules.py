@@ -126,7 +126,7 @@ def get_strands(m: CellModel) -> np.ndarray:
     empty = (m.chamber_glass < 0).copy()
     empty[rows, k] = True  # the get empties this station
     g_here = m.chamber_glass[rows, k]
-    taken_dest = np.where(g_here >= 0, np.take_along_axis(m.glass_steps, np.maximum(g_here, 0)[:, None], axis=1)[:, 0] + 1, -1)
+    taken_dest = np.where(g_here >= 0, glass_steps_at(m)[rows, k] + 1, -1)
     held_dest = hand_destination(m)
     held_ok = _has_place(m, held_dest, empty).any(axis=1)
     taken_ok = _has_place(m, taken_dest[:, None], empty)[:, 0]
