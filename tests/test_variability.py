@@ -187,6 +187,31 @@ def test_same_seed_same_run_with_every_source_of_randomness(name):
         assert a != c  # cleaning alone is deterministic: every seed alike
 
 
+def test_a_copied_cell_draws_what_its_source_would_have_drawn():
+    """copy_cells shares snapshots of the random streams (the beam search's copies), so a copy and its
+    source, given the same actions, run the same from there, and the copy leaves the source's own run as
+    it was: on fab_mix, with process-time variation, faults and arrival jitter."""
+    policy = get_policy("least-slack")
+    alone = _timed("fab_mix")
+    alone.reset(seed=5)
+    actions = []
+    while alone.time[0] < 4 * 3600.0:
+        actions.append(policy(alone, 0))
+        alone.step([actions[-1]])
+    cell = _timed("fab_mix", 2)
+    cell.reset(seed=5)
+    first = len(actions) // 4
+    for a in actions[:first]:
+        cell.step([a], ids=np.array([0]))
+    copied_at_s = float(cell.time[0])
+    cell.copy_cells(np.array([0]), np.array([1]))
+    for a in actions[first:]:
+        cell.step([a, a])
+    assert cell.events[0] == alone.events[0] and cell.time[0] == alone.time[0]
+    assert cell.events[1] == cell.events[0]
+    assert any(e["event"] == "fault" and e["t"] > copied_at_s for e in alone.events[0])
+
+
 @pytest.mark.parametrize("name", HARD)
 def test_random_policy_conserves_glass_over_long_runs(name):
     cell = _timed(name, 32, log_events=False)

@@ -50,28 +50,30 @@ def beam_search(
     """The best schedule a beam search finds over ``hours``; its actions and KPIs (replayed with the log on)."""
     cal = calibration or Calibration.from_planner(scene)
     A = TimedCell(scene, 1, calibration=cal, log_events=False).actions.n
-    # Rows [0, width) hold the beams, rows [width, 2 width + width * A) the candidates of a step.
-    cell = TimedCell(scene, 2 * width + width * A, calibration=cal, log_events=False)
+    # Two regions of R rows each: a step's candidates (at most width x A children and width carried
+    # beams) are written into the region the beams are not in, and the kept ones stay where they are.
+    R = width + width * A
+    cell = TimedCell(scene, 2 * R, calibration=cal, log_events=False)
     cell.reset(seed=seed)
     horizon = hours * 3600.0
-    beams: list[list[int]] = [[]]  # the action sequence of each beam; beam b lives in cell row b
-    while not (cell.time[: len(beams)] >= horizon).all():
-        rows = np.arange(len(beams))
+    beams: list[list[int]] = [[]]  # the action sequence of each beam; beam b lives in cell row rows[b]
+    rows, region = np.array([0]), 0
+    while not (cell.time[rows] >= horizon).all():
         t = cell.time[rows]
         # Expand the beams that lag in simulated time (the rest wait their turn), so that candidates
         # compared with each other are at nearly the same time.
         lagging = (t < horizon) & (t <= t[t < horizon].min() + window_s)
         mask = cell.valid_mask()[rows] & lagging[:, None]
         parent, action = np.nonzero(mask)
-        carried = rows[~lagging]
-        children = width + np.arange(len(parent) + len(carried))
-        cell.copy_cells(np.concatenate([rows[parent], carried]), children)
+        region = 1 - region
+        children = region * R + np.arange(len(parent) + int((~lagging).sum()))
+        cell.copy_cells(np.concatenate([rows[parent], rows[~lagging]]), children)
         cell.step(action, ids=children[: len(parent)])
         best = np.argsort(-_score(cell, children, cycle_s), kind="stable")[:width]
+        carried = np.nonzero(~lagging)[0]
         history = [*(beams[p] + [int(a)] for p, a in zip(parent, action, strict=True)), *(beams[c] for c in carried)]
         beams = [history[i] for i in best]
-        cell.copy_cells(children[best], np.arange(len(best)))
-    rows = np.arange(len(beams))
+        rows = children[best]
     best = int(np.argmax(cell.counters.delivered[rows]))
     replay = TimedCell(scene, 1, calibration=cal, log_events=True)
     replay.reset(seed=seed)

@@ -37,6 +37,8 @@ from glasstwin.twin.variability import (
     PROCESS_STREAM,
     chamber_randomness,
     draw_process_time_s,
+    drawable,
+    saved,
     stream,
     without_variation,
 )
@@ -130,9 +132,10 @@ class CellModel:
     def _seed_streams(self, seed: int) -> None:
         """Arrival jitter keeps its (seed, cell) stream; process times and faults get one stream per chamber."""
         self.seed = seed
-        self.rngs = [np.random.default_rng((seed, c)) for c in range(self.n)]
+        # Each entry a Generator or, after copy_cells, a SavedStream: draw through variability.drawable.
+        self.rngs: list = [np.random.default_rng((seed, c)) for c in range(self.n)]
 
-        def streams(purpose: int) -> list[list[np.random.Generator]]:
+        def streams(purpose: int) -> list[list]:
             return [[stream(seed, c, purpose, k) for k in range(self.K)] for c in range(self.n)]
 
         self.process_rngs = streams(PROCESS_STREAM) if self.var.varies else None
@@ -224,7 +227,7 @@ class CellModel:
         """An exponential draw from chamber k's fault stream (inf for a chamber that never fails)."""
         if not np.isfinite(self.var.mtbf_s[k]):
             return np.inf
-        return float(self.fault_rngs[c][k].exponential(mean_s))
+        return float(drawable(self.fault_rngs[c], k).exponential(mean_s))
 
     # ------------------------------------------------------------------------------------------
     # The event log
@@ -285,7 +288,7 @@ class CellModel:
         """
         line = self.recipe.line
         j = line.input_jitter_s
-        jitter = np.array([self.rngs[c].uniform(-j, j) for c in ids]) if j > 0 else np.zeros(len(ids))
+        jitter = np.array([drawable(self.rngs, c).uniform(-j, j) for c in ids]) if j > 0 else np.zeros(len(ids))
         if line.scheduled:
             self.arrival_index[ids] += 1
             return self.arrival_index[ids] * line.period_s + jitter
@@ -419,7 +422,7 @@ class CellModel:
             v = self.var
             p = np.array(
                 [
-                    draw_process_time_s(self.process_rngs[c][k], v.mean_s[k], v.cv[k], v.min_s[k], v.max_s[k])
+                    draw_process_time_s(drawable(self.process_rngs[c], k), v.mean_s[k], v.cv[k], v.min_s[k], v.max_s[k])
                     for c, k in zip(cs, kst, strict=True)
                 ]
             )
@@ -665,17 +668,14 @@ class CellModel:
         for name in vars(self.counters):
             getattr(self.counters, name)[dst] = getattr(self.counters, name)[src]
 
-        def copy_rng(r: np.random.Generator) -> np.random.Generator:
-            out = np.random.default_rng()
-            out.bit_generator.state = r.bit_generator.state
-            return out
-
         for s, d in zip(src, dst, strict=True):
             self.events[d] = list(self.events[s])
-            self.rngs[d] = copy_rng(self.rngs[s])
+            # Both rows share one snapshot of each stream; each makes its own generator when it draws.
+            self.rngs[s] = self.rngs[d] = saved(self.rngs[s])
             for streams in (self.process_rngs, self.fault_rngs):
                 if streams is not None:
-                    streams[d] = [copy_rng(r) for r in streams[s]]
+                    streams[s] = [saved(r) for r in streams[s]]
+                    streams[d] = list(streams[s])
 
     # The per-cell state arrays (first dimension: the cell), as copy_cells copies them.
     CELL_STATE: tuple[str, ...] = (

@@ -118,6 +118,35 @@ def stream(seed: int, cell: int, purpose: int, chamber: int) -> np.random.Genera
     return np.random.default_rng((seed, cell, purpose, chamber))
 
 
+class SavedStream:
+    """A random stream's state, made a generator again only when something draws from it.
+
+    Why: a beam search copies every candidate cell's streams at every step but draws from few of them.
+    Copying a numpy Generator costs about 20 µs (it is seeded, then given the state); this snapshot is
+    immutable, so the copies share one object for free.
+    """
+
+    __slots__ = ("state",)
+
+    def __init__(self, state: dict) -> None:
+        self.state = state
+
+
+def saved(r: np.random.Generator | SavedStream) -> SavedStream:
+    """The stream's snapshot (itself if it is one)."""
+    return r if isinstance(r, SavedStream) else SavedStream(r.bit_generator.state)
+
+
+def drawable(streams: list, i: int) -> np.random.Generator:
+    """``streams[i]`` as a generator, restoring it in place if it is a snapshot."""
+    r = streams[i]
+    if isinstance(r, SavedStream):
+        bits = getattr(np.random, r.state["bit_generator"])(0)
+        bits.state = r.state
+        r = streams[i] = np.random.Generator(bits)
+    return r
+
+
 def draw_process_time_s(rng: np.random.Generator, mean_s: float, cv: float, lo: float, hi: float) -> float:
     """One process time: gamma with mean ``mean_s`` and coefficient of variation ``cv``, clipped to [lo, hi]."""
     if cv <= 0:
