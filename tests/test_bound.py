@@ -22,6 +22,9 @@ from glasstwin.twin.engines.timed import TimedCell
 from tests.conftest import LAYOUTS
 
 NOISE = 0.01  # the steady-throughput estimator's noise over half an hour (first-to-last delivery)
+# The beam search's time charge: the ceiling's rate, and 0.3 of it, under which it delivers on the
+# robot-bound two-hand layouts too (runs/search.py).
+BEAM_TIME_WEIGHTS = (1.0, 0.3)
 
 
 def _generated(steps: int, parallel: int, hands: int, speed_dps: float, layout: str = "stacked") -> str:
@@ -82,7 +85,11 @@ def _check(scene, calibration, hours: float, search: bool) -> dict:
         k = run_policy(scene, policy, hours, cell=cell)["kpis"]
         seen[name] = k["throughput_per_h"]
     if search:
-        seen["beam"] = beam_search(scene, hours, b["cycle_time_s"], width=8, calibration=calibration)["kpis"]["throughput_per_h"]
+        for weight in BEAM_TIME_WEIGHTS:
+            beam = beam_search(scene, hours, b["cycle_time_s"], width=8, calibration=calibration, time_weight=weight)
+            seen[f"beam {weight}"] = beam["kpis"]["throughput_per_h"]
+        # A search that delivers nothing tests nothing (at the full rate alone, none did on two_step_cluster).
+        assert max(seen[f"beam {w}"] for w in BEAM_TIME_WEIGHTS) > 0.5 * ceiling, (scene.recipe.name, seen)
     over = {n: t / ceiling for n, t in seen.items() if t > ceiling * (1 + NOISE)}
     assert not over, (scene.recipe.name, ceiling, seen)
     # Each sequence's own cycle is reached or beaten by its policy, and is itself under the ceiling.

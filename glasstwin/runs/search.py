@@ -4,7 +4,12 @@ Used to check the ceiling (no searched schedule may beat it) and to see how far 
 sequence is from the best schedule a search finds. Each beam is a cell of one
 :class:`~glasstwin.twin.engines.timed.TimedCell`; every step expands each beam by every valid action
 (copying the cell), steps all children at once and keeps the ``width`` best by a score that
-credits deliveries and route progress and charges elapsed time at the ceiling's rate.
+credits deliveries and route progress and charges elapsed time at ``time_weight`` times the ceiling's rate.
+
+The search is myopic: at the full rate a 4 s get on ``two_step_cluster`` costs more than the quarter step
+it earns, so every beam turned back and forth and none delivered; at 0.3 of it the beams deliver there
+(87 % of the ceiling) but are slower on ``extension`` (80 % against 87 %). Callers that test the ceiling
+try both weights.
 """
 
 from __future__ import annotations
@@ -46,6 +51,7 @@ def beam_search(
     calibration: Calibration | None = None,
     seed: int = 0,
     window_s: float = 2.0,
+    time_weight: float = 1.0,
 ) -> dict:
     """The best schedule a beam search finds over ``hours``; its actions and KPIs (replayed with the log on)."""
     cal = calibration or Calibration.from_planner(scene)
@@ -69,7 +75,7 @@ def beam_search(
         children = region * R + np.arange(len(parent) + int((~lagging).sum()))
         cell.copy_cells(np.concatenate([rows[parent], rows[~lagging]]), children)
         cell.step(action, ids=children[: len(parent)])
-        best = np.argsort(-_score(cell, children, cycle_s), kind="stable")[:width]
+        best = np.argsort(-_score(cell, children, cycle_s / time_weight), kind="stable")[:width]
         carried = np.nonzero(~lagging)[0]
         history = [*(beams[p] + [int(a)] for p, a in zip(parent, action, strict=True)), *(beams[c] for c in carried)]
         beams = [history[i] for i in best]
@@ -83,4 +89,4 @@ def beam_search(
         replay.step([a])
         replay.check_conservation()
     k = kpis_from_events(replay.events[0], float(replay.time[0]), replay.chamber_names, replay.H)
-    return {"actions": beams[best], "kpis": k, "width": width}
+    return {"actions": beams[best], "kpis": k, "width": width, "time_weight": time_weight}
