@@ -232,6 +232,8 @@ def test_random_policy_conserves_glass_over_long_runs(name):
         for h in range(cell.H):
             assert not (mask[:, cell.actions.put(h)] & (down | busy)).any()
             assert not (mask[:, cell.actions.get(h)] & down).any()
+        # The interlock: no random sequence of valid actions strands the robot (both hands full, no place).
+        assert not rules.stranded(cell).any()
     assert cell.counters.entered.sum() > 0
 
 

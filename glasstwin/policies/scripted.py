@@ -16,7 +16,8 @@ paper's actions. They serve as baselines and as the proof that the twin reaches 
   89.3 to 92.4 % (docs/benchmarks.md, "A rule that fetches ahead").
 * ``least-slack``: the residency-aware rule a fab engineer writes for queue-time limits: a processed
   glass in a chamber with ``max_wait_s`` is taken out first, the least slack first, even when its
-  next chamber is busy (a hand holds it safely); otherwise the swap sequence (backward on one hand).
+  next chamber is busy (a hand holds it safely) but not when that get would strand the robot (the mask
+  forbids it); otherwise the swap sequence (backward on one hand).
   Every rule above skips chambers that are failed or being cleaned (:func:`glasstwin.twin.rules.accepts`).
 * ``random``: uniform among the valid actions (a mask-respecting random agent).
 """
@@ -117,24 +118,13 @@ def fab_rule(cell: CellModel, c: int) -> int:
     return A.wait
 
 
-def _unstrand(cell: CellModel, c: int, mask: np.ndarray) -> int:
-    """The robot is :func:`~glasstwin.twin.rules.stranded`: put the glass furthest from done on the unloader
-    unprocessed (its penalty, not a loss), the one way the cell moves again."""
-    A = cell.actions
-    h = min(range(cell.H), key=lambda h: (cell.glass_steps[c, cell.hand_glass[c, h]], h))
-    return A.put(h) if cell.station[c] == cell.unloader and mask[A.put(h)] else _go(cell, c, cell.unloader)
-
-
 def swap(cell: CellModel, c: int) -> int:
-    """Two-hand swap sequence; falls back to the backward sequence on one hand. It never takes a glass into
-    its last free hand when that would leave it stranded (:func:`~glasstwin.twin.rules.get_strands`), and
-    a robot stranded all the same (a brain it taught can get there) unloads one glass unprocessed."""
+    """Two-hand swap sequence; falls back to the backward sequence on one hand. (The cell's interlock keeps
+    it from a get that would strand the robot: :func:`~glasstwin.twin.rules.get_strands`.)"""
     if cell.H < 2:
         return backward(cell, c)
     A = cell.actions
     mask = cell.valid_mask()[c]
-    if rules.stranded(cell)[c]:
-        return _unstrand(cell, c, mask)
     k = int(cell.station[c])
     st = cell.geo.stations[k]
     full = [h for h in range(cell.H) if cell.hand_glass[c, h] >= 0]
@@ -152,7 +142,7 @@ def swap(cell: CellModel, c: int) -> int:
             swapping = any(dests[f] == st.step for f in full)
             onward = bool(_free_targets(cell, c, cell.destination_step(c, g_here)))
             if st.role is Role.loader:
-                if not any(dests[f] == 1 for f in full) and not rules.get_strands(cell)[c, h]:
+                if not any(dests[f] == 1 for f in full):
                     return A.get(h)
             elif swapping or onward or not full:
                 return A.get(h)
@@ -212,7 +202,12 @@ def least_slack(cell: CellModel, c: int) -> int:
     empty = [h for h in range(cell.H) if cell.hand_glass[c, h] < 0]
     full = [h for h in range(cell.H) if cell.hand_glass[c, h] >= 0]
     slack = cell.slack_s()[c]
-    waiting = [k for k in np.flatnonzero(rules.takeable(cell)[c] & np.isfinite(slack))]
+    # Never a glass whose get would strand the robot (the mask forbids that get: the robot would wait there).
+    waiting = [
+        k
+        for k in np.flatnonzero(rules.takeable(cell)[c] & np.isfinite(slack))
+        if not rules.get_strands(cell, np.full(cell.n, k))[c].any()
+    ]
     # Filling the last free hand is safe only if a held glass can be put down now: two hands full of glass
     # for busy chambers, with those chambers' finished glass waiting for a free hand, is a deadlock.
     stuck = (

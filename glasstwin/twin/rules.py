@@ -115,24 +115,31 @@ def stranded(m: CellModel) -> np.ndarray:
     return full & ~_has_place(m, dest, m.chamber_glass < 0).any(axis=1)
 
 
-def get_strands(m: CellModel) -> np.ndarray:
-    """(N, H) a get with hand h at the robot's station would leave the robot :func:`stranded`: h is the last
-    empty hand, and neither the held glass nor the glass taken (counting the station the get empties) has
-    anywhere to go. The swap sequence once got a new glass at the loader holding one bound for two full
-    deposition chambers, with the cleaning chamber full too; a brain that copied it waited for the rest of
-    the run on ``faults``."""
-    rows = np.arange(m.n)
-    k = m.station
-    empty = (m.chamber_glass < 0).copy()
-    empty[rows, k] = True  # the get empties this station
-    g_here = m.chamber_glass[rows, k]
-    taken_dest = np.where(g_here >= 0, glass_steps_at(m)[rows, k] + 1, -1)
-    held_dest = hand_destination(m)
-    held_ok = _has_place(m, held_dest, empty).any(axis=1)
+def get_strands(m: CellModel, station: np.ndarray | None = None) -> np.ndarray:
+    """(N, H) a get with hand h at ``station`` ((N,); the robot's own by default) would leave the robot
+    :func:`stranded`: h is the last empty hand, and neither the held glass nor the glass taken (counting the
+    station the get empties) has anywhere to go.
+
+    The swap sequence once got a new glass at the loader holding one bound for two full deposition
+    chambers, with the cleaning chamber full too; a brain that copied it waited for the rest of the run on
+    ``faults``. :func:`valid_mask` forbids such a get (the cell's interlock), so no policy, scripted, random
+    or learned, strands the robot: a held glass with a place keeps it until the robot puts it there.
+    """
+    out = np.zeros((m.n, m.H), dtype=bool)
+    k = m.station if station is None else np.asarray(station)
+    g_here = m.chamber_glass[np.arange(m.n), k]
+    # Only cells with one empty hand before a station that holds a glass can strand (the mask asks every step).
+    rows = np.flatnonzero(((m.hand_glass < 0).sum(axis=1) == 1) & (g_here >= 0))
+    if rows.size == 0:
+        return out
+    k = k[rows]
+    empty = m.chamber_glass[rows] < 0
+    empty[np.arange(rows.size), k] = True  # the get empties this station
+    taken_dest = glass_steps_at(m)[rows, k] + 1
+    held_ok = _has_place(m, hand_destination(m)[rows], empty).any(axis=1)
     taken_ok = _has_place(m, taken_dest[:, None], empty)[:, 0]
-    last_empty = (m.hand_glass < 0).sum(axis=1) == 1
-    strands = last_empty & (g_here >= 0) & ~held_ok & ~taken_ok
-    return strands[:, None] & (m.hand_glass < 0)
+    out[rows] = (~held_ok & ~taken_ok)[:, None] & (m.hand_glass[rows] < 0)
+    return out
 
 
 def route_targets(m: CellModel, dest_step: np.ndarray) -> np.ndarray:
@@ -141,7 +148,10 @@ def route_targets(m: CellModel, dest_step: np.ndarray) -> np.ndarray:
 
 
 def valid_mask(m: CellModel) -> np.ndarray:
-    """(N, A) the actions that can be carried out now (the observation's action mask)."""
+    """(N, A) the actions that can be carried out now (the observation's action mask).
+
+    A get that would strand the robot (:func:`get_strands`) is not among them: a robot controller's
+    interlock, since the only way on from there is to unload a glass unprocessed."""
     A = m.actions
     n, K, H = m.n, m.K, m.H
     rows = np.arange(n)
@@ -149,8 +159,9 @@ def valid_mask(m: CellModel) -> np.ndarray:
     mask[:, :K] = np.arange(K)[None, :] != m.station[:, None]
     here = takeable(m)[rows, m.station]
     puts = may_put(m)[rows, :, m.station]  # (N, H)
+    strands = get_strands(m)  # the interlock: no get that would leave the robot stranded
     for h in range(H):
-        mask[:, A.get(h)] = here & (m.hand_glass[:, h] < 0)
+        mask[:, A.get(h)] = here & (m.hand_glass[:, h] < 0) & ~strands[:, h]
         mask[:, A.put(h)] = puts[:, h]
     mask[m.fault, :] = False
     mask[:, A.wait] = True
