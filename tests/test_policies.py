@@ -58,11 +58,11 @@ def test_the_two_hand_rules_are_left_out_on_one_hand():
     assert {"swap", "fetch-ahead"} <= set(scripted_for(2))
 
 
-def _faults_cell_holding(
+def _cell_holding(
     hands: list[int], chambers: list[int], steps: dict[int, int], layout: str = "faults", station: int | None = None
 ) -> TimedCell:
-    """A ``faults`` cell (LD, CLN, DEP1, DEP2, ULD) with the robot at the loader (or ``station``), the given
-    glass on the hands and stations (-1: none), and each glass's route steps done."""
+    """A cell of ``layout`` (``faults``: LD, CLN, DEP1, DEP2, ULD) with the robot at the loader (or
+    ``station``), the given glass on the hands and stations (-1: none), and each glass's route steps done."""
     scene = compile_recipe(load_recipe(ROOT / "layouts" / f"{layout}.yaml"))
     cell = TimedCell(scene, 1, calibration=Calibration.from_planner(scene))
     cell.reset(seed=0)
@@ -83,17 +83,17 @@ def test_the_interlock_forbids_a_get_that_would_strand_the_robot():
     from glasstwin.twin import rules
 
     steps = {0: 2, 1: 1, 2: 0, 4: 2, 5: 1}  # DEP1: 0, DEP2: 4 done; CLN: 1 cleaned; LD: 2 new; hand 1: 5 cleaned
-    cell = _faults_cell_holding([-1, 5], [2, 1, 0, 4, -1], steps)
+    cell = _cell_holding([-1, 5], [2, 1, 0, 4, -1], steps)
     A = cell.actions
     assert rules.get_strands(cell)[0, 0] and not rules.stranded(cell)[0]
     assert not cell.valid_mask()[0, A.get(0)] and cell.valid_mask()[0, A.wait]
     for name in ("swap", "fetch-ahead", "least-slack"):
         assert get_policy(name)(cell, 0) != A.get(0), name
     # With DEP2 empty the same get is allowed: hand 1's glass has a place.
-    safe = _faults_cell_holding([-1, 5], [2, 1, 0, -1, -1], steps)
+    safe = _cell_holding([-1, 5], [2, 1, 0, -1, -1], steps)
     assert not rules.get_strands(safe)[0, 0] and safe.valid_mask()[0, A.get(0)]
     # What stranded means: both hands full, every station they need full.
-    stuck = _faults_cell_holding([2, 5], [3, 1, 0, 4, -1], {**steps, 3: 0})
+    stuck = _cell_holding([2, 5], [3, 1, 0, 4, -1], {**steps, 3: 0})
     assert rules.stranded(stuck)[0]
 
 
@@ -101,7 +101,7 @@ def test_least_slack_does_not_rescue_a_glass_whose_get_would_strand_the_robot():
     """On ``residency`` (one hand; LD, COAT with a residency limit, BAKE, ULD): a coated glass waits at its
     limit in COAT while BAKE holds a baked glass. Taking the coated glass would leave the one hand full with
     BAKE full, so the mask forbids that get; least-slack must not wait before COAT for it, but empty BAKE."""
-    cell = _faults_cell_holding([-1], [-1, 0, 1, -1], {0: 1, 1: 2}, layout="residency", station=1)
+    cell = _cell_holding([-1], [-1, 0, 1, -1], {0: 1, 1: 2}, layout="residency", station=1)
     cell.ready_since[0, 1] = cell.ready_since[0, 2] = 0.0
     A = cell.actions
     assert np.isfinite(cell.slack_s()[0, 1]) and not cell.valid_mask()[0, A.get(0)]
