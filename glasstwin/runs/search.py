@@ -71,12 +71,12 @@ def beam_search(
         lagging = (t < horizon) & (t <= t[t < horizon].min() + window_s)
         mask = cell.valid_mask()[rows] & lagging[:, None]
         parent, action = np.nonzero(mask)
+        carried = np.flatnonzero(~lagging)  # beams that wait their turn, copied along unchanged
         region = 1 - region
-        children = region * R + np.arange(len(parent) + int((~lagging).sum()))
-        cell.copy_cells(np.concatenate([rows[parent], rows[~lagging]]), children)
+        children = region * R + np.arange(len(parent) + len(carried))
+        cell.copy_cells(np.concatenate([rows[parent], rows[carried]]), children)
         cell.step(action, ids=children[: len(parent)])
         best = np.argsort(-_score(cell, children, cycle_s / time_weight), kind="stable")[:width]
-        carried = np.nonzero(~lagging)[0]
         history = [*(beams[p] + [int(a)] for p, a in zip(parent, action, strict=True)), *(beams[c] for c in carried)]
         beams = [history[i] for i in best]
         rows = children[best]
