@@ -524,7 +524,7 @@ def train(
                     completed=d["decisions"],
                     total=d["total"],
                     count=f"{d['decisions']} decisions",
-                    info=f"teacher {im.teacher}",
+                    info=f"teacher {d.get('teacher', im.teacher)}",
                 )
                 return
             # The bar runs to whichever limit ends the run first: the iterations or the wall-time budget.

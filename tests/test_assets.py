@@ -222,14 +222,18 @@ BEFORE = json.loads((ROOT / "tests/data/assets_before_move.json").read_text())
 
 
 def _within_half_a_percent(name: str, figures: dict) -> None:
+    """Every figure the file holds for the layout (a rule added since, such as fetch-ahead, has none)."""
     before = BEFORE["layouts"][name]
     for key, value in figures.items():
-        assert value == pytest.approx(before[key], rel=0.005, abs=1e-9), (name, key, before[key], value)
+        if key in before:
+            assert value == pytest.approx(before[key], rel=0.005, abs=1e-9), (name, key, before[key], value)
 
 
 @pytest.mark.parametrize("layout", LAYOUTS, ids=lambda p: p.stem)
 def test_motion_times_are_those_from_before_the_move_to_assets(layout):
-    """bench/bench_assets.py's motion figures against the ones the lxml compiler gave (tests/data)."""
+    """bench/bench_assets.py's motion figures against the ones the lxml compiler gave (tests/data). The opposed
+    layouts' figures were measured again after a rotate came to bring the acting hand (session 17; the file's
+    ``remeasured``): their moves and swaps changed with the motion they stand for, not with the assets."""
     _within_half_a_percent(layout.stem, _bench_assets().layout_figures(layout, 0.0, policies=()))
 
 

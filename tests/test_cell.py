@@ -8,7 +8,10 @@ from glasstwin.policies import get_policy
 from glasstwin.recipe.loading import load_recipe, parse_recipe_text
 from glasstwin.runs.simulate import run_policy
 from glasstwin.scene.compiler import compile_recipe
+from glasstwin.twin import make_cell, rules
+from glasstwin.twin.calibration import Calibration
 from glasstwin.twin.engines.physics import PhysicsCell as CellBatch
+from glasstwin.twin.engines.timed import TimedCell
 from tests.conftest import LAYOUTS, ROOT
 
 
@@ -159,3 +162,47 @@ def test_every_glass_is_lifted_after_one_was_lost_on_the_hand():
     assert k["entered"] >= 3 and k["broken"] >= 3
     assert k["delivered"] == 0, "a glass that never left the loader was counted as delivered"
     assert not any(e["event"] == "get_missed" for e in res["events"])
+
+
+@pytest.mark.parametrize("engine", ["timed", "physics"])
+def test_a_rotate_turns_the_hand_that_acts_first_to_the_station(engine):
+    """On an opposed robot a rotate brings before the station the hand that will act there: the empty hand
+    where the station holds a glass (a swap's get), else the hand whose glass goes there. The turn is the
+    direct one, so no half turn follows inside the get or put. Stacked hands keep their front."""
+    scene = _scene("two_step_cluster")  # LD 0, CLN 72, DEP1 144, DEP2 216, ULD 288 degrees; hands 180 apart
+    if engine == "timed":
+        cell = TimedCell(scene, 1, calibration=Calibration.from_planner(scene))
+    else:
+        cell = make_cell(scene, 1, engine="physics", nthread=1)
+    cell.reset(seed=0)
+    A = cell.actions
+    ld, cln = cell.loader, cell.chamber_names.index("CLN")
+
+    def rotate(to: int) -> float:
+        return float(cell.step([A.rotate(to)]).duration_s[0])
+
+    while not cell.valid_mask()[0, A.get(0)]:
+        cell.step([A.wait])
+    cell.step([A.get(0)])  # hand 0 holds a new glass for CLN; CLN is empty
+    rotate(cln)
+    assert cell.front[0] == 0  # the hand whose glass goes there
+    put_s = float(cell.step([A.put(0)]).duration_s[0])
+    rotate(ld)
+    while not cell.valid_mask()[0, A.get(0)]:
+        cell.step([A.wait])
+    get_s = float(cell.step([A.get(0)]).duration_s[0])
+    assert put_s == pytest.approx(get_s, abs=0.05)  # no half turn inside that put
+    # CLN holds a glass now: a swap there starts with the empty hand 1, which the direct turn brings
+    # (108 degrees from hand 0 at LD, against 72 + 180 with hand 0 kept in front).
+    direct_s = rotate(cln)
+    assert cell.front[0] == 1
+    assert direct_s < 1.8  # a 108-degree turn (1.4 s), not the 72-degree one plus a half turn (3.1 s)
+    while not cell.valid_mask()[0, A.get(1)]:
+        cell.step([A.wait])
+    assert float(cell.step([A.get(1)]).duration_s[0]) == pytest.approx(get_s, abs=0.05)
+    assert cell.lost()[0] == 0
+
+    ext = _scene("extension")
+    stacked = TimedCell(ext, 1, calibration=Calibration.from_planner(ext))
+    stacked.reset(seed=0)
+    assert (rules.approach_hand(stacked, np.array([0]), np.array([1])) == stacked.front[:1]).all()

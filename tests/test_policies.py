@@ -5,7 +5,6 @@ measured calibration and physics), so that these pin the rules, not the timing.
 """
 
 import numpy as np
-import pytest
 
 from glasstwin.metrics.bound import compute_bound
 from glasstwin.policies import get_policy, scripted_for
@@ -25,14 +24,14 @@ def _run(layout: str, name: str, hours: float = 1.0) -> tuple[dict, TimedCell]:
     return k, cell
 
 
-@pytest.mark.parametrize("layout", ["extension", "two_step_cluster"])
-def test_fetch_ahead_fetches_the_next_glass_before_unloading_and_beats_swap(layout):
+def test_fetch_ahead_fetches_the_next_glass_before_unloading_and_beats_swap():
     """After the last process step's swap, fetch-ahead gets at the loader before it puts at the unloader
-    (swap the other way round), and so delivers more: on stacked hands (``extension``) the chamber's get
-    starts from its own hand's lift level, on opposed hands (``two_step_cluster``) with that hand in front."""
+    (swap the other way round), and so delivers more on stacked hands (``extension``): the chamber's get
+    starts from its own hand's lift level. (On opposed hands the order once saved a half turn; the rotate's
+    approach hand saves it for every policy now, next test.)"""
     seen = {}
     for name in ("swap", "fetch-ahead"):
-        k, cell = _run(layout, name)
+        k, cell = _run("extension", name)
         moves = [(e["event"], e["chamber"]) for e in cell.events[0] if e["event"] in ("get_end", "put_end")]
         # What follows each put at the unloader after the first: was the loader's get just before it?
         before_uld = [moves[i - 1] for i, m in enumerate(moves) if m == ("put_end", "ULD") and i > 0]
@@ -41,15 +40,24 @@ def test_fetch_ahead_fetches_the_next_glass_before_unloading_and_beats_swap(layo
     assert seen["fetch-ahead"][0] > 1.02 * seen["swap"][0], seen
 
 
-def test_fetch_ahead_turns_the_opposed_hands_less_than_swap():
+def test_an_opposed_robot_turns_half_a_turn_only_inside_a_swap():
     """On ``two_step_cluster`` (hands 180 degrees apart) a get or put by the hand at the back turns the
-    turret half a turn first: swap pays four per glass, fetch-ahead three."""
-    per_glass = {}
+    turret half a turn first. A swap at a chamber needs one (the get by one hand, the put by the other);
+    every other get and put finds its hand in front, since a rotate brings the hand that acts first
+    (``rules.approach_hand``). Before that rule swap paid four half turns per glass and fetch-ahead three,
+    and swap delivered 89 % of the ceiling; now both pay the two swaps' and swap is at the ceiling."""
     for name in ("swap", "fetch-ahead"):
         k, cell = _run("two_step_cluster", name)
-        hands = [e["hand"] for e in cell.events[0] if e["event"] in ("get_end", "put_end")]
-        per_glass[name] = sum(a != b for a, b in zip(hands, hands[1:], strict=False)) / k["delivered"]
-    assert per_glass["fetch-ahead"] < per_glass["swap"] - 0.5, per_glass
+        front, half_turns = 0, 0
+        for e in cell.events[0]:
+            if e["event"] == "rotate_start":
+                front = e["hand"]  # the hand the rotate brings before the station
+            elif e["event"] in ("get_start", "put_start"):
+                half_turns += e["hand"] != front
+                front = e["hand"]
+        assert half_turns / k["delivered"] < 2.1, (name, half_turns, k["delivered"])
+        if name == "swap":
+            assert k["throughput_per_h"] > 0.98 * compute_bound(cell.scene)["bound_per_h"], k
 
 
 def test_the_two_hand_rules_are_left_out_on_one_hand():

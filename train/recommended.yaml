@@ -1,7 +1,7 @@
 # The defaults we recommend (also what `glasstwin train` uses without --config; a test keeps the two equal).
 # train/from_scratch.yaml with a warm start: the same masked PPO on the timed engine, after a clone of the
-# fetch-ahead sequence (swap with the next glass fetched before unloading; the one-hand backward sequence on
-# a one-hand robot). What differs from the paper, and why
+# best scripted dispatcher on the recipe (imitation.teacher: best; fetch-ahead on stacked hands, swap on most
+# opposed ones, backward on one hand). What differs from the paper, and why
 # (each measured; see docs/benchmarks.md and docs/training.md):
 #   - Samples first: PPO runs on the timed engine (each action takes the duration measured for it on the
 #     physics engine), about 20,000 decisions per second on 2 cores instead of about 100 on physics. The
@@ -10,11 +10,13 @@
 #   - Masked actions: invalid actions get zero probability instead of a penalty.
 #   - Semi-Markov discount: gamma 0.99 per simulated second (discount_unit_s), not per decision, so the
 #     return measures time, not decisions.
-#   - Warm start by behaviour cloning from fetch-ahead, as ML-Agents offers, then two DAgger rounds (the clone
+#   - Warm start by behaviour cloning from the best scripted rule, as ML-Agents offers, then two DAgger rounds (the clone
 #     drives, the teacher labels the states it reaches: a clone that agreed on 99.7 % of the teacher's own
 #     decisions still drifted into states the teacher never visits, 60 % of the ceiling on faults), for one learner of three (it
 #     was swap until session 14, when fetch-ahead beat swap and every brain on the robot- and chamber-bound
-#     two-hand layouts: 98.9 % of the ceiling on extension against swap's 94.4 %);
+#     two-hand layouts: 98.9 % of the ceiling on extension against swap's 94.4 %; since session 17 the best
+#     rule on the recipe: once a rotate brought the acting hand, swap was at the ceiling on two_step_cluster
+#     and fetch-ahead 2.8 points under it);
 #     PPO then explores from there with the from-scratch step size and entropy. The other two learn from
 #     random weights (imitation.warm_members): a clone held its learner at swap's schedule where learners from
 #     random weights found better ones (extension_variable, cleaning), and from random weights no learner
@@ -23,7 +25,7 @@
 #   - Three learners side by side (runner.population), each on 256 cells with its own seed; the brain is the
 #     checkpoint with the best greedy evaluation over all of them (fewest stalled cells, then fewest glass lost
 #     but to faults, then throughput), on 16 cells x 1 simulated hour of the timed engine.
-description: Recommended - masked PPO on the timed engine, discount per simulated second, one learner of three warm-started from fetch-ahead.
+description: Recommended - masked PPO on the timed engine, discount per simulated second, one learner of three warm-started from the best scripted rule.
 env:
   n_cells: 768         # three learners of 256 cells (runner.population)
   episode_hours: 0.25
@@ -49,11 +51,11 @@ algorithm:
 actor: {hidden_dims: [128, 128], activation: tanh, obs_normalization: true}
 critic: {hidden_dims: [128, 128], activation: tanh, obs_normalization: true}
 imitation:
-  teacher: fetch-ahead
+  teacher: best
   steps_per_cell: 256  # each cell runs 256 teacher decisions: the clone must see the steady state, not only the start
   decisions: 8192      # fitted on 8192 of them, drawn at random
   warm_members: 1      # the first learner starts from the clone, the other two from random weights
-  dagger_rounds: 2     # then the clone drives twice more and fetch-ahead labels its states (faults: 60 -> 95 %)
+  dagger_rounds: 2     # then the clone drives twice more and the teacher labels its states (faults: 60 -> 95 %)
   epochs: 20
   batch_size: 512
   learning_rate: 1.0e-3

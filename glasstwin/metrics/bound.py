@@ -212,9 +212,17 @@ def motion_floor(scene: CompiledScene) -> dict:
 
     get_s = [hand_min(False, k) for k in range(K)]
     put_s = [hand_min(True, k) for k in range(K)]
-    move_s = np.zeros((K, K))
+    # turn_s[i, j, f, g]: a rotate from i with hand f in front to j with hand g in front (inf: never one).
+    turn_s = np.full((K, K, H, H), np.inf)
     for i, j in itertools.permutations(range(K), 2):
-        move_s[i, j] = min(float(planned[space.rotate(i, j, f, ld)]) for f in fronts for ld in (0, 1))
+        for f, g, ld in itertools.product(fronts, fronts, (0, 1)):
+            d = float(planned[space.rotate(i, j, f, g, ld)])
+            if d > 0:
+                turn_s[i, j, f, g] = min(turn_s[i, j, f, g], d)
+    move_s = turn_s.min(axis=(2, 3))
+    np.fill_diagonal(move_s, 0.0)
+    # put_front_s[k, h, f]: a put by hand h at k with hand f in front (a half turn first where f != h, opposed).
+    put_front_s = np.array([[[hand_min(True, k, [h], [f]) for f in fronts] for h in hands] for k in range(K)])
     swap_put_s = None
     if H == 2:
         swap_put_s = []
@@ -231,7 +239,15 @@ def motion_floor(scene: CompiledScene) -> dict:
                     codes = [lc for lc in lifts if (lc // L**a) % L == high]
                 best = min(best, hand_min(True, k, [b], fs, codes))
             swap_put_s.append(best)
-    return {"get_s": get_s, "put_s": put_s, "move_s": move_s.tolist(), "swap_put_s": swap_put_s}
+    return {
+        "get_s": get_s,
+        "put_s": put_s,
+        "move_s": move_s.tolist(),
+        "turn_s": turn_s.tolist(),
+        "put_front_s": put_front_s.tolist(),
+        "swap_put_s": swap_put_s,
+        "opposed": bool(cell.opposed),
+    }
 
 
 def ceiling(scene: CompiledScene, floor: dict | None = None) -> dict:
@@ -241,7 +257,6 @@ def ceiling(scene: CompiledScene, floor: dict | None = None) -> dict:
     n, H = r.n_steps, r.robot.arms
     get_s, put_s, swap_put_s = floor["get_s"], floor["put_s"], floor["swap_put_s"]
     v = np.array(floor["move_s"])
-    K = len(geo.stations)
     by_step: dict[int, list[int]] = {}
     for k, st in enumerate(geo.stations):
         by_step.setdefault(st.step, []).append(k)
@@ -256,8 +271,7 @@ def ceiling(scene: CompiledScene, floor: dict | None = None) -> dict:
                 away = min(v[j, d] + put_s[d] + v[d, u] + get_s[u] + v[u, j] for d in downs for u in by_step[i - 1])
                 turn = get_s[j] + away + put_s[j]
             else:
-                leave = put_s[j] + min(v[j, x] + v[x, j] for x in range(K) if x != j)
-                turn = get_s[j] + min(swap_put_s[j], leave)
+                turn = get_s[j] + min(swap_put_s[j], _leave_and_return_s(floor, j, floor["opposed"]))
             per_glass.append(_per_glass_s(scene, j, turn))
         terms[f"step{i}_chamber"] = _step_time(per_glass)
     # The robot: one get and one put per route step, and the route's turning and travel shared by H hands.
@@ -269,6 +283,27 @@ def ceiling(scene: CompiledScene, floor: dict | None = None) -> dict:
     terms["robot"] = float(handling + move_floor)
     cycle = max(terms.values())
     return {"cycle_time_s": cycle, "per_h": 3600.0 / cycle, "bottleneck": max(terms, key=terms.get), "terms_s": terms}
+
+
+def _leave_and_return_s(floor: dict, j: int, opposed: bool) -> float:
+    """Two hands: the shortest way to put the next glass into chamber j after a get there, leaving j between.
+
+    Hand a got the finished glass, so hand b puts the next: the robot turns from j to some station x
+    and back, then b puts, each leg with the hands in front it may have (after a get by a, an opposed
+    robot has a in front), the put with a half turn first where b is not in front.
+    """
+    turn_s, put_front_s = np.array(floor["turn_s"]), np.array(floor["put_front_s"])
+    K, H = turn_s.shape[0], turn_s.shape[2]
+    best = np.inf
+    for a in range(H):
+        b = 1 - a
+        for f0 in [a] if opposed else range(H):
+            for x in range(K):
+                if x == j:
+                    continue
+                back = turn_s[j, x, f0, :, None] + turn_s[x, j, :, :]  # (mid front, end front)
+                best = min(best, float((back.min(axis=0) + put_front_s[j, b]).min()))
+    return best
 
 
 def _route_distance(geo, by_step: dict[int, list[int]], n: int) -> tuple[float, float]:

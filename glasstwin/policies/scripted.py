@@ -11,9 +11,9 @@ paper's actions. They serve as baselines and as the proof that the twin reaches 
 * ``swap``: two hands: wait at a process chamber holding the next glass, take the processed one
   with the free hand and put the new one in with the other.
 * ``fetch-ahead``: swap, except that the next glass comes from the loader before a finished one goes to
-  the unloader. The order decides where the robot stands for its next get at a chamber: measured on the
-  timed engine it takes ``extension`` from 94.4 to 98.9 % of the ceiling and ``two_step_cluster`` from
-  89.3 to 92.4 % (docs/benchmarks.md, "A rule that fetches ahead").
+  the unloader. On stacked hands the order decides where the lift stands for the next get at a chamber:
+  measured on the timed engine it takes ``extension`` from 94.4 to 98.9 % of the ceiling
+  (docs/benchmarks.md, "A rule that fetches ahead").
 * ``least-slack``: the residency-aware rule a fab engineer writes for queue-time limits: a processed
   glass in a chamber with ``max_wait_s`` is taken out first, the least slack first, even when its
   next chamber is busy (a hand holds it safely) but not when that get would strand the robot (the mask
@@ -71,6 +71,14 @@ def _ready_to_take(cell: CellModel, c: int) -> list[int]:
     """Stations holding a glass that may be taken now and whose next station has room."""
     takeable = rules.takeable(cell)[c]
     return [k for k in np.flatnonzero(takeable) if _free_targets(cell, c, cell.destination_step(c, cell.chamber_glass[c, k]))]
+
+
+def _getting_hand(cell: CellModel, c: int, empty: list[int]) -> int:
+    """The empty hand a get uses: the one in front if it is empty (on an opposed robot the other would turn
+    half a turn first), else the first empty hand. A rotate brings an empty hand before a station that holds
+    a glass (:func:`glasstwin.twin.rules.approach_hand`), so this is the hand that faces it."""
+    front = int(cell.front[c])
+    return front if front in empty else empty[0]
 
 
 def _deliver(cell: CellModel, c: int, h: int, mask: np.ndarray) -> int:
@@ -137,7 +145,7 @@ def swap(cell: CellModel, c: int) -> int:
     # 2. Take a ready glass here: a swap (a held glass is waiting for this chamber) or a clear path on.
     g_here = cell.chamber_glass[c, k]
     if empty and g_here >= 0:
-        h = empty[0]
+        h = _getting_hand(cell, c, empty)
         if mask[A.get(h)]:
             swapping = any(dests[f] == st.step for f in full)
             onward = bool(_free_targets(cell, c, cell.destination_step(c, g_here)))
@@ -161,7 +169,8 @@ def swap(cell: CellModel, c: int) -> int:
             ready = [j for j in ready if j != cell.loader]
         if ready:
             j = max(ready, key=lambda j: (cell.step_of[j], j == k))
-            return A.get(empty[0]) if j == k and mask[A.get(empty[0])] else _go(cell, c, j)
+            h = _getting_hand(cell, c, empty)
+            return A.get(h) if j == k and mask[A.get(h)] else _go(cell, c, j)
         if not full:
             return _go(cell, c, cell.loader)
     return A.wait
@@ -175,10 +184,11 @@ def fetch_ahead(cell: CellModel, c: int) -> int:
     process is the get at that chamber, one cycle later. Swap fetches the next glass last, so that get
     always starts from the state the loader's get by the *other* hand left: on stacked hands (one lift)
     the lift stands at the other hand's level and must travel first (5.58 or 6.11 s against 4.26 s on
-    ``extension``); on opposed hands the hand that will get is at the back (a half turn first). Here the
-    last motion before the chamber is the unloader's put by the hand that gets next, which leaves the lift
-    (or the turret) where that get starts fastest. It is the hand-written tour that session 12 found on
-    ``two_step_cluster`` (docs/benchmarks.md), as a rule for any layout.
+    ``extension``). Here the last motion before the chamber is the unloader's put by the hand that gets
+    next, which leaves the lift where that get starts fastest. On opposed hands the order once saved a
+    half turn of the turret too; since a rotate brings the hand that acts first
+    (:func:`glasstwin.twin.rules.approach_hand`), swap needs none there either, and fetch-ahead is only
+    another visit order.
     """
     if cell.H < 2:
         return backward(cell, c)
@@ -218,7 +228,8 @@ def least_slack(cell: CellModel, c: int) -> int:
     if empty and waiting and not stuck:
         k = min(waiting, key=lambda j: (slack[j], j != cell.station[c]))
         if cell.station[c] == k:
-            return A.get(empty[0]) if mask[A.get(empty[0])] else A.wait
+            h = _getting_hand(cell, c, empty)
+            return A.get(h) if mask[A.get(h)] else A.wait
         return _go(cell, c, int(k))
     return swap(cell, c)
 

@@ -109,10 +109,11 @@ class NetworkConfig(_Strict):
 
 
 class ImitationConfig(_Strict):
-    teacher: Literal[tuple(SCRIPTED)] | None = Field(  # type: ignore[valid-type]
-        "fetch-ahead",
+    teacher: Literal[(*SCRIPTED, "best")] | None = Field(  # type: ignore[valid-type]
+        "best",
         description="Warm start: clone a scripted dispatcher before PPO (swap and fetch-ahead fall back to "
-        "backward on one hand). Null: PPO from random weights.",
+        "backward on one hand). 'best': the scripted dispatcher that delivers most on the recipe, no glass "
+        "lost first, over an hour of the timed engine (the run's summary names it). Null: PPO from random weights.",
     )
     steps_per_cell: int = Field(
         256,

@@ -41,7 +41,7 @@ from glasstwin.scene.compiler import CompiledScene, compile_recipe
 from glasstwin.training.config import TrainConfig, load_train_config, rsl_rl_config
 from glasstwin.training.curves import plot_curves
 from glasstwin.training.export import export_brain
-from glasstwin.training.imitation import clone, collect_demonstrations
+from glasstwin.training.imitation import BEST, best_teacher, clone, collect_demonstrations
 from glasstwin.training.model import torch_chooser
 from glasstwin.training.ppo import SemiMarkovPPO
 from glasstwin.training.vecenv import CellVecEnv
@@ -310,6 +310,11 @@ class Trainer:
         if im.teacher is None or self.imitation is not None:
             return
         t0 = time.perf_counter()
+        teacher, choice = im.teacher, None
+        if teacher == BEST:
+            if report is not None:
+                report({"phase": "imitation", "decisions": 0, "total": 1, "teacher": "best (trying each scripted rule)"})
+            teacher, choice = best_teacher(self.scene)
         record = im.steps_per_cell * self.env.num_envs
         total = record * (1 + im.dagger_rounds)
         a = self.cfg.algorithm
@@ -322,8 +327,10 @@ class Trainer:
                 driver = torch_chooser(self.alg.actor)
             progress = None
             if report is not None:
-                progress = lambda n, d=r * record: report({"phase": "imitation", "decisions": d + n, "total": total})  # noqa: E731
-            demos.append(collect_demonstrations(self.env, im.teacher, im.steps_per_cell, progress, driver=driver))
+                progress = lambda n, d=r * record: report(  # noqa: E731
+                    {"phase": "imitation", "decisions": d + n, "total": total, "teacher": teacher}
+                )
+            demos.append(collect_demonstrations(self.env, teacher, im.steps_per_cell, progress, driver=driver))
             if r > 0:
                 agreement.append(float((demos[-1]["took"] == demos[-1]["act"]).mean()))
             self.alg.train_mode()
@@ -331,7 +338,8 @@ class Trainer:
         self.imitation["dagger_rounds"] = im.dagger_rounds
         # Before each refit, how often the clone did what the teacher would have done, in the states it reached.
         self.imitation["clone_agreement_in_its_own_states"] = agreement
-        self.imitation["teacher"] = im.teacher
+        self.imitation["teacher"] = teacher
+        self.imitation["teacher_choice"] = choice  # with teacher: best, what each scripted dispatcher delivered
         self.imitation["wall_s"] = time.perf_counter() - t0
         self._record_eval(self.evaluate())
         self.wall_s += time.perf_counter() - t0
@@ -446,7 +454,7 @@ class Trainer:
         }
         return {
             "engines": self.engines(),
-            "teacher": self.cfg.imitation.teacher,
+            "teacher": self.imitation["teacher"] if self.imitation else self.cfg.imitation.teacher,
             "from_random_weights": self.cfg.imitation.teacher is None,
             "random_start_decisions": self.cfg.env.random_start_decisions,
             "process_time_scale": self.cfg.env.process_time_scale,

@@ -1,8 +1,9 @@
 """The timed engine's calibration: how long each macro action takes, measured on the physics engine.
 
 An action's duration depends only on the motion state it starts from, which a :class:`MotionKey`
-names: for a rotate the stations it turns between, the hand in front and whether a glass is on
-board; for a get or a put the station, the hand, the hand in front and where the lifts stand. The
+names: for a rotate the stations it turns between, the hand in front before it and after it (its
+approach hand, :func:`glasstwin.twin.rules.approach_hand`) and whether a glass is on board; for a
+get or a put the station, the hand, the hand in front and where the lifts stand. The
 table holds, per key, the duration the physics engine measured for it while running the scripted
 dispatchers and random ones on the recipe; a key no run met takes the duration the physics engine's
 motion planner gives it (``planned_s``) plus the in-position lag that measured keys of its kind show
@@ -33,11 +34,12 @@ from glasstwin.errors import GlasstwinError
 from glasstwin.io import atomic_write_text
 from glasstwin.motion import plan_controls
 from glasstwin.scene.compiler import CompiledScene
+from glasstwin.twin import rules
 from glasstwin.twin.actions import GET, PUT, ROTATE, WAIT
 from glasstwin.twin.model import CellModel
 from glasstwin.twin.variability import chamber_randomness
 
-CALIBRATION_FORMAT = "glasstwin-calibration/1"
+CALIBRATION_FORMAT = "glasstwin-calibration/2"  # 2: a rotate key names the front it ends with
 DEFAULT_HOURS_PER_RUN = 0.25
 DEFAULT_RANDOM_SEEDS = (1, 2, 3)
 
@@ -52,7 +54,7 @@ class MotionKey:
 
     @property
     def n_rotate(self) -> int:
-        return self.K * self.K * self.H * 2
+        return self.K * self.K * self.H * self.H * 2
 
     @property
     def n_lift(self) -> int:
@@ -62,8 +64,9 @@ class MotionKey:
     def size(self) -> int:
         return self.n_rotate + 2 * self.K * self.H * self.H * self.n_lift
 
-    def rotate(self, src, dst, front, loaded):
-        return ((np.asarray(src) * self.K + dst) * self.H + front) * 2 + np.asarray(loaded, dtype=np.int64)
+    def rotate(self, src, dst, front, to_front, loaded):
+        pair = np.asarray(src) * self.K + dst
+        return ((pair * self.H + front) * self.H + to_front) * 2 + np.asarray(loaded, dtype=np.int64)
 
     def hand(self, is_put, station, hand, front, lift):
         return (
@@ -77,19 +80,20 @@ class MotionKey:
         motion), and by kind (0 turn, 1 get, 2 put); keys of a group share their in-position lag."""
         keys = np.arange(self.size)
         rotate = keys < self.n_rotate
-        pair = keys // (self.H * 2)  # src * K + dst, for a turn
+        pair = keys // (self.H * self.H * 2)  # src * K + dst, for a turn
         station_op = np.maximum(keys - self.n_rotate, 0) // (self.H * self.H * self.n_lift)  # is_put * K + station
         fine = np.where(rotate, pair, self.K * self.K + station_op)
         kind = np.where(rotate, 0, 1 + station_op // self.K)
         return fine, kind
 
     def decode(self, key: int) -> tuple[int, int, int, int, tuple[int, ...]]:
-        """(kind, station-or-source, destination-or-hand, front, loaded-or-lift codes) of a flat key."""
+        """(kind, station-or-source, destination-or-hand, front, (loaded, front after) or lift codes) of a flat key."""
         if key < self.n_rotate:
             rest, loaded = divmod(key, 2)
+            rest, to_front = divmod(rest, self.H)
             rest, front = divmod(rest, self.H)
             src, dst = divmod(rest, self.K)
-            return ROTATE, src, dst, front, (loaded,)
+            return ROTATE, src, dst, front, (loaded, to_front)
         rest, lift = divmod(key - self.n_rotate, self.n_lift)
         rest, front = divmod(rest, self.H)
         rest, hand = divmod(rest, self.H)
@@ -109,7 +113,10 @@ def motion_keys(cell: CellModel, ids: np.ndarray, kind: np.ndarray, arg: np.ndar
     st, fr = cell.station[ids], cell.front[ids]
     loaded = (cell.hand_glass[ids] >= 0).any(axis=1)
     lift = (cell.lift_code[ids] * (space.L ** np.arange(cell.H))[None, :]).sum(axis=1)
-    rot = space.rotate(st, np.where(kind == ROTATE, arg, 0), fr, loaded)
+    turns = kind == ROTATE
+    to_front = fr.copy()
+    to_front[turns] = rules.approach_hand(cell, ids[turns], arg[turns])
+    rot = space.rotate(st, np.where(turns, arg, 0), fr, to_front, loaded)
     hand = space.hand(kind == PUT, st, np.maximum(arg, 0), fr, lift)
     return np.where(kind == ROTATE, rot, np.where(kind == WAIT, -1, hand))
 
@@ -133,10 +140,10 @@ def planned_durations(scene: CompiledScene) -> np.ndarray:
         codes = extra if kind != ROTATE else tuple(cell.lift_level_code[h, 0] for h in range(cell.H))
         for h in range(cell.H):
             target[act.lift[h]] = cell.lift_values_m[codes[h]]
-        if kind == ROTATE and a == b:
-            continue
-        segs = plan_segments(cell, act, target.copy(), station, front, kind, b)
-        out[key] = len(plan_controls(target, segs, dt)) * dt
+        if kind == ROTATE and (a == b or (not cell.opposed and extra[1] != front)):
+            continue  # never a motion: a rotate to where the robot stands, a stacked robot's front change
+        segs = plan_segments(cell, act, target.copy(), station, extra[1] if kind == ROTATE else front, kind, b)
+        out[key] = max(len(plan_controls(target, segs, dt)), 1) * dt  # nothing to move still takes a substep
     return out
 
 

@@ -98,6 +98,9 @@ class CellModel:
         n, K, H, G = n_cells, self.K, self.H, self.G
         self.station = np.zeros(n, dtype=np.int64)
         self.front = np.zeros(n, dtype=np.int64)
+        # The front a rotate under way ends with (rules.approach_hand), set as it starts: the engines plan
+        # and time the turn to it, and _finish makes it the front.
+        self.turn_to_front = np.zeros(n, dtype=np.int64)
         self.lift_code = np.zeros((n, H), dtype=np.int64)
         self.hand_glass = -np.ones((n, H), dtype=np.int64)
         self.chamber_glass = -np.ones((n, K), dtype=np.int64)
@@ -482,6 +485,7 @@ class CellModel:
         if rot.any():
             c, k = ids[rot], arg[rot]
             self.station[c] = k
+            self.front[c] = self.turn_to_front[c]
             if self.log_events:
                 for ci, ki in zip(c, k, strict=True):
                     self._log(int(ci), "rotate_end", chamber=int(ki), hand=int(self.front[ci]))
@@ -591,6 +595,9 @@ class CellModel:
             kind = np.where(valid, kind, WAIT)
             arg = np.where(valid, arg, -1)
             wait_s[~valid] = self.dt
+        turns = kind == ROTATE
+        if turns.any():
+            self.turn_to_front[ids[turns]] = rules.approach_hand(self, ids[turns], arg[turns])
         if self.log_events:
             for i, c in enumerate(ids):
                 c, kd = int(c), int(kind[i])
@@ -599,7 +606,7 @@ class CellModel:
                 elif kd == WAIT:
                     self._log(c, "wait_start", duration_s=round(float(wait_s[i]), 6))
                 elif kd == ROTATE:
-                    self._log(c, "rotate_start", chamber=int(arg[i]), hand=int(self.front[c]))
+                    self._log(c, "rotate_start", chamber=int(arg[i]), hand=int(self.turn_to_front[c]))
                 else:
                     self._log(c, f"{KIND_NAMES[kd]}_start", chamber=int(self.station[c]), hand=int(arg[i]))
         if len(ids):

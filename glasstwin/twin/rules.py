@@ -147,6 +147,39 @@ def route_targets(m: CellModel, dest_step: np.ndarray) -> np.ndarray:
     return (m.step_of[None, :] == np.asarray(dest_step)[:, None]) & accepts(m)
 
 
+def approach_hand(m: CellModel, ids: np.ndarray, stations: np.ndarray) -> np.ndarray:
+    """The hand that a rotate of cells ``ids`` to ``stations`` brings before its station: its front from then on.
+
+    A robot controller turns to a station with the hand that will act there first, as a fab robot's
+    "get from k with arm h" does. The hand that may act first is an empty one where the station holds a
+    glass (or is the loader), else one whose glass goes there; the hand in front keeps its place when it
+    may act first (or when neither may), so a policy that works with one hand never pays for the other.
+    Before this rule a rotate always kept the hand in front, and an opposed robot paid a half turn inside
+    every get or put by the other hand that a direct turn would not have needed: the swap sequence's get
+    at each chamber, and its put at the unloader. Stacked hands face the same way: their front never
+    changes. Both engines and the calibration's motion keys read this rule (the ceiling's motion floors
+    take the least over every front before and after, so they hold whatever it chooses).
+    """
+    ids = np.asarray(ids, dtype=np.int64)
+    stations = np.asarray(stations, dtype=np.int64)
+    front = m.front[ids]
+    if not m.opposed or len(ids) == 0:
+        return front
+    empty = m.hand_glass[ids] < 0  # (n, H)
+    holds = (m.chamber_glass[ids, stations] >= 0) | (stations == m.loader)
+    for_here = hand_destination(m)[ids] == m.step_of[stations][:, None]
+    may_act = np.where((holds & empty.any(axis=1))[:, None], empty, for_here & ~empty)
+    keep = may_act[np.arange(len(ids)), front] | ~may_act.any(axis=1)
+    other = np.argmax(may_act, axis=1)
+    # A hand that faces the station already would make the rotate no motion at all, a decision that takes
+    # no time, which a dispatcher could repeat in place without end (a beam search did); there the rotate
+    # keeps its front and turns, as before this rule (stations exactly opposite one another, only).
+    track = np.array([st.track_m for st in m.geo.stations])
+    turn = m.station_heading_rad(stations, other) - m.station_heading_rad(m.station[ids], front)
+    still = (np.abs((turn + np.pi) % (2 * np.pi) - np.pi) < 1e-6) & (np.abs(track[stations] - track[m.station[ids]]) < 1e-9)
+    return np.where(keep | still, front, other)
+
+
 def valid_mask(m: CellModel) -> np.ndarray:
     """(N, A) the actions that can be carried out now (the observation's action mask).
 

@@ -88,7 +88,8 @@ def plan_segments(
 ) -> list[Segment]:
     """The motion of one macro action, planned from the commanded ``target`` (updated in place).
 
-    A rotate turns the turret (and moves the track) to put the front hand before a station; a get
+    A rotate turns the turret (and moves the track) to put hand ``front`` (the rotate's approach hand,
+    :func:`glasstwin.twin.rules.approach_hand`) before a station; a get
     lowers the lift(s), extends, lifts and retracts; a put the reverse. Each segment is planned from
     where the previous one ends, not from where the hand is now: a get that starts with the hand
     already high (its glass lost on the way) must still lift.
@@ -137,6 +138,13 @@ def plan_segments(
         lift(h, second)
         extend(h, 0.0)
     return segs
+
+
+def hold_controls(target: np.ndarray) -> np.ndarray:
+    """One substep that holds the commanded pose: the least a motion action takes."""
+    hold = target[None, :].copy()
+    hold[:, target.shape[0] // 2 :] = 0.0
+    return hold
 
 
 def home_target(cell: CellModel, act: Actuators, nu: int) -> np.ndarray:
@@ -299,10 +307,12 @@ class PhysicsCell(CellModel):
             if kd == WAIT:
                 waits[c] = float(wait_s[i])
                 continue
-            segs = plan_segments(self, self.act, self.target[c].copy(), int(self.station[c]), int(self.front[c]), kd, ag)
+            front = int(self.turn_to_front[c] if kd == ROTATE else self.front[c])  # a rotate turns to its approach hand
+            segs = plan_segments(self, self.act, self.target[c].copy(), int(self.station[c]), front, kd, ag)
             controls = plan_controls(self.target[c], segs, self.dt)
-            if len(controls):
-                self.target[c] = controls[-1]
+            if len(controls) == 0:  # a rotate with nothing to turn (approach_hand avoids one): one substep
+                controls = hold_controls(self.target[c])
+            self.target[c] = controls[-1]
             plans[c] = _Plan(controls, action=(kd, ag), marks=self._grip_marks(c, kd, ag, segs))
         if waits:
             self._run_waits(waits, terms)
