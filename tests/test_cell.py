@@ -206,3 +206,25 @@ def test_a_rotate_turns_the_hand_that_acts_first_to_the_station(engine):
     stacked = TimedCell(ext, 1, calibration=Calibration.from_planner(ext))
     stacked.reset(seed=0)
     assert (rules.approach_hand(stacked, np.array([0]), np.array([1])) == stacked.front[:1]).all()
+
+
+def test_a_rotate_to_a_station_the_other_hand_already_faces_still_turns():
+    """Stations exactly opposite one another: the empty hand 1 already faces the chamber while hand 0 faces
+    the loader. A rotate that brought hand 1 would be no motion, a decision that takes no time and that a
+    dispatcher could repeat in place without end (a beam search did); so it keeps hand 0 and turns."""
+    text = (
+        "name: opposite\nplacement: cluster\nrobot: {arms: 2, hands: opposed}\nchambers:\n"
+        "  - {name: LD, role: loader, angle_deg: 0}\n"
+        "  - {name: P, role: process, step: 1, process_time_s: 10, angle_deg: 180}\n"
+        "  - {name: ULD, role: unloader, angle_deg: 90}\n"
+    )
+    scene = compile_recipe(parse_recipe_text(text)[0])
+    cell = TimedCell(scene, 1, calibration=Calibration.from_planner(scene))
+    cell.reset(seed=0)
+    p = cell.chamber_names.index("P")
+    cell.hand_glass[0] = [0, -1]  # hand 0 holds a new glass, hand 1 is empty
+    cell.chamber_glass[0, p] = 1  # P holds a processed glass
+    cell.glass_steps[0, 1] = 1
+    assert rules.approach_hand(cell, np.array([0]), np.array([p]))[0] == 0
+    res = cell.step([cell.actions.rotate(p)])
+    assert cell.front[0] == 0 and res.duration_s[0] > 1.5  # a half turn of the turret, not one substep
