@@ -111,7 +111,8 @@ class Robot(_Strict):
     hands: HandLayout = Field(
         HandLayout.stacked,
         description="With two hands: 'stacked' (one above the other, switched by the lift) or "
-        "'opposed' (180 degrees apart on the turret, switched by a half turn).",
+        "'opposed' (180 degrees apart on the turret, switched by a half turn; a rotate turns the hand that "
+        "acts first at the station to it).",
     )
     rotation_speed_dps: PositiveFloat = Field(90.0, description="Cruise rotation speed in deg/s.")
     rotation_accel_dps2: PositiveFloat | None = Field(

@@ -216,7 +216,7 @@ class PopulationTrainer:
             "then highest throughput)",
             "member_best": [m.best for m in self.members],
             "member_seeds": [m.seed for m in self.members],
-            "member_teachers": [m.cfg.imitation.teacher for m in self.members],
+            "member_teachers": [m.teacher for m in self.members],
         }
         atomic_write_text(side_path, json.dumps(sidecar, indent=2))
         atomic_write_text(self.out / "history.json", json.dumps(self.history, indent=2))
@@ -234,7 +234,7 @@ class PopulationTrainer:
                 "members": len(self.members),
                 "chosen": chosen,
                 "member_best": [m.best for m in self.members],
-                "member_teachers": [m.cfg.imitation.teacher for m in self.members],
+                "member_teachers": [m.teacher for m in self.members],
             },
             "brain": str(self.out / "brain.onnx"),
             "curves": str(self.out / "curves.png"),

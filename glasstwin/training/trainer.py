@@ -454,7 +454,7 @@ class Trainer:
         }
         return {
             "engines": self.engines(),
-            "teacher": self.imitation["teacher"] if self.imitation else self.cfg.imitation.teacher,
+            "teacher": self.teacher,
             "from_random_weights": self.cfg.imitation.teacher is None,
             "random_start_decisions": self.cfg.env.random_start_decisions,
             "process_time_scale": self.cfg.env.process_time_scale,
@@ -462,6 +462,11 @@ class Trainer:
             "chamber_variation": {k: v for k, v in varies.items() if v},
             "input_jitter_s": self.recipe.line.input_jitter_s,
         }
+
+    @property
+    def teacher(self) -> str | None:
+        """The scripted rule this run clones: ``imitation.teacher``, with ``best`` resolved once it has cloned."""
+        return self.imitation["teacher"] if self.imitation else self.cfg.imitation.teacher
 
     def engines(self) -> dict:
         """The engine each phase ran on: what the figures of the run come from."""
