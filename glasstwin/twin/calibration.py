@@ -106,17 +106,21 @@ def motion_key_space(cell: CellModel) -> MotionKey:
     return MotionKey(cell.K, cell.H, len(cell.lift_values_m))
 
 
-def motion_keys(cell: CellModel, ids: np.ndarray, kind: np.ndarray, arg: np.ndarray) -> np.ndarray:
-    """The flat motion key of each cell's action (-1 for waits)."""
+def motion_keys(
+    cell: CellModel, ids: np.ndarray, kind: np.ndarray, arg: np.ndarray, to_front: np.ndarray | None = None
+) -> np.ndarray:
+    """The flat motion key of each cell's action (-1 for waits), from the state before it. ``to_front``: the
+    fronts the rotates end with, where the step has chosen them already (else the rule chooses them here)."""
     space = motion_key_space(cell)
     ids = np.asarray(ids, dtype=np.int64)
     st, fr = cell.station[ids], cell.front[ids]
     loaded = (cell.hand_glass[ids] >= 0).any(axis=1)
     lift = (cell.lift_code[ids] * (space.L ** np.arange(cell.H))[None, :]).sum(axis=1)
     turns = kind == ROTATE
-    to_front = fr.copy()
-    to_front[turns] = rules.approach_hand(cell, ids[turns], arg[turns])
-    rot = space.rotate(st, np.where(turns, arg, 0), fr, to_front, loaded)
+    if to_front is None:
+        to_front = fr.copy()
+        to_front[turns] = rules.approach_hand(cell, ids[turns], arg[turns])
+    rot = space.rotate(st, np.where(turns, arg, 0), fr, np.where(turns, to_front, fr), loaded)
     hand = space.hand(kind == PUT, st, np.maximum(arg, 0), fr, lift)
     return np.where(kind == ROTATE, rot, np.where(kind == WAIT, -1, hand))
 

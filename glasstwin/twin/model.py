@@ -82,6 +82,7 @@ class CellModel:
         self.unloader = recipe.unloader_index
         self.step_of = np.array([st.step for st in geo.stations], dtype=np.int64)
         self.process_time = np.array([st.process_time_s for st in geo.stations])
+        self.track_m = np.array([st.track_m for st in geo.stations])  # each station's place on the track
         roles = [st.role for st in geo.stations]
         self.is_loader = np.array([r is Role.loader for r in roles])
         self.is_process = np.array([r is Role.process for r in roles])

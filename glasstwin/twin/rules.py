@@ -174,9 +174,9 @@ def approach_hand(m: CellModel, ids: np.ndarray, stations: np.ndarray) -> np.nda
     # A hand that faces the station already would make the rotate no motion at all, a decision that takes
     # no time, which a dispatcher could repeat in place without end (a beam search did); there the rotate
     # keeps its front and turns, as before this rule (stations exactly opposite one another, only).
-    track = np.array([st.track_m for st in m.geo.stations])
     turn = m.station_heading_rad(stations, other) - m.station_heading_rad(m.station[ids], front)
-    still = (np.abs((turn + np.pi) % (2 * np.pi) - np.pi) < 1e-6) & (np.abs(track[stations] - track[m.station[ids]]) < 1e-9)
+    travel = m.track_m[stations] - m.track_m[m.station[ids]]
+    still = (np.abs((turn + np.pi) % (2 * np.pi) - np.pi) < 1e-6) & (np.abs(travel) < 1e-9)
     return np.where(keep | still, front, other)
 
 

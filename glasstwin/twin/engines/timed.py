@@ -49,7 +49,7 @@ class TimedCell(CellModel):
         self.uncalibrated[ids] = 0
 
     def _execute(self, ids: np.ndarray, kind: np.ndarray, arg: np.ndarray, wait_s: np.ndarray, terms: dict) -> None:
-        keys = motion_keys(self, ids, kind, arg)
+        keys = motion_keys(self, ids, kind, arg, self.turn_to_front[ids])  # the step chose the rotates' fronts
         motion = kind != WAIT
         dur = wait_s.copy()
         dur[motion] = self._duration_s[keys[motion]]
