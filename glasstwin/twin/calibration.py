@@ -147,7 +147,7 @@ def planned_durations(scene: CompiledScene) -> np.ndarray:
         if kind == ROTATE and (a == b or (not cell.opposed and extra[1] != front)):
             continue  # never a motion: a rotate to where the robot stands, a stacked robot's front change
         segs = plan_segments(cell, act, target.copy(), station, extra[1] if kind == ROTATE else front, kind, b)
-        out[key] = max(len(plan_controls(target, segs, dt)), 1) * dt  # nothing to move still takes a substep
+        out[key] = len(plan_controls(target, segs, dt)) * dt  # 0: no motion, a rotate approach_hand never makes
     return out
 
 

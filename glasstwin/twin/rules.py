@@ -11,6 +11,8 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from glasstwin.motion import shortest_angle
+
 if TYPE_CHECKING:
     from glasstwin.twin.model import CellModel
 
@@ -168,7 +170,7 @@ def approach_hand(m: CellModel, ids: np.ndarray, stations: np.ndarray) -> np.nda
     empty = m.hand_glass[ids] < 0  # (n, H)
     holds = (m.chamber_glass[ids, stations] >= 0) | (stations == m.loader)
     for_here = hand_destination(m)[ids] == m.step_of[stations][:, None]
-    may_act = np.where((holds & empty.any(axis=1))[:, None], empty, for_here & ~empty)
+    may_act = np.where((holds & empty.any(axis=1))[:, None], empty, for_here)  # an empty hand has no destination
     keep = may_act[np.arange(len(ids)), front] | ~may_act.any(axis=1)
     other = np.argmax(may_act, axis=1)
     # A hand that faces the station already would make the rotate no motion at all, a decision that takes
@@ -176,7 +178,7 @@ def approach_hand(m: CellModel, ids: np.ndarray, stations: np.ndarray) -> np.nda
     # keeps its front and turns, as before this rule (stations exactly opposite one another, only).
     turn = m.station_heading_rad(stations, other) - m.station_heading_rad(m.station[ids], front)
     travel = m.track_m[stations] - m.track_m[m.station[ids]]
-    still = (np.abs((turn + np.pi) % (2 * np.pi) - np.pi) < 1e-6) & (np.abs(travel) < 1e-9)
+    still = (np.abs(shortest_angle(turn)) < 1e-6) & (np.abs(travel) < 1e-9)
     return np.where(keep | still, front, other)
 
 

@@ -140,13 +140,6 @@ def plan_segments(
     return segs
 
 
-def hold_controls(target: np.ndarray) -> np.ndarray:
-    """One substep that holds the commanded pose: the least a motion action takes."""
-    hold = target[None, :].copy()
-    hold[:, target.shape[0] // 2 :] = 0.0
-    return hold
-
-
 def home_target(cell: CellModel, act: Actuators, nu: int) -> np.ndarray:
     """The commanded pose at an episode start: facing the loader with hand 0, lifts low, hands retracted."""
     target = np.zeros(nu)
@@ -310,9 +303,8 @@ class PhysicsCell(CellModel):
             front = int(self.turn_to_front[c] if kd == ROTATE else self.front[c])  # a rotate turns to its approach hand
             segs = plan_segments(self, self.act, self.target[c].copy(), int(self.station[c]), front, kd, ag)
             controls = plan_controls(self.target[c], segs, self.dt)
-            if len(controls) == 0:  # a rotate with nothing to turn (approach_hand avoids one): one substep
-                controls = hold_controls(self.target[c])
-            self.target[c] = controls[-1]
+            if len(controls):
+                self.target[c] = controls[-1]
             plans[c] = _Plan(controls, action=(kd, ag), marks=self._grip_marks(c, kd, ag, segs))
         if waits:
             self._run_waits(waits, terms)
