@@ -4,7 +4,9 @@ For each layout and training seed: ``glasstwin train LAYOUT --config CONFIG --mi
 then ``glasstwin eval LAYOUT --policy RUN/brain.onnx --hours H --seeds N --json`` on the physics engine
 (the brain through onnxruntime beside every scripted heuristic, the same seeds, 95 % intervals).
 One row per (layout, configuration, seed): wall minutes, decisions trained, the brain's fraction of the
-ceiling, the best scripted policy's (no glass lost), their ratio, and the glass the brain lost.
+ceiling, the best scripted policy's (no glass lost), their ratio, the glass the brain lost, and the
+issue's target, min(1.05 x best scripted, 0.98 x the ceiling) in glass/h, with whether the brain met it
+(where chambers fail, against the ceiling of the evaluation seeds' own faults: ``target_per_h``).
 
 With ``--robustness``, each brain is also evaluated on the recipe with every process time scaled by
 0.8 and by 1.2 (the brain reused unchanged, as after a recipe change), beside the heuristics on the same
@@ -209,6 +211,9 @@ def bench_one(
         "sim_hours_trained": train["sim_hours_trained"],
         "engines": train["engines"],
         "bound_per_h": ev["bound_per_h"],
+        # Where chambers fail: the mean over the evaluation seeds of each seed's own-faults ceiling.
+        "realised_bound_per_h": ev.get("realised_bound_per_h"),
+        "brain_fraction_of_realised": brain.get("fraction_of_realised_bound"),
         "eval_hours": eval_hours,
         "eval_seeds": eval_seeds,
         "brain_per_h": brain["throughput_per_h"],
@@ -225,14 +230,32 @@ def bench_one(
     }
 
 
+def target_per_h(row: dict) -> float:
+    """The issue's target for a brain: min(1.05 x the best scripted policy, 0.98 x the ceiling), in glass/h.
+
+    Where chambers fail the ceiling is the evaluation seeds' own (``realised_bound_per_h``): the
+    expected-value ceiling is out of reach on seeds with more faults than the expectation and below
+    what a policy delivers on seeds with fewer (docs/bound.md).
+    """
+    best_per_h = row["best_scripted_fraction"] * row["bound_per_h"]
+    ceiling_per_h = row.get("realised_bound_per_h") or row["bound_per_h"]
+    return min(1.05 * best_per_h, 0.98 * ceiling_per_h)
+
+
+def target_met(row: dict) -> bool:
+    return row["brain_per_h"] >= target_per_h(row) and row["brain_lost"] == 0
+
+
 def table(rows: list[dict]) -> str:
     head = "| layout | configuration | seed | wall min | decisions | brain % of ceiling | best scripted | ratio | brain lost |"
-    lines = [head, "|---|---|---|---|---|---|---|---|---|"]
+    head += " target glass/h | brain glass/h | met |"
+    lines = [head, "|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         lines.append(
             f"| {r['layout']} | {Path(r['config']).name} | {r['seed']} | {r['wall_min']:.1f} | {r['decisions'] / 1e6:.2f} M | "
             f"{100 * r['brain_fraction']:.1f} ± {100 * r['brain_fraction_ci95']:.1f} | "
-            f"{r['best_scripted']} {100 * r['best_scripted_fraction']:.1f} | {r['ratio']:.3f} | {r['brain_lost']} |"
+            f"{r['best_scripted']} {100 * r['best_scripted_fraction']:.1f} | {r['ratio']:.3f} | {r['brain_lost']} | "
+            f"{target_per_h(r):.2f} | {r['brain_per_h']:.2f} | {'yes' if target_met(r) else 'no'} |"
         )
     robust = [r for r in rows if r.get("process_time_scaled")]
     if robust:

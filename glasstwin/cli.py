@@ -324,13 +324,15 @@ def _over_seeds(runs: list[dict]) -> dict:
             k[key] = sum(r[key] for r in runs)
         elif isinstance(value, float) and all(isinstance(r.get(key), float) for r in runs):
             k[key], half = mean_ci95([r[key] for r in runs])
-            if key in ("throughput_per_h", "fraction_of_bound"):
+            if key in ("throughput_per_h", "fraction_of_bound", "fraction_of_realised_bound"):
                 k[f"{key}_ci95"] = half
     k["fault"] = any(r["fault"] for r in runs)
     k["longest_stall_s"] = max(r["longest_stall_s"] for r in runs)  # the worst seed's, not a mean
     k["max_glass_offset_mm"] = max((r["max_glass_offset_mm"] for r in runs if r["max_glass_offset_mm"] is not None), default=None)
     k["seeds"] = [r["seed"] for r in runs]
     k["throughput_per_h_per_seed"] = [r["throughput_per_h"] for r in runs]
+    if "realised_bound_per_h" in k:
+        k["realised_bound_per_h_per_seed"] = [r["realised_bound_per_h"] for r in runs]
     k["longest_stall_s_per_seed"] = [r["longest_stall_s"] for r in runs]
     return k
 
@@ -425,6 +427,8 @@ def eval_(
         "seeds": seeds,
         "engine": engine,
         "bound_per_h": b["bound_per_h"],
+        # Where chambers fail: the mean of the seeds' own ceilings (the same faults under every policy).
+        "realised_bound_per_h": rows[0].get("realised_bound_per_h"),
         "brain": rows[0],
         "baselines": rows[1:],
         "best_scripted_per_h": best_scripted,
@@ -434,15 +438,24 @@ def eval_(
         _emit_json(result)
         return
     per = f"{hours:g} simulated h x {seeds} seeds" if seeds > 1 else f"{hours:g} simulated h"
-    table = Table(title=f"{scene.recipe.name}: {per} per policy on the {engine} engine, bound {b['bound_per_h']:.2f} glass/h")
-    for col in ("policy", "glass/h", "of bound", "delivered", "lost", "slipped", "invalid", "robot util.", "longest stall"):
+    realised = result["realised_bound_per_h"]
+    title = f"{scene.recipe.name}: {per} per policy on the {engine} engine, bound {b['bound_per_h']:.2f} glass/h"
+    if realised is not None:
+        title += f" (with the seeds' own faults {realised:.2f})"
+    table = Table(title=title)
+    cols = ["policy", "glass/h", "of bound", "delivered", "lost", "slipped", "invalid", "robot util.", "longest stall"]
+    if realised is not None:
+        cols.insert(3, "of own faults' bound")
+    for col in cols:
         table.add_column(col, justify="right" if col != "policy" else "left")
     for r in rows:
         spread = f" ± {r['throughput_per_h_ci95']:.2f}" if seeds > 1 else ""
+        own = [f"{100 * r['fraction_of_realised_bound']:.1f} %"] if realised is not None else []
         table.add_row(
             r["policy"],
             f"{r['throughput_per_h']:.2f}{spread}",
             f"{100 * r['fraction_of_bound']:.1f} %",
+            *own,
             str(r["delivered"]),
             str(r["lost"]),
             str(r["slipped"]),
@@ -452,6 +465,8 @@ def eval_(
         )
     out.print(table)
     out.print("longest stall: the longest time without a get or a put while every chamber was up (worst seed)")
+    if realised is not None:
+        out.print("own faults' bound: the ceiling with each chamber up as long as it was on that seed (docs/bound.md)")
     if rrd is not None:
         out.print(f"wrote {rrd} (open it with: rerun {rrd})")
 
@@ -792,6 +807,14 @@ def _print_kpis(k: dict) -> None:
         ("throughput (glass/h)", f"{k['throughput_per_h']:.2f}"),
         ("bound (glass/h)", f"{k['bound_per_h']:.2f}"),
         ("fraction of bound", f"{100 * k['fraction_of_bound']:.2f} %"),
+        *(
+            [
+                ("bound with this run's faults (glass/h)", f"{k['realised_bound_per_h']:.2f}"),
+                ("fraction of it", f"{100 * k['fraction_of_realised_bound']:.2f} %"),
+            ]
+            if "realised_bound_per_h" in k
+            else []
+        ),
         ("cycle time (s)", f"{k['cycle_time_s']:.2f}"),
         ("entered", str(k["entered"])),
         ("delivered", str(k["delivered"])),

@@ -1,4 +1,4 @@
-"""The benchmarks' own logic: which earlier scripted figures a training row may reuse."""
+"""The benchmarks' own logic: which earlier scripted figures a training row may reuse, and the target a brain is held to."""
 
 from __future__ import annotations
 
@@ -70,3 +70,18 @@ def test_the_brain_is_picked_on_cells_that_no_benchmark_evaluates_on():
     for training_seed in range(10):
         assert selection_seed(training_seed) not in range(eval_seed, eval_seed + 100)
         assert selection_seed(training_seed) not in range(0, 100)  # glasstwin eval's default seeds
+
+
+def test_the_target_is_held_to_the_ceiling_of_the_evaluation_seeds_own_faults():
+    """min(1.05 x best scripted, 0.98 x ceiling), the ceiling the seeds' own where chambers fail."""
+    bench = _bench("bench_training")
+    row = {"best_scripted_fraction": 0.9, "bound_per_h": 100.0, "brain_per_h": 93.0, "brain_lost": 0}
+    assert bench.target_per_h(row) == 94.5  # 1.05 x 90 under 98
+    assert not bench.target_met(row)
+    row |= {"best_scripted_fraction": 0.97}
+    assert bench.target_per_h(row) == 98.0
+    row |= {"realised_bound_per_h": 94.0}  # the seeds held more faults than expected
+    assert bench.target_per_h(row) == 0.98 * 94.0
+    assert not bench.target_met(row | {"brain_per_h": 92.0})
+    assert bench.target_met(row | {"brain_per_h": 92.2})
+    assert not bench.target_met(row | {"brain_per_h": 92.2, "brain_lost": 1})

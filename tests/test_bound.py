@@ -11,7 +11,8 @@ their planned durations here) and none may exceed the ceiling beyond the estimat
 import numpy as np
 import pytest
 
-from glasstwin.metrics.bound import compute_bound
+from glasstwin.metrics.bound import compute_bound, realised_ceiling
+from glasstwin.metrics.kpis import steady_availability
 from glasstwin.policies import get_policy, scripted_for
 from glasstwin.recipe.loading import load_recipe, parse_recipe_text
 from glasstwin.runs.search import beam_search
@@ -19,6 +20,7 @@ from glasstwin.runs.simulate import run_policy
 from glasstwin.scene.compiler import compile_recipe
 from glasstwin.twin.calibration import Calibration
 from glasstwin.twin.engines.timed import TimedCell
+from glasstwin.twin.variability import chamber_randomness
 from tests.conftest import LAYOUTS
 
 NOISE = 0.01  # the steady-throughput estimator's noise over half an hour (first-to-last delivery)
@@ -61,41 +63,80 @@ def _policies(hands: int):
     return [(n, get_policy(n)) for n in names] + [(f"random{s}", get_policy("random", seed=s)) for s in (1, 2)]
 
 
-def _run_ceiling(scene) -> float:
-    """The ceiling a half-hour run is held to.
+def _run_ceiling(scene, b: dict, events: list[dict], sim_s: float) -> float:
+    """The ceiling a run is held to: the recipe's, or where chambers fail, the run's own.
 
     A chamber that fails is counted by its expected up time (docs/bound.md), and half an hour with a
     two-hour MTBF often holds no fault: fetch-ahead then delivered 2.9 % above the expected-value ceiling
-    on ``faults``, as a run may. Its faults can only take time away, so the run is held to the ceiling of
-    the same cell with no faults (docs/bound.md, "How it is checked").
+    on ``faults``, as a run may. So each run is held to the ceiling with its own faults' up time in the
+    window its throughput counts (``realised_ceiling``), which is tighter than the fault-free ceiling
+    these runs were held to before.
     """
-    if not any(ch.mtbf_h for ch in scene.recipe.chambers):
-        return compute_bound(scene)["bound_per_h"]
-    no_faults = [ch.model_copy(update={"mtbf_h": None, "mttr_min": None}) for ch in scene.recipe.chambers]
-    recipe = scene.recipe.model_copy(update={"chambers": no_faults})
-    return compute_bound(compile_recipe(recipe))["bound_per_h"]
+    if not chamber_randomness(scene.recipe).fails:
+        return b["bound_per_h"]
+    up = steady_availability(events, sim_s, [c.name for c in scene.recipe.chambers])
+    return realised_ceiling(scene, up, b["motion_floor"])["per_h"]
 
 
 def _check(scene, calibration, hours: float, search: bool) -> dict:
     b = compute_bound(scene)
-    ceiling = _run_ceiling(scene)
-    seen = {}
+    seen, ceilings = {}, {}
     for name, policy in _policies(scene.recipe.robot.arms):
         cell = TimedCell(scene, 1, calibration=calibration)
-        k = run_policy(scene, policy, hours, cell=cell)["kpis"]
-        seen[name] = k["throughput_per_h"]
+        res = run_policy(scene, policy, hours, cell=cell)
+        seen[name] = res["kpis"]["throughput_per_h"]
+        ceilings[name] = _run_ceiling(scene, b, res["events"], float(cell.time[0]))
     if search:
         for weight in BEAM_TIME_WEIGHTS:
             beam = beam_search(scene, hours, b["cycle_time_s"], width=8, calibration=calibration, time_weight=weight)
             seen[f"beam {weight}"] = beam["kpis"]["throughput_per_h"]
+            ceilings[f"beam {weight}"] = _run_ceiling(scene, b, beam["events"], beam["kpis"]["sim_hours"] * 3600.0)
         # A search that delivers nothing tests nothing (at the full rate alone, none did on two_step_cluster).
-        assert max(seen[f"beam {w}"] for w in BEAM_TIME_WEIGHTS) > 0.5 * ceiling, (scene.recipe.name, seen)
-    over = {n: t / ceiling for n, t in seen.items() if t > ceiling * (1 + NOISE)}
-    assert not over, (scene.recipe.name, ceiling, seen)
+        assert max(seen[f"beam {w}"] for w in BEAM_TIME_WEIGHTS) > 0.5 * b["bound_per_h"], (scene.recipe.name, seen)
+    over = {n: t / ceilings[n] for n, t in seen.items() if t > ceilings[n] * (1 + NOISE)}
+    assert not over, (scene.recipe.name, ceilings, seen)
     # Each sequence's own cycle is reached or beaten by its policy, and is itself under the ceiling.
     for name, seq in b["sequences"].items():
         assert seq["per_h"] <= b["bound_per_h"] * (1 + 1e-9), (name, seq["per_h"], b["bound_per_h"])
     return seen
+
+
+def test_every_policy_meets_the_same_faults_and_none_beats_the_ceiling_of_its_own():
+    """The faults of a seed do not depend on the robot, so one seed's ceiling serves every policy on it.
+
+    On ``faults``, seed 1002 holds fewer faults than the expectation in two hours: swap delivered
+    103.9 % of the expected-value ceiling there (the issue's figures read it so); it must stay under
+    the ceiling of that seed's own faults. Seed 1003 holds more: the expected-value ceiling is out of
+    reach there, and the seed's own is well under it.
+    """
+    scene = compile_recipe(load_recipe("layouts/faults.yaml"))
+    b = compute_bound(scene)
+    cal = Calibration.from_planner(scene)
+    for seed in (1002, 1003):
+        faults, own = {}, {}
+        for name in ("swap", "fab-rule"):
+            cell = TimedCell(scene, 1, calibration=cal)
+            cell.reset(seed=seed)
+            res = run_policy(scene, get_policy(name), 2.0, cell=cell)
+            end = 7000.0  # both runs are past it
+            faults[name] = [
+                (e["event"], e["chamber"], round(e["t"], 6))
+                for e in res["events"]
+                if e["event"] in ("fault", "repair") and e["t"] < end
+            ]
+            own[name] = _run_ceiling(scene, b, res["events"], float(cell.time[0]))
+            assert res["kpis"]["throughput_per_h"] <= own[name] * (1 + NOISE), (
+                seed,
+                name,
+                res["kpis"]["throughput_per_h"],
+                own[name],
+            )
+        assert faults["swap"] == faults["fab-rule"] and faults["swap"], seed
+        assert own["swap"] == pytest.approx(own["fab-rule"], rel=0.02)  # the windows start at each first delivery
+        if seed == 1002:
+            assert own["swap"] > b["bound_per_h"] * 1.03
+        else:
+            assert own["swap"] < b["bound_per_h"] * 0.93
 
 
 @pytest.mark.parametrize("path", LAYOUTS, ids=[p.stem for p in LAYOUTS])

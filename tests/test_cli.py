@@ -4,6 +4,7 @@ import json
 import subprocess
 import sys
 
+import pytest
 import yaml
 from typer.testing import CliRunner
 
@@ -37,6 +38,17 @@ def test_run_json_fields():
     ):
         assert key in k
     assert k["delivered"] > 0
+    assert "realised_bound_per_h" not in k  # no chamber fails: the ceiling is the run's own
+
+
+def test_a_run_with_faults_is_held_to_the_ceiling_of_its_own_faults_too():
+    """Seed 1003 of ``faults`` holds more downtime than the expectation: its own ceiling is lower, and the
+    table names it (docs/bound.md, "The ceiling of a run's own faults")."""
+    args = ["run", str(ROOT / "layouts/faults.yaml"), "--policy", "swap", "--hours", "1", "--seed", "1003", "--engine", "timed"]
+    k = json.loads(CliRunner().invoke(app, [*args, "--json"]).output)
+    assert k["realised_bound_per_h"] < k["bound_per_h"] and k["chamber_availability"]["DEP1"] < 0.9
+    assert k["fraction_of_realised_bound"] == pytest.approx(k["throughput_per_h"] / k["realised_bound_per_h"])
+    assert "bound with this run's faults" in CliRunner().invoke(app, args).output
 
 
 def test_run_unknown_policy_is_exit_2():

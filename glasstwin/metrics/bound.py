@@ -135,10 +135,11 @@ def _measure(make) -> dict:
 
 def _step_time(times: list[float]) -> float:
     """Cycle of one route step whose parallel chambers take ``times`` per glass each (capacities add)."""
-    return float(1.0 / sum(1.0 / t for t in times))
+    capacity = sum(1.0 / t for t in times)
+    return float(1.0 / capacity) if capacity > 0 else math.inf  # every chamber of the step down throughout
 
 
-def _per_glass_s(scene: CompiledScene, k: int, handling_s: float) -> float:
+def _per_glass_s(scene: CompiledScene, k: int, handling_s: float, availability: np.ndarray | None = None) -> float:
     """Chamber k's least expected time per glass, from its occupancy, cleanings and faults.
 
     The occupancy o = E[process time] + handling happens only while the chamber is up (a fault holds
@@ -147,11 +148,13 @@ def _per_glass_s(scene: CompiledScene, k: int, handling_s: float) -> float:
     overlap a fault, so only N (o + c / n) <= T holds as well. Per glass: max(o / A, o + c / n). The
     shared note's A / (o + c / n) would assume cleanings never overlap a fault, which this model
     allows, so it is not used. With no variation, cleaning or faults this is o, as before.
+    ``availability`` replaces A by each station's up fraction in one run (:func:`realised_ceiling`).
     """
     var = chamber_randomness(scene.recipe)
     occupancy = float(var.expected_process_s()[k]) + handling_s
     clean = float(var.clean_time_s[k] / var.clean_every[k]) if var.clean_every[k] > 0 else 0.0
-    return max(occupancy / float(var.availability()[k]), occupancy + clean)
+    up = float((var.availability() if availability is None else availability)[k])
+    return max(occupancy / up if up > 0 else math.inf, occupancy + clean)
 
 
 def sequence_cycles(scene: CompiledScene, motion: dict) -> dict:
@@ -250,8 +253,12 @@ def motion_floor(scene: CompiledScene) -> dict:
     }
 
 
-def ceiling(scene: CompiledScene, floor: dict | None = None) -> dict:
-    """An upper bound on throughput that holds for every policy (see docs/bound.md for the proof)."""
+def ceiling(scene: CompiledScene, floor: dict | None = None, availability: np.ndarray | None = None) -> dict:
+    """An upper bound on throughput that holds for every policy (see docs/bound.md for the proof).
+
+    With ``availability`` (each station's up fraction, in recipe order) the faults' expected up time
+    ``MTBF / (MTBF + MTTR)`` is replaced by that one (:func:`realised_ceiling`).
+    """
     floor = floor or motion_floor(scene)
     r, geo = scene.recipe, scene.geometry
     n, H = r.n_steps, r.robot.arms
@@ -272,7 +279,7 @@ def ceiling(scene: CompiledScene, floor: dict | None = None) -> dict:
                 turn = get_s[j] + away + put_s[j]
             else:
                 turn = get_s[j] + min(swap_put_s[j], _leave_and_return_s(floor, j, floor["opposed"]))
-            per_glass.append(_per_glass_s(scene, j, turn))
+            per_glass.append(_per_glass_s(scene, j, turn, availability))
         terms[f"step{i}_chamber"] = _step_time(per_glass)
     # The robot: one get and one put per route step, and the route's turning and travel shared by H hands.
     handling = sum(min(get_s[k] for k in by_step[i]) for i in range(n + 1))
@@ -282,7 +289,31 @@ def ceiling(scene: CompiledScene, floor: dict | None = None) -> dict:
     move_floor = max(turn_rad / math.radians(rb.rotation_speed_dps), travel_m / (rb.travel_speed_mm_s * 1e-3)) / H
     terms["robot"] = float(handling + move_floor)
     cycle = max(terms.values())
-    return {"cycle_time_s": cycle, "per_h": 3600.0 / cycle, "bottleneck": max(terms, key=terms.get), "terms_s": terms}
+    return {
+        "cycle_time_s": cycle,
+        "per_h": 3600.0 / cycle if math.isfinite(cycle) else 0.0,
+        "bottleneck": max(terms, key=terms.get),
+        "terms_s": terms,
+    }
+
+
+def realised_ceiling(scene: CompiledScene, chamber_availability: dict[str, float], floor: dict | None = None) -> dict:
+    """The ceiling of one run: each failing chamber up for the fraction of the run it really was.
+
+    The ceiling counts a chamber that fails as up ``MTBF / (MTBF + MTTR)`` of the time, an expectation:
+    a run with fewer faults than that may pass it (on ``faults`` swap delivered 103.9 % of it on one
+    2-hour seed), one with more cannot come near it. The fault times are drawn from each chamber's own
+    stream whatever the robot does (``twin/variability.py``), so every policy on a seed meets the
+    same faults, and the proof of term 2 holds with the run's up fractions in place of the expectation
+    (N glasses need N o <= U, the chamber's up time in the run). ``chamber_availability`` maps each
+    chamber's name to its up fraction (the KPIs' ``chamber_availability``); process times stay their
+    means. Without faults in the recipe this is the ceiling.
+    """
+    names = [c.name for c in scene.recipe.chambers]
+    expected = chamber_randomness(scene.recipe).availability()
+    fails = np.isfinite(chamber_randomness(scene.recipe).mtbf_s)
+    up = np.array([float(chamber_availability.get(n, a)) if f else a for n, a, f in zip(names, expected, fails, strict=True)])
+    return ceiling(scene, floor, up)
 
 
 def _leave_and_return_s(floor: dict, j: int, opposed: bool) -> float:

@@ -22,6 +22,35 @@ def steady_throughput_per_h(delivery_times_s: Sequence[float], sim_s: float) -> 
     return 3600.0 * (len(t) - 1) / (sim_s - t[0])
 
 
+def down_time_s(events: Sequence[dict], sim_s: float, since_s: float = 0.0) -> dict[str, float]:
+    """Each failed chamber's time down within [since_s, sim_s] (a fault not repaired by the end counts to sim_s)."""
+    down: dict[str, float] = {}
+    failed: dict[str, float] = {}
+    for e in events:
+        if e["event"] == "fault":
+            failed[e["chamber"]] = e["t"]
+        elif e["event"] == "repair" and e["chamber"] in failed:
+            t0 = failed.pop(e["chamber"])
+            down[e["chamber"]] = down.get(e["chamber"], 0.0) + max(0.0, e["t"] - max(t0, since_s))
+    for ch, t0 in failed.items():
+        down[ch] = down.get(ch, 0.0) + max(0.0, sim_s - max(t0, since_s))
+    return down
+
+
+def steady_availability(events: Sequence[dict], sim_s: float, chamber_names: Sequence[str]) -> dict[str, float]:
+    """Each chamber's up fraction over the window :func:`steady_throughput_per_h` counts (first delivery to end).
+
+    The throughput of a run is measured over that window, so the ceiling it is held to must count the
+    up time in the same window: a long fault in the warm-up would otherwise lower the run's ceiling by
+    time the throughput never counted. Before the first delivery (or with none) the whole run is used.
+    """
+    deliveries = [e["t"] for e in events if e["event"] == "delivered"]
+    t0 = min(deliveries) if deliveries and min(deliveries) < sim_s else 0.0
+    down = down_time_s(events, sim_s, t0)
+    span = sim_s - t0
+    return {name: 1.0 - down.get(name, 0.0) / span if span > 0 else 1.0 for name in chamber_names}
+
+
 TRANSFER_EVENTS = ("get_end", "put_end")  # a glass changed place: the robot made progress
 
 
@@ -73,23 +102,21 @@ def kpis_from_events(events: Sequence[dict], sim_s: float, chamber_names: Sequen
     # Chamber utilisation: time spent processing (a fault's hold excluded); down and cleaning time.
     proc: dict[str, float] = {}
     util: dict[str, float] = {}
-    down: dict[str, float] = {}
     cleaning: dict[str, float] = {}
-    since: dict[tuple[str, str], float] = {}
+    since: dict[str, float] = {}
     for e in events:
         ev, ch = e["event"], e["chamber"]
         if ev in ("process_start", "process_resume"):
             proc[ch] = e["t"]
         elif ev in ("process_end", "process_hold", *SCRAPPED_EVENTS) and ch in proc:
             util[ch] = util.get(ch, 0.0) + e["t"] - proc.pop(ch)
-        if ev in ("fault", "clean_start"):
-            since[(ev, ch)] = e["t"]
-        elif ev == "repair" and ("fault", ch) in since:
-            down[ch] = down.get(ch, 0.0) + e["t"] - since.pop(("fault", ch))
-        elif ev == "clean_end" and ("clean_start", ch) in since:
-            cleaning[ch] = cleaning.get(ch, 0.0) + e["t"] - since.pop(("clean_start", ch))
-    for (ev, ch), t0 in since.items():  # still down or cleaning at the end of the run
-        (down if ev == "fault" else cleaning)[ch] = (down if ev == "fault" else cleaning).get(ch, 0.0) + sim_s - t0
+        if ev == "clean_start":
+            since[ch] = e["t"]
+        elif ev == "clean_end" and ch in since:
+            cleaning[ch] = cleaning.get(ch, 0.0) + e["t"] - since.pop(ch)
+    for ch, t0 in since.items():  # still cleaning at the end of the run
+        cleaning[ch] = cleaning.get(ch, 0.0) + sim_s - t0
+    down = down_time_s(events, sim_s)
     # Flow time (lead time of a glass): arrival to delivery.
     arrive = {e["glass"]: e["t"] for e in events if e["event"] == "arrive"}
     flow = [e["t"] - arrive[e["glass"]] for e in events if e["event"] == "delivered" and e["glass"] in arrive]

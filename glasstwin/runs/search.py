@@ -89,4 +89,4 @@ def beam_search(
         replay.step([a])
         replay.check_conservation()
     k = kpis_from_events(replay.events[0], float(replay.time[0]), replay.chamber_names, replay.H)
-    return {"actions": beams[best], "kpis": k, "width": width, "time_weight": time_weight}
+    return {"actions": beams[best], "kpis": k, "events": replay.events[0], "width": width, "time_weight": time_weight}

@@ -14,13 +14,15 @@ from pathlib import Path
 import numpy as np
 
 from glasstwin.errors import GlasstwinError
-from glasstwin.metrics.kpis import against_bound, kpis_from_events
+from glasstwin.metrics.bound import realised_ceiling
+from glasstwin.metrics.kpis import against_bound, fraction_of_bound, kpis_from_events, steady_availability
 from glasstwin.motion import cruise_warnings
 from glasstwin.policies import POLICY_NAMES, Policy, get_policy
 from glasstwin.runs.rollout import StepHook, rollout, scripted
 from glasstwin.scene.compiler import CompiledScene
 from glasstwin.twin import make_cell
 from glasstwin.twin.model import CellModel
+from glasstwin.twin.variability import chamber_randomness
 
 
 def run_policy(
@@ -136,7 +138,7 @@ def policy_kpis(
         except OSError as exc:
             raise GlasstwinError(f"--rrd: cannot write {rrd}: {exc}") from None
     res = run_spec(scene, spec, hours, seed=seed, progress=progress, recorder=recorder, engine=engine)
-    k = against_bound(res["kpis"], bound)
+    k = against_realised_bound(against_bound(res["kpis"], bound), scene, bound, res["events"])
     k.update(policy=spec, recipe=scene.recipe.name, seed=seed, warnings=res["warnings"])
     if recorder is not None:
         from glasstwin.review.recorder import recording_summary
@@ -144,6 +146,23 @@ def policy_kpis(
         recorder.close(recording_summary(scene, spec, res["cell"], k, bound["bound_per_h"]))
         k["rrd"] = str(rrd)
     return k
+
+
+def against_realised_bound(kpis: dict, scene: CompiledScene, bound: dict, events: list[dict]) -> dict:
+    """Where chambers fail: the run's own ceiling (its faults' real up time) and the fraction of it.
+
+    ``realised_bound_per_h`` and ``fraction_of_realised_bound`` (``metrics/bound.py: realised_ceiling``,
+    with the up time in the window the throughput counts); absent on a recipe without faults, where
+    they would equal the ceiling. In place; also returned.
+    """
+    if not chamber_randomness(scene.recipe).fails:
+        return kpis
+    up = steady_availability(events, float(kpis["sim_hours"]) * 3600.0, [c.name for c in scene.recipe.chambers])
+    top = realised_ceiling(scene, up, bound.get("motion_floor"))
+    kpis.update(
+        realised_bound_per_h=top["per_h"], fraction_of_realised_bound=fraction_of_bound(kpis["throughput_per_h"], top["per_h"])
+    )
+    return kpis
 
 
 def policy_kpis_in_worker(
