@@ -464,7 +464,10 @@ def eval_(
             f"{r['longest_stall_s'] / 60:.1f} min",
         )
     out.print(table)
-    out.print("longest stall: the longest time without a get or a put while every chamber was up (worst seed)")
+    out.print(
+        "longest stall: the longest time without a get or a put (worst seed); the wait for a repair counts "
+        "only where the robot kept turning"
+    )
     if realised is not None:
         out.print("own faults' bound: the ceiling with each chamber up as long as it was on that seed (docs/bound.md)")
     if rrd is not None:
@@ -826,7 +829,7 @@ def _print_kpis(k: dict) -> None:
         ("slipped", str(k["slipped"])),
         ("inside at end", str(k["inside"])),
         ("robot utilisation", f"{100 * k['robot_utilisation']:.1f} %"),
-        ("longest stall (no get or put, every chamber up)", f"{k['longest_stall_s']:.0f} s"),
+        ("longest stall (no get or put; a repair's wait counts only if the robot kept turning)", f"{k['longest_stall_s']:.0f} s"),
         ("mean flow time (s)", f"{k['mean_flow_time_s']:.1f}"),
         ("lead time p50 / p95 (s)", _pair(k["lead_time_p50_s"], k["lead_time_p95_s"])),
         ("work in process", f"{k['work_in_process']:.2f}"),

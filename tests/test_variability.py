@@ -274,7 +274,7 @@ def test_no_scripted_deadlock_in_ten_hours(name):
     _no_deadlock(name, 10)
 
 
-def test_a_stall_counts_the_time_without_a_transfer_while_every_chamber_is_up():
+def test_a_stall_counts_the_time_without_a_transfer_while_every_chamber_is_up_or_the_robot_keeps_turning():
     ev = lambda t, name, ch="P1": {"t": t, "event": name, "chamber": ch}  # noqa: E731
     events = [ev(0, "get_end"), ev(100, "put_end"), ev(150, "fault"), ev(650, "repair"), ev(700, "get_end")]
     assert longest_stall_s(events, 800.0) == pytest.approx(100.0)  # 100-150 and 650-700; the repair is not a stall
@@ -282,6 +282,11 @@ def test_a_stall_counts_the_time_without_a_transfer_while_every_chamber_is_up():
     # Events may be logged after later ones (a fault is booked at its own time): the order is the clock's.
     assert longest_stall_s([events[2], *events[:2], *events[3:]], 800.0) == pytest.approx(100.0)
     assert longest_stall_s([], 60.0) == pytest.approx(60.0)
+    # A robot that keeps turning while a chamber is down is in a loop, not waiting for the repair.
+    turning = [*events[:3], *(ev(200 + 10 * i, "rotate_start") for i in range(3)), *events[3:]]
+    assert longest_stall_s(turning, 800.0) == pytest.approx(600.0)  # 100-700, the fault's time too
+    twice = [*events[:3], *(ev(200 + 10 * i, "rotate_start") for i in range(2)), *events[3:]]
+    assert longest_stall_s(twice, 800.0) == pytest.approx(100.0)  # to the chamber and back: waiting
 
 
 def test_a_dispatcher_that_turns_in_a_loop_stalls_and_fetch_ahead_does_not():

@@ -54,33 +54,52 @@ def steady_availability(events: Sequence[dict], sim_s: float, chamber_names: Seq
 TRANSFER_EVENTS = ("get_end", "put_end")  # a glass changed place: the robot made progress
 
 
+TURNS_WHILE_WAITING = 2  # rotates a robot may start while it waits out a repair: to another chamber, and once more
+
+
 def longest_stall_s(events: Sequence[dict], sim_s: float) -> float:
-    """The longest span of simulated time without a transfer (a get or a put) while every chamber was up.
+    """The longest span of simulated time without a transfer (a get or a put): a robot locked in a loop.
 
     A cell whose dispatcher has locked itself into a loop (turning between stations without a get or a
-    put, or waiting forever) shows it here as a span that runs to the end of the run; a cell that waits
-    for a failed chamber's repair does not, since time while any chamber is down is not counted. Why it
-    exists: a brain on ``faults`` kept turning between three chambers for the last 1.7 of 2 hours on one
-    seed, and the figures picking it (mean throughput of four cells) never met that state.
+    put, or waiting forever) shows it here as a span that runs to the end of the run. A cell that waits
+    for a failed chamber's repair is not stalled, so time while any chamber is down does not count,
+    unless the robot keeps turning while it is: more than ``TURNS_WHILE_WAITING`` rotates started
+    while a chamber is down, with no transfer, is a loop, and then the whole span counts. Why: a brain on ``faults`` kept turning
+    between three chambers for the last 1.7 of 2 hours on one seed, and the figures picking it (mean
+    throughput of four cells) never met that state; another turned between LD and CLN for 15 minutes
+    while DEP1 was down, and the up-time-only count read it as a 64 s stall.
     """
     down: set[str] = set()
-    span = longest = 0.0
+    up_span = span = 0.0
+    turns = 0
+    longest = 0.0
     last_t = 0.0
+
+    def stall() -> float:
+        return span if turns > TURNS_WHILE_WAITING else up_span
+
     for e in sorted(events, key=lambda e: e["t"]):
         t = float(e["t"])
         if not down:
-            span += t - last_t
+            up_span += t - last_t
+        span += t - last_t
         last_t = t
         ev = e["event"]
         if ev in TRANSFER_EVENTS:
-            longest, span = max(longest, span), 0.0
+            longest = max(longest, stall())
+            up_span = span = 0.0
+            turns = 0
+        elif ev == "rotate_start" and down:
+            turns += 1
         elif ev == "fault":
             down.add(e["chamber"])
         elif ev == "repair":
             down.discard(e["chamber"])
+    rest = max(0.0, sim_s - last_t)
+    span += rest
     if not down:
-        span += max(0.0, sim_s - last_t)
-    return max(longest, span)
+        up_span += rest
+    return max(longest, stall())
 
 
 def kpis_from_events(events: Sequence[dict], sim_s: float, chamber_names: Sequence[str], n_hands: int) -> dict:

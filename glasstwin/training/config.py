@@ -172,7 +172,8 @@ class RunnerConfig(_Strict):
         600.0,
         gt=0,
         description="An evaluation cell is stalled when its robot went this long (simulated seconds) without a get "
-        "or a put while every chamber was up; a brain with fewer stalled cells is picked before one that loses "
+        "or a put (time while a chamber is down counts only where the robot kept turning: metrics/kpis.py: "
+        "longest_stall_s); a brain with fewer stalled cells is picked before one that loses "
         "less or delivers more. A greedy brain can lock itself in a loop after a state it never met in training "
         "(on faults, a brain that had stranded its robot turned between three chambers to the end of the run).",
     )
