@@ -3,7 +3,8 @@
 For each ``--run`` folder (a ``glasstwin train`` run: its ``brain.onnx`` and the ``recipe.yaml`` it trained
 on), the brain runs on the physics engine beside every scripted heuristic on the recipe as trained and
 on the two variants, on evaluation seeds from 1000 that no training run used, each variant against its
-own ceiling and heuristics (``bench_training.robustness_rows``). One row per run and variant: the
+own ceiling and heuristics (``bench_training.robustness_rows``); the recipe as trained reuses the run's
+``eval.json`` where ``bench_training.py`` left one with the same hours and seeds. One row per run and variant: the
 brain's fraction of the ceiling, the best heuristic's, their ratio, and the drop from the recipe as
 trained, in points of the ceiling. This is ``bench_training.py --robustness`` for brains trained
 earlier, whatever configuration they came from, without training them again.
@@ -29,7 +30,10 @@ def bench_run(run: Path, eval_hours: float, eval_seeds: int) -> dict:
     for f in (recipe, brain):
         if not f.exists():
             raise SystemExit(f"--run {run}: no {f.name} there (a glasstwin train run folder holds both)")
-    nominal = _eval(str(recipe), str(brain), eval_hours, eval_seeds)
+    earlier = run / "eval.json"  # bench_training.py's evaluation of this brain, if it had these hours and seeds
+    nominal = json.loads(earlier.read_text()) if earlier.exists() else None
+    if nominal is None or (nominal.get("hours"), nominal.get("seeds")) != (eval_hours, eval_seeds):
+        nominal = _eval(str(recipe), str(brain), eval_hours, eval_seeds)
     rows = {
         "x1 (trained)": {
             "brain_fraction": nominal["brain"]["fraction_of_bound"],
