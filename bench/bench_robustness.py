@@ -19,31 +19,41 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+import tempfile
 from pathlib import Path
+
+import yaml
+
+from glasstwin.recipe.model import drop_overridden_fields
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from bench_training import ROOT, _eval, robustness_rows  # noqa: E402
 
 
 def bench_run(run: Path, eval_hours: float, eval_seeds: int) -> dict:
-    recipe, brain = run / "recipe.yaml", run / "brain.onnx"
-    for f in (recipe, brain):
+    stored, brain = run / "recipe.yaml", run / "brain.onnx"
+    for f in (stored, brain):
         if not f.exists():
             raise SystemExit(f"--run {run}: no {f.name} there (a glasstwin train run folder holds both)")
-    earlier = run / "eval.json"  # bench_training.py's evaluation of this brain, if it had these hours and seeds
-    nominal = json.loads(earlier.read_text()) if earlier.exists() else None
-    if nominal is None or (nominal.get("hours"), nominal.get("seeds")) != (eval_hours, eval_seeds):
-        nominal = _eval(str(recipe), str(brain), eval_hours, eval_seeds)
-    rows = {
-        "x1 (trained)": {
-            "brain_fraction": nominal["brain"]["fraction_of_bound"],
-            "brain_lost": nominal["brain"]["lost"],
-            "best_scripted": nominal["best"]["policy"],
-            "best_scripted_fraction": nominal["best"]["fraction_of_bound"],
-            "ratio": nominal["ratio"],
+    with tempfile.TemporaryDirectory() as tmp:
+        # Runs stored before session 18 held fields beside the alternative that overrides them, which does not load.
+        data = drop_overridden_fields(yaml.safe_load(stored.read_text()))
+        recipe = Path(tmp) / f"{data['name']}.yaml"
+        recipe.write_text(yaml.safe_dump(data, sort_keys=False))
+        earlier = run / "eval.json"  # bench_training.py's evaluation of this brain, if it had these hours and seeds
+        nominal = json.loads(earlier.read_text()) if earlier.exists() else None
+        if nominal is None or (nominal.get("hours"), nominal.get("seeds")) != (eval_hours, eval_seeds):
+            nominal = _eval(str(recipe), str(brain), eval_hours, eval_seeds)
+        rows = {
+            "x1 (trained)": {
+                "brain_fraction": nominal["brain"]["fraction_of_bound"],
+                "brain_lost": nominal["brain"]["lost"],
+                "best_scripted": nominal["best"]["policy"],
+                "best_scripted_fraction": nominal["best"]["fraction_of_bound"],
+                "ratio": nominal["ratio"],
+            }
         }
-    }
-    rows |= robustness_rows(str(recipe), str(brain), eval_hours, eval_seeds)
+        rows |= robustness_rows(str(recipe), str(brain), eval_hours, eval_seeds)
     return {"run": str(run), "layout": nominal["recipe"], "eval_hours": eval_hours, "eval_seeds": eval_seeds, "variants": rows}
 
 

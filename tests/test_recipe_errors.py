@@ -1,9 +1,12 @@
 """Bad recipes: one line per problem naming the field, exit code 2, never a traceback."""
 
 import pytest
+import yaml
 from typer.testing import CliRunner
 
 from glasstwin.cli import app
+from glasstwin.recipe.loading import load_recipe
+from tests.conftest import LAYOUTS
 
 BASE = """name: t
 chambers:
@@ -137,3 +140,16 @@ def test_good_recipe_validates(layouts):
     for path in layouts:
         result = CliRunner().invoke(app, ["validate", str(path), "--json"])
         assert result.exit_code == 0, result.output
+
+
+@pytest.mark.parametrize("path", LAYOUTS, ids=[p.stem for p in LAYOUTS])
+def test_a_stored_recipe_loads_back_as_the_same_recipe(path):
+    """A run's recipe.yaml (``Recipe.stored_dump``) loads again: ``export-brain`` reads it. The full dump of
+    runs stored before session 18 held a ramp beside an explicit acceleration, or an input interval
+    beside arrivals per hour, which the recipe refuses."""
+    from glasstwin.recipe import Recipe
+    from glasstwin.recipe.model import drop_overridden_fields
+
+    recipe = load_recipe(path)
+    assert Recipe.model_validate(yaml.safe_load(yaml.safe_dump(recipe.stored_dump()))) == recipe
+    assert Recipe.model_validate(drop_overridden_fields(recipe.model_dump(mode="json"))) == recipe

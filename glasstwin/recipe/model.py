@@ -422,3 +422,31 @@ class Recipe(_Strict):
     @property
     def unloader_index(self) -> int:
         return self.chamber_index(Role.unloader)
+
+    def stored_dump(self) -> dict:
+        """Every field of the recipe as JSON data that loads back as the same recipe (a run's ``recipe.yaml``).
+
+        Every default is written, so a later change of a default does not change a stored run, except the
+        fields that an alternative given in their place overrides (:func:`drop_overridden_fields`): the
+        recipe refuses both of a pair given together, so a dump with both would not load again
+        (``glasstwin export-brain`` failed so on every run of ``faults``, ``fab_mix`` and
+        ``two_step_cluster`` before session 18).
+        """
+        return drop_overridden_fields(self.model_dump(mode="json"))
+
+
+def drop_overridden_fields(data: dict) -> dict:
+    """Recipe data without the fields that an alternative given in their place overrides (in place).
+
+    A robot axis's ramp time where its acceleration is given, and ``line.input_interval_s`` where
+    ``line.arrivals_per_h`` is. Also reads the ``recipe.yaml`` of runs stored before
+    :meth:`Recipe.stored_dump`, which held both.
+    """
+    robot, line = data.get("robot"), data.get("line")
+    if isinstance(robot, dict):
+        for axis in MOTION_AXES:
+            if robot.get(AXIS_FIELDS[axis][1]) is not None:
+                robot.pop(f"{axis}_ramp_s", None)
+    if isinstance(line, dict) and line.get("arrivals_per_h") is not None:
+        line.pop("input_interval_s", None)
+    return data

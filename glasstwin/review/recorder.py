@@ -380,7 +380,7 @@ class RerunRecorder:
             rec.log(occupancy_path(f"hand {h}"), config, static=True)
         rec.log(
             "meta/recipe",
-            rr.TextDocument(yaml.safe_dump(self.scene.recipe.model_dump(mode="json"), sort_keys=False)),
+            rr.TextDocument(yaml.safe_dump(self.scene.recipe.stored_dump(), sort_keys=False)),
             static=True,
         )
 

@@ -193,7 +193,7 @@ class Trainer:
         else:
             self.out.mkdir(parents=True, exist_ok=True)
             atomic_write_text(self.out / "config.yaml", yaml.safe_dump(self.cfg.model_dump(), sort_keys=False))
-            atomic_write_text(self.out / "recipe.yaml", yaml.safe_dump(self.recipe.model_dump(mode="json"), sort_keys=False))
+            atomic_write_text(self.out / "recipe.yaml", yaml.safe_dump(self.recipe.stored_dump(), sort_keys=False))
         from torch.utils.tensorboard import SummaryWriter
 
         self.writer = SummaryWriter(str(self.out / "tb"), purge_step=self.iteration if resume else None)
@@ -521,6 +521,7 @@ class Trainer:
 def export_from_checkpoint(checkpoint: str | Path, out_dir: str | Path | None = None) -> dict:
     """Rebuild the actor of any checkpoint of a run and write its brain (default: into the run folder)."""
     from glasstwin.recipe import Recipe
+    from glasstwin.recipe.model import drop_overridden_fields
 
     ck_path = Path(checkpoint)
     ck = read_checkpoint(ck_path)
@@ -528,7 +529,10 @@ def export_from_checkpoint(checkpoint: str | Path, out_dir: str | Path | None = 
     recipe_file = run_dir / "recipe.yaml"
     if not recipe_file.exists():
         raise GlasstwinError(f"the run's recipe.yaml is missing (expected {recipe_file})", str(ck_path))
-    recipe = Recipe.model_validate(yaml.safe_load(recipe_file.read_text()))
+    try:
+        recipe = Recipe.model_validate(drop_overridden_fields(yaml.safe_load(recipe_file.read_text())))
+    except (ValueError, yaml.YAMLError) as exc:  # pydantic's ValidationError is a ValueError
+        raise GlasstwinError(f"the run's recipe.yaml does not load as a recipe: {exc}", str(recipe_file)) from None
     cfg = TrainConfig.model_validate(ck["config"])
     scene = compile_recipe(recipe)
     env = CellVecEnv(scene, 1, cfg.env.episode_hours, 1, 0)
