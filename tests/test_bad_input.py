@@ -67,3 +67,35 @@ def test_foreign_brain_and_recording_files(tmp_path):
     rrd.write_bytes(b"\x00\x01 not a recording")
     _fails(["review", rrd], "recording")
     _fails(["review", tmp_path / "missing.rrd"], "not found")
+
+
+def test_export_brain_of_a_run_whose_recipe_sets_an_acceleration(tmp_path):
+    """``two_step_cluster`` sets rotation_accel_dps2: the run's stored recipe held the default ramp beside it
+    until session 18, which the recipe refuses, and export-brain ended in a traceback. Both a run stored now
+    and one stored the old way export."""
+    import yaml
+
+    from glasstwin.recipe.loading import load_recipe
+
+    layout = ROOT / "layouts/two_step_cluster.yaml"
+    cfg = tmp_path / "cfg.yaml"
+    cfg.write_text(
+        yaml.safe_dump(
+            {
+                "env": {"n_cells": 2, "engine": "physics"},
+                "imitation": {"teacher": None},
+                "runner": {"num_steps_per_env": 4, "eval_interval": 1, "eval_hours": 0.01, "eval_cells": 1, "population": 1},
+            }
+        )
+    )
+    run = tmp_path / "run"
+    res = runner.invoke(app, ["train", str(layout), "--config", str(cfg), "--out", str(run), "--iterations", "1", "--json"])
+    assert res.exit_code == 0, res.output
+    res = runner.invoke(app, ["export-brain", str(run / "checkpoints" / "last.pt"), "--out", str(tmp_path / "b"), "--json"])
+    assert res.exit_code == 0, res.output
+    old = load_recipe(layout).model_dump(mode="json")  # how runs stored it before: the ramp beside the acceleration
+    (run / "recipe.yaml").write_text(yaml.safe_dump(old, sort_keys=False))
+    res = runner.invoke(app, ["export-brain", str(run / "checkpoints" / "last.pt"), "--out", str(tmp_path / "c"), "--json"])
+    assert res.exit_code == 0, res.output
+    (run / "recipe.yaml").write_text("- not a recipe\n")
+    _fails(["export-brain", run / "checkpoints" / "last.pt"], "recipe.yaml")

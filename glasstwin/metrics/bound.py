@@ -306,12 +306,14 @@ def realised_ceiling(scene: CompiledScene, chamber_availability: dict[str, float
     stream whatever the robot does (``twin/variability.py``), so every policy on a seed meets the
     same faults, and the proof of term 2 holds with the run's up fractions in place of the expectation
     (N glasses need N o <= U, the chamber's up time in the run). ``chamber_availability`` maps each
-    chamber's name to its up fraction (the KPIs' ``chamber_availability``); process times stay their
-    means. Without faults in the recipe this is the ceiling.
+    chamber's name to its up fraction over the window the run's throughput counts
+    (``metrics/kpis.py: steady_availability``); process times stay their means. Without faults in the
+    recipe this is the ceiling.
     """
+    var = chamber_randomness(scene.recipe)
     names = [c.name for c in scene.recipe.chambers]
-    expected = chamber_randomness(scene.recipe).availability()
-    fails = np.isfinite(chamber_randomness(scene.recipe).mtbf_s)
+    fails = np.isfinite(var.mtbf_s)
+    expected = var.availability()
     up = np.array([float(chamber_availability.get(n, a)) if f else a for n, a, f in zip(names, expected, fails, strict=True)])
     return ceiling(scene, floor, up)
 

@@ -138,7 +138,7 @@ def policy_kpis(
         except OSError as exc:
             raise GlasstwinError(f"--rrd: cannot write {rrd}: {exc}") from None
     res = run_spec(scene, spec, hours, seed=seed, progress=progress, recorder=recorder, engine=engine)
-    k = against_realised_bound(against_bound(res["kpis"], bound), scene, bound, res["events"])
+    k = against_realised_bound(against_bound(res["kpis"], bound), scene, bound, res["events"], float(res["cell"].time[0]))
     k.update(policy=spec, recipe=scene.recipe.name, seed=seed, warnings=res["warnings"])
     if recorder is not None:
         from glasstwin.review.recorder import recording_summary
@@ -148,7 +148,7 @@ def policy_kpis(
     return k
 
 
-def against_realised_bound(kpis: dict, scene: CompiledScene, bound: dict, events: list[dict]) -> dict:
+def against_realised_bound(kpis: dict, scene: CompiledScene, bound: dict, events: list[dict], sim_s: float) -> dict:
     """Where chambers fail: the run's own ceiling (its faults' real up time) and the fraction of it.
 
     ``realised_bound_per_h`` and ``fraction_of_realised_bound`` (``metrics/bound.py: realised_ceiling``,
@@ -157,7 +157,7 @@ def against_realised_bound(kpis: dict, scene: CompiledScene, bound: dict, events
     """
     if not chamber_randomness(scene.recipe).fails:
         return kpis
-    up = steady_availability(events, float(kpis["sim_hours"]) * 3600.0, [c.name for c in scene.recipe.chambers])
+    up = steady_availability(events, sim_s, [c.name for c in scene.recipe.chambers])
     top = realised_ceiling(scene, up, bound.get("motion_floor"))
     kpis.update(
         realised_bound_per_h=top["per_h"], fraction_of_realised_bound=fraction_of_bound(kpis["throughput_per_h"], top["per_h"])

@@ -530,7 +530,10 @@ def export_from_checkpoint(checkpoint: str | Path, out_dir: str | Path | None = 
     if not recipe_file.exists():
         raise GlasstwinError(f"the run's recipe.yaml is missing (expected {recipe_file})", str(ck_path))
     try:
-        recipe = Recipe.model_validate(drop_overridden_fields(yaml.safe_load(recipe_file.read_text())))
+        data = yaml.safe_load(recipe_file.read_text())
+        if not isinstance(data, dict):
+            raise ValueError("not a mapping of recipe fields")
+        recipe = Recipe.model_validate(drop_overridden_fields(data))
     except (ValueError, yaml.YAMLError) as exc:  # pydantic's ValidationError is a ValueError
         raise GlasstwinError(f"the run's recipe.yaml does not load as a recipe: {exc}", str(recipe_file)) from None
     cfg = TrainConfig.model_validate(ck["config"])
