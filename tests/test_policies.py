@@ -105,6 +105,20 @@ def test_the_interlock_forbids_a_get_that_would_strand_the_robot():
     assert rules.stranded(stuck)[0]
 
 
+def test_least_slack_takes_a_coated_glass_with_its_last_hand_while_the_bakes_are_cleaning():
+    """On ``fab_mix`` (LD, COAT with a 10 s limit, BAKE1, BAKE2, ULD): hand 1 holds a coated glass, both bakes
+    are empty but cleaning, and COAT has finished the next glass. Taking it fills the last hand, yet the
+    robot is not stranded: the cleanings end by themselves and each glass then has a bake. Until session 18
+    least-slack refused to fill its last hand unless a held glass could be put down at once, waited for the
+    cleaning, and let the coated glass pass its limit: 39 glasses over 5 seeds x 2 h there, 5 since."""
+    cell = _cell_holding([-1, 5], [-1, 3, -1, -1, -1], {3: 1, 5: 1}, layout="fab_mix", station=1)
+    cell.ready_since[0, 1] = cell.time[0]
+    cell.clean_end[0, 2:4] = cell.time[0] + 30.0
+    A = cell.actions
+    assert np.isfinite(cell.slack_s()[0, 1]) and cell.valid_mask()[0, A.get(0)]
+    assert get_policy("least-slack")(cell, 0) == A.get(0)
+
+
 def test_least_slack_does_not_rescue_a_glass_whose_get_would_strand_the_robot():
     """On ``residency`` (one hand; LD, COAT with a residency limit, BAKE, ULD): a coated glass waits at its
     limit in COAT while BAKE holds a baked glass. Taking the coated glass would leave the one hand full with

@@ -206,11 +206,16 @@ def fetch_ahead(cell: CellModel, c: int) -> int:
 
 
 def least_slack(cell: CellModel, c: int) -> int:
-    """Rescue the glass closest to its residency limit first; otherwise swap (backward on one hand)."""
+    """Rescue the glass closest to its residency limit first; otherwise swap (backward on one hand).
+
+    It fills its last free hand whenever the interlock allows (:func:`glasstwin.twin.rules.get_strands`):
+    until session 18 it also refused to unless a held glass could be put down at once, so with both bakes
+    of ``fab_mix`` cleaning it waited and let the coated glass pass its limit (39 scrapped over 5 seeds x
+    2 h, 5 since; a cleaning ends by itself, so the robot was never stranded there).
+    """
     A = cell.actions
     mask = cell.valid_mask()[c]
     empty = [h for h in range(cell.H) if cell.hand_glass[c, h] < 0]
-    full = [h for h in range(cell.H) if cell.hand_glass[c, h] >= 0]
     slack = cell.slack_s()[c]
     # Never a glass whose get would strand the robot (the mask forbids that get: the robot would wait there).
     waiting = [
@@ -218,14 +223,7 @@ def least_slack(cell: CellModel, c: int) -> int:
         for k in np.flatnonzero(rules.takeable(cell)[c] & np.isfinite(slack))
         if not rules.get_strands(cell, np.full(cell.n, k))[c].any()
     ]
-    # Filling the last free hand is safe only if a held glass can be put down now: two hands full of glass
-    # for busy chambers, with those chambers' finished glass waiting for a free hand, is a deadlock.
-    stuck = (
-        len(empty) == 1
-        and full
-        and not any(_free_targets(cell, c, cell.destination_step(c, cell.hand_glass[c, h])) for h in full)
-    )
-    if empty and waiting and not stuck:
+    if empty and waiting:
         k = min(waiting, key=lambda j: (slack[j], j != cell.station[c]))
         if cell.station[c] == k:
             h = _getting_hand(cell, c, empty)
