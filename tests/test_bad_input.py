@@ -84,7 +84,14 @@ def test_export_brain_of_a_run_whose_recipe_sets_an_acceleration(tmp_path):
             {
                 "env": {"n_cells": 2, "engine": "physics"},
                 "imitation": {"teacher": None},
-                "runner": {"num_steps_per_env": 4, "eval_interval": 1, "eval_hours": 0.01, "eval_cells": 1, "population": 1},
+                "runner": {
+                    "num_steps_per_env": 4,
+                    "eval_interval": 1,
+                    "eval_hours": 0.01,
+                    "eval_cells": 1,
+                    "eval_engine": "physics",  # no calibration of the timed engine for this test
+                    "population": 1,
+                },
             }
         )
     )

@@ -21,7 +21,7 @@ from glasstwin.scene.compiler import compile_recipe
 from glasstwin.twin.calibration import Calibration
 from glasstwin.twin.engines.timed import TimedCell
 from glasstwin.twin.variability import chamber_randomness
-from tests.conftest import LAYOUTS
+from tests.conftest import LAYOUTS, ROOT
 
 NOISE = 0.01  # the steady-throughput estimator's noise over half an hour (first-to-last delivery)
 # The beam search's time charge: the ceiling's rate, and 0.3 of it, under which it delivers on the
@@ -109,7 +109,7 @@ def test_every_policy_meets_the_same_faults_and_none_beats_the_ceiling_of_its_ow
     the ceiling of that seed's own faults. Seed 1003 holds more: the expected-value ceiling is out of
     reach there, and the seed's own is well under it.
     """
-    scene = compile_recipe(load_recipe("layouts/faults.yaml"))
+    scene = compile_recipe(load_recipe(ROOT / "layouts/faults.yaml"))
     b = compute_bound(scene)
     cal = Calibration.from_planner(scene)
     for seed in (1002, 1003):
