@@ -16,10 +16,16 @@ def steady_throughput_per_h(delivery_times_s: Sequence[float], sim_s: float) -> 
     than one glass per c seconds never shows more than 3600 / c (the first-to-last estimator could:
     180.3/h on a cell fed one glass per 20 s). It reads low by at most one cycle over the window.
     """
-    t = sorted(delivery_times_s)
-    if len(t) < 2 or sim_s <= t[0]:
+    t0 = steady_window_start_s(delivery_times_s, sim_s)
+    if t0 is None or len(delivery_times_s) < 2:
         return 0.0
-    return 3600.0 * (len(t) - 1) / (sim_s - t[0])
+    return 3600.0 * (len(delivery_times_s) - 1) / (sim_s - t0)
+
+
+def steady_window_start_s(delivery_times_s: Sequence[float], sim_s: float) -> float | None:
+    """Where the window the throughput counts begins: the first delivery (None: none before the run's end)."""
+    t0 = min(delivery_times_s, default=None)
+    return t0 if t0 is not None and t0 < sim_s else None
 
 
 def down_time_s(events: Sequence[dict], sim_s: float, since_s: float = 0.0) -> dict[str, float]:
@@ -44,8 +50,7 @@ def steady_availability(events: Sequence[dict], sim_s: float, chamber_names: Seq
     up time in the same window: a long fault in the warm-up would otherwise lower the run's ceiling by
     time the throughput never counted. Before the first delivery (or with none) the whole run is used.
     """
-    deliveries = [e["t"] for e in events if e["event"] == "delivered"]
-    t0 = min(deliveries) if deliveries and min(deliveries) < sim_s else 0.0
+    t0 = steady_window_start_s([e["t"] for e in events if e["event"] == "delivered"], sim_s) or 0.0
     down = down_time_s(events, sim_s, t0)
     span = sim_s - t0
     return {name: 1.0 - down.get(name, 0.0) / span if span > 0 else 1.0 for name in chamber_names}
