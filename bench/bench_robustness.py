@@ -27,7 +27,7 @@ import yaml
 from glasstwin.recipe.model import drop_overridden_fields
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from bench_training import ROOT, _eval, robustness_rows  # noqa: E402
+from bench_training import ROOT, _eval, robustness_rows, variant_row  # noqa: E402
 
 
 def bench_run(run: Path, eval_hours: float, eval_seeds: int) -> dict:
@@ -44,15 +44,7 @@ def bench_run(run: Path, eval_hours: float, eval_seeds: int) -> dict:
         nominal = json.loads(earlier.read_text()) if earlier.exists() else None
         if nominal is None or (nominal.get("hours"), nominal.get("seeds")) != (eval_hours, eval_seeds):
             nominal = _eval(str(recipe), str(brain), eval_hours, eval_seeds)
-        rows = {
-            "x1 (trained)": {
-                "brain_fraction": nominal["brain"]["fraction_of_bound"],
-                "brain_lost": nominal["brain"]["lost"],
-                "best_scripted": nominal["best"]["policy"],
-                "best_scripted_fraction": nominal["best"]["fraction_of_bound"],
-                "ratio": nominal["ratio"],
-            }
-        }
+        rows = {"x1 (trained)": variant_row(nominal)}
         rows |= robustness_rows(str(recipe), str(brain), eval_hours, eval_seeds)
     return {"run": str(run), "layout": nominal["recipe"], "eval_hours": eval_hours, "eval_seeds": eval_seeds, "variants": rows}
 

@@ -155,19 +155,24 @@ def scaled_recipe(recipe: str, scale: float, folder: Path) -> str:
     return str(path)
 
 
+def variant_row(ev: dict) -> dict:
+    """One evaluation (``_eval``) as a row of the robustness table: the brain against the best heuristic."""
+    return {
+        "brain_fraction": ev["brain"]["fraction_of_bound"],
+        "brain_lost": ev["brain"]["lost"],
+        "best_scripted": ev["best"]["policy"],
+        "best_scripted_fraction": ev["best"]["fraction_of_bound"],
+        "ratio": ev["ratio"],
+    }
+
+
 def robustness_rows(recipe: str, brain_file: str, eval_hours: float, eval_seeds: int) -> dict:
     """The brain, unchanged, on the recipe with every process time at 0.8x and 1.2x, beside the heuristics."""
     robust = {}
     with tempfile.TemporaryDirectory() as tmp:
         for scale in (0.8, 1.2):
             v = _eval(scaled_recipe(recipe, scale, Path(tmp)), brain_file, eval_hours, eval_seeds)
-            robust[f"x{scale:g}"] = {
-                "brain_fraction": v["brain"]["fraction_of_bound"],
-                "brain_lost": v["brain"]["lost"],
-                "best_scripted": v["best"]["policy"],
-                "best_scripted_fraction": v["best"]["fraction_of_bound"],
-                "ratio": v["ratio"],
-            }
+            robust[f"x{scale:g}"] = variant_row(v)
     return robust
 
 

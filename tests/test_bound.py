@@ -11,16 +11,14 @@ their planned durations here) and none may exceed the ceiling beyond the estimat
 import numpy as np
 import pytest
 
-from glasstwin.metrics.bound import compute_bound, realised_ceiling
-from glasstwin.metrics.kpis import steady_availability
+from glasstwin.metrics.bound import compute_bound
 from glasstwin.policies import get_policy, scripted_for
 from glasstwin.recipe.loading import load_recipe, parse_recipe_text
 from glasstwin.runs.search import beam_search
-from glasstwin.runs.simulate import run_policy
+from glasstwin.runs.simulate import against_realised_bound, run_policy
 from glasstwin.scene.compiler import compile_recipe
 from glasstwin.twin.calibration import Calibration
 from glasstwin.twin.engines.timed import TimedCell
-from glasstwin.twin.variability import chamber_randomness
 from tests.conftest import LAYOUTS, ROOT
 
 NOISE = 0.01  # the steady-throughput estimator's noise over half an hour (first-to-last delivery)
@@ -72,10 +70,8 @@ def _run_ceiling(scene, b: dict, events: list[dict], sim_s: float) -> float:
     window its throughput counts (``realised_ceiling``), which is tighter than the fault-free ceiling
     these runs were held to before.
     """
-    if not chamber_randomness(scene.recipe).fails:
-        return b["bound_per_h"]
-    up = steady_availability(events, sim_s, [c.name for c in scene.recipe.chambers])
-    return realised_ceiling(scene, up, b["motion_floor"])["per_h"]
+    k = against_realised_bound({"throughput_per_h": 0.0}, scene, b, events, sim_s)  # what run and eval report
+    return k.get("realised_bound_per_h", b["bound_per_h"])
 
 
 def _check(scene, calibration, hours: float, search: bool) -> dict:
