@@ -191,14 +191,37 @@ def build_layout(
     out.print(f"wrote {output}" + (f" and {png}" if png else ""))
 
 
+SearchOpt = Annotated[
+    float,
+    typer.Option(
+        "--search-s",
+        min=0,
+        help="Also search every lossless schedule of the cell over this many simulated seconds (timed engine) for the "
+        "best one: the most any dispatcher can deliver, reached, where the ceiling may be loose. Deterministic cells "
+        "only (no process-time variation, faults or input jitter); 1800 s takes seconds to minutes (docs/bound.md). "
+        "0: no search.",
+    ),
+]
+
+
 @app.command()
-def bound(recipe: RecipeArg, engine: EngineOpt = "physics", json_out: JsonOpt = False) -> None:
-    """The cyclic lower bound on cycle time and the throughput limit, with w, v and s measured on the twin."""
+def bound(recipe: RecipeArg, engine: EngineOpt = "physics", search_s: SearchOpt = 0.0, json_out: JsonOpt = False) -> None:
+    """The cyclic lower bound on cycle time and the throughput limit, with w, v and s measured on the twin.
+
+    With --search-s, also the best schedule any dispatcher can run on a deterministic cell, found by
+    searching every schedule: how far the ceiling is from what can be reached.
+    """
     from glasstwin.metrics.bound import compute_bound
+    from glasstwin.runs.optimum import deterministic_problems
 
     scene = _compile(recipe)
+    problems = deterministic_problems(scene) if search_s > 0 else []
+    if problems:
+        _fail(GlasstwinError(["--search-s needs a deterministic cell: " + p for p in problems], str(recipe)))
     try:
         b = compute_bound(scene, engine=_engine(engine, scene, json_out))
+        if search_s > 0:
+            b["best_schedule"] = _search_best(scene, recipe, search_s, b["bound_per_h"], json_out)
     except GlasstwinError as exc:
         _fail(exc)
     if json_out:
@@ -218,6 +241,34 @@ def bound(recipe: RecipeArg, engine: EngineOpt = "physics", json_out: JsonOpt = 
         )
     swap_s = f", s (hand switch) {m['s_s']:.2f} s" if m.get("s_s") is not None else ""
     out.print(f"  measured on the {b['engine']} engine: get {m['w_get_s']:.2f} s, put {m['w_put_s']:.2f} s{swap_s}")
+    best = b.get("best_schedule")
+    if best is not None:
+        out.print(
+            f"  [bold]best schedule[/bold]: {best['cycle_s']:.2f} s per glass = [bold]{best['per_h']:.2f} glass/h[/bold] "
+            f"({100 * best['fraction_of_ceiling']:.1f} % of the ceiling): every lossless schedule searched on the timed "
+            f"engine over {best['horizon_s']:.0f} s ({best['states']:,} states); none delivers any of its "
+            f"{best['delivered']} glasses sooner"
+        )
+        out.print(f"    one cycle of it: {', '.join(best['one_cycle'])}")
+
+
+def _search_best(scene, recipe: Path, horizon_s: float, bound_per_h: float, json_out: bool) -> dict:
+    """The best-schedule search with a progress bar; its figures for ``bound``'s report."""
+    from glasstwin.runs.optimum import best_schedule
+
+    with _progress(json_out) as prog:
+        task = prog.add_task(f"{scene.recipe.name} / every schedule", total=horizon_s)
+        try:
+            r = best_schedule(scene, horizon_s, progress=lambda t: prog.update(task, completed=t))
+        except GlasstwinError as exc:
+            raise GlasstwinError(exc.problems, str(recipe)) from None
+        prog.update(task, completed=horizon_s)
+    keep = ("horizon_s", "delivered", "cycle_s", "per_h", "delivery_s", "one_cycle", "states", "expanded")
+    return {
+        **{k: r[k] for k in keep},
+        "fraction_of_ceiling": r["per_h"] / bound_per_h,
+        "engine": "timed",
+    }
 
 
 PolicyOpt = Annotated[

@@ -1,0 +1,309 @@
+"""The best schedule of a deterministic cell: every schedule searched, on the timed engine.
+
+The ceiling (:mod:`glasstwin.metrics.bound`) holds for every policy but may be loose: on ``inline`` it
+leaves out the hand switches and the moves between the two rows, so no dispatcher comes near it. This
+module finds what the best dispatcher can reach instead. It is Dijkstra's search over the states of
+one :class:`~glasstwin.twin.engines.timed.TimedCell`, from the empty cell, expanding every action the
+mask allows (waits included), in order of simulated time, up to a horizon. It finds, for each d, the
+earliest time at which any schedule delivers its d-th glass without losing one.
+
+It is exact, not a heuristic, because of one pruning rule: a state is dropped when another state with
+the same discrete configuration (robot station, front and lift; what each hand and chamber holds;
+settling, cleaning counts, the loss counters) has delivered no fewer glasses, is no later, has every
+clock no later (each chamber's process end, cleaning end, the next arrival) and no residency deadline
+earlier.
+A cell is deterministic and can always wait, so the earlier state can follow the later state's
+schedule step by step and reach each delivery no later. That needs a cell with no randomness:
+process-time variation, faults and input jitter are refused.
+
+Used by ``glasstwin bound --search-s S``: the best schedule's cycle beside the ceiling and the scripted
+sequences, so a target above it is known to be out of any dispatcher's reach.
+"""
+
+from __future__ import annotations
+
+import heapq
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from glasstwin.errors import GlasstwinError
+from glasstwin.metrics.kpis import kpis_from_events
+from glasstwin.scene.compiler import CompiledScene
+from glasstwin.twin.calibration import Calibration
+from glasstwin.twin.engines.timed import TimedCell
+from glasstwin.twin.events import COUNTERS
+from glasstwin.twin.variability import chamber_randomness
+
+_NEVER_S = 1e12  # a clock that is not running (an empty chamber, no cleaning): later than any other
+
+
+def deterministic_problems(scene: CompiledScene) -> list[str]:
+    """Why the cell is not deterministic (the search needs one): one line per random part."""
+    recipe = scene.recipe
+    var = chamber_randomness(recipe)
+    problems = []
+    if var.varies:
+        problems.append("process times vary (process_time_cv > 0)")
+    if var.fails:
+        problems.append("chambers fail (mtbf_h)")
+    if recipe.line.input_jitter_s > 0:
+        problems.append("the input has jitter (line.input_jitter_s > 0)")
+    return problems
+
+
+@dataclass
+class _Store:
+    """Frozen states, one row each: the arrays of a cell's :data:`CELL_STATE` and its counters."""
+
+    arrays: dict[str, np.ndarray]
+
+    @classmethod
+    def like(cls, cell: TimedCell, rows: int) -> _Store:
+        arrays = {name: np.empty((rows, *getattr(cell, name).shape[1:]), getattr(cell, name).dtype) for name in cell.CELL_STATE}
+        for name in COUNTERS:
+            arrays["counters." + name] = np.empty(rows, dtype=np.int64)
+        return cls(arrays)
+
+    def save(self, cell: TimedCell, ids: np.ndarray, rows: np.ndarray) -> None:
+        for name, a in self.arrays.items():
+            a[rows] = _source(cell, name)[ids]
+
+    def load(self, rows: np.ndarray, cell: TimedCell, ids: np.ndarray) -> None:
+        for name, a in self.arrays.items():
+            _source(cell, name)[ids] = a[rows]
+
+
+def _source(cell: TimedCell, name: str) -> np.ndarray:
+    return getattr(cell.counters, name[9:]) if name.startswith("counters.") else getattr(cell, name)
+
+
+def _held_steps(cell: TimedCell, slots: np.ndarray, ids: np.ndarray) -> np.ndarray:
+    """The route step of the glass in each slot (-1: nothing there)."""
+    steps = np.take_along_axis(cell.glass_steps[ids], np.maximum(slots, 0), axis=1)
+    return np.where(slots >= 0, steps, -1)
+
+
+def state_keys(cell: TimedCell, ids: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Each state's discrete configuration (rows of ints) and its clocks (rows of floats, smaller is better).
+
+    The clocks are relative to nothing: absolute simulated times, each taken no earlier than the state's
+    own time (a process that has ended is as good as one ending now).
+    """
+    n = len(ids)
+    t = cell.time[ids]
+    c = cell.counters
+    key = np.concatenate(
+        [
+            cell.station[ids, None],
+            cell.front[ids, None],
+            cell.lift_code[ids].reshape(n, -1),
+            _held_steps(cell, cell.hand_glass[ids], ids),
+            _held_steps(cell, cell.chamber_glass[ids], ids),
+            cell.settling[ids].astype(np.int64),
+            cell.picking[ids].astype(np.int64),
+            cell.clean_count[ids],
+            *(getattr(c, name)[ids, None] for name in COUNTERS if name not in ("entered", "delivered")),
+        ],
+        axis=1,
+    )
+    full = cell.chamber_glass[ids] >= 0
+    ends = np.where(full & np.isfinite(cell.proc_end[ids]), np.maximum(cell.proc_end[ids], t[:, None]), _NEVER_S)
+    clean = np.where(np.isfinite(cell.clean_end[ids]), np.maximum(cell.clean_end[ids], t[:, None]), _NEVER_S)
+    # A residency deadline: the glass becomes ready (now or at its process end) and may wait max_wait_s.
+    limit = cell.var.max_wait_s
+    ready = np.where(np.isfinite(cell.ready_since[ids]), cell.ready_since[ids], ends)
+    deadline = np.where(full & np.isfinite(limit), -(ready + np.where(np.isfinite(limit), limit, 0.0)), 0.0)
+    arrival = np.maximum(cell.next_arrival[ids], t)
+    delivered = -c.delivered[ids, None].astype(float)
+    return key, np.concatenate([t[:, None], ends, clean, deadline, arrival[:, None], delivered], axis=1)
+
+
+def best_schedule(
+    scene: CompiledScene,
+    horizon_s: float,
+    calibration: Calibration | None = None,
+    batch: int = 2048,
+    progress: Callable[[float], None] | None = None,
+    max_states: int = 5_000_000,
+) -> dict:
+    """The earliest time of each delivery over every lossless schedule up to ``horizon_s``, and one schedule.
+
+    Returns ``delivery_s`` (the d-th entry: the earliest any schedule delivers d + 1 glasses), the steady
+    ``cycle_s`` (the mean gap between those times over the second half of the deliveries), ``actions``
+    (a schedule reaching the last delivery earliest) with its KPIs, and the search's size.
+    """
+    problems = deterministic_problems(scene)
+    if problems:
+        raise GlasstwinError(
+            "the best-schedule search needs a deterministic cell, and in this recipe " + "; ".join(problems), scene.recipe.name
+        )
+    probe = TimedCell(scene, 1, calibration=calibration, log_events=False)
+    probe.reset(seed=0)
+    cal = probe.calibration
+    cells = _CellsBySize(scene, cal)
+    capacity = 1 << 16
+    store = _Store.like(probe, capacity)
+    free = list(range(capacity - 1, -1, -1))
+    # Nodes: one per state ever kept; parent and action rebuild the schedule.
+    parent: list[int] = [-1]
+    action_of: list[int] = [-1]
+    alive: list[bool] = [True]
+    row_of: list[int] = [free.pop()]
+    store.save(probe, np.array([0]), np.array([row_of[0]]))
+    heap: list[tuple[float, int]] = [(0.0, 0)]
+    archive: dict[bytes, tuple[np.ndarray, list[int]]] = {}
+    earliest: dict[int, tuple[float, int]] = {}  # deliveries -> (time, node)
+    expanded = 0
+    while heap:
+        nodes = []
+        while heap and len(nodes) < batch:
+            _, node = heapq.heappop(heap)
+            if alive[node]:
+                nodes.append(node)
+            else:
+                free.append(row_of[node])
+        if not nodes:
+            break
+        rows = np.array([row_of[n] for n in nodes])
+        parents = cells.of_size(len(nodes))
+        ids = np.arange(len(nodes))
+        store.load(rows, parents, ids)
+        expanded += len(nodes)
+        if progress is not None:
+            progress(float(parents.time[ids].min()))
+        pi, act = np.nonzero(parents.valid_mask()[ids])
+        free.extend(rows.tolist())
+        work = cells.of_size(len(pi))
+        kids = np.arange(len(pi))
+        store.load(rows[pi], work, kids)
+        work.step(act, ids=kids)
+        lost = work.counters.entered[kids] - work.counters.delivered[kids] - work.inside_count()[kids]
+        keep = (work.time[kids] <= horizon_s) & (lost == 0) & ~work.fault[kids]
+        key, vec = state_keys(work, kids)
+        kept_ids, kept_nodes = [], []
+        for i in np.flatnonzero(keep):
+            k = key[i].tobytes()
+            v = vec[i]
+            entry = archive.get(k)
+            if entry is not None:
+                vecs, owners = entry
+                if (vecs <= v).all(axis=1).any():
+                    continue
+                beaten = (v <= vecs).all(axis=1)
+                for o in np.flatnonzero(beaten):
+                    alive[owners[o]] = False  # a kept state this one dominates: not expanded
+                vecs = vecs[~beaten]
+                owners = [o for o, b in zip(owners, beaten, strict=True) if not b]
+            else:
+                vecs, owners = np.empty((0, len(v))), []
+            node = len(parent)
+            parent.append(nodes[int(pi[i])])
+            action_of.append(int(act[i]))
+            alive.append(True)
+            archive[k] = (np.vstack([vecs, v]), [*owners, node])
+            kept_ids.append(int(kids[i]))
+            kept_nodes.append(node)
+            d = int(work.counters.delivered[kids[i]])
+            t = float(work.time[kids[i]])
+            if d > 0 and (d not in earliest or t < earliest[d][0]):
+                earliest[d] = (t, node)
+        if len(parent) > max_states:
+            raise GlasstwinError(
+                f"the best-schedule search passed {max_states} states before {horizon_s:.0f} s; ask for a shorter horizon",
+                scene.recipe.name,
+            )
+        if kept_ids:
+            if len(free) < len(kept_ids):
+                store = _grow(store, free, len(kept_ids))
+            new_rows = np.array([free.pop() for _ in kept_ids])
+            store.save(work, np.array(kept_ids), new_rows)
+            row_of.extend([0] * (len(parent) - len(row_of)))
+            for node, r in zip(kept_nodes, new_rows, strict=True):
+                row_of[node] = int(r)
+                heapq.heappush(heap, (_time_of(store, r), node))
+    if not earliest:
+        raise GlasstwinError(f"no schedule delivers a glass within {horizon_s:.0f} s", scene.recipe.name)
+    last = max(earliest)
+    # Delivering d' >= d glasses by t delivers d by t: the earliest time of the d-th is the least over d' >= d.
+    delivery_s = np.minimum.accumulate([earliest.get(d, (np.inf, -1))[0] for d in range(last, 0, -1)])[::-1].tolist()
+    half = last // 2
+    cycle_s = (delivery_s[-1] - delivery_s[half - 1]) / (last - half) if last >= 2 else float("nan")
+    actions = []
+    node = earliest[last][1]
+    while parent[node] >= 0:
+        actions.append(action_of[node])
+        node = parent[node]
+    actions.reverse()
+    kpis, steps, delivered_at = replay(scene, actions, cal, horizon_s)
+    # One cycle of the schedule from its middle (its last ones may empty the cell, as no glass follows).
+    mid = len(delivered_at) // 2
+    gap = (delivered_at[mid - 1], delivered_at[mid]) if mid >= 1 else (0.0, delivered_at[0])
+    return {
+        "horizon_s": horizon_s,
+        "delivery_s": delivery_s,
+        "delivered": last,
+        "cycle_s": cycle_s,
+        "per_h": 3600.0 / cycle_s if last >= 2 else float("nan"),
+        "actions": actions,
+        "one_cycle": [name for end, name in steps if gap[0] + 1e-9 < end <= gap[1] + 1e-9],
+        "kpis": kpis,
+        "states": len(parent),
+        "expanded": expanded,
+    }
+
+
+class _CellsBySize:
+    """Timed cells of 16, 128, 1024 ... rows: a step and a mask cost as many rows as the cell has."""
+
+    def __init__(self, scene: CompiledScene, calibration: Calibration) -> None:
+        self.scene, self.calibration = scene, calibration
+        self.cells: dict[int, TimedCell] = {}
+
+    def of_size(self, n: int) -> TimedCell:
+        size = 16
+        while size < n:
+            size *= 8
+        if size not in self.cells:
+            self.cells[size] = TimedCell(self.scene, size, calibration=self.calibration, log_events=False)
+        return self.cells[size]
+
+
+def _time_of(store: _Store, row: int) -> float:
+    return float(store.arrays["time"][row])
+
+
+def _grow(store: _Store, free: list[int], need: int) -> _Store:
+    old = len(store.arrays["time"])
+    new = max(2 * old, old + need)
+    arrays = {}
+    for name, a in store.arrays.items():
+        b = np.empty((new, *a.shape[1:]), a.dtype)
+        b[:old] = a
+        arrays[name] = b
+    free.extend(range(new - 1, old - 1, -1))
+    return _Store(arrays)
+
+
+def replay(
+    scene: CompiledScene, actions: list[int], calibration: Calibration, horizon_s: float
+) -> tuple[dict, list[tuple[float, str]], list[float]]:
+    """A schedule replayed with the event log on, the glass counted at every step, then waits to ``horizon_s``.
+
+    Returns its KPIs (a run of ``horizon_s``, as ``glasstwin run`` measures one), each action's end
+    time and name, and its delivery times.
+    """
+    cell = TimedCell(scene, 1, calibration=calibration, log_events=True)
+    cell.reset(seed=0)
+    steps = []
+    for a in actions:
+        res = cell.step([a])
+        if res.invalid[0]:
+            raise AssertionError(f"the searched schedule is not valid at {cell.time[0]:.2f} s: {cell.action_names[a]}")
+        cell.check_conservation()
+        steps.append((float(cell.time[0]), cell.action_names[a]))
+    while cell.time[0] < horizon_s:
+        cell.step([cell.actions.wait])
+    k = kpis_from_events(cell.events[0], float(cell.time[0]), cell.chamber_names, cell.H)
+    return k, steps, [e["t"] for e in cell.events[0] if e["event"] == "delivered"]

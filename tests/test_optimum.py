@@ -1,0 +1,111 @@
+"""The best-schedule search (``runs/optimum.py``): no policy delivers sooner, and it never beats the ceiling.
+
+The search claims the earliest time at which any lossless schedule delivers each glass. These tests try
+to break the claim from both sides: every scripted policy and random policies, run on the same timed
+cell, must never deliver their d-th glass before it; and its steady cycle must never be shorter than
+the ceiling's, which holds for every policy (``tests/test_bound.py``). The motions take the planner's
+durations here (``Calibration.from_planner``), as in the ceiling's own tests, so no physics runs.
+"""
+
+import json
+
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from glasstwin.cli import app
+from glasstwin.errors import GlasstwinError
+from glasstwin.metrics.bound import compute_bound
+from glasstwin.policies import get_policy, scripted_for
+from glasstwin.recipe.loading import load_recipe, parse_recipe_text
+from glasstwin.runs.optimum import best_schedule
+from glasstwin.runs.simulate import run_policy
+from glasstwin.scene.compiler import compile_recipe
+from glasstwin.twin.calibration import Calibration
+from glasstwin.twin.engines.timed import TimedCell
+from tests.conftest import ROOT
+from tests.test_bound import GENERATED
+
+# Deterministic shipped layouts the search covers in seconds over its horizon (s): one hand, two
+# stacked hands, one-hand residency limit.
+SHIPPED = {"basic": 400.0, "inline": 600.0, "residency": 600.0, "extension": 600.0}
+
+
+def _delivery_times(scene, calibration, policy, horizon_s: float) -> np.ndarray:
+    cell = TimedCell(scene, 1, calibration=calibration)
+    res = run_policy(scene, policy, horizon_s / 3600.0, cell=cell)
+    return np.array([e["t"] for e in res["events"] if e["event"] == "delivered"])
+
+
+def _check(scene, horizon_s: float) -> dict:
+    cal = Calibration.from_planner(scene)
+    best = best_schedule(scene, horizon_s, calibration=cal)
+    earliest = np.array(best["delivery_s"])
+    assert best["delivered"] == len(earliest) >= 3, scene.recipe.name
+    assert (np.diff(earliest) >= 0).all()
+    # The schedule it returns is real: replayed with the log on, it delivers that many, losing none.
+    assert best["kpis"]["delivered"] == best["delivered"] and best["kpis"]["lost"] == 0
+    policies = [(n, get_policy(n)) for n in scripted_for(scene.recipe.robot.arms)]
+    policies += [(f"random{s}", get_policy("random", seed=s)) for s in (1, 2, 3)]
+    for name, policy in policies:
+        times = _delivery_times(scene, cal, policy, horizon_s)
+        n = min(len(times), len(earliest))
+        sooner = np.flatnonzero(times[:n] < earliest[:n] - 1e-6)
+        assert len(sooner) == 0, (scene.recipe.name, name, sooner[:3], times[sooner[:3]], earliest[sooner[:3]])
+        assert (times <= horizon_s).sum() <= best["delivered"], (scene.recipe.name, name)
+    ceiling = compute_bound(scene)
+    assert best["cycle_s"] >= ceiling["cycle_time_s"] * (1 - 1e-9), (scene.recipe.name, best["cycle_s"], ceiling["cycle_time_s"])
+    return best
+
+
+@pytest.mark.parametrize("name", SHIPPED)
+def test_no_policy_delivers_sooner_than_the_best_schedule_on_shipped_layouts(name):
+    scene = compile_recipe(load_recipe(ROOT / f"layouts/{name}.yaml"))
+    best = _check(scene, SHIPPED[name])
+    if name == "basic":  # input-bound: one glass per input interval, the ceiling itself
+        assert best["cycle_s"] == pytest.approx(20.0, abs=1e-6)
+
+
+# Generated cells of the ceiling's tests (one and two hands, stacked and opposed, parallel chambers),
+# each over a horizon the search covers in seconds.
+GENERATED_HORIZONS_S = {0: 400.0, 2: 400.0, 5: 400.0, 6: 300.0}
+CASES = [(GENERATED[i], h) for i, h in GENERATED_HORIZONS_S.items()]
+
+
+@pytest.mark.parametrize(("text", "horizon_s"), CASES, ids=[t.split("\n")[0][6:] for t, _ in CASES])
+def test_no_policy_delivers_sooner_than_the_best_schedule_on_generated_layouts(text, horizon_s):
+    _check(compile_recipe(parse_recipe_text(text)[0]), horizon_s)
+
+
+def test_the_best_schedule_on_inline_is_the_fetch_ahead_tour():
+    """On ``inline`` the ceiling (34.87 s) leaves out the hand switches and the moves between the rows:
+    the best schedule is fetch-ahead's, at one glass per 40.47 s of the physics-calibrated cycle (docs/bound.md)."""
+    scene = compile_recipe(load_recipe(ROOT / "layouts/inline.yaml"))
+    cal = Calibration.from_planner(scene)
+    best = best_schedule(scene, 600.0, calibration=cal)
+    times = _delivery_times(scene, cal, get_policy("fetch-ahead"), 600.0)
+    steady = np.diff(times)[-4:]
+    assert best["cycle_s"] == pytest.approx(steady.mean(), rel=1e-3)
+    assert best["cycle_s"] > compute_bound(scene)["cycle_time_s"] * 1.1
+
+
+@pytest.mark.parametrize(
+    ("layout", "field"), [("faults", "mtbf_h"), ("fab_mix", "process_time_cv"), ("extension_variable", "process_time_cv")]
+)
+def test_the_search_refuses_a_cell_with_randomness(layout, field):
+    scene = compile_recipe(load_recipe(ROOT / f"layouts/{layout}.yaml"))
+    with pytest.raises(GlasstwinError, match=field):
+        best_schedule(scene, 100.0, calibration=Calibration.from_planner(scene))
+
+
+def test_bound_search_reports_the_best_schedule_and_refuses_randomness_with_exit_2():
+    runner = CliRunner()
+    res = runner.invoke(app, ["bound", str(ROOT / "layouts/basic.yaml"), "--engine", "timed", "--search-s", "200", "--json"])
+    assert res.exit_code == 0, res.output
+    best = json.loads(res.stdout)["best_schedule"]
+    assert best["engine"] == "timed" and best["delivered"] >= 9
+    assert best["fraction_of_ceiling"] == pytest.approx(1.0, abs=1e-6)
+    assert best["one_cycle"] and all(isinstance(a, str) for a in best["one_cycle"])
+    res = runner.invoke(app, ["bound", str(ROOT / "layouts/faults.yaml"), "--engine", "timed", "--search-s", "60"])
+    assert res.exit_code == 2
+    assert "mtbf_h" in res.output and "Traceback" not in res.output
