@@ -255,6 +255,7 @@ def bound(recipe: RecipeArg, engine: EngineOpt = "physics", search_s: SearchOpt 
 def _search_best(scene, recipe: Path, horizon_s: float, bound_per_h: float, json_out: bool) -> dict:
     """The best-schedule search with a progress bar; its figures for ``bound``'s report."""
     from glasstwin.runs.optimum import best_schedule
+    from glasstwin.twin.variability import chamber_randomness
 
     with _progress(json_out) as prog:
         task = prog.add_task(f"{scene.recipe.name} / every schedule", total=horizon_s)
@@ -264,11 +265,17 @@ def _search_best(scene, recipe: Path, horizon_s: float, bound_per_h: float, json
             raise GlasstwinError(exc.problems, str(recipe)) from None
         prog.update(task, completed=horizon_s)
     keep = ("horizon_s", "delivered", "cycle_s", "per_h", "delivery_s", "one_cycle", "states", "expanded")
-    return {
-        **{k: r[k] for k in keep},
-        "fraction_of_ceiling": r["per_h"] / bound_per_h,
-        "engine": "timed",
-    }
+    best = {**{k: r[k] for k in keep}, "fraction_of_ceiling": r["per_h"] / bound_per_h, "engine": "timed", "warnings": []}
+    if chamber_randomness(scene.recipe).cleans:
+        # The ceiling is a long-run rate; a horizon that ends before a cleaning can run faster than it.
+        best["warnings"].append(
+            f"the cell cleans its chambers: the cycle over the second half of {horizon_s:.0f} s is not a long-run "
+            "figure unless the horizon spans many cleanings"
+            + (" (here it is shorter than the ceiling's: search longer)" if best["fraction_of_ceiling"] > 1 else "")
+        )
+    for w in best["warnings"]:
+        err.print(f"[yellow]warning:[/yellow] {w}", highlight=False)
+    return best
 
 
 PolicyOpt = Annotated[

@@ -23,6 +23,7 @@ from glasstwin.runs.simulate import run_policy
 from glasstwin.scene.compiler import compile_recipe
 from glasstwin.twin.calibration import Calibration
 from glasstwin.twin.engines.timed import TimedCell
+from glasstwin.twin.variability import chamber_randomness
 from tests.conftest import ROOT
 from tests.test_bound import GENERATED
 
@@ -53,8 +54,12 @@ def _check(scene, horizon_s: float) -> dict:
         sooner = np.flatnonzero(times[:n] < earliest[:n] - 1e-6)
         assert len(sooner) == 0, (scene.recipe.name, name, sooner[:3], times[sooner[:3]], earliest[sooner[:3]])
         assert (times <= horizon_s).sum() <= best["delivered"], (scene.recipe.name, name)
-    ceiling = compute_bound(scene)
-    assert best["cycle_s"] >= ceiling["cycle_time_s"] * (1 - 1e-9), (scene.recipe.name, best["cycle_s"], ceiling["cycle_time_s"])
+    # The ceiling is a long-run rate. A short horizon on a cell that cleans may end before the next
+    # cleaning, and then its second half runs faster than the long run allows (on the cleaned cell
+    # below: 32.3 s per glass over 400 s, 35.9 s over 1500 s, against a ceiling of 34.3 s).
+    if not chamber_randomness(scene.recipe).cleans:
+        ceiling_s = compute_bound(scene)["cycle_time_s"]
+        assert best["cycle_s"] >= ceiling_s * (1 - 1e-9), (scene.recipe.name, best["cycle_s"], ceiling_s)
     return best
 
 
@@ -69,7 +74,43 @@ def test_no_policy_delivers_sooner_than_the_best_schedule_on_shipped_layouts(nam
 # Generated cells of the ceiling's tests (one and two hands, stacked and opposed, parallel chambers),
 # each over a horizon the search covers in seconds.
 GENERATED_HORIZONS_S = {0: 400.0, 2: 400.0, 5: 400.0, 6: 300.0}
-CASES = [(GENERATED[i], h) for i, h in GENERATED_HORIZONS_S.items()]
+# A one-hand cell whose two chambers are cleaned after every 2nd and 3rd glass: a chamber whose cleaning
+# has ended must count as free (the search once let a chamber still cleaning dominate it, and its best
+# schedule delivered 10 glasses in 400 s where every scripted rule delivers 12).
+CLEANED = """name: gen_cleaned
+line: {input_interval_s: 15}
+robot: {arms: 1}
+chambers:
+  - {name: LD, role: loader}
+  - {name: P1, role: process, step: 1, process_time_s: 30, clean_every: 2, clean_time_s: 40}
+  - {name: P2, role: process, step: 1, process_time_s: 30, clean_every: 3, clean_time_s: 40}
+  - {name: ULD, role: unloader}
+"""
+CASES = [(GENERATED[i], h) for i, h in GENERATED_HORIZONS_S.items()] + [(CLEANED, 400.0)]
+
+
+CLEANED_EACH = """name: gen_cleaned_each
+line: {input_interval_s: 15}
+robot: {arms: 1}
+chambers:
+  - {name: LD, role: loader}
+  - {name: P1, role: process, step: 1, process_time_s: 30, clean_every: 1, clean_time_s: 20}
+  - {name: ULD, role: unloader}
+"""
+
+
+def test_the_ceiling_counts_a_cleaning_during_the_robots_trip_once():
+    """A one-hand robot takes the glass to the unloader and fetches the next while the chamber is cleaned.
+
+    The ceiling once added the whole cleaning to that trip (72.06 s per glass here); the best schedule
+    runs 58.28 s, which is what the ceiling gives now that the trip and the cleaning overlap.
+    """
+    scene = compile_recipe(parse_recipe_text(CLEANED_EACH)[0])
+    best = best_schedule(scene, 1200.0, calibration=Calibration.from_planner(scene))
+    gaps = np.diff(best["delivery_s"])[-6:]
+    assert np.allclose(gaps, gaps[0], atol=1e-6)  # a steady cycle, not a short window's
+    ceiling_s = compute_bound(scene)["cycle_time_s"]
+    assert ceiling_s * (1 - 1e-9) <= best["cycle_s"] <= ceiling_s * 1.001
 
 
 @pytest.mark.parametrize(("text", "horizon_s"), CASES, ids=[t.split("\n")[0][6:] for t, _ in CASES])

@@ -139,20 +139,28 @@ def _step_time(times: list[float]) -> float:
     return float(1.0 / capacity) if capacity > 0 else math.inf  # every chamber of the step down throughout
 
 
-def _per_glass_s(scene: CompiledScene, k: int, handling_s: float, availability: np.ndarray | None = None) -> float:
+def _per_glass_s(
+    scene: CompiledScene, k: int, handling_s: float, availability: np.ndarray | None = None, *, overlap_s: float
+) -> float:
     """Chamber k's least expected time per glass, from its occupancy, cleanings and faults.
 
     The occupancy o = E[process time] + handling happens only while the chamber is up (a fault holds
     processing and blocks gets and puts), a fraction A = MTBF / (MTBF + MTTR) of the time, so N
-    glasses need N o <= A T; the cleanings (c s every n glasses) need time of their own but may
-    overlap a fault, so only N (o + c / n) <= T holds as well. Per glass: max(o / A, o + c / n). The
-    shared note's A / (o + c / n) would assume cleanings never overlap a fault, which this model
-    allows, so it is not used. With no variation, cleaning or faults this is o, as before.
-    ``availability`` replaces A by each station's up fraction in one run (:func:`realised_ceiling`).
+    glasses need N o <= A T. A cleaning (c s every n glasses) starts when the get empties the chamber
+    and the next put waits for its end, so it runs during the part of the handling between the get and
+    the put (``overlap_s``: the robot's trip away and back with one hand, the other hand's move to the
+    put with two) and adds only what is left of it: max(0, c - overlap) / n per glass. Counting all of c
+    on top of the handling was wrong: on a one-hand cell the robot's trip to the unloader and the loader
+    runs during the cleaning, and a searched schedule beat that ceiling by 6 % (docs/bound.md). The
+    cleanings may overlap a fault, so N (o + max(0, c - overlap) / n) <= T holds beside the first, and
+    per glass it is the larger of the two. The shared note's A / (o + c / n) would assume cleanings never
+    overlap a fault, which this model allows, so it is not used. With no variation, cleaning or faults
+    this is o. ``availability`` replaces A by each station's up fraction in one run (:func:`realised_ceiling`).
     """
     var = chamber_randomness(scene.recipe)
     occupancy = float(var.expected_process_s()[k]) + handling_s
-    clean = float(var.clean_time_s[k] / var.clean_every[k]) if var.clean_every[k] > 0 else 0.0
+    every = var.clean_every[k]
+    clean = float(max(0.0, var.clean_time_s[k] - overlap_s) / every) if every > 0 else 0.0
     up = float((var.availability() if availability is None else availability)[k])
     return max(occupancy / up if up > 0 else math.inf, occupancy + clean)
 
@@ -181,7 +189,10 @@ def sequence_cycles(scene: CompiledScene, motion: dict) -> dict:
     for i in range(1, n + 1):
         down, up = rep[i + 1], rep[i - 1]  # each parallel chamber with its own moves to and from them
         over = [4 * w + v[k, down] + v[down, up] + v[up, k] for k in by_step[i]]
-        terms[f"step{i}_chamber"] = _step_time([_per_glass_s(scene, k, o) for k, o in zip(by_step[i], over, strict=True)])
+        # A cleaning runs while the robot puts the glass away and fetches the next (all but a get and a put).
+        terms[f"step{i}_chamber"] = _step_time(
+            [_per_glass_s(scene, k, o, overlap_s=o - 2 * w) for k, o in zip(by_step[i], over, strict=True)]
+        )
     loaded = sum(mv(i, i + 1) for i in range(n + 1))
     empty = sum(mv(i + 1, i - 1) for i in range(1, n + 1)) + mv(1, n) if n >= 1 else mv(1, 0)
     terms["robot"] = float((n + 1) * 2 * w + loaded + empty)
@@ -190,7 +201,7 @@ def sequence_cycles(scene: CompiledScene, motion: dict) -> dict:
         s = motion["s_s"]
         terms = {"input_interval": r.line.period_s}
         for i in range(1, n + 1):
-            terms[f"step{i}_chamber"] = _step_time([_per_glass_s(scene, k, 2 * w + s) for k in by_step[i]])
+            terms[f"step{i}_chamber"] = _step_time([_per_glass_s(scene, k, 2 * w + s, overlap_s=s) for k in by_step[i]])
         route = sum(mv(i, i + 1) for i in range(n + 1)) + mv(n + 1, 0)
         terms["robot"] = float(2 * (n + 1) * w + n * s + route)
         out["swap"] = summary(terms)
@@ -279,7 +290,8 @@ def ceiling(scene: CompiledScene, floor: dict | None = None, availability: np.nd
                 turn = get_s[j] + away + put_s[j]
             else:
                 turn = get_s[j] + min(swap_put_s[j], _leave_and_return_s(floor, j, floor["opposed"]))
-            per_glass.append(_per_glass_s(scene, j, turn, availability))
+            # The cleaning runs from the get's end to the put's start: the part of the turn between them.
+            per_glass.append(_per_glass_s(scene, j, turn, availability, overlap_s=turn - get_s[j] - put_s[j]))
         terms[f"step{i}_chamber"] = _step_time(per_glass)
     # The robot: one get and one put per route step, and the route's turning and travel shared by H hands.
     handling = sum(min(get_s[k] for k in by_step[i]) for i in range(n + 1))

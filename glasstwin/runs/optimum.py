@@ -36,7 +36,7 @@ from glasstwin.twin.engines.timed import TimedCell
 from glasstwin.twin.events import COUNTERS
 from glasstwin.twin.variability import chamber_randomness
 
-_NEVER_S = 1e12  # a clock that is not running (an empty chamber, no cleaning): later than any other
+_NEVER_S = 1e12  # the process end of a chamber with no process running: equal in states of one configuration
 
 
 def deterministic_problems(scene: CompiledScene) -> list[str]:
@@ -104,13 +104,17 @@ def state_keys(cell: TimedCell, ids: np.ndarray) -> tuple[np.ndarray, np.ndarray
             cell.settling[ids].astype(np.int64),
             cell.picking[ids].astype(np.int64),
             cell.clean_count[ids],
+            # Whether each chamber is cleaning: a wait that ends a cleaning must change the configuration,
+            # or the state before the wait would dominate the state after it and the search would stop there.
+            np.isfinite(cell.clean_end[ids]).astype(np.int64),
             *(getattr(c, name)[ids, None] for name in COUNTERS if name not in ("entered", "delivered")),
         ],
         axis=1,
     )
     full = cell.chamber_glass[ids] >= 0
     ends = np.where(full & np.isfinite(cell.proc_end[ids]), np.maximum(cell.proc_end[ids], t[:, None]), _NEVER_S)
-    clean = np.where(np.isfinite(cell.clean_end[ids]), np.maximum(cell.clean_end[ids], t[:, None]), _NEVER_S)
+    # A chamber not cleaning (its clean_end is inf) is as free as one whose cleaning ends now.
+    clean = np.where(np.isfinite(cell.clean_end[ids]), np.maximum(cell.clean_end[ids], t[:, None]), t[:, None])
     # A residency deadline: the glass becomes ready (now or at its process end) and may wait max_wait_s.
     limit = cell.var.max_wait_s
     ready = np.where(np.isfinite(cell.ready_since[ids]), cell.ready_since[ids], ends)
