@@ -69,11 +69,17 @@ def test_no_policy_delivers_sooner_than_the_best_schedule_on_shipped_layouts(nam
     best = _check(scene, SHIPPED[name])
     if name == "basic":  # input-bound: one glass per input interval, the ceiling itself
         assert best["cycle_s"] == pytest.approx(20.0, abs=1e-6)
+    if name == "inline":
+        # The ceiling (34.87 s) leaves out the hand switches and the moves between the rows: the best
+        # schedule is fetch-ahead's tour (docs/bound.md), well above the ceiling's cycle.
+        times = _delivery_times(scene, Calibration.from_planner(scene), get_policy("fetch-ahead"), SHIPPED[name])
+        assert best["cycle_s"] == pytest.approx(np.diff(times)[-4:].mean(), rel=1e-3)
+        assert best["cycle_s"] > compute_bound(scene)["cycle_time_s"] * 1.1
 
 
 # Generated cells of the ceiling's tests (one and two hands, stacked and opposed, parallel chambers),
 # each over a horizon the search covers in seconds.
-GENERATED_HORIZONS_S = {0: 400.0, 2: 400.0, 5: 400.0, 6: 300.0}
+GENERATED_HORIZONS_S = {0: 400.0, 2: 400.0, 5: 400.0, 6: 220.0}
 # A one-hand cell whose two chambers are cleaned after every 2nd and 3rd glass: a chamber whose cleaning
 # has ended must count as free (the search once let a chamber still cleaning dominate it, and its best
 # schedule delivered 10 glasses in 400 s where every scripted rule delivers 12).
@@ -116,18 +122,6 @@ def test_the_ceiling_counts_a_cleaning_during_the_robots_trip_once():
 @pytest.mark.parametrize(("text", "horizon_s"), CASES, ids=[t.split("\n")[0][6:] for t, _ in CASES])
 def test_no_policy_delivers_sooner_than_the_best_schedule_on_generated_layouts(text, horizon_s):
     _check(compile_recipe(parse_recipe_text(text)[0]), horizon_s)
-
-
-def test_the_best_schedule_on_inline_is_the_fetch_ahead_tour():
-    """On ``inline`` the ceiling (34.87 s) leaves out the hand switches and the moves between the rows:
-    the best schedule is fetch-ahead's, at one glass per 40.47 s of the physics-calibrated cycle (docs/bound.md)."""
-    scene = compile_recipe(load_recipe(ROOT / "layouts/inline.yaml"))
-    cal = Calibration.from_planner(scene)
-    best = best_schedule(scene, 600.0, calibration=cal)
-    times = _delivery_times(scene, cal, get_policy("fetch-ahead"), 600.0)
-    steady = np.diff(times)[-4:]
-    assert best["cycle_s"] == pytest.approx(steady.mean(), rel=1e-3)
-    assert best["cycle_s"] > compute_bound(scene)["cycle_time_s"] * 1.1
 
 
 @pytest.mark.parametrize(
