@@ -80,29 +80,24 @@ def test_no_policy_delivers_sooner_than_the_best_schedule_on_shipped_layouts(nam
 # Generated cells of the ceiling's tests (one and two hands, stacked and opposed, parallel chambers),
 # each over a horizon the search covers in seconds.
 GENERATED_HORIZONS_S = {0: 400.0, 2: 400.0, 5: 400.0, 6: 220.0}
-# A one-hand cell whose two chambers are cleaned after every 2nd and 3rd glass: a chamber whose cleaning
-# has ended must count as free (the search once let a chamber still cleaning dominate it, and its best
-# schedule delivered 10 glasses in 400 s where every scripted rule delivers 12).
-CLEANED = """name: gen_cleaned
-line: {input_interval_s: 15}
-robot: {arms: 1}
-chambers:
-  - {name: LD, role: loader}
-  - {name: P1, role: process, step: 1, process_time_s: 30, clean_every: 2, clean_time_s: 40}
-  - {name: P2, role: process, step: 1, process_time_s: 30, clean_every: 3, clean_time_s: 40}
-  - {name: ULD, role: unloader}
-"""
+
+
+def _one_hand_cleaned(name: str, chambers: list[str]) -> str:
+    """A one-hand cell fed every 15 s whose process chambers (one step, 30 s each) are cleaned."""
+    lines = [f"  - {{name: P{i + 1}, role: process, step: 1, process_time_s: 30, {c}}}" for i, c in enumerate(chambers)]
+    return "\n".join(
+        [f"name: {name}", "line: {input_interval_s: 15}", "robot: {arms: 1}", "chambers:", "  - {name: LD, role: loader}"]
+        + lines
+        + ["  - {name: ULD, role: unloader}", ""]
+    )
+
+
+# Two chambers cleaned after every 2nd and 3rd glass: a chamber whose cleaning has ended must count as
+# free (the search once let a chamber still cleaning dominate it, and its best schedule delivered 10
+# glasses in 400 s where every scripted rule delivers 12).
+CLEANED = _one_hand_cleaned("gen_cleaned", ["clean_every: 2, clean_time_s: 40", "clean_every: 3, clean_time_s: 40"])
 CASES = [(GENERATED[i], h) for i, h in GENERATED_HORIZONS_S.items()] + [(CLEANED, 400.0)]
-
-
-CLEANED_EACH = """name: gen_cleaned_each
-line: {input_interval_s: 15}
-robot: {arms: 1}
-chambers:
-  - {name: LD, role: loader}
-  - {name: P1, role: process, step: 1, process_time_s: 30, clean_every: 1, clean_time_s: 20}
-  - {name: ULD, role: unloader}
-"""
+CLEANED_EACH = _one_hand_cleaned("gen_cleaned_each", ["clean_every: 1, clean_time_s: 20"])
 
 
 def test_the_ceiling_counts_a_cleaning_during_the_robots_trip_once():
