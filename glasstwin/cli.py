@@ -249,7 +249,9 @@ def bound(recipe: RecipeArg, engine: EngineOpt = "physics", search_s: SearchOpt 
             f"engine over {best['horizon_s']:.0f} s ({best['states']:,} states); none delivers any of its "
             f"{best['delivered']} glasses sooner"
         )
-        out.print(f"    one cycle of it: {', '.join(best['one_cycle'])}")
+        period = best["period_glasses"]
+        what = "one cycle of it" if period == 1 else f"one period of it ({period} glasses)"
+        out.print(f"    {what}: {', '.join(best['one_cycle'])}")
 
 
 def _search_best(scene, recipe: Path, horizon_s: float, bound_per_h: float, json_out: bool) -> dict:
@@ -264,13 +266,13 @@ def _search_best(scene, recipe: Path, horizon_s: float, bound_per_h: float, json
         except GlasstwinError as exc:
             raise GlasstwinError(exc.problems, str(recipe)) from None
         prog.update(task, completed=horizon_s)
-    keep = ("horizon_s", "delivered", "cycle_s", "per_h", "delivery_s", "one_cycle", "states", "expanded")
+    keep = ("horizon_s", "delivered", "cycle_s", "period_glasses", "per_h", "delivery_s", "one_cycle", "states", "expanded")
     best = {**{k: r[k] for k in keep}, "fraction_of_ceiling": r["per_h"] / bound_per_h, "engine": "timed", "warnings": []}
     if chamber_randomness(scene.recipe).cleans:
         # The ceiling is a long-run rate; a horizon that ends before a cleaning can run faster than it.
         best["warnings"].append(
-            f"the cell cleans its chambers: the cycle over the second half of {horizon_s:.0f} s is not a long-run "
-            "figure unless the horizon spans many cleanings"
+            f"the cell cleans its chambers: the cycle over the second half of {horizon_s:.0f} s is a long-run "
+            "figure only if the horizon spans many cleanings"
             + (" (here it is shorter than the ceiling's: search longer)" if best["fraction_of_ceiling"] > 1 else "")
         )
     for w in best["warnings"]:

@@ -151,7 +151,8 @@ def _per_glass_s(
     the put (``overlap_s``: the robot's trip away and back with one hand, the other hand's move to the
     put with two) and adds only what is left of it: max(0, c - overlap) / n per glass. Counting all of c
     on top of the handling was wrong: on a one-hand cell the robot's trip to the unloader and the loader
-    runs during the cleaning, and a searched schedule beat that ceiling by 6 % (docs/bound.md). The
+    runs during the cleaning, and a searched schedule ran 58.28 s per glass where that ceiling said
+    72.06 s (docs/bound.md). The
     cleanings may overlap a fault, so N (o + max(0, c - overlap) / n) <= T holds beside the first, and
     per glass it is the larger of the two. The shared note's A / (o + c / n) would assume cleanings never
     overlap a fault, which this model allows, so it is not used. With no variation, cleaning or faults
@@ -201,7 +202,8 @@ def sequence_cycles(scene: CompiledScene, motion: dict) -> dict:
         s = motion["s_s"]
         terms = {"input_interval": r.line.period_s}
         for i in range(1, n + 1):
-            terms[f"step{i}_chamber"] = _step_time([_per_glass_s(scene, k, 2 * w + s, overlap_s=s) for k in by_step[i]])
+            # The other hand puts straight after the get; its switch is part of that put, which waits for a cleaning.
+            terms[f"step{i}_chamber"] = _step_time([_per_glass_s(scene, k, 2 * w + s, overlap_s=0.0) for k in by_step[i]])
         route = sum(mv(i, i + 1) for i in range(n + 1)) + mv(n + 1, 0)
         terms["robot"] = float(2 * (n + 1) * w + n * s + route)
         out["swap"] = summary(terms)
@@ -290,7 +292,9 @@ def ceiling(scene: CompiledScene, floor: dict | None = None, availability: np.nd
                 turn = get_s[j] + away + put_s[j]
             else:
                 turn = get_s[j] + min(swap_put_s[j], _leave_and_return_s(floor, j, floor["opposed"]))
-            # The cleaning runs from the get's end to the put's start: the part of the turn between them.
+            # The cleaning runs from the get's end to the put's start: the part of the turn between them. With
+            # two hands that counts a swap's hand switch as overlapping too, though the put that holds it waits
+            # for the cleaning: looser, still valid.
             per_glass.append(_per_glass_s(scene, j, turn, availability, overlap_s=turn - get_s[j] - put_s[j]))
         terms[f"step{i}_chamber"] = _step_time(per_glass)
     # The robot: one get and one put per route step, and the route's turning and travel shared by H hands.

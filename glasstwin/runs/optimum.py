@@ -135,7 +135,7 @@ def best_schedule(
     """The earliest time of each delivery over every lossless schedule up to ``horizon_s``, and one schedule.
 
     Returns ``delivery_s`` (the d-th entry: the earliest any schedule delivers d + 1 glasses), the steady
-    ``cycle_s`` (the mean gap between those times over the second half of the deliveries), ``actions``
+    ``cycle_s`` and the period it repeats in (:func:`steady_cycle_s`), ``actions``
     (a schedule reaching the last delivery earliest) with its KPIs, and the search's size.
     """
     problems = deterministic_problems(scene)
@@ -232,8 +232,7 @@ def best_schedule(
     last = max(earliest)
     # Delivering d' >= d glasses by t delivers d by t: the earliest time of the d-th is the least over d' >= d.
     delivery_s = np.minimum.accumulate([earliest.get(d, (np.inf, -1))[0] for d in range(last, 0, -1)])[::-1].tolist()
-    half = last // 2
-    cycle_s = (delivery_s[-1] - delivery_s[half - 1]) / (last - half) if last >= 2 else float("nan")
+    cycle_s, period = steady_cycle_s(delivery_s)
     actions = []
     node = earliest[last][1]
     while parent[node] >= 0:
@@ -241,14 +240,15 @@ def best_schedule(
         node = parent[node]
     actions.reverse()
     kpis, steps, delivered_at = replay(scene, actions, cal, horizon_s)
-    # One cycle of the schedule from its middle (its last ones may empty the cell, as no glass follows).
+    # One period of the schedule from its middle (its last ones may empty the cell, as no glass follows).
     mid = len(delivered_at) // 2
-    gap = (delivered_at[mid - 1], delivered_at[mid]) if mid >= 1 else (0.0, delivered_at[0])
+    gap = (delivered_at[mid - period], delivered_at[mid]) if mid >= period >= 1 else (0.0, delivered_at[mid])
     return {
         "horizon_s": horizon_s,
         "delivery_s": delivery_s,
         "delivered": last,
         "cycle_s": cycle_s,
+        "period_glasses": period,
         "per_h": 3600.0 / cycle_s if last >= 2 else float("nan"),
         "actions": actions,
         "one_cycle": [name for end, name in steps if gap[0] + 1e-9 < end <= gap[1] + 1e-9],
@@ -256,6 +256,27 @@ def best_schedule(
         "states": len(parent),
         "expanded": expanded,
     }
+
+
+def steady_cycle_s(delivery_s: list[float], max_period: int = 8) -> tuple[float, int]:
+    """The steady cycle (s per glass) of the earliest delivery times, and the period (glasses) it repeats in.
+
+    Over the second half of the deliveries, the gap T(d + p) - T(d) is taken for each period p up to
+    ``max_period`` and the p whose gaps vary least is kept; the cycle is their median over p. A cell that
+    cleans every few glasses repeats only over several (on ``cleaning``, 4 glasses in 249.03 s), and the
+    mean gap of a window that is not a whole number of periods would read fast or slow by part of one.
+    """
+    t = np.asarray(delivery_s, dtype=float)
+    if len(t) < 2:
+        return float("nan"), 0
+    half = t[len(t) // 2 - 1 :] if len(t) >= 4 else t
+    best = (np.inf, float((t[-1] - t[0]) / (len(t) - 1)), 1)
+    for p in range(1, min(max_period, len(half) - 1) + 1):
+        per = (half[p:] - half[:-p]) / p
+        q75, q25 = np.percentile(per, [75, 25])
+        if q75 - q25 < best[0] - 1e-9:
+            best = (q75 - q25, float(np.median(per)), p)
+    return best[1], best[2]
 
 
 class _CellsBySize:
