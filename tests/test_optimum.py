@@ -128,6 +128,12 @@ def test_the_search_refuses_a_cell_with_randomness(layout, field):
         best_schedule(scene, 100.0, calibration=Calibration.from_planner(scene))
 
 
+def test_a_horizon_too_short_for_a_cycle_is_a_clear_error():
+    scene = compile_recipe(load_recipe(ROOT / "layouts/basic.yaml"))  # the first glass at 11 s, the next at 31 s
+    with pytest.raises(GlasstwinError, match="longer horizon"):
+        best_schedule(scene, 20.0, calibration=Calibration.from_planner(scene))
+
+
 def test_bound_search_reports_the_best_schedule_and_refuses_randomness_with_exit_2():
     runner = CliRunner()
     res = runner.invoke(app, ["bound", str(ROOT / "layouts/basic.yaml"), "--engine", "timed", "--search-s", "200", "--json"])

@@ -227,9 +227,12 @@ def best_schedule(
             for node, r in zip(kept_nodes, new_rows, strict=True):
                 row_of[node] = int(r)
                 heapq.heappush(heap, (_time_of(store, r), node))
-    if not earliest:
-        raise GlasstwinError(f"no schedule delivers a glass within {horizon_s:.0f} s", scene.recipe.name)
-    last = max(earliest)
+    last = max(earliest, default=0)
+    if last < 2:  # a cycle needs two deliveries
+        raise GlasstwinError(
+            f"no schedule delivers more than {last} glass within {horizon_s:.0f} s: search a longer horizon for a cycle",
+            scene.recipe.name,
+        )
     # Delivering d' >= d glasses by t delivers d by t: the earliest time of the d-th is the least over d' >= d.
     delivery_s = np.minimum.accumulate([earliest.get(d, (np.inf, -1))[0] for d in range(last, 0, -1)])[::-1].tolist()
     cycle_s, period = steady_cycle_s(delivery_s)
@@ -249,7 +252,7 @@ def best_schedule(
         "delivered": last,
         "cycle_s": cycle_s,
         "period_glasses": period,
-        "per_h": 3600.0 / cycle_s if last >= 2 else float("nan"),
+        "per_h": 3600.0 / cycle_s,
         "actions": actions,
         "one_cycle": [name for end, name in steps if gap[0] + 1e-9 < end <= gap[1] + 1e-9],
         "kpis": kpis,
