@@ -145,3 +145,11 @@ def test_bound_search_reports_the_best_schedule_and_refuses_randomness_with_exit
     res = runner.invoke(app, ["bound", str(ROOT / "layouts/faults.yaml"), "--engine", "timed", "--search-s", "60"])
     assert res.exit_code == 2
     assert "mtbf_h" in res.output and "Traceback" not in res.output
+
+
+def test_the_search_accounts_for_every_cell_state_array():
+    """A state array the search neither compares nor sets aside would let it merge states that differ."""
+    from glasstwin.runs.optimum import _NOT_READ, _READ
+
+    assert _READ.isdisjoint(_NOT_READ)
+    assert _READ | _NOT_READ == set(TimedCell.CELL_STATE)

@@ -39,6 +39,23 @@ from glasstwin.twin.variability import chamber_randomness
 _NEVER_S = 1e12  # the process end of a chamber with no process running: equal in states of one configuration
 
 
+# Every per-cell state array (``CELL_STATE``) is either read by :func:`state_keys` or does not bear on
+# what a deterministic cell can still do; a new array must be added to one of the two, or the search
+# refuses to run rather than compare states it cannot tell apart.
+_READ = {
+    "time", "station", "front", "lift_code", "hand_glass", "chamber_glass", "glass_steps", "proc_end",
+    "settling", "next_arrival", "ready_since", "clean_count", "clean_end", "picking",
+}  # fmt: skip
+_NOT_READ = {
+    "glass_where",  # where each glass is: what the hands and chambers hold, read through them
+    "glass_id",  # which glass is which: no rule tells glasses apart
+    "glass_slipped",  # the timed engine never slips a glass
+    "arrival_index",  # the fixed schedule's slot: it sets next_arrival, which is read
+    "fault", "proc_left", "down_until", "next_fault",  # faults: refused
+    "uncalibrated",  # a count of actions the planner timed: bookkeeping
+}  # fmt: skip
+
+
 def deterministic_problems(scene: CompiledScene) -> list[str]:
     """Why the cell is not deterministic (the search needs one): one line per random part."""
     recipe = scene.recipe
@@ -144,6 +161,9 @@ def best_schedule(
             "the best-schedule search needs a deterministic cell, and in this recipe " + "; ".join(problems), scene.recipe.name
         )
     probe = TimedCell(scene, 1, calibration=calibration, log_events=False)
+    unknown = set(probe.CELL_STATE) - _READ - _NOT_READ
+    if unknown:
+        raise AssertionError(f"the best-schedule search does not know the cell state {sorted(unknown)}: see _READ")
     probe.reset(seed=0)
     cal = probe.calibration
     cells = _CellsBySize(scene, cal)
