@@ -212,16 +212,16 @@ def bound(recipe: RecipeArg, engine: EngineOpt = "physics", search_s: SearchOpt 
     searching every schedule: how far the ceiling is from what can be reached.
     """
     from glasstwin.metrics.bound import compute_bound
-    from glasstwin.runs.optimum import deterministic_problems
 
     scene = _compile(recipe)
-    problems = deterministic_problems(scene) if search_s > 0 else []
-    if problems:
-        _fail(GlasstwinError(["--search-s needs a deterministic cell: " + p for p in problems], str(recipe)))
     try:
+        # The search first: it refuses a cell with randomness before any motion is measured.
+        best = _search_best(scene, recipe, search_s, json_out) if search_s > 0 else None
         b = compute_bound(scene, engine=_engine(engine, scene, json_out))
-        if search_s > 0:
-            b["best_schedule"] = _search_best(scene, recipe, search_s, b["bound_per_h"], json_out)
+        if best is not None:
+            best["fraction_of_ceiling"] = best["per_h"] / b["bound_per_h"]
+            _warn_short_search(scene, best)
+            b["best_schedule"] = best
     except GlasstwinError as exc:
         _fail(exc)
     if json_out:
@@ -254,10 +254,9 @@ def bound(recipe: RecipeArg, engine: EngineOpt = "physics", search_s: SearchOpt 
         out.print(f"    {what}: {', '.join(best['one_cycle'])}")
 
 
-def _search_best(scene, recipe: Path, horizon_s: float, bound_per_h: float, json_out: bool) -> dict:
+def _search_best(scene, recipe: Path, horizon_s: float, json_out: bool) -> dict:
     """The best-schedule search with a progress bar; its figures for ``bound``'s report."""
     from glasstwin.runs.optimum import best_schedule
-    from glasstwin.twin.variability import chamber_randomness
 
     with _progress(json_out) as prog:
         task = prog.add_task(f"{scene.recipe.name} / every schedule", total=horizon_s)
@@ -267,17 +266,21 @@ def _search_best(scene, recipe: Path, horizon_s: float, bound_per_h: float, json
             raise GlasstwinError(exc.problems, str(recipe)) from None
         prog.update(task, completed=horizon_s)
     keep = ("horizon_s", "delivered", "cycle_s", "period_glasses", "per_h", "delivery_s", "one_cycle", "states", "expanded")
-    best = {**{k: r[k] for k in keep}, "fraction_of_ceiling": r["per_h"] / bound_per_h, "engine": "timed", "warnings": []}
+    return {**{k: r[k] for k in keep}, "engine": "timed", "warnings": []}
+
+
+def _warn_short_search(scene, best: dict) -> None:
+    """The ceiling is a long-run rate; on a cell that cleans, a horizon that ends before a cleaning can run faster."""
+    from glasstwin.twin.variability import chamber_randomness
+
     if chamber_randomness(scene.recipe).cleans:
-        # The ceiling is a long-run rate; a horizon that ends before a cleaning can run faster than it.
         best["warnings"].append(
-            f"the cell cleans its chambers: the cycle over the second half of {horizon_s:.0f} s is a long-run "
+            f"the cell cleans its chambers: the cycle over the second half of {best['horizon_s']:.0f} s is a long-run "
             "figure only if the horizon spans many cleanings"
             + (" (here it is shorter than the ceiling's: search longer)" if best["fraction_of_ceiling"] > 1 else "")
         )
     for w in best["warnings"]:
         err.print(f"[yellow]warning:[/yellow] {w}", highlight=False)
-    return best
 
 
 PolicyOpt = Annotated[

@@ -29,7 +29,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from glasstwin.errors import GlasstwinError
-from glasstwin.metrics.kpis import kpis_from_events
+from glasstwin.runs.search import replay_schedule
 from glasstwin.scene.compiler import CompiledScene
 from glasstwin.twin.calibration import Calibration
 from glasstwin.twin.engines.timed import TimedCell
@@ -262,7 +262,9 @@ def best_schedule(
         actions.append(action_of[node])
         node = parent[node]
     actions.reverse()
-    kpis, steps, delivered_at = replay(scene, actions, cal, horizon_s)
+    run = replay_schedule(scene, actions, cal, horizon_s)
+    steps = run["steps"]
+    delivered_at = [e["t"] for e in run["events"] if e["event"] == "delivered"]
     # One period of the schedule from its middle (its last ones may empty the cell, as no glass follows).
     mid = len(delivered_at) // 2
     gap = (delivered_at[mid - period], delivered_at[mid]) if mid >= period >= 1 else (0.0, delivered_at[mid])
@@ -275,7 +277,7 @@ def best_schedule(
         "per_h": 3600.0 / cycle_s,
         "actions": actions,
         "one_cycle": [name for end, name in steps if gap[0] + 1e-9 < end <= gap[1] + 1e-9],
-        "kpis": kpis,
+        "kpis": run["kpis"],
         "states": len(parent),
         "expanded": expanded,
     }
@@ -332,26 +334,3 @@ def _grow(store: _Store, free: list[int], need: int) -> _Store:
         arrays[name] = b
     free.extend(range(new - 1, old - 1, -1))
     return _Store(arrays)
-
-
-def replay(
-    scene: CompiledScene, actions: list[int], calibration: Calibration, horizon_s: float
-) -> tuple[dict, list[tuple[float, str]], list[float]]:
-    """A schedule replayed with the event log on, the glass counted at every step, then waits to ``horizon_s``.
-
-    Returns its KPIs (a run of ``horizon_s``, as ``glasstwin run`` measures one), each action's end
-    time and name, and its delivery times.
-    """
-    cell = TimedCell(scene, 1, calibration=calibration, log_events=True)
-    cell.reset(seed=0)
-    steps = []
-    for a in actions:
-        res = cell.step([a])
-        if res.invalid[0]:
-            raise AssertionError(f"the searched schedule is not valid at {cell.time[0]:.2f} s: {cell.action_names[a]}")
-        cell.check_conservation()
-        steps.append((float(cell.time[0]), cell.action_names[a]))
-    while cell.time[0] < horizon_s:
-        cell.step([cell.actions.wait])
-    k = kpis_from_events(cell.events[0], float(cell.time[0]), cell.chamber_names, cell.H)
-    return k, steps, [e["t"] for e in cell.events[0] if e["event"] == "delivered"]

@@ -81,12 +81,28 @@ def beam_search(
         beams = [history[i] for i in best]
         rows = children[best]
     best = int(np.argmax(cell.counters.delivered[rows]))
-    replay = TimedCell(scene, 1, calibration=cal, log_events=True)
-    replay.reset(seed=seed)
-    for a in beams[best]:
-        if replay.time[0] >= horizon:
+    run = replay_schedule(scene, beams[best], cal, horizon, seed=seed)
+    return {"actions": beams[best], "kpis": run["kpis"], "events": run["events"], "width": width, "time_weight": time_weight}
+
+
+def replay_schedule(scene: CompiledScene, actions: list[int], calibration: Calibration, horizon_s: float, seed: int = 0) -> dict:
+    """A searched schedule run again in one cell with the event log on, the glass counted at every step.
+
+    The actions run until the cell passes ``horizon_s``, then the cell waits to it, so the KPIs are those of
+    a run of ``horizon_s`` as ``glasstwin run`` measures one. Returns them, the event log and each action's
+    end time and name. A searched action the cell refuses is a bug in the search: it raises.
+    """
+    cell = TimedCell(scene, 1, calibration=calibration, log_events=True)
+    cell.reset(seed=seed)
+    steps = []
+    for a in actions:
+        if cell.time[0] >= horizon_s:
             break
-        replay.step([a])
-        replay.check_conservation()
-    k = kpis_from_events(replay.events[0], float(replay.time[0]), replay.chamber_names, replay.H)
-    return {"actions": beams[best], "kpis": k, "events": replay.events[0], "width": width, "time_weight": time_weight}
+        if cell.step([a]).invalid[0]:
+            raise AssertionError(f"the searched schedule is not valid at {cell.time[0]:.2f} s: {cell.action_names[a]}")
+        cell.check_conservation()
+        steps.append((float(cell.time[0]), cell.action_names[a]))
+    while cell.time[0] < horizon_s:
+        cell.step([cell.actions.wait])
+    k = kpis_from_events(cell.events[0], float(cell.time[0]), cell.chamber_names, cell.H)
+    return {"kpis": k, "events": cell.events[0], "steps": steps}
