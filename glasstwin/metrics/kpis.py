@@ -6,7 +6,9 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from glasstwin.twin.events import EXITS, MOTION_EVENTS, SCRAPPED_EVENTS, count_lost
+from glasstwin.twin.chambers import BEHAVIOURS
+from glasstwin.twin.events import EXITS, SCRAPPED_EVENTS, count_lost
+from glasstwin.twin.intervals import ROBOT_KINDS, intervals, total_s
 
 
 def steady_throughput_per_h(delivery_times_s: Sequence[float], sim_s: float) -> float:
@@ -30,17 +32,7 @@ def steady_window_start_s(delivery_times_s: Sequence[float], sim_s: float) -> fl
 
 def down_time_s(events: Sequence[dict], sim_s: float, since_s: float = 0.0) -> dict[str, float]:
     """Each failed chamber's time down within [since_s, sim_s] (a fault not repaired by the end counts to sim_s)."""
-    down: dict[str, float] = {}
-    failed: dict[str, float] = {}
-    for e in events:
-        if e["event"] == "fault":
-            failed[e["chamber"]] = e["t"]
-        elif e["event"] == "repair" and e["chamber"] in failed:
-            t0 = failed.pop(e["chamber"])
-            down[e["chamber"]] = down.get(e["chamber"], 0.0) + max(0.0, e["t"] - max(t0, since_s))
-    for ch, t0 in failed.items():
-        down[ch] = down.get(ch, 0.0) + max(0.0, sim_s - max(t0, since_s))
-    return down
+    return {ch: t for ch, t in total_s(intervals(events, sim_s), "failed", since_s).items() if ch is not None}
 
 
 def steady_availability(events: Sequence[dict], sim_s: float, chamber_names: Sequence[str]) -> dict[str, float]:
@@ -114,37 +106,18 @@ def kpis_from_events(events: Sequence[dict], sim_s: float, chamber_names: Sequen
     entered = count("arrive")
     lost = count_lost(events)
     thr = steady_throughput_per_h(deliveries, sim_s)
-    # Robot utilisation: time spent in motion actions.
-    busy = 0.0
-    starts: dict[str, float] = {}
-    for e in events:
-        ev = e["event"]
-        if ev in MOTION_EVENTS and ev.endswith("_start"):
-            starts["robot"] = e["t"]
-        elif ev in MOTION_EVENTS and ev.endswith("_end") and "robot" in starts:
-            busy += e["t"] - starts.pop("robot")
-    # Chamber utilisation: time spent processing (a fault's hold excluded); down and cleaning time.
-    proc: dict[str, float] = {}
-    util: dict[str, float] = {}
-    cleaning: dict[str, float] = {}
-    since: dict[str, float] = {}
-    for e in events:
-        ev, ch = e["event"], e["chamber"]
-        if ev in ("process_start", "process_resume"):
-            proc[ch] = e["t"]
-        elif ev in ("process_end", "process_hold", *SCRAPPED_EVENTS) and ch in proc:
-            util[ch] = util.get(ch, 0.0) + e["t"] - proc.pop(ch)
-        if ev == "clean_start":
-            since[ch] = e["t"]
-        elif ev == "clean_end" and ch in since:
-            cleaning[ch] = cleaning.get(ch, 0.0) + e["t"] - since.pop(ch)
-    for ch, t0 in since.items():  # still cleaning at the end of the run
-        cleaning[ch] = cleaning.get(ch, 0.0) + sim_s - t0
-    down = down_time_s(events, sim_s)
+    ivs = intervals(events, sim_s)
+    # Robot utilisation: time spent in motion actions (a rotate, a get, a put).
+    busy = sum(iv.duration_s for iv in ivs if iv.kind in ROBOT_KINDS and iv.closed)
+    # Chamber utilisation: time spent processing (a fault's hold excluded); down time; each behaviour's timed KPIs.
+    util = total_s(ivs, "process", closed_only=True)
+    down = total_s(ivs, "failed")
     # Flow time (lead time of a glass): arrival to delivery.
     arrive = {e["glass"]: e["t"] for e in events if e["event"] == "arrive"}
     flow = [e["t"] - arrive[e["glass"]] for e in events if e["event"] == "delivered" and e["glass"] in arrive]
     finished = sum(count(name) for name in EXITS)
+    behaviour_times = {key: total_s(ivs, kind) for B in BEHAVIOURS for key, kind in B.timed_kpis}
+    behaviour_counts = {key: event for B in BEHAVIOURS for key, event in B.counted_kpis}
     frac = lambda d, name: d.get(name, 0.0) / sim_s if sim_s > 0 else 0.0  # noqa: E731
     return {
         "sim_hours": sim_s / 3600.0,
@@ -175,9 +148,8 @@ def kpis_from_events(events: Sequence[dict], sim_s: float, chamber_names: Sequen
         "robot_utilisation": busy / sim_s if sim_s > 0 else 0.0,
         "chamber_utilisation": {name: frac(util, name) for name in chamber_names},
         "chamber_availability": {name: 1.0 - frac(down, name) for name in chamber_names},
-        "chamber_cleaning": {name: frac(cleaning, name) for name in chamber_names},
-        "faults": count("fault"),
-        "cleanings": count("clean_start"),
+        **{key: {name: frac(timed, name) for name in chamber_names} for key, timed in behaviour_times.items()},
+        **{key: count(event) for key, event in behaviour_counts.items()},
         "work_in_process": (sum(flow) / sim_s) if sim_s > 0 else 0.0,
         "longest_stall_s": longest_stall_s(events, sim_s),
     }

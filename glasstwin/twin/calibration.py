@@ -36,6 +36,7 @@ from glasstwin.motion import plan_controls
 from glasstwin.scene.compiler import CompiledScene
 from glasstwin.twin import rules
 from glasstwin.twin.actions import GET, PUT, ROTATE, WAIT
+from glasstwin.twin.intervals import intervals
 from glasstwin.twin.model import CellModel
 from glasstwin.twin.variability import chamber_randomness
 
@@ -288,15 +289,11 @@ class Calibration:
 
 
 def _settle_delays(events: list[dict], chamber_names: list[str]) -> dict[str, list[float]]:
-    """Per station, the time from each put's end to its glass coming to rest (process start or count)."""
+    """Per station, the time from each put's end to its glass coming to rest (the ``settle`` intervals)."""
     out: dict[str, list[float]] = {n: [] for n in chamber_names}
-    open_puts: dict[int, dict] = {}
-    for e in events:
-        if e["event"] == "put_end":
-            open_puts[e["glass"]] = e
-        elif e["event"] in ("process_start", "delivered", "unprocessed") and e["glass"] in open_puts:
-            put = open_puts.pop(e["glass"])
-            out[put["chamber"]].append(e["t"] - put["t"])
+    for iv in intervals(events, end_s=0.0):
+        if iv.kind == "settle" and iv.closed:
+            out[iv.chamber].append(iv.end_s - iv.start_s)
     return out
 
 

@@ -33,28 +33,47 @@ LOST_EVENTS: tuple[str, ...] = tuple(name for name, e in EXITS.items() if e.lost
 COUNTERS: tuple[str, ...] = ("entered", *(e.counter for e in EXITS.values()), "slipped")
 REWARD_TERMS: tuple[str, ...] = (*(e.reward for e in EXITS.values()), "time", "invalid")
 
-# Everything else the log says, for readers of event logs (review, timetable).
-MOTION_EVENTS = ("rotate_start", "rotate_end", "get_start", "get_end", "put_start", "put_end")
-OTHER_EVENTS = (
-    "arrive",
-    "process_start",
-    "process_end",
-    "wait_start",
-    "invalid_action",
-    "get_missed",
-    "slipped",
-    "divergence",
-    "in_position_timeout",
-    "carried",  # a put's glass, with how far it moved on the hand since its get (physics; None on timed)
-    "process_hold",  # a fault paused the processing of the glass inside (on_fault: hold)
-    "process_resume",  # the repair restarted it, for the time that was left
-    "clean_start",
-    "clean_end",
-    "fault",
-    "repair",
+@dataclass(frozen=True)
+class EventKind:
+    """One kind of event in a cell's log: its name, its phrase, its fields and the interval it opens or closes.
+
+    ``phrase`` names the core fields ``{glass}``, ``{chamber}`` and ``{hand}`` (missing ones drop out);
+    ``fields`` are the others it carries. ``opens`` is the interval kind that starts with it,
+    ``closes`` the kinds it ends (:mod:`glasstwin.twin.intervals` pairs them, for every reader).
+    """
+
+    name: str
+    phrase: str
+    fields: tuple[str, ...] = ()
+    opens: str | None = None
+    closes: tuple[str, ...] = ()
+
+
+# The glass flow's own events; each chamber behaviour declares its own (glasstwin.twin.chambers).
+CORE_EVENTS: tuple[EventKind, ...] = (
+    EventKind("arrive", "glass {glass} arrives at {chamber}", opens="waiting"),
+    EventKind("get_start", "hand {hand} reaches into {chamber}", opens="get", closes=("waiting",)),
+    EventKind("get_end", "hand {hand} got glass {glass} from {chamber}", closes=("get",), opens="holding"),
+    EventKind("get_missed", "hand {hand} missed glass {glass} in {chamber}", closes=("get",)),
+    EventKind("put_start", "hand {hand} moves into {chamber}", opens="put", closes=("holding",)),
+    EventKind("put_end", "hand {hand} put glass {glass} in {chamber}", closes=("put",), opens="settle"),
+    EventKind("rotate_start", "robot turns hand {hand} to {chamber}", opens="move"),
+    EventKind("rotate_end", "robot faces {chamber} with hand {hand}", closes=("move",)),
+    EventKind("wait_start", "robot waits", ("duration_s",)),
+    # A put's glass, with how far it moved on the hand since its get (physics; None on timed).
+    EventKind("carried", "glass {glass} carried on hand {hand}", ("max_offset_mm",)),
+    EventKind("process_start", "{chamber} starts glass {glass}", ("process_s",), opens="process", closes=("settle",)),
+    EventKind("process_end", "{chamber} finished glass {glass}", closes=("process",), opens="waiting"),
+    EventKind("delivered", "glass {glass} delivered at {chamber}", closes=("settle",)),
+    EventKind("unprocessed", "glass {glass} reached {chamber} unprocessed", closes=("settle",)),
+    EventKind("broken", "glass {glass} BROKEN", ("force_n",)),
+    EventKind("dropped", "glass {glass} DROPPED"),
+    EventKind("slipped", "glass {glass} slipped on hand {hand}", ("cause", "speed_m_s")),
+    EventKind("invalid_action", "invalid action", ("action",)),
+    EventKind("divergence", "PHYSICS DIVERGED", ("message",)),
+    EventKind("in_position_timeout", "robot did not reach its position", ("error",)),
 )
-# The events that change whether a chamber can take glass (timetable, review).
-CHAMBER_STATE_EVENTS = ("clean_start", "clean_end", "fault", "repair")
+MOTION_EVENTS = ("rotate_start", "rotate_end", "get_start", "get_end", "put_start", "put_end")
 
 
 class Counters:
@@ -80,61 +99,3 @@ class Counters:
 def count_lost(events: list[dict]) -> int:
     """Lost glass in one cell's event log."""
     return sum(1 for e in events if e["event"] in LOST_EVENTS)
-
-
-# One readable line per event, for the recording's event log and any reader of the log.
-_PHRASES: dict[str, str] = {
-    "arrive": "glass {glass} arrives at {chamber}",
-    "get_start": "hand {hand} reaches into {chamber}",
-    "get_end": "hand {hand} got glass {glass} from {chamber}",
-    "get_missed": "hand {hand} missed glass {glass} in {chamber}",
-    "put_start": "hand {hand} moves into {chamber}",
-    "put_end": "hand {hand} put glass {glass} in {chamber}",
-    "rotate_start": "robot turns hand {hand} to {chamber}",
-    "rotate_end": "robot faces {chamber} with hand {hand}",
-    "wait_start": "robot waits",
-    "carried": "glass {glass} carried on hand {hand}",
-    "process_start": "{chamber} starts glass {glass}",
-    "process_end": "{chamber} finished glass {glass}",
-    "process_hold": "{chamber} holds glass {glass} (fault)",
-    "process_resume": "{chamber} resumes glass {glass}",
-    "delivered": "glass {glass} delivered at {chamber}",
-    "unprocessed": "glass {glass} reached {chamber} unprocessed",
-    "broken": "glass {glass} BROKEN",
-    "dropped": "glass {glass} DROPPED",
-    "slipped": "glass {glass} slipped on hand {hand}",
-    "overdue": "glass {glass} SCRAPPED in {chamber}: waited past its limit",
-    "fault_scrapped": "glass {glass} SCRAPPED in {chamber}: chamber failed",
-    "fault": "{chamber} FAILED",
-    "repair": "{chamber} repaired",
-    "clean_start": "{chamber} cleaning",
-    "clean_end": "{chamber} clean",
-    "invalid_action": "invalid action",
-    "divergence": "PHYSICS DIVERGED",
-    "in_position_timeout": "robot did not reach its position",
-}
-_UNITS = (("_s", "s"), ("_mm", "mm"), ("_n", "N"), ("_m_s", "m/s"))
-
-
-def _field_text(key: str, value) -> str:
-    if isinstance(value, float):
-        for suffix, unit in _UNITS:
-            if key.endswith(suffix):
-                return f"{key.removesuffix(suffix)} {value:.4g} {unit}"
-        return f"{key} {value:.4g}"
-    return f"{key} {value}"
-
-
-def describe_event(e: dict) -> str:
-    """``"  612.4 s  hand 0 put glass 7 in PC1"``: the time, a phrase, then the event's other fields.
-
-    Missing parts (no glass, no hand) drop out rather than showing ``-1`` or ``None``.
-    """
-    fields = {k: e.get(k) for k in ("glass", "chamber", "hand")}
-    phrase = _PHRASES.get(e["event"], e["event"].replace("_", " "))
-    missing = [k for k, v in fields.items() if v is None or (k == "glass" and v < 0)]
-    for k in missing:  # "hand {hand} reaches into {chamber}" with no hand -> "reaches into PC1"
-        phrase = phrase.replace(f" {k} {{{k}}}", "").replace(f"{{{k}}} ", "").replace(f"{{{k}}}", "")
-    text = phrase.format(**{k: v for k, v in fields.items() if k not in missing}).strip()
-    extra = [_field_text(k, v) for k, v in e.items() if k not in ("t", "event", *fields) and v is not None]
-    return f"{float(e['t']):9.1f} s  {text}" + (f"  ({', '.join(extra)})" if extra else "")

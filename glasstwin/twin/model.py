@@ -29,14 +29,16 @@ import numpy as np
 
 from glasstwin.recipe import HandLayout, Role
 from glasstwin.scene.compiler import CompiledScene
-from glasstwin.twin import rules
+from glasstwin.twin import rules, state
 from glasstwin.twin.actions import GET, KIND_NAMES, PUT, ROTATE, WAIT, ActionSpace
+from glasstwin.twin.chambers import BEHAVIOURS, EVENT_KINDS, ChamberBehaviour
+from glasstwin.twin.chambers.base import ChamberBehaviour as _Base
+from glasstwin.twin.chambers.processing import Processing
 from glasstwin.twin.events import EXITS, REWARD_TERMS, Counters
 from glasstwin.twin.variability import (
     FAULT_STREAM,
     PROCESS_STREAM,
     chamber_randomness,
-    draw_process_time_s,
     drawable,
     saved,
     stream,
@@ -96,42 +98,52 @@ class CellModel:
         self.lift_level_code = np.array(
             [[values.index(round(geo.lift_target_m(h, lv), 9)) for lv in LIFT_LEVELS] for h in range(self.H)]
         )  # (H, 2): code of hand h's low / high level
-        n, K, H, G = n_cells, self.K, self.H, self.G
-        self.station = np.zeros(n, dtype=np.int64)
-        self.front = np.zeros(n, dtype=np.int64)
-        # The front a rotate under way ends with (rules.approach_hand), set as it starts: the engines plan
-        # and time the turn to it, and _finish makes it the front.
-        self.turn_to_front = np.zeros(n, dtype=np.int64)
-        self.lift_code = np.zeros((n, H), dtype=np.int64)
-        self.hand_glass = -np.ones((n, H), dtype=np.int64)
-        self.chamber_glass = -np.ones((n, K), dtype=np.int64)
-        self.glass_steps = np.zeros((n, G), dtype=np.int64)
-        self.glass_where = -np.ones((n, G), dtype=np.int64)  # -1 pool, k station, K+h hand
-        self.glass_slipped = np.zeros((n, G), dtype=bool)
-        self.glass_id = -np.ones((n, G), dtype=np.int64)  # serial number of the glass in the slot
-        self.proc_end = np.full((n, K), np.inf)
-        self.settling = np.zeros((n, K), dtype=bool)
-        self.next_arrival = np.zeros(n)
-        self.ready_since = np.full((n, K), np.inf)  # when each station's glass became ready to take
-        # Variation, cleaning, residency and faults (glasstwin.twin.variability): parameters and timers.
+        # Variation, cleaning, residency and faults (glasstwin.twin.variability): their parameters.
         self.var = chamber_randomness(recipe)
-        self.timers_on = self.var.any
-        self.proc_left = np.full((n, K), np.inf)  # processing time left while a fault holds it
-        self.clean_count = np.zeros((n, K), dtype=np.int64)  # glasses processed since the last cleaning
-        self.clean_end = np.full((n, K), np.inf)  # a cleaning runs until then
-        self.down_until = np.full((n, K), np.inf)  # failed until then (repair)
-        self.next_fault = np.full((n, K), np.inf)
-        self.picking = np.zeros((n, K), dtype=bool)  # a get of this station's glass has started
+        # Every declared per-cell array (glasstwin.twin.state), the unused behaviours' too: a reader may ask.
+        self.state_arrays = self._declared_state()
+        state.allocate(self, self.state_arrays, n_cells, {"K": self.K, "H": self.H, "G": self.G})
+        self._use_behaviours([B(self) for B in BEHAVIOURS if B.used_by(recipe)])
         # Every process time of a cell is multiplied by its scale: 1 unless training randomises the recipe
         # (BatchedCells' process_time_scale), so a brain learns a range of process times, not one.
-        self.process_scale = np.ones(n)
-        self.arrival_index = np.zeros(n, dtype=np.int64)  # scheduled arrivals so far (line.arrivals_per_h)
+        self.process_scale = np.ones(n_cells)
         self.seed = 0
-        self.counters = Counters(n)
-        self.fault = np.zeros(n, dtype=bool)
-        self.events: list[list[dict]] = [[] for _ in range(n)]
+        self.counters = Counters(n_cells)
+        self.events: list[list[dict]] = [[] for _ in range(n_cells)]
         self._seed_streams(0)
         self._terms = self._new_terms()  # where the clock's exits book their rewards (each step sets its own)
+
+    ENGINE_STATE: tuple[state.StateArray, ...] = ()  # the per-cell arrays an engine adds
+
+    @classmethod
+    def _declared_state(cls) -> tuple[state.StateArray, ...]:
+        arrays = (*state.CORE, *(a for B in BEHAVIOURS for a in B.state), *cls.ENGINE_STATE)
+        state.check_unique(arrays)
+        return arrays
+
+    @property
+    def CELL_STATE(self) -> tuple[str, ...]:  # noqa: N802 (the names of state_arrays, as the search reads them)
+        return tuple(a.name for a in self.state_arrays)
+
+    def _use_behaviours(self, behaviours: list[ChamberBehaviour]) -> None:
+        """Hold these behaviours and the hooks each overrides (a hook no behaviour overrides costs nothing)."""
+        self.behaviours = behaviours
+        self._processing = next(b for b in behaviours if isinstance(b, Processing))
+
+        def overriding(name: str) -> list[ChamberBehaviour]:
+            return [b for b in behaviours if getattr(type(b), name) is not getattr(_Base, name)]
+
+        self._hooks = {name: overriding(name) for name in (
+            "defer_start", "on_process_start", "on_emptied", "processing", "blocked", "blocks_gets", "until_up_s",
+            "pending_s", "wake_s", "on_reset",
+        )}  # fmt: skip
+        self._timer_behaviours = [b for b in behaviours if b.has_timers or b is self._processing]
+        self._timers = sorted((phase for b in behaviours for phase in b.timers()), key=lambda p: p[0])
+        self.timers_on = any(b.has_timers for b in behaviours)
+
+    def behaviour(self, name: str) -> ChamberBehaviour | None:
+        """The behaviour of that name if the recipe uses it."""
+        return next((b for b in self.behaviours if b.name == name), None)
 
     def _seed_streams(self, seed: int) -> None:
         """Arrival jitter keeps its (seed, cell) stream; process times and faults get one stream per chamber."""
@@ -185,35 +197,16 @@ class CellModel:
             self._seed_streams(seed)
         if len(ids) == 0:
             return
+        state.reset(self, self.state_arrays, ids)
         self.station[ids] = self.loader
-        self.front[ids] = 0
         low = self.lift_level_code[:, 0]
         self.lift_code[ids] = low[0] if self.stacked else low
-        self.hand_glass[ids] = -1
-        self.chamber_glass[ids] = -1
-        self.glass_steps[ids] = 0
-        self.glass_where[ids] = -1
-        self.glass_slipped[ids] = False
-        self.glass_id[ids] = -1
-        self.proc_end[ids] = np.inf
-        self.settling[ids] = False
-        self.next_arrival[ids] = 0.0
-        self.ready_since[ids] = np.inf
-        self.proc_left[ids] = np.inf
-        self.clean_count[ids] = 0
-        self.clean_end[ids] = np.inf
-        self.down_until[ids] = np.inf
-        self.next_fault[ids] = np.inf
-        self.picking[ids] = False
-        self.arrival_index[ids] = 0
-        self.fault[ids] = False
         self.counters.clear(ids)
         for c in ids:
             self.events[c] = []
         self._reset_engine(ids)
-        if self.var.fails:
-            for c in ids:
-                self.next_fault[c] = [self._draw_exp(int(c), k, self.var.mtbf_s[k]) for k in range(self.K)]
+        for b in self._hooks["on_reset"]:
+            b.on_reset(ids)
         self._arrivals(ids)
 
     def freeze_variation(self) -> None:
@@ -223,15 +216,9 @@ class CellModel:
         in the way; call it before the first reset.
         """
         self.var = without_variation(self.var)
-        self.timers_on = False
+        self._use_behaviours([self._processing])
         self._seed_streams(self.seed)
         self.reset()
-
-    def _draw_exp(self, c: int, k: int, mean_s: float) -> float:
-        """An exponential draw from chamber k's fault stream (inf for a chamber that never fails)."""
-        if not np.isfinite(self.var.mtbf_s[k]):
-            return np.inf
-        return float(drawable(self.fault_rngs[c], k).exponential(mean_s))
 
     # ------------------------------------------------------------------------------------------
     # The event log
@@ -241,6 +228,8 @@ class CellModel:
     ) -> None:
         if not self.log_events:
             return
+        if event not in EVENT_KINDS:
+            raise ValueError(f"event {event!r} is not declared (glasstwin.twin.events, or a chamber behaviour's events)")
         item = {
             "t": round(float(self.time[c] if t is None else t), 6),
             "event": event,
@@ -302,110 +291,32 @@ class CellModel:
         """Every chamber timer due by now, in time order, each stamped at the instant it fell due."""
         ids = np.asarray(ids, dtype=np.int64)
         if not self.timers_on:
-            self._process_ends(ids, self.time[ids])
+            self._processing.on_timer(ids, self.time[ids])
             return
         while len(ids):
-            nxt = self._next_timer_s(ids)
+            nxt = np.min(np.stack([b.next_timer_s(ids) for b in self._timer_behaviours]), axis=(0, 2))
             due = nxt <= self.time[ids] + EPS_S
             if not due.any():
                 return
             ids, t = ids[due], nxt[due]
-            self._process_ends(ids, t)
-            self._overdue(ids, t)
-            self._repairs(ids, t)
-            self._clean_ends(ids, t)
-            self._faults(ids, t)
+            for _, handle in self._timers:
+                handle(ids, t)
 
-    def _overdue_at(self, ids: np.ndarray) -> np.ndarray:
-        """(n, K) when each processed glass waiting in its chamber passes the residency limit (inf: never)."""
-        waiting = rules.processed(self)[ids] & np.isfinite(self.ready_since[ids]) & ~self.picking[ids]
-        return np.where(waiting, self.ready_since[ids] + self.var.max_wait_s[None, :], np.inf)
+    def processed(self) -> np.ndarray:
+        return rules.processed(self)
 
-    def _next_timer_s(self, ids: np.ndarray) -> np.ndarray:
-        """(n,) the earliest pending chamber timer of each cell (inf: none)."""
-        timers = [self.proc_end[ids], self.clean_end[ids], self.down_until[ids], self.next_fault[ids]]
-        if self.var.limits_wait:
-            timers.append(self._overdue_at(ids))
-        return np.min(np.stack(timers), axis=(0, 2))
+    def start_processing(self, cs: np.ndarray, ks: np.ndarray, t: np.ndarray) -> None:
+        """Glass in chambers ``ks`` of cells ``cs`` starts processing at ``t`` (a pre-heat ending, or at rest)."""
+        self._processing.start(cs, ks, t)
 
-    def _process_ends(self, ids: np.ndarray, t: np.ndarray) -> None:
-        """Flip processing that ended by ``t`` (per cell) to processed, stamped at the exact time it ended."""
-        done = self.proc_end[ids] <= t[:, None] + EPS_S
-        if not done.any():
-            return
-        i, k = np.nonzero(done)
-        c = ids[i]
-        g = self.chamber_glass[c, k]
-        flip = (g >= 0) & (self.glass_steps[c, np.maximum(g, 0)] < self.step_of[k])
-        cf, kf, gf = c[flip], k[flip], g[flip]
-        self.glass_steps[cf, gf] = self.step_of[kf]
-        self.ready_since[cf, kf] = self.proc_end[cf, kf]
-        if self.log_events:
-            for ci, ki, gi in zip(cf, kf, gf, strict=True):
-                self._log(int(ci), "process_end", int(gi), int(ki), t=float(self.proc_end[ci, ki]))
-        self.proc_end[c, k] = np.inf
-
-    def _overdue(self, ids: np.ndarray, t: np.ndarray) -> None:
-        """Scrap each processed glass that waited in its chamber past ``max_wait_s``."""
-        if not self.var.limits_wait:
-            return
-        at = self._overdue_at(ids)
-        i, k = np.nonzero(at <= t[:, None] + EPS_S)
-        for ci, ki, ti in zip(ids[i], k, at[i, k], strict=True):
-            g = int(self.chamber_glass[ci, ki])
-            self._exit(int(ci), g, "overdue", self._terms, t=float(ti), waited_s=round(float(ti - self.ready_since[ci, ki]), 6))
-            self._emptied(int(ci), int(ki), float(ti))
-
-    def _repairs(self, ids: np.ndarray, t: np.ndarray) -> None:
-        i, k = np.nonzero(self.down_until[ids] <= t[:, None] + EPS_S)
-        for ci, ki in zip(ids[i], k, strict=True):
-            ci, ki = int(ci), int(ki)
-            tr = float(self.down_until[ci, ki])
-            self.down_until[ci, ki] = np.inf
-            self._log(ci, "repair", chamber=ki, t=tr)
-            if np.isfinite(self.proc_left[ci, ki]):
-                self.proc_end[ci, ki] = tr + self.proc_left[ci, ki]
-                self.proc_left[ci, ki] = np.inf
-                self._log(ci, "process_resume", int(self.chamber_glass[ci, ki]), ki, t=tr)
-            self.next_fault[ci, ki] = tr + self._draw_exp(ci, ki, self.var.mtbf_s[ki])
-
-    def _clean_ends(self, ids: np.ndarray, t: np.ndarray) -> None:
-        i, k = np.nonzero(self.clean_end[ids] <= t[:, None] + EPS_S)
-        for ci, ki in zip(ids[i], k, strict=True):
-            self._log(int(ci), "clean_end", chamber=int(ki), t=float(self.clean_end[ci, ki]))
-            self.clean_end[ci, ki] = np.inf
-
-    def _faults(self, ids: np.ndarray, t: np.ndarray) -> None:
-        """A chamber fails: down until its repair; the glass inside is held (processing paused) or scrapped."""
-        i, k = np.nonzero(self.next_fault[ids] <= t[:, None] + EPS_S)
-        for ci, ki in zip(ids[i], k, strict=True):
-            ci, ki = int(ci), int(ki)
-            tf = float(self.next_fault[ci, ki])
-            self.next_fault[ci, ki] = np.inf
-            self.down_until[ci, ki] = tf + self._draw_exp(ci, ki, self.var.mttr_s[ki])
-            self._log(ci, "fault", chamber=ki, t=tf, repair_s=round(float(self.down_until[ci, ki] - tf), 6))
-            g = int(self.chamber_glass[ci, ki])
-            if g < 0 or self.picking[ci, ki]:
-                continue  # empty, or its glass is already on its way out
-            if self.var.scrap_on_fault[ki]:
-                self._exit(ci, g, "fault_scrapped", self._terms, t=tf)
-                self._emptied(ci, ki, tf)
-            elif np.isfinite(self.proc_end[ci, ki]):
-                self._hold_processing(ci, ki, tf)
-
-    def _hold_processing(self, c: int, k: int, t: float) -> None:
-        """Chamber k is down at ``t``: its glass's processing pauses with the time it had left."""
-        self.proc_left[c, k] = self.proc_end[c, k] - t
-        self.proc_end[c, k] = np.inf
-        self._log(c, "process_hold", int(self.chamber_glass[c, k]), k, t=t)
+    def on_process_start(self, cs: np.ndarray, ks: np.ndarray, t: np.ndarray) -> None:
+        for b in self._hooks["on_process_start"]:
+            b.on_process_start(cs, ks, t)
 
     def _emptied(self, c: int, k: int, t: float) -> None:
-        """Station k of cell c was emptied at ``t``: a chamber due for cleaning starts it now."""
-        every = self.var.clean_every[k]
-        if every > 0 and self.clean_count[c, k] >= every:
-            self.clean_count[c, k] = 0
-            self.clean_end[c, k] = t + self.var.clean_time_s[k]
-            self._log(c, "clean_start", chamber=k, t=t, duration_s=float(self.var.clean_time_s[k]))
+        """Station k of cell c was emptied at ``t``: every behaviour hears of it (a cleaning starts, say)."""
+        for b in self._hooks["on_emptied"]:
+            b.on_emptied(c, k, t)
 
     def _settled(self, cells: np.ndarray | int, ks: np.ndarray | int, terms: dict[str, np.ndarray]) -> None:
         """Glass put on stations ``ks`` of ``cells`` has come to rest: start processing, or count it at the unloader."""
@@ -421,24 +332,11 @@ class CellModel:
             self._exit(cu[~done], gu[~done], "unprocessed", terms)
         start = has & self.is_process[ks] & (self.glass_steps[cells, np.maximum(g, 0)] == self.step_of[ks] - 1)
         cs, kst = cells[start], ks[start]
-        p = self.process_time[kst]
-        if self.var.varies:
-            v = self.var
-            p = np.array(
-                [
-                    draw_process_time_s(drawable(self.process_rngs[c], k), v.mean_s[k], v.cv[k], v.min_s[k], v.max_s[k])
-                    for c, k in zip(cs, kst, strict=True)
-                ]
-            )
-        p = p * self.process_scale[cs]
-        self.proc_end[cs, kst] = self.time[cs] + p
-        self.clean_count[cs, kst] += 1
-        if self.log_events:
-            for ci, ki, pi in zip(cs, kst, p, strict=True):
-                self._log(int(ci), "process_start", int(self.chamber_glass[ci, ki]), int(ki), process_s=round(float(pi), 6))
-        held = np.isfinite(self.down_until[cs, kst])  # put into a chamber that failed meanwhile: wait for the repair
-        for ci, ki in zip(cs[held], kst[held], strict=True):
-            self._hold_processing(int(ci), int(ki), float(self.time[ci]))
+        for b in self._hooks["defer_start"]:
+            wait = b.defer_start(cs, kst)
+            cs, kst = cs[~wait], kst[~wait]
+        if len(cs):
+            self.start_processing(cs, kst, self.time[cs])
 
     def _exit(
         self,
@@ -459,7 +357,6 @@ class CellModel:
         self.chamber_glass[cs, ws] = -1
         self.ready_since[cs, ws] = np.inf
         self.proc_end[cs, ws] = np.inf
-        self.proc_left[cs, ws] = np.inf
         self.settling[cs, ws] = False
         self.picking[cs, ws] = False
         on_hand = where >= self.K
@@ -473,6 +370,9 @@ class CellModel:
         np.add.at(terms[ex.reward], cells, getattr(self.rw, ex.reward))
         self.glass_where[cells, slots] = -1
         self._park_glass(cells, slots)
+        if self._hooks["on_emptied"]:
+            for c, w in zip(cs, ws, strict=True):
+                self._emptied(int(c), int(w), float(self.time[c] if t is None else t))
 
     def _finish(self, ids: np.ndarray, kind: np.ndarray, arg: np.ndarray, lifted: np.ndarray | None = None) -> np.ndarray:
         """Bookkeeping when each cell's action has run: who holds which glass now, where the robot is.
@@ -513,7 +413,7 @@ class CellModel:
         self.chamber_glass[cg, kg] = -1
         self.ready_since[cg, kg] = np.inf
         self.hand_glass[cg, hg] = g
-        if self.var.cleans:
+        if self._hooks["on_emptied"]:
             for ci, ki in zip(cg, kg, strict=True):
                 self._emptied(int(ci), int(ki), float(self.time[ci]))
         self.glass_where[cg, g] = self.K + hg
@@ -547,14 +447,12 @@ class CellModel:
         """
         ids = np.asarray(ids, dtype=np.int64)
         t = self.time[ids]
-        pe = self.proc_end[ids]
-        pe = np.where(np.isfinite(pe) & (pe > t[:, None] + EPS_S), pe, np.inf).min(axis=1, initial=np.inf)
         arrival = np.where(self.chamber_glass[ids, self.loader] < 0, np.maximum(self.next_arrival[ids], t), np.inf)
         settle = np.where(self.settling[ids].any(axis=1), t + SETTLING_RECHECK_S, np.inf)
-        nxt = np.minimum(np.minimum(pe, arrival), settle)
-        if self.timers_on:  # the end of a cleaning or a repair opens a chamber: look again then
-            up = np.minimum(self.clean_end[ids], self.down_until[ids]).min(axis=1, initial=np.inf)
-            nxt = np.minimum(nxt, np.where(up > t + EPS_S, up, np.inf))
+        nxt = np.minimum(arrival, settle)
+        for b in self._hooks["wake_s"]:  # a process end, the end of a cleaning or a repair: look again then
+            wake = b.wake_s(ids)
+            nxt = np.minimum(nxt, np.where(wake > t[:, None] + EPS_S, wake, np.inf).min(axis=1, initial=np.inf))
         nxt = np.where(np.isfinite(nxt), nxt, t + self.recipe.line.period_s)
         dur = np.maximum(nxt - t, self.dt)
         return np.maximum(1, np.ceil(dur / self.dt - EPS_S)) * self.dt
@@ -631,21 +529,59 @@ class CellModel:
         return rules.chamber_state(self)
 
     def remaining_process_s(self) -> np.ndarray:
-        """(N, K) processing time left; a glass a fault holds counts the repair time too."""
+        """(N, K) processing time left; a glass a fault holds counts the repair time too, a pre-heat its heating."""
         rem = self.proc_end - self.time[:, None]
-        held = self.proc_left + np.maximum(self.down_until - self.time[:, None], 0.0)
-        rem = np.where(np.isfinite(rem), rem, np.where(np.isfinite(held), held, np.inf))
+        for b in self._hooks["pending_s"]:
+            rem = np.where(np.isfinite(rem), rem, b.pending_s())
         return np.where(np.isfinite(rem), np.maximum(rem, 0.0), 0.0)
 
     def unavailable_s(self) -> np.ndarray:
-        """(N, K) time until each station is up again (the later of its cleaning end and its repair; 0 if up)."""
-        until = np.maximum(np.where(np.isfinite(self.clean_end), self.clean_end, 0.0), 0.0)
-        until = np.maximum(until, np.where(np.isfinite(self.down_until), self.down_until, 0.0))
+        """(N, K) time until each station is up again (the latest end of its blocks: cleaning, repair; 0 if up)."""
+        until = np.zeros((self.n, self.K))
+        for b in self._hooks["until_up_s"]:
+            u = b.until_up_s()
+            until = np.maximum(until, np.where(np.isfinite(u), u, 0.0))
         return np.maximum(until - self.time[:, None], 0.0)
 
     def slack_s(self) -> np.ndarray:
         """(N, K) time a processed glass may still wait in its chamber before it is overdue (inf: no limit)."""
-        return self._overdue_at(np.arange(self.n)) - self.time[:, None]
+        residency = self.behaviour("residency")
+        return residency.slack_s() if residency is not None else np.full((self.n, self.K), np.inf)
+
+    def busy(self) -> np.ndarray:
+        """(N, K) a behaviour keeps the chamber busy with its glass though no process timer runs (held, pre-heat)."""
+        out = np.zeros((self.n, self.K), dtype=bool)
+        for b in self._hooks["processing"]:
+            out |= b.processing()
+        return out
+
+    def blocked(self) -> np.ndarray:
+        """(N, K) the chamber takes no glass now (failed, cleaning)."""
+        out = np.zeros((self.n, self.K), dtype=bool)
+        for b in self._hooks["blocked"]:
+            out |= b.blocked()
+        return out
+
+    def gets_blocked(self) -> np.ndarray:
+        """(N, K) the chamber's glass cannot be taken out now (failed)."""
+        out = np.zeros((self.n, self.K), dtype=bool)
+        for b in self._hooks["blocks_gets"]:
+            out |= b.blocks_gets()
+        return out
+
+    def display_state(self) -> list[list[str]]:
+        """Per cell and chamber, the display state of the first behaviour that blocks or holds it ("" if none)."""
+        out = [[""] * self.K for _ in range(self.n)]
+        for b in reversed(self.behaviours):
+            if not b.display:
+                continue
+            on = np.zeros((self.n, self.K), dtype=bool)
+            for part in (b.blocked(), b.processing()):
+                if part is not None:
+                    on |= part
+            for c, k in zip(*np.nonzero(on), strict=True):
+                out[c][k] = b.display
+        return out
 
     def time_to_arrival_s(self) -> np.ndarray:
         occupied = self.chamber_glass[:, self.loader] >= 0
@@ -665,17 +601,15 @@ class CellModel:
         return headings[station] - np.asarray(self.geo.hand_yaw_rad)[front]
 
     def copy_cells(self, src: np.ndarray, dst: np.ndarray) -> None:
-        """Make cells ``dst`` exact copies of cells ``src`` (state, counters, log, arrival streams).
+        """Make cells ``dst`` exact copies of cells ``src`` (state, counters, log, random streams).
 
-        For searches over schedules; an engine with state of its own extends it.
+        For searches over schedules. Every declared state array is copied (:mod:`glasstwin.twin.state`);
+        an engine whose cells hold more than that (the physics engine's bodies) refuses.
         """
         src, dst = np.asarray(src, dtype=np.int64), np.asarray(dst, dtype=np.int64)
-        for name in self.CELL_STATE:
-            value = getattr(self, name)
-            value[dst] = value[src]
+        state.copy(self, self.state_arrays, src, dst)
         for name in vars(self.counters):
             getattr(self.counters, name)[dst] = getattr(self.counters, name)[src]
-
         for s, d in zip(src, dst, strict=True):
             self.events[d] = list(self.events[s])
             # Both rows share one snapshot of each stream; each makes its own generator when it draws.
@@ -684,13 +618,6 @@ class CellModel:
                 if streams is not None:
                     streams[s] = [saved(r) for r in streams[s]]
                     streams[d] = list(streams[s])
-
-    # The per-cell state arrays (first dimension: the cell), as copy_cells copies them.
-    CELL_STATE: tuple[str, ...] = (
-        "time", "station", "front", "lift_code", "hand_glass", "chamber_glass", "glass_steps", "glass_where",
-        "glass_slipped", "glass_id", "proc_end", "settling", "next_arrival", "ready_since", "fault",
-        "proc_left", "clean_count", "clean_end", "down_until", "next_fault", "picking", "arrival_index",
-    )  # fmt: skip
 
     # ------------------------------------------------------------------------------------------
     # Accounting

@@ -18,8 +18,6 @@ if TYPE_CHECKING:
 
 # Glass state of a station, as seen by observations and the recording.
 EMPTY, UNPROCESSED, PROCESSING, PROCESSED = 0, 1, 2, 3
-# Availability of a station (observations, recording, timetable).
-UP, CLEANING, FAILED = 0, 1, 2
 
 
 def glass_steps_at(m: CellModel) -> np.ndarray:
@@ -30,23 +28,13 @@ def glass_steps_at(m: CellModel) -> np.ndarray:
 
 
 def processing(m: CellModel) -> np.ndarray:
-    """(N, K) a process chamber is processing its glass (its timer runs, or a fault holds it)."""
-    return np.isfinite(m.proc_end) | np.isfinite(m.proc_left)
-
-
-def failed(m: CellModel) -> np.ndarray:
-    """(N, K) the chamber is down until its repair."""
-    return np.isfinite(m.down_until)
-
-
-def cleaning(m: CellModel) -> np.ndarray:
-    """(N, K) the chamber is being cleaned."""
-    return np.isfinite(m.clean_end)
+    """(N, K) a process chamber is processing its glass (its timer runs, or a behaviour holds it: fault, pre-heat)."""
+    return np.isfinite(m.proc_end) | m.busy()
 
 
 def available(m: CellModel) -> np.ndarray:
-    """(N, K) the chamber is up: neither failed nor being cleaned."""
-    return ~failed(m) & ~cleaning(m)
+    """(N, K) the chamber is up: no behaviour blocks it (failed, cleaning)."""
+    return ~m.blocked()
 
 
 def processed(m: CellModel) -> np.ndarray:
@@ -65,14 +53,9 @@ def chamber_state(m: CellModel) -> np.ndarray:
     return np.where(~full, EMPTY, np.where(processing(m), PROCESSING, np.where(processed(m), PROCESSED, UNPROCESSED)))
 
 
-def availability_state(m: CellModel) -> np.ndarray:
-    """(N, K) UP, CLEANING or FAILED per station (a failure shows over a cleaning)."""
-    return np.where(failed(m), FAILED, np.where(cleaning(m), CLEANING, UP))
-
-
 def takeable(m: CellModel) -> np.ndarray:
     """(N, K) a glass rests on the station and may be taken: a new glass at the loader or a processed one."""
-    full = (m.chamber_glass >= 0) & ~m.settling & ~failed(m)
+    full = (m.chamber_glass >= 0) & ~m.settling & ~m.gets_blocked()
     return full & (m.is_loader[None, :] | processed(m))
 
 

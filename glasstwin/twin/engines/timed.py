@@ -20,13 +20,16 @@ from glasstwin.scene.compiler import CompiledScene
 from glasstwin.twin.actions import PUT, WAIT
 from glasstwin.twin.calibration import Calibration, load_or_measure, motion_key_space, motion_keys
 from glasstwin.twin.model import EPS_S, CellModel
+from glasstwin.twin.state import IGNORED, StateArray
 
 
 class TimedCell(CellModel):
     """N cells of one recipe whose actions take their calibrated durations."""
 
     engine = "timed"
-    CELL_STATE = (*CellModel.CELL_STATE, "uncalibrated")
+    ENGINE_STATE = (
+        StateArray("uncalibrated", (), np.int64, 0, IGNORED, "a count of actions the planner timed: bookkeeping"),
+    )
 
     def __init__(
         self, scene: CompiledScene, n_cells: int = 1, calibration: Calibration | None = None, log_events: bool = True
@@ -38,7 +41,6 @@ class TimedCell(CellModel):
         self._settle_s = self.calibration.settle_delay_s
         self._duration_s = table
         self.time = np.zeros(n_cells)
-        self.uncalibrated = np.zeros(n_cells, dtype=np.int64)  # actions no measurement timed (the planner's plus its kind's lag)
         self.reset()
 
     def heading_rad(self) -> np.ndarray:
@@ -46,7 +48,6 @@ class TimedCell(CellModel):
 
     def _reset_engine(self, ids: np.ndarray) -> None:
         self.time[ids] = 0.0
-        self.uncalibrated[ids] = 0
 
     def _execute(self, ids: np.ndarray, kind: np.ndarray, arg: np.ndarray, wait_s: np.ndarray, terms: dict) -> None:
         keys = motion_keys(self, ids, kind, arg, self.turn_to_front[ids])  # the step chose the rotates' fronts
