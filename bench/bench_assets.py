@@ -4,10 +4,10 @@ For every shipped layout: the motion times the physics engine measures (``glasst
 put, station-to-station moves, swap) and the throughput of every scripted policy over ``--hours``
 simulated hours on the physics engine. ``--out`` keeps the figures; ``--baseline FILE`` prints each
 figure beside the baseline's and their relative difference, and exits 1 where one differs by more
-than ``--tolerance`` (0.5 %). The figures from before the move (commit a6cc0a4, half an hour) are kept
+than ``--tolerance`` (0.5 %). The lxml compiler's figures (commit a6cc0a4, half an hour) are kept
 in tests/data/assets_before_move.json, which tests/test_assets.py checks against.
 
-The baseline is measured by the code before the change, in a worktree of it:
+The baseline is measured by the baseline commit's code, in a worktree of it:
 
     git worktree add /tmp/base <commit>
     PYTHONPATH=/tmp/base .venv/bin/python bench/bench_assets.py --out /tmp/before.json

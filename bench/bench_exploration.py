@@ -1,8 +1,8 @@
 """Exploration probe: does one PPO learner from random weights leave the backward schedule?
 
-Trained alone, PPO from random weights on ``extension`` used to settle for good in the backward
-sequence's schedule (75 % of the ceiling) on some seeds, its entropy gone within 20 iterations. This
-benchmark trains single learners (``runner.population: 1`` on 256 cells, the rest of
+Trained alone with a small entropy bonus (0.01-0.05), PPO from random weights on ``extension`` settles for
+good in the backward sequence's schedule (75 % of the ceiling) on some seeds, its entropy gone within 20
+iterations. This benchmark trains single learners (``runner.population: 1`` on 256 cells, the rest of
 ``train/from_scratch.yaml`` unchanged) with one setting changed at a time, through the user's commands:
 ``glasstwin train LAYOUT --config PROBE.yaml --minutes M --seed S --json``, then
 ``glasstwin eval LAYOUT --policy RUN/brain.onnx --hours 1 --engine timed --json`` (the timed engine is
@@ -110,7 +110,7 @@ def main() -> None:
     ap.add_argument("--layout", default="extension", help="layout name under layouts/")
     ap.add_argument("--settings", nargs="+", default=list(SETTINGS), choices=list(SETTINGS), metavar="SETTING",
                     help=f"settings to probe (default: all): {', '.join(SETTINGS)}")  # fmt: skip
-    ap.add_argument("--seeds", type=int, nargs="+", default=[3], help="training seeds (3 settled at 75 %% before)")
+    ap.add_argument("--seeds", type=int, nargs="+", default=[3], help="training seeds (3 settles at 75 %% with entropy 0.01)")
     ap.add_argument("--minutes", type=float, default=2.0, help="wall-time budget of each probe")
     ap.add_argument("--out", default="out/bench-exploration", help="folder for the runs and results.jsonl")
     ap.add_argument("--json", action="store_true")

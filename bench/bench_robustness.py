@@ -36,7 +36,7 @@ def bench_run(run: Path, eval_hours: float, eval_seeds: int) -> dict:
         if not f.exists():
             raise SystemExit(f"--run {run}: no {f.name} there (a glasstwin train run folder holds both)")
     with tempfile.TemporaryDirectory() as tmp:
-        # Runs stored before session 18 held fields beside the alternative that overrides them, which does not load.
+        # A stored recipe.yaml may hold fields beside the alternative that overrides them, which does not load.
         data = drop_overridden_fields(yaml.safe_load(stored.read_text()))
         recipe = Path(tmp) / f"{data['name']}.yaml"
         recipe.write_text(yaml.safe_dump(data, sort_keys=False))

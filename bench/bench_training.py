@@ -101,8 +101,8 @@ def config_digest(config: str | Path) -> str:
 
 def trained_with(row: dict, digest: str) -> bool:
     """Whether the row's run was trained with the configuration of this ``digest``: its stored ``config.yaml``
-    holds every field with the same value. A run stored before a field existed was trained by older code,
-    which may not have done what the field's default does now, so it does not count."""
+    holds every field with the same value. A run whose stored configuration lacks a field was trained by
+    code without it, which may not have done what the field's default does, so it does not count."""
     stored = Path(row["run"]) / "config.yaml"
     if not stored.exists():
         return False

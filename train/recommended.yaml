@@ -12,15 +12,13 @@
 #     return measures time, not decisions.
 #   - Warm start by behaviour cloning from the best scripted rule, as ML-Agents offers, then two DAgger rounds (the clone
 #     drives, the teacher labels the states it reaches: a clone that agreed on 99.7 % of the teacher's own
-#     decisions still drifted into states the teacher never visits, 60 % of the ceiling on faults), for one learner of three (it
-#     was swap until session 14, when fetch-ahead beat swap and every brain on the robot- and chamber-bound
-#     two-hand layouts: 98.9 % of the ceiling on extension against swap's 94.4 %; since session 17 the best
-#     rule on the recipe: once a rotate brought the acting hand, swap was at the ceiling on two_step_cluster
-#     and fetch-ahead 2.8 points under it);
+#     decisions still drifted into states the teacher never visits, 60 % of the ceiling on faults), for one learner of three.
+#     The best rule depends on the robot: fetch-ahead on stacked hands (99.0 % of the ceiling on extension against
+#     swap's 94.4 %), swap on opposed ones, where a rotate brings the acting hand (99.2 % on two_step_cluster
+#     against fetch-ahead's 96.4 %); no learner from random weights finds either rule's visit order.
 #     PPO then explores from there with the from-scratch step size and entropy. The other two learn from
 #     random weights (imitation.warm_members): a clone held its learner at swap's schedule where learners from
-#     random weights found better ones (extension_variable, cleaning), and from random weights no learner
-#     delivered at all on residency, where random play only scraps glass. Report warm-started results apart
+#     random weights found better ones (extension_variable, cleaning). Report warm-started results apart
 #     from scratch.
 #   - Three learners side by side (runner.population), each on 256 cells with its own seed; the brain is the
 #     checkpoint with the best greedy evaluation over all of them (fewest stalled cells, then fewest glass lost

@@ -1,7 +1,7 @@
 # train/recommended.yaml with randomised process times: every training episode multiplies the recipe's
 # process times by its own factor from [0.8, 1.2], and the teacher's demonstrations are drawn on the same
 # cells, so the clone and the learners meet a range of times, not one. The brain is still picked on the
-# recipe's own times. Why: the recommended brain on two_step_cluster (the clone of swap) delivered nothing
+# recipe's own times. Why: the recommended brain on two_step_cluster (the clone of swap) delivers nothing
 # with every process time at 0.8x or 1.2x (docs/benchmarks.md, "A brain that holds up").
 description: Sturdy - recommended.yaml trained on process times scaled by 0.8 to 1.2 (each episode its own factor), so the brain holds up when the recipe's times change.
 env:

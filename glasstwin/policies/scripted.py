@@ -185,10 +185,9 @@ def fetch_ahead(cell: CellModel, c: int) -> int:
     always starts from the state the loader's get by the *other* hand left: on stacked hands (one lift)
     the lift stands at the other hand's level and must travel first (5.58 or 6.11 s against 4.26 s on
     ``extension``). Here the last motion before the chamber is the unloader's put by the hand that gets
-    next, which leaves the lift where that get starts fastest. On opposed hands the order once saved a
-    half turn of the turret too; since a rotate brings the hand that acts first
-    (:func:`glasstwin.twin.rules.approach_hand`), swap needs none there either, and fetch-ahead is only
-    another visit order.
+    next, which leaves the lift where that get starts fastest. On opposed hands a rotate brings the hand
+    that acts first (:func:`glasstwin.twin.rules.approach_hand`), so swap pays no extra half turn there and
+    fetch-ahead is only another visit order.
     """
     if cell.H < 2:
         return backward(cell, c)
@@ -208,10 +207,10 @@ def fetch_ahead(cell: CellModel, c: int) -> int:
 def least_slack(cell: CellModel, c: int) -> int:
     """Rescue the glass closest to its residency limit first; otherwise swap (backward on one hand).
 
-    It fills its last free hand whenever the interlock allows (:func:`glasstwin.twin.rules.get_strands`):
-    until session 18 it also refused to unless a held glass could be put down at once, so with both bakes
-    of ``fab_mix`` cleaning it waited and let the coated glass pass its limit (39 scrapped over 5 seeds x
-    2 h, 5 since; a cleaning ends by itself, so the robot was never stranded there).
+    It fills its last free hand whenever the interlock allows (:func:`glasstwin.twin.rules.get_strands`),
+    also while no held glass can be put down at once: with both bakes of ``fab_mix`` cleaning, refusing
+    that get makes the coated glass pass its limit while the robot waits (39 scrapped over 5 seeds x 2 h
+    against 5), and a cleaning ends by itself, so the robot is not stranded there.
     """
     A = cell.actions
     mask = cell.valid_mask()[c]

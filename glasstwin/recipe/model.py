@@ -264,6 +264,16 @@ class Chamber(_Strict):
         "repair; a finished glass waits) or 'scrap' (it is scrapped, a loss).",
     )
 
+    preheat_after_idle_s: Annotated[float, Field(ge=0)] | None = Field(
+        None,
+        description="Pre-heat (process chambers only): a chamber that has stood empty for longer than this (s; "
+        "from the run's start for its first glass) heats for preheat_s before its next glass processes. The "
+        "glass rests in the chamber meanwhile and cannot be taken out.",
+    )
+    preheat_s: PositiveFloat | None = Field(
+        None, description="Duration of a pre-heat in s (with preheat_after_idle_s)."
+    )
+
     @model_validator(mode="after")
     def _process_fields(self) -> Chamber:
         if self.role is Role.process:
@@ -275,6 +285,8 @@ class Chamber(_Strict):
                 raise ValueError("clean_every and clean_time_s go together: give both or neither")
             if (self.mtbf_h is None) != (self.mttr_min is None):
                 raise ValueError("mtbf_h and mttr_min go together: give both or neither")
+            if (self.preheat_after_idle_s is None) != (self.preheat_s is None):
+                raise ValueError("preheat_after_idle_s and preheat_s go together: give both or neither")
             lo, hi = self.process_time_min_s, self.process_time_max_s
             if lo is not None and hi is not None and lo > hi:
                 raise ValueError(f"process_time_min_s ({lo:g}) is above process_time_max_s ({hi:g})")
@@ -300,6 +312,8 @@ PROCESS_ONLY = (
     "mtbf_h",
     "mttr_min",
     "on_fault",
+    "preheat_after_idle_s",
+    "preheat_s",
 )
 
 
@@ -429,8 +443,8 @@ class Recipe(_Strict):
         Every default is written, so a later change of a default does not change a stored run, except the
         fields that an alternative given in their place overrides (:func:`drop_overridden_fields`): the
         recipe refuses both of a pair given together, so a dump with both would not load again
-        (``glasstwin export-brain`` failed so on every run of ``faults``, ``fab_mix`` and
-        ``two_step_cluster`` before session 18).
+        (``glasstwin export-brain`` would fail so on every run of ``faults``, ``fab_mix`` and
+        ``two_step_cluster``).
         """
         return drop_overridden_fields(self.model_dump(mode="json"))
 
@@ -439,8 +453,8 @@ def drop_overridden_fields(data: dict) -> dict:
     """Recipe data without the fields that an alternative given in their place overrides (in place).
 
     A robot axis's ramp time where its acceleration is given, and ``line.input_interval_s`` where
-    ``line.arrivals_per_h`` is. Also reads the ``recipe.yaml`` of runs stored before
-    :meth:`Recipe.stored_dump`, which held both.
+    ``line.arrivals_per_h`` is. Also makes loadable a stored ``recipe.yaml`` that holds both (one written
+    by a plain ``model_dump`` rather than :meth:`Recipe.stored_dump`).
     """
     robot, line = data.get("robot"), data.get("line")
     if isinstance(robot, dict):
