@@ -148,8 +148,17 @@ def test_bound_search_reports_the_best_schedule_and_refuses_randomness_with_exit
 
 
 def test_the_search_accounts_for_every_cell_state_array():
-    """A state array the search neither compares nor sets aside would let it merge states that differ."""
-    from glasstwin.runs.optimum import _NOT_READ, _READ
+    """A state array the search neither compares nor sets aside would let it merge states that differ: every
+    declared array is read (by the search's core or by its behaviour's search terms) or set aside with a reason."""
+    import numpy as np
 
-    assert _READ.isdisjoint(_NOT_READ)
-    assert _READ | _NOT_READ == set(TimedCell.CELL_STATE)
+    from glasstwin.runs import optimum
+    from glasstwin.twin.state import READ, StateArray
+
+    scene = compile_recipe(load_recipe(ROOT / "layouts/extension.yaml"))
+    cell = TimedCell(scene, 1, calibration=Calibration.from_planner(scene), log_events=False)
+    assert optimum.unread_state(cell) == []
+    assert all(a.search == READ or a.why for a in cell.state_arrays)
+    # A core array nobody reads is refused.
+    cell.state_arrays = (*cell.state_arrays, StateArray("new_clock", (), np.float64, 0.0, READ))
+    assert optimum.unread_state(cell) == ["new_clock"]

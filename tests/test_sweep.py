@@ -89,6 +89,14 @@ def test_sweep_errors_name_the_field_before_running(loose, tmp_path):
     assert parse_values("x", "[1000,1000],[1500,1850]") == ([1000, 1000], [1500, 1850])
 
 
+@pytest.mark.parametrize("assignment", ["=5", " =5", ".=5"])
+def test_an_assignment_without_a_field_is_one_error_line_naming_it(loose, assignment):
+    with pytest.raises(GlasstwinError) as exc:
+        plan_sweep(loose, ["glass.friction=0.5", assignment], "backward", 0.01, 1)
+    lines = exc.value.lines()
+    assert len(lines) == 1 and lines[0].startswith(f"--set {assignment}:"), lines
+
+
 def test_chamber_field_by_name(tmp_path):
     p = tmp_path / "ext.yaml"
     p.write_text("chambers: [{name: LD, role: loader}, {name: PC1, role: process}, {name: ULD, role: unloader}]\n")

@@ -26,6 +26,7 @@ from glasstwin.motion import shortest_angle
 from glasstwin.scene.compiler import CompiledScene
 from glasstwin.twin import make_cell
 from glasstwin.twin.calibration import motion_key_space, planned_durations
+from glasstwin.twin.chambers import BEHAVIOURS
 from glasstwin.twin.model import CellModel
 from glasstwin.twin.variability import chamber_randomness
 
@@ -150,16 +151,16 @@ def _per_glass_s(
     and the next put waits for its end, so it runs during the part of the handling between the get and
     the put (``overlap_s``: the robot's trip away and back with one hand, the other hand's move to the
     put with two) and adds only what is left of it: max(0, c - overlap) / n per glass. Counting all of c
-    on top of the handling was wrong: on a one-hand cell the robot's trip to the unloader and the loader
-    runs during the cleaning, and a searched schedule ran 58.28 s per glass where that ceiling said
-    72.06 s (docs/bound.md). The
+    on top of the handling would count the robot's trip twice (docs/bound.md, "The terms"). The
     cleanings may overlap a fault, so N (o + max(0, c - overlap) / n) <= T holds beside the first, and
     per glass it is the larger of the two. The shared note's A / (o + c / n) would assume cleanings never
     overlap a fault, which this model allows, so it is not used. With no variation, cleaning or faults
     this is o. ``availability`` replaces A by each station's up fraction in one run (:func:`realised_ceiling`).
+    Every other chamber behaviour the recipe uses adds its own term (``ceiling_s_per_glass``) to o.
     """
     var = chamber_randomness(scene.recipe)
-    occupancy = float(var.expected_process_s()[k]) + handling_s
+    extra = sum(B.ceiling_s_per_glass(scene.recipe, k) for B in BEHAVIOURS if B.used_by(scene.recipe))
+    occupancy = float(var.expected_process_s()[k]) + handling_s + extra
     every = var.clean_every[k]
     clean = float(max(0.0, var.clean_time_s[k] - overlap_s) / every) if every > 0 else 0.0
     up = float((var.availability() if availability is None else availability)[k])

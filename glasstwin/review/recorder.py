@@ -39,43 +39,41 @@ from pathlib import Path
 import mujoco
 import numpy as np
 import rerun as rr
-import rerun.blueprint as rrb
 import yaml
 
 from glasstwin.errors import GlasstwinError
 from glasstwin.metrics.kpis import steady_throughput_per_h
+from glasstwin.review.layout import TIMELINE, blueprint, log_styles, occupancy_path
+from glasstwin.review.report import (
+    FORMAT,
+    recording_summary,  # noqa: F401  (the recorder's callers import it from here)
+    report_markdown,
+)
+from glasstwin.review.scene_to_rerun import glass_box, hex_rgba, log_scene, moving_bodies
 from glasstwin.review.timetable import KIND_COLORS, plot_timetable, timetable_rows
-from glasstwin.scene.compiler import PIN_LENGTH_M, CompiledScene
+from glasstwin.scene.compiler import CompiledScene
 from glasstwin.twin import rules
-from glasstwin.twin.events import EXITS, LOST_EVENTS, describe_event
+from glasstwin.twin.chambers import BEHAVIOURS
+from glasstwin.twin.describe import describe_event
+from glasstwin.twin.events import EXITS, LOST_EVENTS
 from glasstwin.twin.model import CellModel
-from glasstwin.twin.rules import CLEANING, FAILED, PROCESSED, PROCESSING, UNPROCESSED
-
-TIMELINE = "sim_time"
-FORMAT = "glasstwin-recording/2"
-
-
-def _hex(color: str, alpha: int = 255) -> tuple[int, int, int, int]:
-    return int(color[1:3], 16), int(color[3:5], 16), int(color[5:7], 16), alpha
-
+from glasstwin.twin.rules import PROCESSED, PROCESSING, UNPROCESSED
 
 # Glass colours: the state a reviewer follows a glass through.
 GLASS_COLORS = {
-    "unprocessed": _hex("#2f7ed8"),
-    "processing": _hex(KIND_COLORS["processing"]),
-    "processed": _hex("#3cbf5a"),
-    "on a hand": _hex("#f2d13a"),
-    "lost": _hex("#c0392b"),
+    "unprocessed": hex_rgba("#2f7ed8"),
+    "processing": hex_rgba(KIND_COLORS["processing"]),
+    "processed": hex_rgba("#3cbf5a"),
+    "on a hand": hex_rgba("#f2d13a"),
+    "lost": hex_rgba("#c0392b"),
 }
 # Chamber tiles: the timetable's colours where the state is the same.
 CHAMBER_COLORS = {
-    "idle": _hex("#f4f4f4"),
-    "glass waiting": _hex("#9ec5f0"),
-    "processing": _hex(KIND_COLORS["processing"]),
-    "done waiting": _hex(KIND_COLORS["waiting"]),
-    "cleaning": _hex(KIND_COLORS["cleaning"]),
-    "failed": _hex(KIND_COLORS["failed"]),
-}
+    "idle": hex_rgba("#f4f4f4"),
+    "glass waiting": hex_rgba("#9ec5f0"),
+    "processing": hex_rgba(KIND_COLORS["processing"]),
+    "done waiting": hex_rgba(KIND_COLORS["waiting"]),
+} | {B.display: hex_rgba(KIND_COLORS[B.display]) for B in BEHAVIOURS if B.display}
 LEVEL = {name: "ERROR" for name in LOST_EVENTS} | {
     "divergence": "ERROR",
     "slipped": "WARN",
@@ -85,16 +83,9 @@ LEVEL = {name: "ERROR" for name in LOST_EVENTS} | {
     "fault": "WARN",
     "process_hold": "WARN",
 }
-TILE_HALF_HEIGHT_M = 0.006
-HIDDEN_GROUP = 3  # geoms in this group and above are not drawn (MuJoCo's viewer hides them too)
 KPI_PERIOD_S = 1.0  # one KPI sample per simulated second at most
 TIMETABLE_SPAN_S = 600.0
-PLAYBACK_SPEED = 10.0  # simulated seconds per second of playback: a half-hour run plays in three minutes
 TIMETABLE_IMAGES_MAX = 12
-
-
-def _rgba(rgba: np.ndarray) -> tuple[int, int, int, int]:
-    return tuple(int(round(255 * float(x))) for x in rgba)  # type: ignore[return-value]
 
 
 def check_recordable(engine: str) -> None:
@@ -109,14 +100,12 @@ def check_recordable(engine: str) -> None:
 
 
 def chamber_display_states(cell: CellModel, c: int) -> list[str]:
-    """Each station's state as the tile shows it (a failure shows over anything else)."""
-    states, avail = rules.chamber_state(cell)[c], rules.availability_state(cell)[c]
+    """Each station's state as the tile shows it (a chamber behaviour's state, failed first, over the glass's)."""
+    states, shown = rules.chamber_state(cell)[c], cell.display_state()[c]
     out = []
     for k in range(cell.K):
-        if avail[k] == FAILED:
-            out.append("failed")
-        elif avail[k] == CLEANING:
-            out.append("cleaning")
+        if shown[k]:
+            out.append(shown[k])
         elif states[k] == PROCESSING:
             out.append("processing")
         elif states[k] == PROCESSED and not cell.is_loader[k]:
@@ -144,11 +133,6 @@ def glass_display_states(cell: CellModel, c: int) -> list[str | None]:
         else:
             out.append("processed" if route_done[g] or states[where] == PROCESSED else "unprocessed")
     return out
-
-
-def occupancy_path(row: str) -> str:
-    """``occupancy/hand_0`` for the timetable's row ``hand 0`` (entity paths take no spaces)."""
-    return "occupancy/" + row.replace(" ", "_")
 
 
 def occupancy_changes(rows: dict[str, list[tuple[float, float, str]]]) -> dict[str, tuple[list[float], list[str]]]:
@@ -191,12 +175,12 @@ class RerunRecorder:
         self.seed, self.bound_per_h = seed, bound_per_h
         self.recording_id = str(uuid.uuid4())
         self.rec = rr.RecordingStream("glasstwin", recording_id=self.recording_id)
-        self.rec.save(str(self.path), default_blueprint=self._blueprint())
+        self.rec.save(str(self.path), default_blueprint=blueprint(scene))
         self.rec.send_recording_name(f"{scene.recipe.name} · {policy} · seed {seed}")
         self.rec.send_property("run", rr.AnyValues(layout=scene.recipe.name, policy=policy, seed=seed))
         self.model = m = scene.model
         self.data = mujoco.MjData(m)
-        self.moving = [b for b in range(1, m.nbody) if self._moves(b)]
+        self.moving = moving_bodies(m)
         self.body_names = [m.body(b).name or f"body{b}" for b in range(m.nbody)]
         self.glass_bodies = list(scene.names.glass_bodies)
         self.glass_body_ids = [m.body(name).id for name in self.glass_bodies]
@@ -214,203 +198,9 @@ class RerunRecorder:
         self.chamber_state: list[str] = []
         self.brain_decisions = 0
         self.cell: CellModel | None = None
-        self._log_static()
-
-    # -- layout of the viewer --------------------------------------------------------------------
-    def _blueprint(self) -> rrb.Blueprint:
-        # Every plot shows the whole run: all of its data, on an axis from the start to the end.
-        everything = rr.TimeRange(start=rrb.TimeRangeBoundary.infinite(), end=rrb.TimeRangeBoundary.infinite())
-        whole_run = rrb.VisibleTimeRange(TIMELINE, range=everything)
-        axis = rrb.TimeAxis(view_range=everything, link="Independent")
-        plot = lambda origin, name: rrb.TimeSeriesView(origin=origin, name=name, time_ranges=whole_run, axis_x=axis)  # noqa: E731
-        plots = rrb.Vertical(
-            plot("/kpi/throughput", "throughput (glass/h) vs ceiling"),
-            plot("/kpi/glass", "work in process and losses"),
-            plot("/kpi/reward", "cumulative reward"),
-        )
-        docs = rrb.Tabs(
-            rrb.TextLogView(origin="/events", name="events"),
-            rrb.Spatial2DView(origin="/timetable", name="timetable"),
-            rrb.Vertical(
-                rrb.BarChartView(origin="/brain/probabilities", name="brain: probabilities"),
-                rrb.TextLogView(origin="/brain/action", name="brain: choices"),
-                rrb.TextDocumentView(origin="/meta/actions", name="actions"),
-                name="brain",
-            ),
-            rrb.TextDocumentView(origin="/meta/report", name="summary"),
-            rrb.TextDocumentView(origin="/meta/recipe", name="recipe"),
-        )
-        return rrb.Blueprint(
-            rrb.Horizontal(
-                rrb.Vertical(
-                    rrb.Spatial3DView(origin="/cell", name="cell", eye_controls=self._eye()),
-                    rrb.StateTimelineView(origin="/occupancy", name="occupancy", time_ranges=whole_run, time_view=axis),
-                    row_shares=[3, 1],
-                ),
-                rrb.Vertical(plots, docs, row_shares=[1, 1]),
-                column_shares=[3, 2],
-            ),
-            rrb.BlueprintPanel(state="collapsed"),
-            rrb.SelectionPanel(state="collapsed"),
-            rrb.TimePanel(state="collapsed", timeline=TIMELINE, playback_speed=PLAYBACK_SPEED),
-        )
-
-    def _eye(self) -> rrb.EyeControls3D:
-        """A camera framed on the stations and the robot (the pool's parked glass is far away)."""
-        xy = np.array([[st.x_m, st.y_m] for st in self.scene.geometry.stations] + [[0.0, 0.0]])
-        centre = 0.5 * (xy.min(axis=0) + xy.max(axis=0))
-        radius = float(np.max(np.linalg.norm(xy - centre, axis=1))) + 1.0
-        target = (float(centre[0]), float(centre[1]), 0.6)
-        eye = (target[0] + 0.7 * radius, target[1] - 1.1 * radius, 1.2 * radius)
-        return rrb.EyeControls3D(kind="Orbital", position=eye, look_target=target, eye_up=(0.0, 0.0, 1.0))
-
-    # -- what never changes ----------------------------------------------------------------------
-    def _moves(self, b: int) -> bool:
-        m = self.model
-        while b > 0:
-            if m.body_jntnum[b] > 0:
-                return True
-            b = m.body_parentid[b]
-        return False
-
-    def _geom_colors(self, gs: list[int]) -> list[tuple[int, int, int, int]]:
-        """A geom's colour is its material's where it has one (MuJoCo keeps the default in geom_rgba)."""
-        m = self.model
-        return [_rgba(m.mat_rgba[m.geom_matid[g]] if m.geom_matid[g] >= 0 else m.geom_rgba[g]) for g in gs]
-
-    def _log_static(self) -> None:
-        m, rec = self.model, self.rec
-        rec.log("/", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
-        mujoco.mj_forward(m, self.data)
-        T = mujoco.mjtGeom
-        glass = set(self.glass_body_ids)
-        for b in range(1, m.nbody):
-            path = f"cell/bodies/{self.body_names[b]}"
-            if b not in self.moving:
-                pose = rr.Transform3D(translation=self.data.xpos[b], quaternion=np.roll(self.data.xquat[b], -1))
-                rec.log(path, pose, static=True)
-            if b in glass:
-                continue  # drawn on the timeline, in its state's colour (see on_step)
-            by_type: dict[int, list[int]] = {}
-            for g in range(m.ngeom):
-                # Groups 0-2 are what MuJoCo's viewer shows by default; the models keep the primitives
-                # that only carry mass or collide under a visual mesh in group 3.
-                if m.geom_bodyid[g] == b and m.geom_group[g] < HIDDEN_GROUP:
-                    by_type.setdefault(int(m.geom_type[g]), []).append(g)
-            for g in by_type.get(int(T.mjGEOM_MESH), []):
-                rec.log(f"{path}/meshes/{m.geom(g).name or g}", self._mesh(g), static=True)
-            q = lambda gs: [np.roll(m.geom_quat[g], -1) for g in gs]  # noqa: E731  wxyz -> xyzw
-            if gs := by_type.get(int(T.mjGEOM_BOX)):
-                rec.log(
-                    f"{path}/boxes",
-                    rr.Boxes3D(
-                        half_sizes=[m.geom_size[g] for g in gs],
-                        centers=[m.geom_pos[g] for g in gs],
-                        quaternions=q(gs),
-                        colors=self._geom_colors(gs),
-                        fill_mode="solid",
-                    ),
-                    static=True,
-                )
-            if gs := by_type.get(int(T.mjGEOM_SPHERE)):
-                rec.log(
-                    f"{path}/spheres",
-                    rr.Ellipsoids3D(
-                        half_sizes=[[m.geom_size[g][0]] * 3 for g in gs],
-                        centers=[m.geom_pos[g] for g in gs],
-                        colors=self._geom_colors(gs),
-                        fill_mode="solid",
-                    ),
-                    static=True,
-                )
-            if gs := by_type.get(int(T.mjGEOM_CYLINDER)):
-                rec.log(
-                    f"{path}/cylinders",
-                    rr.Cylinders3D(
-                        lengths=[2 * m.geom_size[g][1] for g in gs],
-                        radii=[m.geom_size[g][0] for g in gs],
-                        centers=[m.geom_pos[g] for g in gs],
-                        quaternions=q(gs),
-                        colors=self._geom_colors(gs),
-                        fill_mode="solid",
-                    ),
-                    static=True,
-                )
-            if gs := by_type.get(int(T.mjGEOM_CAPSULE)):
-                rec.log(
-                    f"{path}/capsules",
-                    rr.Capsules3D(
-                        lengths=[2 * m.geom_size[g][1] for g in gs],
-                        radii=[m.geom_size[g][0] for g in gs],
-                        translations=[m.geom_pos[g] - self._capsule_half(g) for g in gs],
-                        quaternions=q(gs),
-                        colors=self._geom_colors(gs),
-                        fill_mode="solid",
-                    ),
-                    static=True,
-                )
-        top_z = self.scene.geometry.stage_z_m - PIN_LENGTH_M + TILE_HALF_HEIGHT_M + 0.001  # on the pedestal, under the pins
-        for k, st in enumerate(self.scene.geometry.stations):
-            rec.log(
-                f"cell/status/{self.scene.recipe.chambers[k].name}",
-                rr.Boxes3D.from_fields(
-                    centers=[[st.x_m, st.y_m, top_z]],
-                    half_sizes=[[st.stage_l_m / 2, st.stage_w_m / 2, TILE_HALF_HEIGHT_M]],
-                    quaternions=[[0.0, 0.0, np.sin(st.heading_rad / 2), np.cos(st.heading_rad / 2)]],
-                    fill_mode="solid",
-                    show_labels=True,
-                ),
-                static=True,
-            )
-        series = {
-            "kpi/throughput/glass_per_h": ("throughput (steady estimator)", "#2f7ed8"),
-            "kpi/throughput/ceiling_per_h": ("ceiling (bound)", "#e0e0e0"),
-            "kpi/glass/work_in_process": ("work in process", "#3cbf5a"),
-            "kpi/glass/lost": ("lost (broken, dropped, scrapped)", "#c0392b"),
-            "kpi/glass/slipped": ("slipped", "#e6a400"),
-            "kpi/reward/cumulative": ("cumulative reward", "#8e6fc1"),
-        }
-        for path, (name, color) in series.items():
-            rec.log(path, rr.SeriesLines(names=[name], colors=[_hex(color)], widths=[2.0]), static=True)
-        states = list(KIND_COLORS) + ["idle"]
-        config = rr.StateConfiguration(values=states, colors=[_hex(c) for c in KIND_COLORS.values()] + [_hex("#f4f4f4")])
-        for row in [*self.scene.recipe.chambers]:
-            rec.log(occupancy_path(row.name), config, static=True)
-        for h in range(len(self.scene.geometry.hand_yaw_rad)):
-            rec.log(occupancy_path(f"hand {h}"), config, static=True)
-        rec.log(
-            "meta/recipe",
-            rr.TextDocument(yaml.safe_dump(self.scene.recipe.stored_dump(), sort_keys=False)),
-            static=True,
-        )
-
-    def _mesh(self, g: int) -> rr.Mesh3D:
-        """A mesh geom, solid in its material's colour, its vertices in its body's frame."""
-        m = self.model
-        mid = m.geom_dataid[g]
-        v0, nv = m.mesh_vertadr[mid], m.mesh_vertnum[mid]
-        f0, nf = m.mesh_faceadr[mid], m.mesh_facenum[mid]
-        R = np.zeros(9)
-        mujoco.mju_quat2Mat(R, m.geom_quat[g])
-        verts = m.mesh_vert[v0 : v0 + nv] @ R.reshape(3, 3).T + m.geom_pos[g]
-        faces = m.mesh_face[f0 : f0 + nf]
-        normals = np.zeros_like(verts)  # per vertex, the area-weighted mean of its faces' normals
-        face_n = np.cross(verts[faces[:, 1]] - verts[faces[:, 0]], verts[faces[:, 2]] - verts[faces[:, 0]])
-        for k in range(3):
-            np.add.at(normals, faces[:, k], face_n)
-        normals /= np.maximum(np.linalg.norm(normals, axis=1, keepdims=True), 1e-12)
-        return rr.Mesh3D(
-            vertex_positions=verts,
-            triangle_indices=faces,
-            vertex_normals=normals,
-            albedo_factor=self._geom_colors([g])[0],
-        )
-
-    def _capsule_half(self, g: int) -> np.ndarray:
-        """Capsules3D starts at its translation and runs along its local z; MuJoCo's are centred."""
-        R = np.zeros(9)
-        mujoco.mju_quat2Mat(R, self.model.geom_quat[g])
-        return R.reshape(3, 3)[:, 2] * self.model.geom_size[g][1]
+        log_scene(self.rec, scene, self.data, self.moving, self.body_names, self.glass_body_ids)
+        log_styles(self.rec, scene)
+        self.rec.log("meta/recipe", rr.TextDocument(yaml.safe_dump(scene.recipe.stored_dump(), sort_keys=False)), static=True)
 
     # -- hooks -----------------------------------------------------------------------------------
     def attach(self, cell: CellModel) -> None:
@@ -508,17 +298,11 @@ class RerunRecorder:
             if state is None:
                 rec.log(path, rr.Clear(recursive=False))
             else:
-                rec.log(path, self._glass_box(g, GLASS_COLORS[state]))
+                rec.log(path, glass_box(self.scene, GLASS_COLORS[state]))
         self.glass_state = glass
         rec.set_time(TIMELINE, duration=t)
         if t - self.last_kpi_t >= KPI_PERIOD_S:
             self._log_kpis(cell, t)
-
-    def _glass_box(self, g: int, color: tuple[int, int, int, int]) -> rr.Boxes3D:
-        geo = self.scene.geometry
-        return rr.Boxes3D(
-            half_sizes=[[geo.glass_l_m / 2, geo.glass_w_m / 2, geo.glass_t_m / 2]], colors=[color], fill_mode="solid"
-        )
 
     def _log_event(self, cell: CellModel, e: dict) -> None:
         rec = self.rec
@@ -612,57 +396,3 @@ class RerunRecorder:
                 plot_timetable(events, summary["chambers"], summary["hands"], png, float(t0), span, title=title)
                 self.rec.set_time(TIMELINE, duration=float(t0))
                 self.rec.log("timetable", rr.EncodedImage(contents=png.read_bytes(), media_type="image/png"))
-
-
-def report_markdown(summary: dict) -> str:
-    """The summary as a page a reviewer reads: the run, its KPIs against the ceiling, every lost glass."""
-    k = summary.get("kpis", {})
-    lines = [
-        f"# {summary['recipe']} · {summary['policy']} · seed {summary.get('seed', 0)}",
-        "",
-        f"{summary['sim_s'] / 3600.0:.2f} simulated hours, {len(summary['chambers'])} stations, {summary['hands']} hand(s).",
-        "",
-        "| figure | value |",
-        "|---|---|",
-    ]
-    rows = [
-        ("throughput (glass/h)", k.get("throughput_per_h")),
-        ("ceiling (glass/h)", summary.get("bound_per_h")),
-        ("fraction of the ceiling", k.get("fraction_of_bound")),
-        ("delivered", k.get("delivered")),
-        ("lost", k.get("lost")),
-        ("broken", k.get("broken")),
-        ("dropped", k.get("dropped")),
-        ("scrapped", k.get("scrapped")),
-        ("slipped", k.get("slipped")),
-        ("robot utilisation", k.get("robot_utilisation")),
-        ("lead time p50 (s)", k.get("lead_time_p50_s")),
-    ]
-    for name, v in rows:
-        if v is not None:
-            lines.append(f"| {name} | {v:.4g} |" if isinstance(v, float) else f"| {name} | {v} |")
-    lost = summary.get("lost_glass", [])
-    lines += ["", f"## Lost glass ({len(lost)})", ""]
-    lines += [f"- {g['t']:.1f} s: glass {g['glass']} {g['cause']} ({g.get('chamber') or 'on hand'})" for g in lost] or ["none"]
-    return "\n".join(lines) + "\n"
-
-
-def recording_summary(scene: CompiledScene, policy: str, cell: CellModel, kpis: dict, bound_per_h: float | None) -> dict:
-    """What ``meta/summary`` holds: enough to review the run without the recipe or the twin."""
-    c = 0
-    lost = [
-        {"t": e["t"], "glass": e["glass"], "cause": e["event"], "chamber": e.get("chamber"), "hand": e.get("hand")}
-        for e in cell.events[c]
-        if e["event"] in LOST_EVENTS
-    ]
-    return {
-        "format": FORMAT,
-        "recipe": scene.recipe.name,
-        "policy": policy,
-        "sim_s": float(cell.time[c]),
-        "chambers": [ch.name for ch in scene.recipe.chambers],
-        "hands": cell.H,
-        "bound_per_h": bound_per_h,
-        "kpis": kpis,
-        "lost_glass": lost,
-    }

@@ -13,6 +13,9 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from glasstwin.twin.chambers import BEHAVIOURS
+from glasstwin.twin.intervals import intervals
+
 KIND_COLORS = {
     "processing": "#f0962a",
     "waiting": "#d9534f",
@@ -21,9 +24,10 @@ KIND_COLORS = {
     "move": "#9b9b9b",
     "holding": "#a4c8f0",
     "robot wait": "#e8e8e8",
-    "held (fault)": "#f5c98a",
-    "cleaning": "#8e6fc1",
-    "failed": "#2b2b2b",
+} | {label: colour for B in BEHAVIOURS for label, colour in B.shown.values()}
+# The interval kinds (glasstwin.twin.intervals) a row shows, with their label there.
+_LABELS = {"waiting": "waiting", "process": "processing", "get": "get", "put": "put", "move": "move", "holding": "holding"} | {
+    kind: label for B in BEHAVIOURS for kind, (label, _) in B.shown.items()
 }
 
 # Handling incidents drawn as markers (matplotlib line styles): slips are defects, breaks and drops losses.
@@ -39,68 +43,22 @@ Interval = tuple[float, float, str]
 
 
 def timetable_rows(events: list[dict], chambers: list[str], n_hands: int, end_s: float) -> dict[str, list[Interval]]:
+    """The rows of the chart from the log's intervals (:func:`glasstwin.twin.intervals.intervals`)."""
     rows: dict[str, list[Interval]] = {name: [] for name in chambers}
     rows |= {f"hand {h}": [] for h in range(n_hands)}
-    waiting_since: dict[str, float] = {}
-    process_since: dict[str, float] = {}
-    open_action: tuple[str, float, str | None, int | None] | None = None
-    holding_since: dict[int, float] = {}
-    state_since: dict[tuple[str, str], float] = {}  # (fault | clean_start | hold, chamber) -> since
-    for e in sorted(events, key=lambda e: e["t"]):
-        t, ev, ch, hand = e["t"], e["event"], e.get("chamber"), e.get("hand")
-        if ev == "arrive" and ch in rows:
-            waiting_since[ch] = t
-        elif ev in ("process_start", "process_resume"):
-            process_since[ch] = t
-            if ev == "process_resume" and ("hold", ch) in state_since:
-                rows[ch].append((state_since.pop(("hold", ch)), t, "held (fault)"))
-        elif ev == "process_end" and ch in process_since:
-            rows[ch].append((process_since.pop(ch), t, "processing"))
-            waiting_since[ch] = t
-        elif ev == "process_hold" and ch in process_since:
-            rows[ch].append((process_since.pop(ch), t, "processing"))
-            state_since[("hold", ch)] = t
-        elif ev in ("fault", "clean_start"):
-            state_since[(ev, ch)] = t
-        elif ev in ("repair", "clean_end"):
-            start_ev = "fault" if ev == "repair" else "clean_start"
-            if (start_ev, ch) in state_since:
-                rows[ch].append((state_since.pop((start_ev, ch)), t, "failed" if ev == "repair" else "cleaning"))
-        elif ev in ("overdue", "fault_scrapped") and ch in rows:
-            waiting_since.pop(ch, None)
-            start = process_since.pop(ch, None)
-            if start is not None:
-                rows[ch].append((start, t, "processing"))
-        elif ev.endswith("_start") and ev[:-6] in ("rotate", "get", "put"):
-            open_action = (ev[:-6], t, ch, hand)
-            if ev == "get_start" and ch in waiting_since:
-                rows[ch].append((waiting_since.pop(ch), t, "waiting"))
-        elif ev.endswith("_end") and ev[:-4] in ("rotate", "get", "put") and open_action is not None:
-            kind, t0, ch0, hand0 = open_action
-            open_action = None
-            if kind == "rotate":
-                for h in range(n_hands):
-                    rows[f"hand {h}"].append((t0, t, "move"))
-                continue
-            if ch0 in rows:
-                rows[ch0].append((t0, t, kind))
-            if hand0 is not None:
-                rows[f"hand {hand0}"].append((t0, t, kind))
-                if kind == "get":
-                    holding_since[hand0] = t
-                else:
-                    start = holding_since.pop(hand0, None)
-                    if start is not None:
-                        rows[f"hand {hand0}"].append((start, t0, "holding"))
-    for ch, t0 in process_since.items():
-        rows[ch].append((t0, end_s, "processing"))
-    for ch, t0 in waiting_since.items():
-        rows[ch].append((t0, end_s, "waiting"))
-    for h, t0 in holding_since.items():
-        rows[f"hand {h}"].append((t0, end_s, "holding"))
-    names = {"fault": "failed", "clean_start": "cleaning", "hold": "held (fault)"}
-    for (ev, ch), t0 in state_since.items():
-        rows[ch].append((t0, end_s, names[ev]))
+    for iv in intervals(events, end_s):
+        label = _LABELS.get(iv.kind)
+        if label is None:
+            continue
+        span = (iv.start_s, iv.end_s, label)
+        if iv.kind == "move":
+            for h in range(n_hands):
+                rows[f"hand {h}"].append(span)
+            continue
+        if iv.chamber in rows and iv.kind != "holding":
+            rows[iv.chamber].append(span)
+        if iv.hand is not None and iv.kind in ("get", "put", "holding"):
+            rows[f"hand {iv.hand}"].append(span)
     # "holding" spans under the moves and actions: draw it first so they stay visible on top.
     for name in rows:
         rows[name].sort(key=lambda iv: (iv[2] != "holding", iv[0]))

@@ -32,28 +32,28 @@ from glasstwin.errors import GlasstwinError
 from glasstwin.runs.search import replay_schedule
 from glasstwin.scene.compiler import CompiledScene
 from glasstwin.twin.calibration import Calibration
+from glasstwin.twin.chambers import BEHAVIOURS
 from glasstwin.twin.engines.timed import TimedCell
 from glasstwin.twin.events import COUNTERS
+from glasstwin.twin.state import READ
 from glasstwin.twin.variability import chamber_randomness
 
 _NEVER_S = 1e12  # the process end of a chamber with no process running: equal in states of one configuration
 
 
-# Every per-cell state array (``CELL_STATE``) is either read by :func:`state_keys` or does not bear on
-# what a deterministic cell can still do; a new array must be added to one of the two, or the search
-# refuses to run rather than compare states it cannot tell apart.
-_READ = {
-    "time", "station", "front", "lift_code", "hand_glass", "chamber_glass", "glass_steps", "proc_end",
-    "settling", "next_arrival", "ready_since", "clean_count", "clean_end", "picking",
+# The core state arrays (glasstwin.twin.state.CORE) that state_keys reads itself; a behaviour's arrays are read by
+# its own search_keys and search_clocks. A core array declared READ that is not here makes the search refuse to
+# run rather than compare states it cannot tell apart.
+_CORE_READ = {
+    "time", "station", "front", "lift_code", "hand_glass", "chamber_glass", "glass_steps", "settling", "next_arrival",
+    "ready_since", "picking", "proc_end",
 }  # fmt: skip
-_NOT_READ = {
-    "glass_where",  # where each glass is: what the hands and chambers hold, read through them
-    "glass_id",  # which glass is which: no rule tells glasses apart
-    "glass_slipped",  # the timed engine never slips a glass
-    "arrival_index",  # the fixed schedule's slot: it sets next_arrival, which is read
-    "fault", "proc_left", "down_until", "next_fault",  # faults: refused
-    "uncalibrated",  # a count of actions the planner timed: bookkeeping
-}  # fmt: skip
+
+
+def unread_state(cell: TimedCell) -> list[str]:
+    """Declared state arrays the search would neither compare nor set aside (it refuses to run then)."""
+    owned = {a.name for B in BEHAVIOURS for a in B.state}
+    return sorted(a.name for a in cell.state_arrays if a.search == READ and a.name not in _CORE_READ and a.name not in owned)
 
 
 def deterministic_problems(scene: CompiledScene) -> list[str]:
@@ -63,8 +63,7 @@ def deterministic_problems(scene: CompiledScene) -> list[str]:
     problems = []
     if var.varies:
         problems.append("process times vary (process_time_cv > 0)")
-    if var.fails:
-        problems.append("chambers fail (mtbf_h)")
+    problems += [B.search_refuses for B in BEHAVIOURS if B.search_refuses and B.used_by(recipe)]
     if recipe.line.input_jitter_s > 0:
         problems.append("the input has jitter (line.input_jitter_s > 0)")
     return problems
@@ -78,7 +77,10 @@ class _Store:
 
     @classmethod
     def like(cls, cell: TimedCell, rows: int) -> _Store:
-        arrays = {name: np.empty((rows, *getattr(cell, name).shape[1:]), getattr(cell, name).dtype) for name in cell.CELL_STATE}
+        arrays = {}
+        for a in cell.state_arrays:
+            value = getattr(cell, a.name)
+            arrays[a.name] = np.empty((rows, *value.shape[1:]), value.dtype)
         for name in COUNTERS:
             arrays["counters." + name] = np.empty(rows, dtype=np.int64)
         return cls(arrays)
@@ -120,25 +122,17 @@ def state_keys(cell: TimedCell, ids: np.ndarray) -> tuple[np.ndarray, np.ndarray
             _held_steps(cell, cell.chamber_glass[ids], ids),
             cell.settling[ids].astype(np.int64),
             cell.picking[ids].astype(np.int64),
-            cell.clean_count[ids],
-            # Whether each chamber is cleaning: a wait that ends a cleaning must change the configuration,
-            # or the state before the wait would dominate the state after it and the search would stop there.
-            np.isfinite(cell.clean_end[ids]).astype(np.int64),
+            *(part for b in cell.behaviours for part in b.search_keys(ids)),
             *(getattr(c, name)[ids, None] for name in COUNTERS if name not in ("entered", "delivered")),
         ],
         axis=1,
     )
     full = cell.chamber_glass[ids] >= 0
     ends = np.where(full & np.isfinite(cell.proc_end[ids]), np.maximum(cell.proc_end[ids], t[:, None]), _NEVER_S)
-    # A chamber not cleaning (its clean_end is inf) is as free as one whose cleaning ends now.
-    clean = np.where(np.isfinite(cell.clean_end[ids]), np.maximum(cell.clean_end[ids], t[:, None]), t[:, None])
-    # A residency deadline: the glass becomes ready (now or at its process end) and may wait max_wait_s.
-    limit = cell.var.max_wait_s
-    ready = np.where(np.isfinite(cell.ready_since[ids]), cell.ready_since[ids], ends)
-    deadline = np.where(full & np.isfinite(limit), -(ready + np.where(np.isfinite(limit), limit, 0.0)), 0.0)
     arrival = np.maximum(cell.next_arrival[ids], t)
     delivered = -c.delivered[ids, None].astype(float)
-    return key, np.concatenate([t[:, None], ends, clean, deadline, arrival[:, None], delivered], axis=1)
+    clocks = [part for b in cell.behaviours for part in b.search_clocks(ids)]
+    return key, np.concatenate([t[:, None], ends, *clocks, arrival[:, None], delivered], axis=1)
 
 
 def best_schedule(
@@ -161,9 +155,9 @@ def best_schedule(
             "the best-schedule search needs a deterministic cell, and in this recipe " + "; ".join(problems), scene.recipe.name
         )
     probe = TimedCell(scene, 1, calibration=calibration, log_events=False)
-    unknown = set(probe.CELL_STATE) - _READ - _NOT_READ
+    unknown = unread_state(probe)
     if unknown:
-        raise AssertionError(f"the best-schedule search does not know the cell state {sorted(unknown)}: see _READ")
+        raise AssertionError(f"the best-schedule search does not know the cell state {unknown}: see _CORE_READ")
     probe.reset(seed=0)
     cal = probe.calibration
     cells = _CellsBySize(scene, cal)

@@ -8,6 +8,9 @@ The pieces plug into rsl-rl through its ``class_name`` configuration, without fo
 * :mod:`.ppo`: PPO with semi-Markov discounting (gamma per simulated second, not per decision).
 * :mod:`.config`: the training configuration (YAML in ``train/``) and its rsl-rl dictionary.
 * :mod:`.imitation`: the optional warm start from a scripted dispatcher.
-* :mod:`.trainer`: the loop, checkpoints, evaluation, progress and logs.
+* :mod:`.trainer`: the loop (one learner); :mod:`.population`: several learners, the best kept.
+* :mod:`.selection`: the greedy evaluations and the ranking that picks the brain.
+* :mod:`.checkpoint`: reading and writing checkpoints, the brain of any checkpoint.
+* :mod:`.logs`: the TensorBoard scalars and the training curve; :mod:`.run_info`: what the brain was trained on.
 * :mod:`.export`: the brain files (ONNX, TorchScript, JSON sidecar).
 """

@@ -119,8 +119,8 @@ class ImitationConfig(_Strict):
         256,
         gt=0,
         description="Decisions each training cell makes under the teacher, from an empty cell. Enough to reach "
-        "the steady state and its cleanings: 32 (the old default) saw only the first minutes, and the clone "
-        "of swap reached 0-58 % of the ceiling on the hard layouts instead of swap's 75-92 %.",
+        "the steady state and its cleanings: 32 cover only the first minutes, and the clone of swap fitted on "
+        "them reached 0-58 % of the ceiling on the hard layouts instead of swap's 75-92 %.",
     )
     decisions: int = Field(
         8192, gt=0, description="Teacher decisions the actor and critic are fitted on, drawn at random from that record."

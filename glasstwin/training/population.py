@@ -36,7 +36,8 @@ import yaml
 from glasstwin.errors import GlasstwinError
 from glasstwin.io import atomic_write_text
 from glasstwin.training.config import TrainConfig, load_train_config
-from glasstwin.training.trainer import Trainer, better_evaluation, selection_seed
+from glasstwin.training.selection import better_evaluation, selection_seed
+from glasstwin.training.trainer import Trainer
 
 MEMBER_SEED_STRIDE = 7919  # member i trains with seed + i * stride (member 0: the run's seed)
 BRAIN_FILES = ("brain.onnx", "brain.pt", "brain.json")

@@ -3,7 +3,10 @@
 The loop is rsl-rl's ``OnPolicyRunner.learn`` written out (collect ``num_steps_per_env`` decisions
 per cell, compute returns, update), so that it can stop cleanly after ``--minutes`` of wall time,
 checkpoint atomically, evaluate the greedy policy in fresh cells, keep the best brain, and report
-simulated hours, throughput and glass lost instead of robot-locomotion figures.
+simulated hours, throughput and glass lost instead of robot-locomotion figures. The greedy evaluations
+and the ranking that picks the brain are :mod:`.selection`; the checkpoint file, :mod:`.checkpoint`; the
+TensorBoard scalars and the curve, :mod:`.logs`; what the sidecar says the brain was trained on,
+:mod:`.run_info`.
 
 A run folder holds:
 
@@ -31,84 +34,29 @@ import torch
 import yaml
 
 from glasstwin.errors import GlasstwinError
-from glasstwin.io import atomic_write, atomic_write_text
+from glasstwin.io import atomic_write_text
 from glasstwin.metrics.bound import compute_bound
-from glasstwin.metrics.kpis import against_bound, fraction_of_bound
+from glasstwin.metrics.kpis import fraction_of_bound
 from glasstwin.policies.brain import recipe_fingerprint
 from glasstwin.recipe.loading import load_recipe
-from glasstwin.runs.evaluate import run_chooser
 from glasstwin.scene.compiler import CompiledScene, compile_recipe
+from glasstwin.training.checkpoint import (
+    CHECKPOINT_FORMAT,
+    atomic_torch_save,
+    export_from_checkpoint,  # noqa: F401  (glasstwin.cli imports it from here)
+    read_checkpoint,
+)
 from glasstwin.training.config import TrainConfig, load_train_config, rsl_rl_config
 from glasstwin.training.curves import plot_curves
 from glasstwin.training.export import export_brain
 from glasstwin.training.imitation import BEST, best_teacher, clone, collect_demonstrations
+from glasstwin.training.logs import curve_point, log_evaluation, log_iteration, open_writer
 from glasstwin.training.model import torch_chooser
 from glasstwin.training.ppo import SemiMarkovPPO
+from glasstwin.training.run_info import phase_engines, trained_on
+from glasstwin.training.selection import better_evaluation, greedy_evaluation, selection_seed
 from glasstwin.training.vecenv import CellVecEnv
 from glasstwin.twin import check_engine
-
-CHECKPOINT_FORMAT = "glasstwin-checkpoint/1"
-
-
-def read_checkpoint(path: Path) -> dict:
-    """A glasstwin checkpoint, or a GlasstwinError naming the file (missing, truncated or foreign)."""
-    if not path.exists():
-        raise GlasstwinError(f"checkpoint not found: {path}")
-    try:
-        ck = torch.load(path, weights_only=False, map_location="cpu")
-    except Exception as exc:  # torch raises several types for a truncated or foreign file
-        raise GlasstwinError(f"cannot read the checkpoint (truncated, or not a checkpoint): {exc}", str(path)) from None
-    if not isinstance(ck, dict) or ck.get("format") != CHECKPOINT_FORMAT:
-        raise GlasstwinError("not a glasstwin checkpoint", str(path))
-    return ck
-
-
-SELECTION_SEED_OFFSET = 1_000_000
-"""The greedy evaluations that pick the brain run on seed ``training seed + SELECTION_SEED_OFFSET``. The
-offset was 1000 until session 15, and the benchmarks evaluate on seeds 1000, 1001, ...: the brain of
-training seed 1 was picked on cell (1001, 0), which is evaluation seed 1001's cell, so one test cell
-was also a selection cell. No figure in the docs or the benchmarks uses a seed this large."""
-
-
-def selection_seed(training_seed: int) -> int:
-    """The seed of the evaluation cells that pick the brain of a run with ``training_seed``."""
-    return training_seed + SELECTION_SEED_OFFSET
-
-
-THROUGHPUT_TIE_PER_H = 1e-6
-"""Throughputs closer than this are a tie: a later checkpoint whose greedy schedule is the same one (its
-figure differs only in float rounding, 86.33958260743461 against ...343) does not replace the brain."""
-
-
-def avoidable_lost(ev: dict) -> float:
-    """The glass an evaluation lost that its dispatcher could have kept: all lost glass but the glass a chamber
-    fault scrapped (``on_fault: scrap``), which a fault takes whatever the dispatcher does. Ranking brains by
-    every loss made the emptiest cell win: on ``fab_mix`` a learner at 25 % of the ceiling that lost nothing
-    beat one at 54 % that lost one glass to a coater fault, and delivered 31 % on physics instead of 66 %."""
-    return ev["lost"] - ev.get("fault_scrapped", 0)
-
-
-def better_evaluation(a: dict | None, b: dict | None) -> bool:
-    """Greedy evaluation ``a`` beats ``b`` (how a brain is picked): fewer stalled cells, then fewer avoidable
-    losses (:func:`avoidable_lost`), then higher throughput. A tie within :data:`THROUGHPUT_TIE_PER_H` keeps
-    ``b``, the earlier checkpoint.
-
-    Stalls come first because a stalled cell stops the line until someone steps in, and because a brain
-    that does nothing loses nothing: ranked by losses first, a greedy brain that waits forever beat every
-    brain that lost one glass. An evaluation written before stalls were counted has none.
-    """
-    if a is None:
-        return False
-    if b is None:
-        return True
-    for key in (lambda e: e.get("stalled_cells", 0), avoidable_lost):
-        if key(a) != key(b):
-            return key(a) < key(b)
-    return a["throughput_per_h"] > b["throughput_per_h"] + THROUGHPUT_TIE_PER_H
-
-
-def atomic_torch_save(obj: dict, path: Path) -> None:
-    atomic_write(path, lambda tmp: torch.save(obj, tmp))
 
 
 class Trainer:
@@ -194,9 +142,7 @@ class Trainer:
             self.out.mkdir(parents=True, exist_ok=True)
             atomic_write_text(self.out / "config.yaml", yaml.safe_dump(self.cfg.model_dump(), sort_keys=False))
             atomic_write_text(self.out / "recipe.yaml", yaml.safe_dump(self.recipe.stored_dump(), sort_keys=False))
-        from torch.utils.tensorboard import SummaryWriter
-
-        self.writer = SummaryWriter(str(self.out / "tb"), purge_step=self.iteration if resume else None)
+        self.writer = open_writer(self.out, purge_step=self.iteration if resume else None)
 
     # -- checkpoints ---------------------------------------------------------------------------
     def _state(self) -> dict:
@@ -250,55 +196,23 @@ class Trainer:
 
     # -- evaluation ------------------------------------------------------------------------------
     def evaluate(self) -> dict:
+        """The greedy evaluation of the current actor on the selection cells (recorded with ``runner.record_evals``)."""
         r = self.cfg.runner
         self.alg.eval_mode()
-        recorder = None
-        if r.record_evals:
-            from glasstwin.review.recorder import RerunRecorder
-
-            rrd = self.out / "recordings" / f"iter_{self.iteration:04d}.rrd"
-            recorder = RerunRecorder(
-                rrd,
-                self.scene,
-                f"training iteration {self.iteration} (greedy)",
-                seed=self.eval_seed,
-                bound_per_h=self.bound["bound_per_h"],
-            )
-        res = run_chooser(
-            self.scene,
-            torch_chooser(self.alg.actor),
-            r.eval_hours,
-            n_cells=r.eval_cells,
-            seed=self.eval_seed,
-            observation=self.observation,
-            recorder=recorder,
-            engine=r.eval_engine,
-        )
+        rrd = self.out / "recordings" / f"iter_{self.iteration:04d}.rrd" if r.record_evals else None
+        label = f"training iteration {self.iteration} (greedy)"
+        figures = greedy_evaluation(self.scene, self.alg.actor, r, self.eval_seed, self.observation, self.bound, rrd, label)
         self.alg.train_mode()
-        m = res["mean"]
-        if recorder is not None:
-            from glasstwin.review.recorder import recording_summary
-
-            k0 = against_bound(dict(res["per_cell"][0]), self.bound)
-            recorder.close(recording_summary(self.scene, recorder.policy, res["cell"], k0, self.bound["bound_per_h"]))
         return {
             "iteration": self.iteration,
             "sim_hours_trained": self.env.sim_s_total / 3600.0,
             "wall_s": self.wall_s,
-            "throughput_per_h": m["throughput_per_h"],
-            "fraction_of_bound": fraction_of_bound(m["throughput_per_h"], self.bound["bound_per_h"]),
-            "lost": m["lost"],
-            "fault_scrapped": m["fault_scrapped"],
-            "stalled_cells": sum(p["longest_stall_s"] >= r.stall_after_s for p in res["per_cell"]),
-            "longest_stall_s": m["longest_stall_s"],
-            "invalid_actions": m["invalid_actions"],
-            "engine": r.eval_engine,
+            **figures,
         }
 
     def _record_eval(self, ev: dict) -> None:
         self.history.append(ev)
-        for k in ("throughput_per_h", "fraction_of_bound", "lost"):
-            self.writer.add_scalar(f"eval/{k}", ev[k], self.iteration)
+        log_evaluation(self.writer, ev, self.iteration)
         if better_evaluation(ev, self.best):
             self.best = ev
             self.save("best.pt")
@@ -415,21 +329,9 @@ class Trainer:
             "entropy_coef": self.alg.entropy_coef,
             **{f"loss_{k}": v for k, v in losses.items()},
         }
-        for k, v in stats.items():
-            if isinstance(v, int | float) and k not in ("phase", "total"):
-                self.writer.add_scalar(f"train/{k}", v, self.iteration)
+        log_iteration(self.writer, stats, self.iteration)
         sampled = None if not ep else fraction_of_bound(ep[-1], self.bound["bound_per_h"])
-        self.curve.append(
-            {
-                "iteration": self.iteration,
-                "sim_hours": stats["sim_hours"],
-                "sampled_fraction": sampled,
-                "loss_value": losses["value"],
-                "loss_surrogate": losses["surrogate"],
-                "loss_entropy": losses["entropy"],
-                "lost_in_rollout": lost,
-            }
-        )
+        self.curve.append(curve_point(self.iteration, stats["sim_hours"], sampled, losses, lost))
         stats["sampled_fraction"] = sampled
         if self.iteration % r.eval_interval == 0 or self.iteration == total:
             ev = self.evaluate()
@@ -443,25 +345,8 @@ class Trainer:
         return stats
 
     def trained_on(self) -> dict:
-        """What the brain saw in training: engines, start states, and the recipe's variation and incidents."""
-        varies = {
-            ch.name: {
-                k: getattr(ch, k)
-                for k in ("process_time_cv", "clean_every", "max_wait_s", "mtbf_h")
-                if getattr(ch, k, None) not in (None, 0, 0.0)
-            }
-            for ch in self.recipe.chambers
-        }
-        return {
-            "engines": self.engines(),
-            "teacher": self.teacher,
-            "from_random_weights": self.cfg.imitation.teacher is None,
-            "random_start_decisions": self.cfg.env.random_start_decisions,
-            "process_time_scale": self.cfg.env.process_time_scale,
-            "seed": self.seed,
-            "chamber_variation": {k: v for k, v in varies.items() if v},
-            "input_jitter_s": self.recipe.line.input_jitter_s,
-        }
+        """What the brain saw in training (:func:`glasstwin.training.run_info.trained_on`)."""
+        return trained_on(self.cfg, self.recipe, self.seed, self.teacher)
 
     @property
     def teacher(self) -> str | None:
@@ -470,10 +355,7 @@ class Trainer:
 
     def engines(self) -> dict:
         """The engine each phase ran on: what the figures of the run come from."""
-        e = {"imitation": None, "ppo": self.cfg.env.engine, "evaluation": self.cfg.runner.eval_engine}
-        if self.cfg.imitation.teacher is not None:
-            e["imitation"] = self.cfg.env.engine
-        return e
+        return phase_engines(self.cfg)
 
     def finish(self, stopped: str) -> dict:
         """Export the brain from the best checkpoint and write summary.json."""
@@ -516,42 +398,3 @@ class Trainer:
         atomic_write_text(self.out / "summary.json", json.dumps(summary, indent=2))
         self.writer.close()
         return summary
-
-
-def export_from_checkpoint(checkpoint: str | Path, out_dir: str | Path | None = None) -> dict:
-    """Rebuild the actor of any checkpoint of a run and write its brain (default: into the run folder)."""
-    from glasstwin.recipe import Recipe
-    from glasstwin.recipe.model import drop_overridden_fields
-
-    ck_path = Path(checkpoint)
-    ck = read_checkpoint(ck_path)
-    run_dir = ck_path.parent.parent
-    recipe_file = run_dir / "recipe.yaml"
-    if not recipe_file.exists():
-        raise GlasstwinError(f"the run's recipe.yaml is missing (expected {recipe_file})", str(ck_path))
-    try:
-        data = yaml.safe_load(recipe_file.read_text())
-        if not isinstance(data, dict):
-            raise ValueError("not a mapping of recipe fields")
-        recipe = Recipe.model_validate(drop_overridden_fields(data))
-    except (ValueError, yaml.YAMLError) as exc:  # pydantic's ValidationError is a ValueError
-        raise GlasstwinError(f"the run's recipe.yaml does not load as a recipe: {exc}", str(recipe_file)) from None
-    cfg = TrainConfig.model_validate(ck["config"])
-    scene = compile_recipe(recipe)
-    env = CellVecEnv(scene, 1, cfg.env.episode_hours, 1, 0)
-    with contextlib.redirect_stdout(io.StringIO()):
-        alg = SemiMarkovPPO.construct_algorithm(env.get_observations(), env, rsl_rl_config(cfg, env.n_choices), "cpu")
-    alg.load(ck["alg"], {"actor": True}, strict=True)
-    info = {
-        "iteration": ck["iteration"],
-        "selected_by": f"exported from {ck_path.name}",
-        "evaluation": ck["history"][-1] if ck["history"] else None,
-        "config": ck["config"],
-        "imitation": ck["imitation"],
-        "sim_hours_trained": ck["counters"]["sim_s"] / 3600.0,
-        "wall_s": ck["counters"]["wall_s"],
-    }
-    dest = Path(out_dir) if out_dir is not None else run_dir
-    sidecar = export_brain(alg.actor, scene, recipe.observation, dest, info)
-    sidecar["out"] = str(dest)
-    return sidecar

@@ -20,6 +20,7 @@ from __future__ import annotations
 import numpy as np
 
 from glasstwin.errors import GlasstwinError
+from glasstwin.twin.chambers import BEHAVIOURS
 from glasstwin.twin.model import CellModel
 
 N_STATES = 4
@@ -28,7 +29,7 @@ N_STATES = 4
 def observation_size(cell: CellModel, kind: str) -> int:
     K, H, G, A = cell.K, cell.H, cell.G, cell.actions.n
     if kind == "compact":
-        return K * (N_STATES + 1) + H * 2 + K + H + 2 + 4 * K + A
+        return K * (N_STATES + 1) + H * 2 + K + H + 2 + (2 + len(_behaviour_features(cell))) * K + A
     return K * 2 + 4 + 2 * H + G * 5 + G * K + G * H + A
 
 
@@ -86,20 +87,26 @@ def observe(cell: CellModel, kind: str, mask: np.ndarray | None = None) -> np.nd
     return obs
 
 
+def _behaviour_features(cell: CellModel) -> list[tuple[str, str]]:
+    """The chamber behaviours' features in this cell's observation (name, meaning), in registry order."""
+    used = {b.name for b in cell.behaviours}
+    return [f for B in BEHAVIOURS if B.always_observed or B.name in used for f in B.observed]
+
+
 def _availability_parts(cell: CellModel) -> list[np.ndarray]:
-    """Per chamber: up (1/0), time until up / scale, glasses until cleaning / clean_every, slack / max_wait_s."""
+    """Per chamber: up (1/0), time until up / scale, then each chamber behaviour's features."""
     from glasstwin.twin import rules
 
     var = cell.var
     scale = np.maximum.reduce([cell.process_time, var.clean_time_s, var.mttr_s, np.full(cell.K, cell.recipe.line.period_s)])
-    up = rules.available(cell).astype(np.float64)
-    until_up = cell.unavailable_s() / scale
-    every = np.maximum(var.clean_every, 1)
-    to_clean = np.where(var.clean_every > 0, (var.clean_every - cell.clean_count) / every, 0.0)
-    slack = cell.slack_s()
-    limit = np.where(np.isfinite(var.max_wait_s), var.max_wait_s, 1.0)
-    left = np.where(np.isfinite(slack), np.clip(slack / limit, 0.0, 1.0), 0.0)
-    return [up, until_up, to_clean, left]
+    parts = [rules.available(cell).astype(np.float64), cell.unavailable_s() / scale]
+    used = {b.name: b for b in cell.behaviours}
+    for B in BEHAVIOURS:
+        if B.name in used:
+            parts += used[B.name].observation()
+        elif B.always_observed:
+            parts += [np.zeros((cell.n, cell.K)) for _ in B.observed]
+    return parts
 
 
 def observation_layout(cell: CellModel, kind: str) -> list[dict]:
@@ -121,8 +128,7 @@ def observation_layout(cell: CellModel, kind: str) -> list[dict]:
             ("heading_cos_sin", 2, "robot heading"),
             ("chamber_up", K, "1 if the chamber is neither failed nor being cleaned"),
             ("chamber_until_up", K, "time until it is up again / max(process, cleaning, repair time, input interval)"),
-            ("chamber_until_cleaning", K, "glasses left until its next cleaning / clean_every (0: never cleaned)"),
-            ("chamber_wait_left", K, "time its finished glass may still wait / max_wait_s (0: no limit or no glass)"),
+            *((name, K, meaning) for name, meaning in _behaviour_features(cell)),
         ]
     else:
         seg = [

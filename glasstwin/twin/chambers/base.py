@@ -49,6 +49,9 @@ class ChamberBehaviour:
     # and (key, event) counted over the run; glasstwin.metrics.registry says how each is shown.
     timed_kpis: ClassVar[tuple[tuple[str, str], ...]] = ()
     counted_kpis: ClassVar[tuple[tuple[str, str], ...]] = ()
+    # The interval kinds it opens (glasstwin.twin.intervals) as the timetable and the recording show them:
+    # kind -> (label, colour).
+    shown: ClassVar[dict[str, tuple[str, str]]] = {}
     display: ClassVar[str] = ""  # the chamber's display state while it blocks or holds its glass (timetable colour)
     # Per chamber observation features (name, meaning), of every recipe (``always_observed``: zeros where
     # the recipe does not use the behaviour) or only of recipes that use it (a brain for a recipe without

@@ -32,6 +32,7 @@ class Cleaning(ChamberBehaviour):
     has_timers = True
     always_observed = True
     observed = (("chamber_until_cleaning", "glasses left until its next cleaning / clean_every (0: never cleaned)"),)
+    shown = {"cleaning": ("cleaning", "#8e6fc1")}
     display = "cleaning"
 
     @classmethod

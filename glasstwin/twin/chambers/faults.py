@@ -35,6 +35,7 @@ class Faults(ChamberBehaviour):
     )
     has_timers = True
     search_refuses = "chambers fail (mtbf_h)"
+    shown = {"failed": ("failed", "#2b2b2b"), "held": ("held (fault)", "#f5c98a")}
     display = "failed"
 
     @classmethod

@@ -41,6 +41,7 @@ class Preheat(ChamberBehaviour):
         ("chamber_idle", "time empty / preheat_after_idle_s, at most 1 (0: holds a glass, or never pre-heats)"),
         ("chamber_preheat_left", "pre-heat time left / preheat_s (0: not pre-heating)"),
     )
+    shown = {"preheat": ("pre-heating", "#e0c341")}
     display = "pre-heating"
 
     @classmethod

@@ -30,7 +30,8 @@ from glasstwin.motion import Segment, plan_controls, shortest_angle, si_limits
 from glasstwin.recipe.model import MOTION_AXES
 from glasstwin.scene.compiler import CompiledScene, grip_name, park_position
 from glasstwin.twin.actions import GET, PUT, ROTATE, WAIT
-from glasstwin.twin.model import EPS_S, CellModel
+from glasstwin.twin.flow import EPS_S
+from glasstwin.twin.model import CellModel
 
 SLIP_SPEED_M_S = 0.05  # relative glass-on-hand speed that counts as slipping (friction creep is ~5 mm/s)
 DROP_DEPTH_M = 0.15  # a glass this far below the stage height has left every support
@@ -282,6 +283,11 @@ class PhysicsCell(CellModel):
             v = self.glass_vadr[g]
             self.qvel[c, v : v + 6] = 0.0
             self.gravcomp[c, self.glass_body[g]] = 1.0
+
+    def copy_cells(self, src: np.ndarray, dst: np.ndarray) -> None:
+        """Refused: a cell here is also its bodies' MuJoCo state (positions, velocities, contacts, grip welds),
+        which the batch cannot copy between cells; schedule searches run on the timed engine."""
+        raise NotImplementedError("the physics engine cannot copy cells (their MuJoCo state): search on the timed engine")
 
     def place_robot(self, c: int, station: int) -> None:
         super().place_robot(c, station)

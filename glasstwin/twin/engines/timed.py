@@ -19,7 +19,8 @@ import numpy as np
 from glasstwin.scene.compiler import CompiledScene
 from glasstwin.twin.actions import PUT, WAIT
 from glasstwin.twin.calibration import Calibration, load_or_measure, motion_key_space, motion_keys
-from glasstwin.twin.model import EPS_S, CellModel
+from glasstwin.twin.flow import EPS_S
+from glasstwin.twin.model import CellModel
 from glasstwin.twin.state import IGNORED, StateArray
 
 

@@ -1,0 +1,234 @@
+"""The grid of a sweep: ``--set FIELD=VALUES`` parsed, each field checked against the recipe models, and
+every point's recipe built and validated before any point runs.
+
+Fields are dotted recipe paths (``robot.rotation_speed_dps``, ``glass.friction``,
+``chambers.PC1.process_time_s`` or ``chambers[1].process_time_s``, ``placement``); values are a
+comma list or ``start:stop:step`` (inclusive). A bad field, value or point is a
+:class:`~glasstwin.errors.GlasstwinError` (a :class:`~glasstwin.errors.RecipeError` for a point's recipe)
+naming the assignment, so a sweep never starts with a point that cannot run.
+"""
+
+from __future__ import annotations
+
+import copy
+import difflib
+import hashlib
+import itertools
+import math
+from dataclasses import dataclass
+from dataclasses import field as dataclass_field
+from pathlib import Path
+from typing import Any
+
+import yaml
+from pydantic import BaseModel
+
+from glasstwin.errors import GlasstwinError, RecipeError
+from glasstwin.motion import cruise_warnings
+from glasstwin.recipe import Chamber, Recipe
+from glasstwin.recipe.loading import absolute_robot_model, parse_recipe_text, parse_yaml_mapping
+from glasstwin.recipe.paths import parse_path, set_at, submodel
+from glasstwin.scene.geometry import compute_geometry
+from glasstwin.twin import check_engine
+
+SWEEP_FORMAT = "glasstwin-sweep/1"
+
+
+@dataclass(frozen=True)
+class Axis:
+    field: str
+    values: tuple
+
+
+def _parse_scalar(text: str) -> Any:
+    try:
+        return yaml.safe_load(text)
+    except yaml.YAMLError:
+        return text
+
+
+def parse_values(field: str, text: str) -> tuple:
+    """'60,90,120' or '60:120:30' (inclusive) to a tuple of values."""
+    text = text.strip()
+    if not text:
+        raise GlasstwinError(f"--set {field}=: no values given")
+    if ":" in text and "," not in text and not text.startswith("["):
+        parts = text.split(":")
+        if len(parts) != 3:
+            raise GlasstwinError(f"--set {field}={text}: a range is start:stop:step")
+        try:
+            start, stop, step = (float(p) for p in parts)
+        except ValueError:
+            raise GlasstwinError(f"--set {field}={text}: start, stop and step of a range must be numbers") from None
+        if step <= 0 or stop < start:
+            raise GlasstwinError(f"--set {field}={text}: a range needs step > 0 and stop >= start")
+        n = int(math.floor((stop - start) / step + 1e-9)) + 1
+        vals = [round(start + i * step, 10) for i in range(n)]
+        if all(float(p).is_integer() for p in parts):
+            vals = [int(v) for v in vals]
+        return tuple(vals)
+    return tuple(_parse_scalar(v.strip()) for v in _split_top_level(text))
+
+
+def _split_top_level(text: str) -> list[str]:
+    """Split on commas outside brackets, so '[1000,1000],[1500,1850]' gives two sizes."""
+    out, depth, cur = [], 0, ""
+    for ch in text:
+        if ch == "[":
+            depth += 1
+        elif ch == "]":
+            depth -= 1
+        if ch == "," and depth == 0:
+            out.append(cur)
+            cur = ""
+        else:
+            cur += ch
+    out.append(cur)
+    return [p for p in out if p.strip()]
+
+
+def parse_set(spec: str) -> Axis:
+    """One ``--set FIELD=V1,V2,...`` (or ``FIELD=start:stop:step``) as an axis of the grid."""
+    if "=" not in spec:
+        raise GlasstwinError(f"--set {spec}: expected FIELD=V1,V2,... or FIELD=start:stop:step")
+    field, values = spec.split("=", 1)
+    field = field.strip()
+    try:
+        named = bool(parse_path(field))
+    except ValueError:
+        named = True  # a malformed path: the field's own error names it
+    if not named:
+        raise GlasstwinError(f"--set {spec}: no field before '='; expected FIELD=V1,V2,... (e.g. glass.friction=0.3,0.6)")
+    return Axis(field, parse_values(field, values))
+
+
+def _field_parts(field: str) -> list[str | int]:
+    try:
+        return parse_path(field)
+    except ValueError as exc:
+        raise GlasstwinError(f"--set {field}: {exc}") from None
+
+
+def _resolve(field: str, data: dict) -> list[str | int]:
+    """Check a dotted field against the recipe models; chamber names become list indices."""
+    parts = _field_parts(field)
+    model: type[BaseModel] = Recipe
+    out: list[str | int] = []
+    i = 0
+    while i < len(parts):
+        part = parts[i]
+        if not isinstance(part, str) or part not in model.model_fields:
+            allowed = list(model.model_fields)
+            close = difflib.get_close_matches(str(part), allowed, n=1, cutoff=0.5)
+            hint = f"; did you mean '{close[0]}'?" if close else f"; fields here: {', '.join(allowed)}"
+            where = ".".join(str(p) for p in out) or "the recipe"
+            raise GlasstwinError(f"--set {field}: unknown field '{part}' in {where}{hint}")
+        out.append(part)
+        if part == "chambers":
+            if i + 1 >= len(parts):
+                raise GlasstwinError(f"--set {field}: name a chamber (chambers.NAME.field or chambers[i].field)")
+            sel = parts[i + 1]
+            chambers = data.get("chambers") or []
+            if isinstance(sel, int):
+                if not 0 <= sel < len(chambers):
+                    raise GlasstwinError(f"--set {field}: chamber index {sel} out of range (0..{len(chambers) - 1})")
+                out.append(sel)
+            else:
+                names = [c.get("name") for c in chambers if isinstance(c, dict)]
+                if sel not in names:
+                    close = difflib.get_close_matches(str(sel), [str(n) for n in names], n=1)
+                    hint = f"; did you mean '{close[0]}'?" if close else f"; chambers: {', '.join(map(str, names))}"
+                    raise GlasstwinError(f"--set {field}: no chamber named '{sel}'{hint}")
+                out.append(names.index(sel))
+            model = Chamber
+            i += 2
+            continue
+        sub = submodel(model, part)
+        if sub is None:
+            if i != len(parts) - 1:
+                raise GlasstwinError(f"--set {field}: '{part}' is a value, it has no fields")
+            break
+        model = sub
+        i += 1
+    if isinstance(out[-1], int) or (len(out) and out[-1] in ("chambers",)):
+        raise GlasstwinError(f"--set {field}: name a field of the chamber, e.g. {field}.process_time_s")
+    return out
+
+
+@dataclass
+class SweepPlan:
+    recipe_text: str
+    source: str
+    axes: list[Axis]
+    policy: str
+    hours: float
+    seeds: int
+    points: list[dict]  # field -> value
+    texts: list[str]  # recipe YAML per point
+    engine: str = "physics"
+    warnings: list[str] = dataclass_field(default_factory=list)  # e.g. a swept speed that no move reaches
+
+    def spec(self) -> dict:
+        return {
+            "format": SWEEP_FORMAT,
+            "recipe": self.source,
+            "recipe_sha256": hashlib.sha256(self.recipe_text.encode()).hexdigest(),
+            "fields": {a.field: list(a.values) for a in self.axes},
+            "policy": self.policy,
+            "hours": self.hours,
+            "seeds": self.seeds,
+            "engine": self.engine,
+        }
+
+
+def plan_sweep(
+    recipe_path: str | Path, sets: list[str], policy: str, hours: float, seeds: int, engine: str = "physics"
+) -> SweepPlan:
+    """Parse and validate every point before any runs; RecipeError names the field and value."""
+    from glasstwin.recipe.loading import read_text_file
+
+    text = read_text_file(recipe_path, "recipe")
+    base_dir = Path(recipe_path).parent
+    parse_recipe_text(text, str(recipe_path), base_dir)  # the base recipe itself must be valid
+    data, _ = parse_yaml_mapping(text, str(recipe_path), "a recipe")
+    absolute_robot_model(data, base_dir)  # the points' recipes are texts without a folder
+    if not sets:
+        raise GlasstwinError("--set: give at least one FIELD=V1,V2,...")
+    if seeds < 1:
+        raise GlasstwinError("--seeds: must be at least 1")
+    axes = [parse_set(s) for s in sets]
+    fields = [a.field for a in axes]
+    if len(set(fields)) != len(fields):
+        raise GlasstwinError(f"--set: a field is given twice: {', '.join(f for f in fields if fields.count(f) > 1)}")
+    paths = [_resolve(a.field, data) for a in axes]
+    points, texts, problems = [], [], []
+    warned: dict[str, list[str]] = {}  # warning -> the points it applies to
+    for combo in itertools.product(*(a.values for a in axes)):
+        d = copy.deepcopy(data)
+        for path, v in zip(paths, combo, strict=True):
+            set_at(d, path, v)
+        point = {a.field: v for a, v in zip(axes, combo, strict=True)}
+        t = yaml.safe_dump(d, sort_keys=False)
+        label = ", ".join(f"{k}={v}" for k, v in point.items())
+        try:
+            point_recipe, _ = parse_recipe_text(t, "point")
+        except RecipeError as exc:
+            problems += [f"--set {label}: {p}" for p in exc.problems]
+            continue
+        for w in cruise_warnings(point_recipe.robot, compute_geometry(point_recipe)):
+            warned.setdefault(w, []).append(label)
+        points.append(point)
+        texts.append(t)
+    if problems:
+        raise RecipeError(problems, str(recipe_path))
+    from glasstwin.runs.simulate import is_brain_spec
+
+    if not is_brain_spec(policy):
+        from glasstwin.policies import get_policy
+
+        get_policy(policy)  # unknown names fail here, before any point runs
+    elif not Path(policy).exists():
+        raise GlasstwinError(f"--policy: brain not found: {policy}")
+    check_engine(engine)
+    warnings = [f"{w} (at {at[0]})" if len(at) == 1 else f"{w} (at {len(at)} points, e.g. {at[0]})" for w, at in warned.items()]
+    return SweepPlan(text, str(recipe_path), axes, policy, hours, seeds, points, texts, engine, warnings)

@@ -1,0 +1,186 @@
+"""A sweep's results: KPIs over seeds per point, ``results.csv`` and ``results.md``, a plot per swept field,
+and the best recipe.
+
+The KPIs are the registry's ``sweep`` view (:mod:`glasstwin.metrics.registry`: which, their headings
+and formats). Each is averaged over a point's seeds, counters too (points are compared with each
+other at the same number of seeds), with its spread (standard deviation) and the half-width of the
+mean's 95 % interval; the CSV keeps all three, the Markdown table the mean and its interval.
+``plots/<field>.png`` draws each KPI against each swept field (lost glass against rotation speed is
+the paper's figure). ``best.yaml`` is the recipe of the best point that lost no glass.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+from datetime import date
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from glasstwin.io import atomic_write_text
+from glasstwin.metrics.registry import KPI, kpis_for
+from glasstwin.metrics.stats import mean_ci95
+from glasstwin.runs.sweep_grid import SweepPlan
+
+KPIS: list[KPI] = kpis_for("sweep")
+"""The KPIs a sweep aggregates, tabulates and plots: the registry's ``sweep`` view, in its display order."""
+
+
+def aggregate(plan: SweepPlan, records: list[list[dict]]) -> list[dict]:
+    """Mean, spread (standard deviation) and the 95 % interval of the mean over seeds of each point's KPIs.
+
+    ``records`` holds each point's KPIs, one dict per finished seed; a point with none has no row.
+    """
+    rows = []
+    for i, (point, recs) in enumerate(zip(plan.points, records, strict=True)):
+        if not recs:
+            continue
+        row: dict[str, Any] = {"index": i, **point, "seeds_done": len(recs)}
+        for k in (kpi.name for kpi in KPIS):
+            vals = np.array([r.get(k, 0.0) if r.get(k, 0.0) is not None else np.inf for r in recs], dtype=float)
+            if np.isinf(vals).any():  # a cycle time with nothing delivered is infinite: no spread to give
+                row[f"{k}_mean"], row[f"{k}_std"], row[f"{k}_ci95"] = float(np.mean(vals)), 0.0, 0.0
+            else:
+                row[f"{k}_mean"], row[f"{k}_ci95"] = mean_ci95([float(v) for v in vals])
+                row[f"{k}_std"] = float(np.std(vals))
+        row["lost_max"] = int(max(r["lost"] for r in recs))
+        row["bound_per_h"] = recs[0]["bound_per_h"]
+        rows.append(row)
+    return rows
+
+
+def best_row(rows: list[dict], allow_slips: bool = False) -> dict | None:
+    """The best point that lost no glass under any seed.
+
+    Slips are handling defects: among the safe points the fewest slips come first, then the highest
+    throughput. With ``allow_slips`` throughput comes first and slips only break ties.
+    """
+    safe = [r for r in rows if r["lost_max"] == 0]
+    if not safe:
+        return None
+    thr = lambda r: round(r["throughput_per_h_mean"], 6)  # noqa: E731
+    key = (lambda r: (thr(r), -r["slipped_mean"])) if allow_slips else (lambda r: (-r["slipped_mean"], thr(r)))
+    return max(safe, key=key)
+
+
+def _fmt(v: Any) -> str:
+    return f"{v:g}" if isinstance(v, float) else str(v)
+
+
+def _mean_and_interval(kpi: KPI, row: dict) -> str:
+    """A table cell: the mean over seeds ± the half-width of its 95 % interval, each as the KPI's column shows it
+    (an infinite mean, a cycle time where nothing was delivered, has no interval)."""
+    mean = kpi.format(row[kpi.name + "_mean"], column=True)
+    if not np.isfinite(row[kpi.name + "_mean"]):
+        return mean
+    return f"{mean} ± {kpi.format(row[kpi.name + '_ci95'], column=True)}"
+
+
+def write_tables(plan: SweepPlan, rows: list[dict], out: Path) -> None:
+    """``results.csv`` (mean, spread and interval of every KPI) and ``results.md`` (mean ± interval)."""
+    fields = [a.field for a in plan.axes]
+    cols = [
+        "index",
+        *fields,
+        "seeds_done",
+        *[f"{k.name}_{s}" for k in KPIS for s in ("mean", "std", "ci95")],
+        "lost_max",
+        "bound_per_h",
+    ]
+    buf = io.StringIO()
+    w = csv.DictWriter(buf, fieldnames=cols, extrasaction="ignore")
+    w.writeheader()
+    for r in rows:
+        w.writerow({c: (json.dumps(r[c]) if isinstance(r[c], list) else r[c]) for c in cols})
+    atomic_write_text(out / "results.csv", buf.getvalue())
+    head = [*fields, *(k.column_heading for k in KPIS)]
+    lines = [
+        f"# Sweep of {plan.source}: policy {plan.policy}, {plan.hours:g} h x {plan.seeds} seed(s)",
+        "",
+        "Mean over seeds ± the half-width of its 95 % interval (Student's t; 0 with one seed).",
+        "",
+        "| " + " | ".join(head) + " |",
+        "|" + "---|" * len(head),
+    ]
+    for r in rows:
+        cells = [_fmt(r[f]) for f in fields] + [_mean_and_interval(k, r) for k in KPIS]
+        lines.append("| " + " | ".join(cells) + " |")
+    b = best_row(rows)
+    lines += [
+        "",
+        f"Best point with no glass lost: {', '.join(f'{f}={_fmt(b[f])}' for f in fields)}, "
+        f"{b['throughput_per_h_mean']:.2f} glass/h."
+        if b
+        else "",
+        "",
+    ]
+    atomic_write_text(out / "results.md", "\n".join(lines))
+
+
+def plot_sweep(plan: SweepPlan, rows: list[dict], out: Path) -> list[str]:
+    """One PNG per swept field: each KPI against the field, one line per setting of the other fields."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fields = [a.field for a in plan.axes]
+    (out / "plots").mkdir(exist_ok=True)
+    written = []
+    for f in fields:
+        # Numbers on a numeric axis; anything else (a placement, a size) as categories.
+        xs_label = not all(isinstance(r[f], int | float) and not isinstance(r[f], bool) for r in rows)
+        others = [g for g in fields if g != f]
+        groups: dict[tuple, list[dict]] = {}
+        for r in rows:
+            groups.setdefault(tuple(_fmt(r[g]) for g in others), []).append(r)
+        fig, axes = plt.subplots(1, len(KPIS), figsize=(3.2 * len(KPIS), 3.2))
+        for ax, kpi in zip(axes, KPIS, strict=True):
+            k = kpi.name
+            for key, rs in groups.items():
+                rs = sorted(rs, key=lambda r: plan.axes[fields.index(f)].values.index(r[f]))
+                xs = [str(r[f]) if xs_label else r[f] for r in rs]
+                label = ", ".join(f"{g}={v}" for g, v in zip(others, key, strict=True)) or None
+                ax.errorbar(
+                    xs, [r[f"{k}_mean"] for r in rs], yerr=[r[f"{k}_std"] for r in rs], marker="o", capsize=3, label=label
+                )
+            ax.set_title(kpi.heading, fontsize=9)
+            ax.set_xlabel(f, fontsize=8)
+            ax.tick_params(labelsize=7)
+            ax.grid(alpha=0.3)
+        if others:
+            axes[0].legend(fontsize=7)
+        fig.suptitle(
+            f"{Path(plan.source).name}: sweep of {f} ({plan.policy}, {plan.hours:g} h x {plan.seeds} seeds)", fontsize=10
+        )
+        fig.tight_layout()
+        path = out / "plots" / f"{f.replace('/', '_')}.png"
+        fig.savefig(path, dpi=100)
+        plt.close(fig)
+        written.append(str(path))
+    return written
+
+
+def write_best(plan: SweepPlan, rows: list[dict], out: Path, allow_slips: bool = False) -> Path | None:
+    """The best point's recipe as YAML, with a comment saying how it was found."""
+    b = best_row(rows, allow_slips)
+    if b is None:
+        return None
+    text = plan.texts[b["index"]]
+    fields = [a.field for a in plan.axes]
+    header = [
+        f"# Written by `glasstwin sweep` on {date.today().isoformat()} from {plan.source}.",
+        f"# Swept: {'; '.join(f'{a.field} over {list(a.values)}' for a in plan.axes)}.",
+        f"# Policy {plan.policy}, {plan.hours:g} simulated h x {plan.seeds} seed(s) per point.",
+        f"# Chosen: {', '.join(f'{f}={_fmt(b[f])}' for f in fields)}: no glass lost under any seed, then "
+        + ("the highest throughput (slips allowed)" if allow_slips else "the fewest slips, then the highest throughput")
+        + ":",
+        f"# {b['throughput_per_h_mean']:.2f} glass/h ({100 * b['fraction_of_bound_mean']:.1f} % of the bound "
+        f"{b['bound_per_h']:.2f}), slipped {b['slipped_mean']:.1f}.",
+    ]
+    path = out / "best.yaml"
+    atomic_write_text(path, "\n".join(header) + "\n" + text)
+    return path

@@ -1,0 +1,169 @@
+"""Running a sweep's points, in local worker processes or as Ray tasks, into a folder that survives a kill.
+
+The folder holds ``sweep.json`` (what was asked: recipe text, fields and values, policy, hours,
+seeds, engine; a sweep started again with the same folder must ask the same thing, and then
+continues) and ``points/p0003_s1.json``, one per finished (point, seed), written to a temporary
+file and renamed, so a killed sweep never leaves a half-written result and never runs a finished one
+twice. A point that fails is reported with its reason and the others go on.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from collections.abc import Callable, Iterator
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from multiprocessing import get_context
+from pathlib import Path
+
+from glasstwin.errors import GlasstwinError
+from glasstwin.io import atomic_write_text
+from glasstwin.recipe.loading import parse_recipe_text
+from glasstwin.runs.sweep_grid import SweepPlan
+
+
+def point_path(out: Path, index: int, seed: int) -> Path:
+    """Where the result of point ``index`` under ``seed`` is kept in the sweep folder ``out``."""
+    return out / "points" / f"p{index:04d}_s{seed}.json"
+
+
+def run_point(recipe_text: str, policy: str, hours: float, seed: int, engine: str = "physics") -> dict:
+    """One (point, seed) in a worker process: the twin with one cell on one thread."""
+    from glasstwin.metrics.bound import compute_bound
+    from glasstwin.runs.simulate import policy_kpis
+    from glasstwin.scene.compiler import compile_recipe
+
+    recipe, _ = parse_recipe_text(recipe_text, "point")
+    scene = compile_recipe(recipe)
+    k = policy_kpis(scene, policy, hours, seed, compute_bound(scene, engine=engine), engine)
+    return {key: v for key, v in k.items() if not key.startswith("chamber_")}
+
+
+PointResult = tuple[int, int, dict | None, str | None]  # (point index, seed, KPIs or None, why it failed or None)
+
+
+def _failure(exc: BaseException) -> str:
+    """The reason a point failed, in one line (a Ray task error carries the worker's exception)."""
+    cause = getattr(exc, "cause", None) or exc
+    text = str(cause).strip().splitlines()
+    return f"{type(cause).__name__}: {text[-1] if text else ''}".rstrip(": ")
+
+
+def pool_results(plan: SweepPlan, todo: list[tuple[int, int]], workers: int) -> Iterator[PointResult]:
+    """Run the points in local worker processes (one MuJoCo thread each), as they finish."""
+    with ProcessPoolExecutor(max_workers=workers, mp_context=get_context("spawn")) as pool:
+        futures = {pool.submit(run_point, plan.texts[i], plan.policy, plan.hours, s, plan.engine): (i, s) for i, s in todo}
+        for fut in as_completed(futures):
+            i, s = futures[fut]
+            try:
+                yield i, s, fut.result(), None
+            except Exception as exc:  # a point's failure is reported; the sweep goes on
+                yield i, s, None, _failure(exc)
+
+
+def _check_reachable(address: str, timeout_s: float = 5.0) -> None:
+    """Fail at once, naming the address, when nothing listens there (Ray itself retries for minutes)."""
+    import socket
+
+    hostport = address.split("://", 1)[-1]
+    host, _, port = hostport.rpartition(":")
+    if not host or not port.isdigit():
+        raise GlasstwinError(f"--ray-address {address}: expected HOST:PORT (e.g. 10.0.0.1:6379) or ray://HOST:10001")
+    try:
+        with socket.create_connection((host, int(port)), timeout=timeout_s):
+            pass
+    except OSError as exc:
+        raise GlasstwinError(f"--ray-address {address}: no Ray head answers there ({exc.strerror or exc})") from None
+
+
+def ray_results(plan: SweepPlan, todo: list[tuple[int, int]], address: str | None) -> Iterator[PointResult]:
+    """Run the points as Ray tasks (one CPU each), as they finish: on ``address``, or a local instance.
+
+    With no address (and no ``RAY_ADDRESS``) Ray starts a local instance for this sweep and stops it
+    after; with one it joins that cluster, whose workers need glasstwin installed (docs/scale.md).
+    """
+    try:
+        import ray
+    except ImportError:
+        raise GlasstwinError("--ray: Ray is not installed; pip install 'glasstwin[ray]'") from None
+    started = not ray.is_initialized()
+    if started:
+        if address and address != "auto":
+            _check_reachable(address)
+        try:
+            ray.init(address=address, log_to_driver=False, include_dashboard=False, configure_logging=False)
+        except (ConnectionError, RuntimeError, ValueError) as exc:
+            where = (
+                f"--ray-address {address}: cannot join the Ray cluster" if address else "--ray: cannot start a local Ray instance"
+            )
+            raise GlasstwinError(f"{where}: {exc}") from None
+    try:
+        task = ray.remote(num_cpus=1, max_retries=1)(run_point)
+        refs = {task.remote(plan.texts[i], plan.policy, plan.hours, s, plan.engine): (i, s) for i, s in todo}
+        while refs:
+            ready, _ = ray.wait(list(refs), num_returns=1)
+            for ref in ready:
+                i, s = refs.pop(ref)
+                try:
+                    yield i, s, ray.get(ref), None
+                except Exception as exc:  # RayTaskError (the worker's exception) or a lost worker
+                    yield i, s, None, _failure(exc)
+    finally:
+        if started:
+            ray.shutdown()
+
+
+def run_points(
+    plan: SweepPlan,
+    out: Path,
+    workers: int | None = None,
+    progress: Callable[[int, int], None] | None = None,
+    max_new: int | None = None,
+    use_ray: bool = False,
+    ray_address: str | None = None,
+) -> tuple[int, list[dict], bool]:
+    """Run the (point, seed) pairs that have no result in ``out`` yet; (how many ran, the failures, all done).
+
+    ``max_new`` stops after that many new results (used to test resuming after a kill).
+    """
+    (out / "points").mkdir(parents=True, exist_ok=True)
+    spec = plan.spec()
+    spec_file = out / "sweep.json"
+    if spec_file.exists():
+        old = json.loads(spec_file.read_text())
+        if old != spec:
+            diff = [k for k in spec if old.get(k) != spec[k]]
+            raise GlasstwinError(f"--out: {out} holds a different sweep (differs in: {', '.join(diff)}); choose another --out")
+    else:
+        atomic_write_text(spec_file, json.dumps(spec, indent=2))
+    tasks = [(i, s) for i in range(len(plan.points)) for s in range(plan.seeds)]
+    done = {t for t in tasks if point_path(out, *t).exists()}
+    todo = [t for t in tasks if t not in done]
+    if max_new is not None:
+        todo = todo[:max_new]
+    n_done = len(done)
+    if progress:
+        progress(n_done, len(tasks))
+    workers = max(1, min(workers or os.cpu_count() or 1, len(todo) or 1))
+    ran, failed = 0, []
+    if todo:
+        results = ray_results(plan, todo, ray_address) if use_ray else pool_results(plan, todo, workers)
+        for i, s, kpis, reason in results:
+            if kpis is None:
+                failed.append({"point": plan.points[i], "index": i, "seed": s, "reason": reason})
+                continue
+            record = {"point": plan.points[i], "index": i, "seed": s, "kpis": kpis}
+            atomic_write_text(point_path(out, i, s), json.dumps(record, indent=2))
+            n_done += 1
+            ran += 1
+            if progress:
+                progress(n_done, len(tasks))
+    return ran, sorted(failed, key=lambda f: (f["index"], f["seed"])), n_done == len(tasks)
+
+
+def read_points(plan: SweepPlan, out: Path) -> list[list[dict]]:
+    """Each point's finished KPIs in ``out``, one dict per seed that has run (in seed order)."""
+    return [
+        [json.loads(f.read_text())["kpis"] for s in range(plan.seeds) if (f := point_path(out, i, s)).exists()]
+        for i in range(len(plan.points))
+    ]
