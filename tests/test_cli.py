@@ -41,6 +41,7 @@ def test_run_json_fields():
     assert "realised_bound_per_h" not in k  # no chamber fails: the ceiling is the run's own
 
 
+@pytest.mark.slow  # two 2 h physics runs; test_bound checks the own-faults ceiling on the timed engine
 def test_a_run_with_faults_is_held_to_the_ceiling_of_its_own_faults_too():
     """Seed 1003 of ``faults`` holds more downtime than the expectation: its own ceiling is lower, and the
     table names it (docs/bound.md, "The ceiling of a run's own faults")."""

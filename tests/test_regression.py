@@ -20,7 +20,14 @@ def test_timed_runs_match_the_fingerprints(layout):
     assert got == BASELINE[layout]["timed"]
 
 
-@pytest.mark.parametrize("layout", sorted(BASELINE))
+# Physics runs cost 15 to 50 s a layout: the default layout and one with a chamber behaviour run in make test,
+# every layout under -m slow.
+FAST_PHYSICS = ("extension", "cleaning")
+
+
+@pytest.mark.parametrize(
+    "layout", [name if name in FAST_PHYSICS else pytest.param(name, marks=pytest.mark.slow) for name in sorted(BASELINE)]
+)
 def test_physics_runs_match_the_fingerprints(layout):
     path = regression.ROOT / "layouts" / f"{layout}.yaml"
     got = regression.measure_engine(path, "physics")

@@ -167,6 +167,7 @@ def local_ray():
         subprocess.run([str(ray_bin), "stop", "--force"], env=env, capture_output=True, timeout=180)
 
 
+@pytest.mark.slow  # starts a Ray instance (about 2 min on 2 cores)
 @pytest.mark.xdist_group("ray")
 def test_ray_sweep_matches_the_process_pool_and_resumes(local_ray, tmp_path):
     address, env = local_ray

@@ -249,6 +249,7 @@ def test_population_warm_starts_only_its_warm_members(tmp_path):
         load_train_config(path)
 
 
+@pytest.mark.slow  # a training run of about 2 min
 def test_warm_start_record_reaches_the_steady_state_of_a_slow_cell(tmp_path):
     """The teacher's record covers each cell well past its start: on two_step_cluster (60 s depositions in two
     chambers) 32 decisions per cell saw only the filling of an empty cell and the clone of swap deadlocked
@@ -322,6 +323,7 @@ def test_from_scratch_learner_leaves_the_backward_schedule_on_extension(tmp_path
     assert summary["best"]["lost"] == 0 and summary["best"]["fraction_of_bound"] > 0.9, summary["best"]
 
 
+@pytest.mark.slow  # a from-scratch training run of about 2 min; test_short_training_beats_random covers learning
 def test_from_scratch_config_learns_to_deliver_on_basic(tmp_path):
     """The shipped from-random-weights configuration, shortened: no teacher, the timed engine, and a brain
     whose greedy run delivers near the ceiling with nothing lost; curves.png and the phases' engines."""

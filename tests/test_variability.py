@@ -212,6 +212,7 @@ def test_a_copied_cell_draws_what_its_source_would_have_drawn():
     assert any(e["event"] == "fault" and e["t"] > copied_at_s for e in alone.events[0])
 
 
+@pytest.mark.slow  # long soaks; every rollout and the regression fingerprints check conservation
 @pytest.mark.parametrize("name", HARD)
 def test_random_policy_conserves_glass_over_long_runs(name):
     cell = _timed(name, 32, log_events=False)
@@ -263,6 +264,7 @@ def _no_deadlock(name: str, hours: int) -> None:
     cell.check_conservation()
 
 
+@pytest.mark.slow  # 4 h soaks per layout
 @pytest.mark.parametrize("name", HARD)
 def test_no_scripted_deadlock_in_four_hours(name):
     _no_deadlock(name, 4)

@@ -62,9 +62,8 @@ def longest_stall_s(events: Sequence[dict], sim_s: float) -> float:
     for a failed chamber's repair is not stalled, so time while any chamber is down does not count,
     unless the robot keeps turning while it is: more than ``TURNS_WHILE_WAITING`` rotates started
     while a chamber is down, with no transfer, is a loop, and then the whole span counts. Why: a brain
-    on ``faults`` kept turning between three chambers for the last 1.7 of 2 hours on one seed, and the
-    figures picking it (mean throughput of four cells) never met that state; another turned between
-    LD and CLN for 15 minutes while DEP1 was down, and the up-time-only count read it as a 64 s stall.
+    that turns between chambers while one is down for a repair is in a loop that an up-time-only count
+    reads as a short stall.
     """
     down: set[str] = set()
     up_span = span = 0.0

@@ -157,6 +157,7 @@ _ALL = (
     _kpi("residency_violations", "residency violations", "", "sum", "d"),
     _kpi("faults", "chamber faults", "", "sum", "d"),
     _kpi("cleanings", "chamber cleanings", "", "sum", "d"),
+    _kpi("preheats", "chamber pre-heats", "", "sum", "d"),
     _kpi("missed_gets", "missed gets", "", "sum", "d"),
     _kpi("divergences", "divergences", "", "sum", "d"),
     _kpi("decisions", "decisions", "", "sum", "d"),

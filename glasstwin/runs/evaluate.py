@@ -1,16 +1,25 @@
-"""Running a learned policy (any ``choose(obs, mask) -> actions``) in the twin over N cells.
+"""Evaluating learned policies: a chooser over N cells, and a brain beside the scripted heuristics over seeds.
 
-The same loop serves the greedy evaluations during training (torch) and ``glasstwin eval``
-(onnxruntime), so both measure the same thing. Cells act in lock step until each has run its
-simulated hours; the glass count is checked after every step.
+:func:`run_chooser` runs any ``choose(obs, mask) -> actions`` greedily in N cells: the greedy
+evaluations during training (torch). Cells act in lock step until each has run its simulated
+hours; the glass count is checked after every step. :func:`evaluate` is ``glasstwin eval``: a brain
+(onnxruntime) and the scripted dispatchers, one cell per (policy, seed), aggregated over seeds by
+the KPI registry (:func:`over_seeds`).
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable
+from pathlib import Path
 
+from glasstwin.metrics.bound import compute_bound
 from glasstwin.metrics.kpis import kpis_from_events
+from glasstwin.metrics.registry import KPIS
+from glasstwin.metrics.stats import mean_ci95
+from glasstwin.policies import scripted_for
+from glasstwin.runs.pool import run_in_processes
 from glasstwin.runs.rollout import Chooser, from_chooser, rollout
+from glasstwin.runs.simulate import policy_kpis, policy_kpis_in_worker
 from glasstwin.scene.compiler import CompiledScene
 from glasstwin.twin import make_cell
 from glasstwin.twin.model import CellModel
@@ -63,3 +72,112 @@ def run_chooser(
         k["fault"] = bool(cell.fault[c])
         per_cell.append(k)
     return {"per_cell": per_cell, "mean": mean_kpis(per_cell), "decisions": decisions, "cell": cell}
+
+
+Job = tuple[str, int]  # (policy, seed)
+RunOne = Callable[[str, int, Path | None], dict]  # (policy, seed, rrd) -> the run's KPIs (simulate.policy_kpis)
+
+
+def over_seeds(runs: list[dict]) -> dict:
+    """One policy's runs on several seeds as one row, as the KPI registry says: sums, means, the worst seed's.
+
+    A registered KPI aggregates as :data:`~glasstwin.metrics.registry.KPIS` declares (a mean only where every
+    seed has a number: a lead time is None on a seed that delivered nothing, and then the first seed's
+    stands), with ``name + "_ci95"`` where it asks for an interval and ``name + "_per_seed"`` where it asks
+    for each seed's value. A float the registry does not name is averaged; anything else (the policy, the
+    per-chamber figures, the warnings) is the first seed's. ``fault`` is any seed's; ``seeds`` lists them.
+    """
+    if len(runs) == 1:
+        return runs[0]
+    k = dict(runs[0])
+    for key, value in runs[0].items():
+        kpi = KPIS.get(key)
+        aggregate = kpi.aggregate if kpi is not None else "mean" if isinstance(value, float) else None
+        if aggregate == "sum":
+            k[key] = sum(r[key] for r in runs)
+        elif aggregate == "max":
+            k[key] = max((r[key] for r in runs if r[key] is not None), default=None)
+        elif aggregate == "mean" and all(isinstance(r.get(key), float) for r in runs):
+            k[key], half = mean_ci95([r[key] for r in runs])
+            if kpi is not None and kpi.interval:
+                k[f"{key}_ci95"] = half
+    k["fault"] = any(r["fault"] for r in runs)
+    k["seeds"] = [r["seed"] for r in runs]
+    for kpi in KPIS.values():
+        if kpi.per_seed and kpi.name in k:
+            k[f"{kpi.name}_per_seed"] = [r[kpi.name] for r in runs]
+    return k
+
+
+def eval_policies(scene: CompiledScene, brain: str, baselines: bool = True) -> list[str]:
+    """What ``glasstwin eval`` runs: the brain, then (with ``baselines``) the scripted dispatchers that fit the robot."""
+    return [brain, *(scripted_for(scene.recipe.robot.arms) if baselines else [])]
+
+
+def evaluate(
+    scene: CompiledScene,
+    brain: str,
+    hours: float,
+    *,
+    seed: int = 0,
+    seeds: int = 1,
+    baselines: bool = True,
+    engine: str = "physics",
+    bound: dict | None = None,
+    rrd: Path | None = None,
+    workers: int = 1,
+    recipe_path: Path | str | None = None,
+    run_one: RunOne | None = None,
+    on_run: Callable[[dict], None] | None = None,
+) -> dict:
+    """What ``glasstwin eval --json`` prints: a brain beside the scripted heuristics and the bound, over seeds.
+
+    The seeds are ``seed .. seed + seeds - 1``.
+
+    Every (policy, seed) run is measured against the same bound (computed on ``engine`` if not given);
+    the first run (the brain's first seed) is recorded to ``rrd`` if given. With ``workers > 1`` the runs
+    are shared among that many processes (:func:`glasstwin.runs.pool.run_in_processes`), each compiling
+    ``recipe_path`` again; the figures are the same as in one process. Otherwise each runs here through
+    ``run_one`` (default :func:`~glasstwin.runs.simulate.policy_kpis`; a caller passes its own to show
+    progress). ``on_run(kpis)`` is called as each run ends.
+
+    The result: ``recipe``, ``hours``, ``seeds``, ``engine``, ``bound_per_h``, ``realised_bound_per_h`` (where
+    chambers fail: the mean of the seeds' own ceilings, the same faults under every policy; else None),
+    ``brain`` and ``baselines`` (rows of :func:`over_seeds`; the brain's policy reads ``brain (PATH)``),
+    ``best_scripted_per_h`` (the best baseline that lost no glass) and ``brain_vs_best_scripted``.
+    """
+    if bound is None:
+        bound = compute_bound(scene, engine=engine)
+    policies = eval_policies(scene, brain, baselines)
+    jobs: list[Job] = [(p, seed + i) for p in policies for i in range(seeds)]
+    if workers > 1 and len(jobs) > 1:
+        if recipe_path is None:
+            raise ValueError("evaluate with workers > 1 needs recipe_path: each worker compiles the recipe again")
+        calls = [(str(recipe_path), p, hours, s, bound, engine, rrd if i == 0 else None) for i, (p, s) in enumerate(jobs)]
+        done = run_in_processes(
+            policy_kpis_in_worker, calls, workers, on_result=None if on_run is None else lambda i, k: on_run(k)
+        )
+    else:
+        if run_one is None:
+            run_one = lambda p, s, r: policy_kpis(scene, p, hours, s, bound, engine, rrd=r)  # noqa: E731
+        done = []
+        for i, (p, s) in enumerate(jobs):
+            done.append(run_one(p, s, rrd if i == 0 else None))
+            if on_run is not None:
+                on_run(done[-1])
+    runs = dict(zip(jobs, done, strict=True))
+    rows = [over_seeds([runs[p, seed + i] for i in range(seeds)]) for p in policies]
+    rows[0]["policy"] = f"brain ({brain})"
+    best_scripted = max((r["throughput_per_h"] for r in rows[1:] if r["lost"] == 0), default=None)
+    return {
+        "recipe": scene.recipe.name,
+        "hours": hours,
+        "seeds": seeds,
+        "engine": engine,
+        "bound_per_h": bound["bound_per_h"],
+        "realised_bound_per_h": rows[0].get("realised_bound_per_h"),
+        "brain": rows[0],
+        "baselines": rows[1:],
+        "best_scripted_per_h": best_scripted,
+        "brain_vs_best_scripted": rows[0]["throughput_per_h"] / best_scripted if best_scripted else None,
+    }

@@ -223,10 +223,9 @@ class Calibration:
 
         A physics motion ends when the robot is in position, a little after its planned profile: 0.12 s
         for a get or put and 0.14 s for a turn on the shipped layouts, the same for every key of a group.
-        A key timed by the bare planner was therefore that much shorter than anything measured, and a
-        learner on the timed engine drifted towards the hand and station orders no scripted run had met
-        (on ``two_step_cluster`` a brain's 90.96 glass/h of physics replayed at 92.08 on the timed
-        engine). So an unmeasured key gets the median lag (measured minus planned) of the measured keys
+        A key timed by the bare planner would be that much shorter than anything measured, and a
+        learner on the timed engine would drift towards the hand and station orders no scripted run met
+        (tests/test_engines.py). So an unmeasured key gets the median lag (measured minus planned) of the measured keys
         of its group: the same pair of stations for a turn (a turn may include a travel along a track),
         or the same station and get-or-put for a hand's motion, else the same kind; with nothing
         measured of its kind, the planner's duration alone.

@@ -105,9 +105,9 @@ def get_strands(m: CellModel, station: np.ndarray | None = None) -> np.ndarray:
     :func:`stranded`: h is the last empty hand, and neither the held glass nor the glass taken (counting the
     station the get empties) has anywhere to go.
 
-    The swap sequence once got a new glass at the loader holding one bound for two full deposition
-    chambers, with the cleaning chamber full too; a brain that copied it waited for the rest of the run on
-    ``faults``. :func:`valid_mask` forbids such a get (the cell's interlock), so no policy, scripted, random
+    Without it, the swap sequence gets a new glass at the loader while holding one bound for two full
+    deposition chambers with the cleaning chamber full too, and a brain that copies it waits for the rest of
+    the run on ``faults``. :func:`valid_mask` forbids such a get (the cell's interlock), so no policy, scripted, random
     or learned, strands the robot: a held glass with a place keeps it until the robot puts it there.
     """
     out = np.zeros((m.n, m.H), dtype=bool)
@@ -139,8 +139,8 @@ def approach_hand(m: CellModel, ids: np.ndarray, stations: np.ndarray) -> np.nda
     "get from k with arm h" does. The hand that may act first is an empty one where the station holds a
     glass (or is the loader), else one whose glass goes there; the hand in front keeps its place when it
     may act first (or when neither may), so a policy that works with one hand never pays for the other.
-    Before this rule a rotate always kept the hand in front, and an opposed robot paid a half turn inside
-    every get or put by the other hand that a direct turn would not have needed: the swap sequence's get
+    A rotate that always kept the hand in front would make an opposed robot pay a half turn inside
+    every get or put by the other hand that a direct turn does not need: the swap sequence's get
     at each chamber, and its put at the unloader. Stacked hands face the same way: their front never
     changes. Both engines and the calibration's motion keys read this rule (the ceiling's motion floors
     take the least over every front before and after, so they hold whatever it chooses).
@@ -158,7 +158,7 @@ def approach_hand(m: CellModel, ids: np.ndarray, stations: np.ndarray) -> np.nda
     other = np.argmax(may_act, axis=1)
     # A hand that faces the station already would make the rotate no motion at all, a decision that takes
     # no time, which a dispatcher could repeat in place without end (a beam search did); there the rotate
-    # keeps its front and turns, as before this rule (stations exactly opposite one another, only).
+    # keeps its front and turns (stations exactly opposite one another, only).
     turn = m.station_heading_rad(stations, other) - m.station_heading_rad(m.station[ids], front)
     travel = m.track_m[stations] - m.track_m[m.station[ids]]
     still = (np.abs(shortest_angle(turn)) < 1e-6) & (np.abs(travel) < 1e-9)

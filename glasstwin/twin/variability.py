@@ -21,7 +21,7 @@ import numpy as np
 
 from glasstwin.recipe import Recipe, Role
 
-# Stream purposes (the third element of a stream's seed; the arrival stream keeps its old (seed, cell) seed).
+# Stream purposes (the third element of a stream's seed; the arrival stream is seeded by (seed, cell) alone).
 PROCESS_STREAM, FAULT_STREAM = 1, 2
 
 

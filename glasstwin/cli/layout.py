@@ -1,0 +1,187 @@
+"""Commands on a recipe and its layout: ``validate``, ``schema``, ``build-layout`` and ``bound``."""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+from typing import Annotated
+
+import typer
+from rich.markup import escape
+from rich.table import Table
+
+from glasstwin.cli.common import (
+    EngineOpt,
+    JsonOpt,
+    RecipeArg,
+    check_engine_option,
+    compile_scene,
+    emit_json,
+    load,
+    out,
+    progress,
+    warn,
+)
+from glasstwin.errors import GlasstwinError
+
+
+def validate(recipe: RecipeArg, json_out: JsonOpt = False) -> None:
+    """Check a recipe without building it: one line per problem, exit code 2 if any.
+
+    Warnings (exit code 0) name what is valid but probably not meant, such as a cruise speed that no
+    move of the layout is long enough to reach.
+    """
+    from glasstwin.motion import cruise_warnings
+    from glasstwin.scene.geometry import compute_geometry
+
+    r = load(recipe)
+    warnings = cruise_warnings(r.robot, compute_geometry(r))
+    if json_out:
+        emit_json({"valid": True, "name": r.name, "chambers": len(r.chambers), "steps": r.n_steps, "warnings": warnings})
+        return
+    out.print(f"[green]ok[/green] {recipe}: '{r.name}', {len(r.chambers)} chambers, {r.n_steps} process step(s)")
+    for w in warnings:
+        warn(w)
+
+
+def schema() -> None:
+    """Print the recipe JSON Schema (for editor completion, e.g. yaml-language-server)."""
+    from glasstwin.recipe import Recipe
+
+    sys.stdout.write(json.dumps(Recipe.model_json_schema(), indent=2) + "\n")
+
+
+def build_layout(
+    recipe: RecipeArg,
+    output: Annotated[Path, typer.Option("-o", "--output", help="Where to write the MJCF scene.")] = Path("scene.xml"),
+    png: Annotated[Path | None, typer.Option("--png", help="Also render the scene offscreen to this PNG.")] = None,
+    json_out: JsonOpt = False,
+) -> None:
+    """Compile a recipe to a MuJoCo (MJCF) scene, prove it loads, and print its summary.
+
+    The file opens in MuJoCo's viewer: python -m mujoco.viewer --mjcf scene.xml
+    """
+    from glasstwin.scene.compiler import summary
+
+    scene = compile_scene(recipe)
+    try:
+        output.parent.mkdir(parents=True, exist_ok=True)
+        output.write_text(scene.xml, encoding="utf-8")
+    except OSError as exc:
+        raise GlasstwinError(f"-o: cannot write {output}: {exc}") from None
+    info = summary(scene)
+    info["scene"] = str(output)
+    if png is not None:
+        from glasstwin.scene.render import render_png
+
+        try:
+            render_png(scene, png)
+        except OSError as exc:
+            raise GlasstwinError(f"--png: cannot write {png}: {exc}") from None
+        info["png"] = str(png)
+    if json_out:
+        emit_json(info)
+        return
+    table = Table(title=f"{info['name']} ({info['placement']})")
+    for col in ("chamber", "role", "step", "position", "radius mm", "process s"):
+        table.add_column(col)
+    for c in info["chambers"]:
+        pos = f"{c['angle_deg']:.1f} deg" if "angle_deg" in c else f"{c['track_position_mm']:.0f} mm {c['side']}"
+        table.add_row(c["name"], c["role"], str(c["step"]), pos, f"{c['radius_mm']:.0f}", str(c.get("process_time_s", "")))
+    out.print(table)
+    out.print(
+        f"robot model: {escape(info['robot_model'])}, "
+        f"hands: {info['hands']} ({info['hand_layout']}), stroke {info['stroke_mm']:.0f} mm of reach "
+        f"{info['reach_mm']:.0f} mm, glass pool {info['glass_pool']}, bodies {info['bodies']}, "
+        f"actuators {info['actuators']}, sensors {info['sensors']}, cameras {info['cameras']}"
+    )
+    out.print(f"wrote {output}" + (f" and {png}" if png else ""))
+
+
+SearchOpt = Annotated[
+    float,
+    typer.Option(
+        "--search-s",
+        min=0,
+        help="Also search every lossless schedule of the cell over this many simulated seconds (timed engine) for the "
+        "best one: the most any dispatcher can deliver, reached, where the ceiling may be loose. Deterministic cells "
+        "only (no process-time variation, faults or input jitter); 1800 s takes seconds to minutes (docs/bound.md). "
+        "0: no search.",
+    ),
+]
+
+
+def bound(recipe: RecipeArg, engine: EngineOpt = "physics", search_s: SearchOpt = 0.0, json_out: JsonOpt = False) -> None:
+    """The cyclic lower bound on cycle time and the throughput limit, with w, v and s measured on the twin.
+
+    With --search-s, also the best schedule any dispatcher can run on a deterministic cell, found by
+    searching every schedule: how far the ceiling is from what can be reached.
+    """
+    from glasstwin.metrics.bound import compute_bound
+
+    scene = compile_scene(recipe)
+    # The search first: it refuses a cell with randomness before any motion is measured.
+    best = _search_best(scene, recipe, search_s, json_out) if search_s > 0 else None
+    b = compute_bound(scene, engine=check_engine_option(engine, scene, json_out))
+    if best is not None:
+        best["fraction_of_ceiling"] = best["per_h"] / b["bound_per_h"]
+        _warn_short_search(scene, best)
+        b["best_schedule"] = best
+    if json_out:
+        emit_json(b)
+        return
+    m = b["motion"]
+    out.print(
+        f"[bold]{b['recipe']}[/bold]: ceiling {b['cycle_time_s']:.2f} s per glass = "
+        f"[bold]{b['bound_per_h']:.2f} glass/h[/bold] (no policy can do better; bottleneck: {b['bottleneck']})"
+    )
+    for k, v in b["terms_s"].items():
+        out.print(f"  {k:>16}: {v:8.2f} s")
+    for name, seq in b["sequences"].items():
+        out.print(
+            f"  {name} sequence: {seq['cycle_time_s']:.2f} s per glass = {seq['per_h']:.2f} glass/h "
+            f"({100 * seq['per_h'] / b['bound_per_h']:.1f} % of the ceiling; bottleneck {seq['bottleneck']})"
+        )
+    swap_s = f", s (hand switch) {m['s_s']:.2f} s" if m.get("s_s") is not None else ""
+    out.print(f"  measured on the {b['engine']} engine: get {m['w_get_s']:.2f} s, put {m['w_put_s']:.2f} s{swap_s}")
+    best = b.get("best_schedule")
+    if best is not None:
+        out.print(
+            f"  [bold]best schedule[/bold]: {best['cycle_s']:.2f} s per glass = [bold]{best['per_h']:.2f} glass/h[/bold] "
+            f"({100 * best['fraction_of_ceiling']:.1f} % of the ceiling): every lossless schedule searched on the timed "
+            f"engine over {best['horizon_s']:.0f} s ({best['states']:,} states); none delivers any of its "
+            f"{best['delivered']} glasses sooner"
+        )
+        period = best["period_glasses"]
+        what = "one cycle of it" if period == 1 else f"one period of it ({period} glasses)"
+        out.print(f"    {what}: {', '.join(best['one_cycle'])}")
+
+
+def _search_best(scene, recipe: Path, horizon_s: float, json_out: bool) -> dict:
+    """The best-schedule search with a progress bar; its figures for ``bound``'s report."""
+    from glasstwin.runs.optimum import best_schedule
+
+    with progress(json_out) as prog:
+        task = prog.add_task(f"{scene.recipe.name} / every schedule", total=horizon_s)
+        try:
+            r = best_schedule(scene, horizon_s, progress=lambda t: prog.update(task, completed=t))
+        except GlasstwinError as exc:
+            raise GlasstwinError(exc.problems, str(recipe)) from None
+        prog.update(task, completed=horizon_s)
+    keep = ("horizon_s", "delivered", "cycle_s", "period_glasses", "per_h", "delivery_s", "one_cycle", "states", "expanded")
+    return {**{k: r[k] for k in keep}, "engine": "timed", "warnings": []}
+
+
+def _warn_short_search(scene, best: dict) -> None:
+    """The ceiling is a long-run rate; on a cell that cleans, a horizon that ends before a cleaning can run faster."""
+    from glasstwin.twin.variability import chamber_randomness
+
+    if chamber_randomness(scene.recipe).cleans:
+        best["warnings"].append(
+            f"the cell cleans its chambers: the cycle over the second half of {best['horizon_s']:.0f} s is a long-run "
+            "figure only if the horizon spans many cleanings"
+            + (" (here it is shorter than the ceiling's: search longer)" if best["fraction_of_ceiling"] > 1 else "")
+        )
+    for w in best["warnings"]:
+        warn(w)
