@@ -8,6 +8,8 @@ time, 1000 x 1000 mm glass, cluster placement, a two-hand robot.
 Validation happens in two layers: field-level checks (types, ranges, unknown keys) are pydantic's;
 cell-level checks (a loader and an unloader exist, route steps are contiguous, chambers fit) are in
 ``Recipe._check_cell`` and in :mod:`glasstwin.scene.geometry`, which knows where things are placed.
+The ``rewards:`` and ``physics:`` blocks, which say how a cell is scored and simulated rather than
+what it is, are in :mod:`glasstwin.recipe.settings`.
 """
 
 from __future__ import annotations
@@ -15,15 +17,10 @@ from __future__ import annotations
 from enum import Enum
 from typing import Annotated, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import Field, model_validator
 
-PositiveFloat = Annotated[float, Field(gt=0)]
-
-
-class _Strict(BaseModel):
-    """Base for every recipe block: unknown keys are errors, so typos never pass silently."""
-
-    model_config = ConfigDict(extra="forbid", validate_assignment=True, allow_inf_nan=False)
+from glasstwin.recipe.base import PositiveFloat, Strict
+from glasstwin.recipe.settings import Physics, Rewards
 
 
 class Placement(str, Enum):
@@ -37,7 +34,7 @@ class Role(str, Enum):
     unloader = "unloader"
 
 
-class Line(_Strict):
+class Line(Strict):
     """Glass input at the loader: one glass every input interval (the paper's rule) or a fixed schedule."""
 
     input_interval_s: PositiveFloat = Field(
@@ -78,7 +75,7 @@ class Line(_Strict):
         return self
 
 
-class Glass(_Strict):
+class Glass(Strict):
     """The glass sheet carried through the cell."""
 
     size_mm: tuple[PositiveFloat, PositiveFloat] = Field(
@@ -104,7 +101,7 @@ class HandLayout(str, Enum):
     opposed = "opposed"
 
 
-class Robot(_Strict):
+class Robot(Strict):
     """The transfer robot: a turret rotating about the vertical axis, hands that extend and lift."""
 
     arms: Literal[1, 2] = Field(2, description="Number of hands (1 or 2).")
@@ -204,7 +201,7 @@ AXIS_FIELDS = {
 }
 
 
-class Chamber(_Strict):
+class Chamber(Strict):
     """One station of the cell: the loader, a process chamber or the unloader."""
 
     name: Annotated[str, Field(min_length=1, pattern=r"^[A-Za-z][A-Za-z0-9_\-]*$")] = Field(
@@ -317,56 +314,7 @@ PROCESS_ONLY = (
 )
 
 
-class Rewards(_Strict):
-    """Reward terms, defaults from the paper's reward table."""
-
-    delivered: float = Field(4.0, description="Processed glass arrives at the unloader.")
-    time_penalty_per_s: float = Field(-0.01, description="Charged per simulated second, so that the return measures throughput.")
-    dropped: float = Field(-1.0, description="Glass dropped (no longer supported).")
-    broken: float = Field(-1.0, description="Glass broken (a contact force above glass.break_force_n).")
-    unprocessed: float = Field(-1.0, description="Glass arrives at the unloader without all its process steps.")
-    overdue: float = Field(-1.0, description="A processed glass scrapped for waiting past its chamber's max_wait_s.")
-    fault_scrapped: float = Field(
-        0.0, description="A glass scrapped by a fault of its chamber (on_fault: scrap); 0 by default: no policy foresees a fault."
-    )
-    invalid_action: float = Field(
-        -0.1, description="An action that cannot be carried out (only reachable when the mask is ignored)."
-    )
-
-
-class Physics(_Strict):
-    """Simulation settings. The defaults hold a 0.5 mm glass on pins without drift or warnings."""
-
-    timestep_s: Annotated[float, Field(gt=0, le=0.02)] = Field(
-        0.005,
-        description="Physics substep in s. 0.005 holds glass on a turning hand without rattle; 0.01 runs "
-        "about 1.6 x faster, but the glass rattles against the guide pins and some layouts report "
-        "slips that are not there (docs/benchmarks.md).",
-    )
-    solver: Literal["Newton", "CG", "PGS"] = Field("Newton", description="MuJoCo constraint solver.")
-    iterations: Annotated[int, Field(ge=1, le=1000)] = Field(50, description="Solver iterations.")
-    cone: Literal["elliptic", "pyramidal"] = Field(
-        "elliptic", description="Friction cone; elliptic gives true normal forces for break detection."
-    )
-    impratio: Annotated[float, Field(ge=1)] = Field(
-        10.0, description="Friction-to-normal impedance ratio; higher holds static friction more firmly."
-    )
-    noslip_iterations: Annotated[int, Field(ge=0, le=100)] = Field(
-        0,
-        description="MuJoCo no-slip post-solver passes (measured: no effect on glass creep on a turning hand).",
-    )
-    sleep: bool = Field(True, description="Freeze resting bodies (MuJoCo sleeping islands) to save time.")
-    grip: Literal["stick_slip", "contact"] = Field(
-        "stick_slip",
-        description="How a hand holds its glass. 'stick_slip': while the force the glass needs stays below "
-        "glass.friction times the normal force, a weld holds it on the pads with no creep; at the substep the "
-        "demand exceeds that, the weld lets go and contact physics takes over (slip, pin impact, break, drop). "
-        "'contact': friction contacts only, which creep a few mm per turn at any friction "
-        "(docs/benchmarks.md, friction table).",
-    )
-
-
-class Recipe(_Strict):
+class Recipe(Strict):
     """A whole glass-flow cell."""
 
     name: Annotated[str, Field(min_length=1)] = Field("cell", description="Layout name.")
