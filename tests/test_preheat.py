@@ -17,6 +17,7 @@ from glasstwin.recipe.loading import load_recipe, parse_recipe_text
 from glasstwin.review.timetable import timetable_rows
 from glasstwin.runs.optimum import best_schedule
 from glasstwin.scene.compiler import compile_recipe
+from glasstwin.twin import rules
 from glasstwin.twin.calibration import Calibration
 from glasstwin.twin.engines.timed import TimedCell
 from glasstwin.twin.intervals import intervals
@@ -123,7 +124,8 @@ def test_preheat_shows_in_the_timetable_observation_and_display(preheat_scene):
     k = int(np.flatnonzero(np.isfinite(cell.preheat_end[0]))[0])
     assert cell.display_state()[0][k] == "pre-heating"
     assert cell.remaining_process_s()[0, k] > cell.process_time[k]
-    assert not cell.valid_mask()[0, cell.actions.get(0)] or cell.station[0] != k
+    assert not rules.processed(cell)[0, k] and not rules.takeable(cell)[0, k]
+    assert rules.chamber_state(cell)[0, k] == rules.PROCESSING
 
 
 def test_the_ceiling_holds_with_preheat(preheat_scene):

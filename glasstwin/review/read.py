@@ -13,7 +13,7 @@ from pathlib import Path
 
 from glasstwin.errors import GlasstwinError
 from glasstwin.metrics.kpis import kpis_from_events
-from glasstwin.twin.chambers import chamber_state_events
+from glasstwin.twin.chambers import CHAMBER_STATE_EVENTS
 from glasstwin.twin.events import LOST_EVENTS
 
 
@@ -93,6 +93,6 @@ def review(path: str | Path) -> dict:
             {"t": e["t"], "event": e["event"], "chamber": e.get("chamber")}
             | ({"repair_s": e["repair_s"]} if "repair_s" in e else {})
             for e in rec["events"]
-            if e["event"] in chamber_state_events()
+            if e["event"] in CHAMBER_STATE_EVENTS
         ],
     }

@@ -38,15 +38,12 @@ from glasstwin.twin.events import COUNTERS
 from glasstwin.twin.state import READ
 from glasstwin.twin.variability import chamber_randomness
 
-_NEVER_S = 1e12  # the process end of a chamber with no process running: equal in states of one configuration
-
-
 # The core state arrays (glasstwin.twin.state.CORE) that state_keys reads itself; a behaviour's arrays are read by
 # its own search_keys and search_clocks. A core array declared READ that is not here makes the search refuse to
 # run rather than compare states it cannot tell apart.
 _CORE_READ = {
     "time", "station", "front", "lift_code", "hand_glass", "chamber_glass", "glass_steps", "settling", "next_arrival",
-    "ready_since", "picking", "proc_end",
+    "ready_since", "picking",
 }  # fmt: skip
 
 
@@ -127,12 +124,10 @@ def state_keys(cell: TimedCell, ids: np.ndarray) -> tuple[np.ndarray, np.ndarray
         ],
         axis=1,
     )
-    full = cell.chamber_glass[ids] >= 0
-    ends = np.where(full & np.isfinite(cell.proc_end[ids]), np.maximum(cell.proc_end[ids], t[:, None]), _NEVER_S)
     arrival = np.maximum(cell.next_arrival[ids], t)
     delivered = -c.delivered[ids, None].astype(float)
-    clocks = [part for b in cell.behaviours for part in b.search_clocks(ids)]
-    return key, np.concatenate([t[:, None], ends, *clocks, arrival[:, None], delivered], axis=1)
+    clocks = [part for b in cell.behaviours for part in b.search_clocks(ids)]  # processing's: the process ends
+    return key, np.concatenate([t[:, None], *clocks, arrival[:, None], delivered], axis=1)
 
 
 def best_schedule(

@@ -73,7 +73,6 @@ CORE_EVENTS: tuple[EventKind, ...] = (
     EventKind("divergence", "PHYSICS DIVERGED", ("message",)),
     EventKind("in_position_timeout", "robot did not reach its position", ("error",)),
 )
-MOTION_EVENTS = ("rotate_start", "rotate_end", "get_start", "get_end", "put_start", "put_end")
 
 
 class Counters:

@@ -84,9 +84,6 @@ class GlassFlow:
             for _, handle in self._timers:
                 handle(ids, t)
 
-    def processed(self) -> np.ndarray:
-        return rules.processed(self)
-
     def start_processing(self, cs: np.ndarray, ks: np.ndarray, t: np.ndarray) -> None:
         """Glass in chambers ``ks`` of cells ``cs`` starts processing at ``t`` (a pre-heat ending, or at rest)."""
         self._processing.start(cs, ks, t)

@@ -49,17 +49,8 @@ class ChamberRandomness:
         return bool((self.clean_every > 0).any())
 
     @property
-    def limits_wait(self) -> bool:
-        return bool(np.isfinite(self.max_wait_s).any())
-
-    @property
     def fails(self) -> bool:
         return bool(np.isfinite(self.mtbf_s).any())
-
-    @property
-    def any(self) -> bool:
-        """Any timer beyond the process end (cleaning, residency, faults)."""
-        return self.cleans or self.limits_wait or self.fails
 
     def availability(self) -> np.ndarray:
         """Long-run fraction of time each station is not failed: MTBF / (MTBF + MTTR)."""

@@ -22,7 +22,7 @@ BEHAVIOURS: tuple[type[ChamberBehaviour], ...] = (Processing, Faults, Preheat, C
 BLOCKING_INTERVALS: dict[str, str] = {"failed": "failed", "cleaning": "cleaning"}
 
 
-def event_kinds() -> dict[str, EventKind]:
+def _event_kinds() -> dict[str, EventKind]:
     """Every event kind a log may hold: the glass flow's and every chamber behaviour's."""
     kinds = {e.name: e for e in CORE_EVENTS}
     for b in BEHAVIOURS:
@@ -33,16 +33,10 @@ def event_kinds() -> dict[str, EventKind]:
     return kinds
 
 
-EVENT_KINDS = event_kinds()
+EVENT_KINDS: dict[str, EventKind] = _event_kinds()
+# The events that open or close a chamber's block (failed, cleaning): the review lists them.
+CHAMBER_STATE_EVENTS: tuple[str, ...] = tuple(
+    name for name, e in EVENT_KINDS.items() if e.opens in BLOCKING_INTERVALS or set(e.closes) & set(BLOCKING_INTERVALS)
+)
 
-
-def chamber_state_events() -> tuple[str, ...]:
-    """The events that open or close a chamber's block (failed, cleaning): the review lists them."""
-    return tuple(
-        name
-        for name, e in EVENT_KINDS.items()
-        if e.opens in BLOCKING_INTERVALS or set(e.closes) & set(BLOCKING_INTERVALS)
-    )
-
-
-__all__ = ["BEHAVIOURS", "BLOCKING_INTERVALS", "EVENT_KINDS", "ChamberBehaviour", "chamber_state_events", "event_kinds"]
+__all__ = ["BEHAVIOURS", "BLOCKING_INTERVALS", "CHAMBER_STATE_EVENTS", "EVENT_KINDS", "ChamberBehaviour"]

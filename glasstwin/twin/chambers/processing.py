@@ -14,6 +14,7 @@ from glasstwin.twin.state import READ, StateArray
 from glasstwin.twin.variability import draw_process_time_s, drawable
 
 EPS_S = 1e-6
+NEVER_S = 1e12  # the process end of a chamber with no process running, for the schedule search
 
 
 class Processing(ChamberBehaviour):
@@ -73,3 +74,12 @@ class Processing(ChamberBehaviour):
 
     def wake_s(self, ids: np.ndarray) -> np.ndarray:
         return self.cell.proc_end[ids]
+
+    def search_clocks(self, ids: np.ndarray) -> list[np.ndarray]:
+        """Each chamber's process end, taken no earlier than now (a process that has ended is as good as one
+        ending now); a chamber with no process running has one that never comes, equal in states of one
+        configuration."""
+        m = self.cell
+        t = m.time[ids][:, None]
+        running = (m.chamber_glass[ids] >= 0) & np.isfinite(m.proc_end[ids])
+        return [np.where(running, np.maximum(m.proc_end[ids], t), NEVER_S)]

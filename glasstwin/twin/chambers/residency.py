@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from glasstwin.twin import rules
 from glasstwin.twin.chambers.base import ChamberBehaviour
 from glasstwin.twin.events import EventKind
 
@@ -32,7 +33,7 @@ class Residency(ChamberBehaviour):
     def deadline_s(self, ids: np.ndarray) -> np.ndarray:
         """(n, K) when each processed glass waiting in its chamber passes its limit (inf: never)."""
         m = self.cell
-        waiting = m.processed()[ids] & np.isfinite(m.ready_since[ids]) & ~m.picking[ids]
+        waiting = rules.processed(m)[ids] & np.isfinite(m.ready_since[ids]) & ~m.picking[ids]
         return np.where(waiting, m.ready_since[ids] + m.var.max_wait_s[None, :], np.inf)
 
     def next_timer_s(self, ids: np.ndarray) -> np.ndarray:
@@ -61,12 +62,9 @@ class Residency(ChamberBehaviour):
         """A residency deadline: the glass becomes ready (now or at its process end) and may wait max_wait_s;
         a later deadline is better, so its negative is the clock."""
         m = self.cell
-        t = m.time[ids]
         full = m.chamber_glass[ids] >= 0
-        ends = np.where(full & np.isfinite(m.proc_end[ids]), np.maximum(m.proc_end[ids], t[:, None]), NEVER_S)
+        ends = m._processing.search_clocks(ids)[0]
         limit = m.var.max_wait_s
         ready = np.where(np.isfinite(m.ready_since[ids]), m.ready_since[ids], ends)
         return [np.where(full & np.isfinite(limit), -(ready + np.where(np.isfinite(limit), limit, 0.0)), 0.0)]
 
-
-NEVER_S = 1e12  # a process end that never comes: equal in states of one configuration
