@@ -229,11 +229,15 @@ def _within_half_a_percent(name: str, figures: dict) -> None:
             assert value == pytest.approx(before[key], rel=0.005, abs=1e-9), (name, key, before[key], value)
 
 
-@pytest.mark.parametrize("layout", LAYOUTS, ids=lambda p: p.stem)
+# The layouts the lxml compiler measured (tests/data): a layout added since has no figure from before the move.
+MOVED = [p for p in LAYOUTS if p.stem in BEFORE["layouts"]]
+
+
+@pytest.mark.parametrize("layout", MOVED, ids=lambda p: p.stem)
 def test_motion_times_are_those_from_before_the_move_to_assets(layout):
     """bench/bench_assets.py's motion figures against the ones the lxml compiler gave (tests/data). The opposed
-    layouts' figures were measured again after a rotate came to bring the acting hand (session 17; the file's
-    ``remeasured``): their moves and swaps changed with the motion they stand for, not with the assets."""
+    layouts' figures are those measured with a rotate that brings the acting hand (the file's ``remeasured``):
+    their moves and swaps follow the motion they stand for, not the assets."""
     _within_half_a_percent(layout.stem, _bench_assets().layout_figures(layout, 0.0, policies=()))
 
 
@@ -244,6 +248,6 @@ def test_swap_throughput_is_the_one_from_before_the_move(layout):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("layout", LAYOUTS, ids=lambda p: p.stem)
+@pytest.mark.parametrize("layout", MOVED, ids=lambda p: p.stem)
 def test_every_scripted_throughput_is_the_one_from_before_the_move(layout):
     _within_half_a_percent(layout.stem, _bench_assets().layout_figures(layout, BEFORE["hours"]))

@@ -113,7 +113,7 @@ def test_cleaning_after_every_n_glasses_blocks_the_chamber():
         cell.step([A.wait])
     cell.step([A.get(0)])
     (clean,) = _events(cell, "clean_start")
-    assert clean["chamber"] == "P1" and rules.cleaning(cell)[0, 1]
+    assert clean["chamber"] == "P1" and cell.behaviour("cleaning").blocked()[0, 1]
     cell.step([A.rotate(2)])
     cell.step([A.put(0)])
     cell.step([A.rotate(0)])
@@ -136,7 +136,7 @@ def test_a_fault_holds_processing_and_the_repair_resumes_it():
     while not _events(cell, "process_end"):
         cell.step([A.wait])
         if _events(cell, "fault") and not _events(cell, "repair"):
-            assert not cell.valid_mask()[0, A.get(0)] and rules.failed(cell)[0, 1]
+            assert not cell.valid_mask()[0, A.get(0)] and cell.behaviour("faults").blocked()[0, 1]
             assert cell.chamber_state()[0, 1] == rules.PROCESSING
     (fault,), (repair,), (end,) = _events(cell, "fault"), _events(cell, "repair"), _events(cell, "process_end")
     assert repair["t"] == pytest.approx(fault["t"] + fault["repair_s"], abs=1e-6)
@@ -227,8 +227,8 @@ def test_random_policy_conserves_glass_over_long_runs(name):
         # Never a put into, nor a get from, a chamber that is down; no put into one being cleaned.
         k = cell.station
         rows = np.arange(cell.n)
-        down = rules.failed(cell)[rows, k]
-        busy = rules.cleaning(cell)[rows, k]
+        down = np.isfinite(cell.down_until)[rows, k]  # failed (the faults behaviour's state, on every cell)
+        busy = np.isfinite(cell.clean_end)[rows, k]  # being cleaned
         mask = cell.valid_mask()
         for h in range(cell.H):
             assert not (mask[:, cell.actions.put(h)] & (down | busy)).any()

@@ -24,15 +24,18 @@ from glasstwin.twin.engines.timed import TimedCell
 
 
 def _score(cell: TimedCell, rows: np.ndarray, cycle_s: float) -> np.ndarray:
-    """Route progress (a delivered glass counts n + 1; processing counts as it runs; a held glass a quarter
+    """Route progress (a delivered glass counts n + 1; processing counts as it runs; a glass on a hand a quarter
     step) minus elapsed time at the rate a schedule at the ceiling would make progress."""
     n1 = cell.n_steps + 1
     where = cell.glass_where[rows]
     on_hand = where >= cell.K
     value = np.where(where >= 0, cell.glass_steps[rows] + 0.25 * on_hand, 0.0)
     p = np.where(cell.process_time > 0, cell.process_time, 1.0)
-    running = np.isfinite(cell.proc_end[rows])
-    done_frac = np.where(running, 0.5 + 0.5 * (1.0 - np.clip((cell.proc_end[rows] - cell.time[rows, None]) / p, 0.0, 1.0)), 0.0)
+    # Processing counts from its start, a glass a behaviour holds (a fault, a pre-heat) included: the time
+    # left is the cell's own (remaining_process_s), so a put into a pre-heating chamber is progress too.
+    running = rules.processing(cell)[rows]
+    left = cell.remaining_process_s()[rows]
+    done_frac = np.where(running, 0.5 + 0.5 * (1.0 - np.clip(left / p, 0.0, 1.0)), 0.0)
     score = n1 * cell.counters.delivered[rows] + value.sum(axis=1) + done_frac.sum(axis=1) - n1 * cell.time[rows] / cycle_s
     # Every hand full and no held glass with a free next station: only dumping a glass can go on.
     dest = rules.hand_destination(cell)
