@@ -241,7 +241,8 @@ def test_motion_times_are_those_from_before_the_move_to_assets(layout):
     _within_half_a_percent(layout.stem, _bench_assets().layout_figures(layout, 0.0, policies=()))
 
 
-@pytest.mark.parametrize("layout", ["extension"])  # every layout and policy: -m slow
+@pytest.mark.slow  # test_regression pins extension's swap run on physics event by event
+@pytest.mark.parametrize("layout", ["extension"])  # every layout and policy: test_every_scripted_throughput_...
 def test_swap_throughput_is_the_one_from_before_the_move(layout):
     figures = _bench_assets().layout_figures(ROOT / f"layouts/{layout}.yaml", BEFORE["hours"], policies=("swap",))
     _within_half_a_percent(layout, figures)

@@ -86,10 +86,13 @@ def _agree(name: str, policy: str, hours: float) -> dict:
 
 HARD = ("extension_variable", "cleaning", "residency", "faults", "fab_mix")
 PAIRS = [(p.stem, pol) for p in LAYOUTS for pol in SCRIPTED]
-# make test: the first layouts under the fab rule and the swap sequence (the backward sequence on the one-hand
-# basic layout) for 0.05 h, and fab_mix (every source of variation at once) under least-slack for 0.1 h (it
-# delivers nothing steady in 0.05 h); every pair runs for an hour under -m slow.
-QUICK_PAIRS = [(n, p) for n, p in PAIRS if n not in HARD and (p in ("fab-rule", "swap") or (n, p) == ("basic", "backward"))]
+# make test: every deterministic layout under the fab rule (the backward sequence too on the one-hand basic
+# layout, the swap sequence too on the default layout) for 0.05 h, and fab_mix (every source of variation at
+# once) under least-slack for 0.1 h (it delivers nothing steady in 0.05 h); every pair runs for an hour under
+# -m slow.
+QUICK_PAIRS = [
+    (n, p) for n, p in PAIRS if n not in HARD and (p == "fab-rule" or (n, p) in (("basic", "backward"), ("extension", "swap")))
+]
 QUICK_PAIRS += [("fab_mix", "least-slack")]
 
 

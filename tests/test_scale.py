@@ -58,7 +58,7 @@ def _same_event(a: dict, b: dict) -> bool:
 
 # -- MuJoCo Warp -------------------------------------------------------------------------------
 @pytest.mark.xdist_group("warp")
-@pytest.mark.parametrize(("name", "actions"), [("basic", 3), ("extension", 8)])
+@pytest.mark.parametrize(("name", "actions"), [pytest.param("basic", 3, marks=pytest.mark.slow), ("extension", 8)])
 def test_warp_gives_the_cpu_engines_events_and_glass_positions(name, actions):
     """The swap sequence's first actions (a get, a turn, a put and, on extension, the next glass): after every
     action the two engines have logged the same events and every glass is within 1 mm."""
