@@ -135,10 +135,15 @@ def test_every_policy_meets_the_same_faults_and_none_beats_the_ceiling_of_its_ow
             assert own["swap"] < b["bound_per_h"] * 0.93
 
 
+EXACTLY_SEARCHED = ("basic", "inline", "residency", "extension")  # tests/test_optimum.py: SHIPPED
+
+
 @pytest.mark.parametrize("path", LAYOUTS, ids=[p.stem for p in LAYOUTS])
 def test_no_policy_beats_the_ceiling_on_shipped_layouts(path):
+    """Every rule and random policy, and a beam search where no exact search covers the layout (the layouts
+    of tests/test_optimum.py: there every schedule is searched, and none beats the ceiling)."""
     scene = compile_recipe(load_recipe(path))
-    _check(scene, Calibration.from_planner(scene), hours=0.5, search=True)
+    _check(scene, Calibration.from_planner(scene), hours=0.5, search=path.stem not in EXACTLY_SEARCHED)
 
 
 @pytest.mark.parametrize("text", GENERATED, ids=[t.split("\n")[0][6:] for t in GENERATED])

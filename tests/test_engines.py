@@ -101,6 +101,7 @@ def test_timed_replays_physics_briefly(name, policy):
     _agree(name, policy, 0.1 if name == "fab_mix" else 0.05)
 
 
+@pytest.mark.slow  # the default layout's quick pairs run in make test; the hour under -m slow
 def test_timed_replays_physics_default_layout_one_hour():
     """The hour of physics also checks the swap sequence against its own cycle and the ceiling (the basic
     layout's backward sequence is checked so in test_cell)."""

@@ -57,8 +57,11 @@ def _same_event(a: dict, b: dict) -> bool:
 
 
 # -- MuJoCo Warp -------------------------------------------------------------------------------
+# Under -m slow: on a machine with no GPU, Warp compiles its kernels for the CPU device (about 90 s on 2 cores
+# with no ~/.cache/warp) before the first step, longer than the rest of a test of it (docs/scale.md, "Speed").
+@pytest.mark.slow
 @pytest.mark.xdist_group("warp")
-@pytest.mark.parametrize(("name", "actions"), [pytest.param("basic", 3, marks=pytest.mark.slow), ("extension", 8)])
+@pytest.mark.parametrize(("name", "actions"), [("basic", 3), ("extension", 8)])
 def test_warp_gives_the_cpu_engines_events_and_glass_positions(name, actions):
     """The swap sequence's first actions (a get, a turn, a put and, on extension, the next glass): after every
     action the two engines have logged the same events and every glass is within 1 mm."""
@@ -83,6 +86,7 @@ def test_warp_gives_the_cpu_engines_events_and_glass_positions(name, actions):
     assert gpu.time[0] == pytest.approx(cpu.time[0], abs=1e-9)
 
 
+@pytest.mark.slow  # Warp's CPU compile, as above
 @pytest.mark.xdist_group("warp")
 def test_run_on_the_warp_engine_through_the_cli():
     res = CliRunner().invoke(app, ["run", str(ROOT / "layouts/basic.yaml"), "--engine", "warp", "--hours", "0.004", "--json"])
@@ -91,6 +95,7 @@ def test_run_on_the_warp_engine_through_the_cli():
     assert k["engine"] == "warp" and k["delivered"] + k["inside"] == k["entered"] and k["lost"] == 0
 
 
+@pytest.mark.slow  # Warp's CPU compile, as above
 @pytest.mark.xdist_group("warp")
 def test_warp_reports_divergence_it_cannot_autoreset():
     """Warp rejects the scene's disabled-autoreset flag, so the engine clears it on a copy and checks every
