@@ -27,9 +27,9 @@ import numpy as np
 
 from glasstwin.metrics.bound import measure_motion
 from glasstwin.policies import SCRIPTED, get_policy
-from glasstwin.recipe.loading import load_recipe
 from glasstwin.runs.simulate import run_policy
 from glasstwin.scene.compiler import compile_recipe
+from glasstwin.scene.loading import load_recipe
 
 ROOT = Path(__file__).resolve().parents[1]
 

@@ -29,13 +29,13 @@ from pathlib import Path  # noqa: E402
 
 import numpy as np  # noqa: E402
 
+from glasstwin.engines import make_cell  # noqa: E402
+from glasstwin.engines.calibration import load_or_measure  # noqa: E402
 from glasstwin.metrics.kpis import kpis_from_events  # noqa: E402
 from glasstwin.policies import SCRIPTED  # noqa: E402
-from glasstwin.recipe.loading import load_recipe  # noqa: E402
 from glasstwin.runs.simulate import resolve_policy  # noqa: E402
 from glasstwin.scene.compiler import compile_recipe  # noqa: E402
-from glasstwin.twin import make_cell  # noqa: E402
-from glasstwin.twin.calibration import load_or_measure  # noqa: E402
+from glasstwin.scene.loading import load_recipe  # noqa: E402
 from glasstwin.twin.observations import observe  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]

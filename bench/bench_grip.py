@@ -26,9 +26,9 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from glasstwin.policies import get_policy  # noqa: E402
-from glasstwin.recipe.loading import load_recipe, parse_recipe_text  # noqa: E402
 from glasstwin.runs.simulate import run_policy  # noqa: E402
 from glasstwin.scene.compiler import compile_recipe  # noqa: E402
+from glasstwin.scene.loading import load_recipe, parse_recipe_text  # noqa: E402
 from tests.test_physics import BASIC, _slipped, _speed_for_demand_dps, _turn  # noqa: E402
 
 GRIPS = ("contact", "stick_slip")

@@ -27,9 +27,9 @@ LOSSES = ("broken", "dropped", "overdue", "fault_scrapped")
 
 def _one(args: tuple[str, str, int, float, str]) -> dict:
     name, policy, seed, hours, engine = args
-    from glasstwin.recipe.loading import load_recipe
     from glasstwin.runs.simulate import run_spec
     from glasstwin.scene.compiler import compile_recipe
+    from glasstwin.scene.loading import load_recipe
 
     scene = compile_recipe(load_recipe(ROOT / "layouts" / f"{name}.yaml"))
     k = run_spec(scene, policy, hours, seed=seed, engine=engine)["kpis"]
@@ -46,12 +46,12 @@ def main() -> None:
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args()
 
+    from glasstwin.engines.calibration import load_or_measure
     from glasstwin.metrics.bound import compute_bound
     from glasstwin.metrics.stats import mean_ci95
     from glasstwin.policies import SCRIPTED, scripted_for
-    from glasstwin.recipe.loading import load_recipe
     from glasstwin.scene.compiler import compile_recipe
-    from glasstwin.twin.calibration import load_or_measure
+    from glasstwin.scene.loading import load_recipe
 
     ceilings, jobs = {}, []
     for name in args.layouts:

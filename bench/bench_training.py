@@ -197,7 +197,7 @@ def bench_one(
     wall_s = time.perf_counter() - t0
     brain_file = str(run / "brain.onnx")
     from glasstwin.policies import scripted_for
-    from glasstwin.recipe.loading import load_recipe
+    from glasstwin.scene.loading import load_recipe
 
     scripted = set(scripted_for(load_recipe(recipe).robot.arms))
     reused = earlier_baselines(done, layout, recipe, eval_hours, eval_seeds, scripted)

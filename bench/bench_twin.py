@@ -23,12 +23,12 @@ import time
 import mujoco
 import numpy as np
 
+from glasstwin.engines.physics import SLIP_SPEED_M_S, plan_segments
+from glasstwin.engines.physics import PhysicsCell as CellBatch
 from glasstwin.policies import get_policy
-from glasstwin.recipe.loading import load_recipe
 from glasstwin.runs.simulate import run_policy
 from glasstwin.scene.compiler import CompiledScene, compile_recipe
-from glasstwin.twin.engines.physics import SLIP_SPEED_M_S, plan_segments
-from glasstwin.twin.engines.physics import PhysicsCell as CellBatch
+from glasstwin.scene.loading import load_recipe
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 

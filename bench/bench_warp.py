@@ -33,11 +33,11 @@ import mujoco
 import mujoco.batch
 import numpy as np
 
-from glasstwin.recipe.loading import load_recipe
+from glasstwin.engines import make_cell
+from glasstwin.engines.physics import STATE, PhysicsCell
+from glasstwin.engines.warp import WarpBatch, default_device, import_warp
 from glasstwin.scene.compiler import compile_recipe
-from glasstwin.twin import make_cell
-from glasstwin.twin.engines.physics import STATE, PhysicsCell
-from glasstwin.twin.engines.warp import WarpBatch, default_device, import_warp
+from glasstwin.scene.loading import load_recipe
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 

@@ -26,6 +26,6 @@ def layouts() -> list[Path]:
 
 
 def recipe_text(text: str):
-    from glasstwin.recipe.loading import parse_recipe_text
+    from glasstwin.scene.loading import parse_recipe_text
 
     return parse_recipe_text(text)[0]

@@ -37,8 +37,8 @@ def fingerprint(cell, c: int) -> dict:
 
 def run_layout(scene, engine: str, horizon_s: float, calibration=None) -> dict[str, dict]:
     """Every dispatcher of :data:`POLICIES` in its own cell of one batch, for ``horizon_s``."""
+    from glasstwin.engines import make_cell
     from glasstwin.policies import SCRIPTED, make_random
-    from glasstwin.twin import make_cell
 
     policies = [SCRIPTED[p] if p != "random" else make_random(1) for p in POLICIES]
     cell = make_cell(scene, len(policies), engine=engine, nthread=0, calibration=calibration)
@@ -58,9 +58,9 @@ def layouts() -> list[Path]:
 
 def measure(paths: list[Path] | None = None, calibrations: dict[str, str] | None = None) -> dict:
     """Fingerprints of each layout; ``calibrations`` (layout name to JSON) skips measuring them."""
-    from glasstwin.recipe.loading import load_recipe
+    from glasstwin.engines.calibration import Calibration, measure_calibration
     from glasstwin.scene.compiler import compile_recipe
-    from glasstwin.twin.calibration import Calibration, measure_calibration
+    from glasstwin.scene.loading import load_recipe
 
     out = {}
     for path in paths or layouts():
@@ -79,9 +79,9 @@ def measure(paths: list[Path] | None = None, calibrations: dict[str, str] | None
 
 def measure_engine(path: Path, engine: str, calibration_json: str | None = None) -> dict[str, dict]:
     """One layout's fingerprints on one engine (the timed engine under the given calibration)."""
-    from glasstwin.recipe.loading import load_recipe
+    from glasstwin.engines.calibration import Calibration
     from glasstwin.scene.compiler import compile_recipe
-    from glasstwin.twin.calibration import Calibration
+    from glasstwin.scene.loading import load_recipe
 
     scene = compile_recipe(load_recipe(path))
     if engine == "timed":

@@ -21,11 +21,11 @@ from typer.testing import CliRunner
 from glasstwin.cli import app
 from glasstwin.errors import RecipeError
 from glasstwin.policies import get_policy
-from glasstwin.recipe.loading import load_recipe
 from glasstwin.review.scene_to_rerun import HIDDEN_GROUP
 from glasstwin.runs.simulate import run_policy
 from glasstwin.scene.assets import SHIPPED_ROBOTS, assets_dir, robot_contract_problems, yaw_quat
 from glasstwin.scene.compiler import compile_recipe
+from glasstwin.scene.loading import load_recipe
 from tests.conftest import LAYOUTS, ROOT
 
 runner = CliRunner()

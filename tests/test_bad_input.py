@@ -70,12 +70,11 @@ def test_foreign_brain_and_recording_files(tmp_path):
 
 
 def test_export_brain_of_a_run_whose_recipe_sets_an_acceleration(tmp_path):
-    """``two_step_cluster`` sets rotation_accel_dps2: the run's stored recipe held the default ramp beside it
-    until session 18, which the recipe refuses, and export-brain ended in a traceback. Both a run stored now
-    and one stored the old way export."""
+    """``two_step_cluster`` sets rotation_accel_dps2. A stored recipe that holds the default ramp beside it
+    (a full dump, which the recipe refuses) must still export, as must the stored recipe a run writes."""
     import yaml
 
-    from glasstwin.recipe.loading import load_recipe
+    from glasstwin.scene.loading import load_recipe
 
     layout = ROOT / "layouts/two_step_cluster.yaml"
     cfg = tmp_path / "cfg.yaml"

@@ -11,14 +11,14 @@ their planned durations here) and none may exceed the ceiling beyond the estimat
 import numpy as np
 import pytest
 
+from glasstwin.engines.calibration import Calibration
+from glasstwin.engines.timed import TimedCell
 from glasstwin.metrics.bound import compute_bound
 from glasstwin.policies import get_policy, scripted_for
-from glasstwin.recipe.loading import load_recipe, parse_recipe_text
 from glasstwin.runs.search import beam_search
 from glasstwin.runs.simulate import against_realised_bound, run_policy
 from glasstwin.scene.compiler import compile_recipe
-from glasstwin.twin.calibration import Calibration
-from glasstwin.twin.engines.timed import TimedCell
+from glasstwin.scene.loading import load_recipe, parse_recipe_text
 from tests.conftest import LAYOUTS, ROOT
 
 NOISE = 0.01  # the steady-throughput estimator's noise over half an hour (first-to-last delivery)
@@ -49,7 +49,7 @@ GENERATED = [
     _generated(1, 1, 1, 60),
     _generated(1, 3, 1, 240),
     _generated(2, 2, 1, 120),
-    _generated(3, 2, 2, 120),  # the robot-bound two-hand cell where backward once beat the old "bound"
+    _generated(3, 2, 2, 120),  # robot-bound, two hands
     _generated(2, 3, 2, 60, "opposed"),
     _generated(3, 1, 2, 240, "opposed"),
     _generated(1, 2, 2, 60),
@@ -67,8 +67,7 @@ def _run_ceiling(scene, b: dict, events: list[dict], sim_s: float) -> float:
     A chamber that fails is counted by its expected up time (docs/bound.md), and half an hour with a
     two-hour MTBF often holds no fault: fetch-ahead then delivered 2.9 % above the expected-value ceiling
     on ``faults``, as a run may. So each run is held to the ceiling with its own faults' up time in the
-    window its throughput counts (``realised_ceiling``), which is tighter than the fault-free ceiling
-    these runs were held to before.
+    window its throughput counts (``realised_ceiling``), which is tighter than the fault-free ceiling.
     """
     k = against_realised_bound({"throughput_per_h": 0.0}, scene, b, events, sim_s)  # what run and eval report
     return k.get("realised_bound_per_h", b["bound_per_h"])
@@ -153,7 +152,7 @@ def test_no_policy_beats_the_ceiling_on_generated_layouts(text):
 
 
 def test_parallel_chambers_count_each_their_own_time():
-    """Slowing one of two parallel chambers lowers the ceiling (it once ignored all but the first)."""
+    """Slowing one of two parallel chambers lowers the ceiling: each counts its own time, not only the first."""
     base = load_recipe(LAYOUTS[[p.stem for p in LAYOUTS].index("two_step_cluster")])
     slow = base.model_copy(deep=True)
     slow.chambers[3].process_time_s = 240.0

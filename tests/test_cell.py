@@ -3,15 +3,16 @@
 import numpy as np
 import pytest
 
+from glasstwin.engines import make_cell
+from glasstwin.engines.calibration import Calibration
+from glasstwin.engines.physics import PhysicsCell as CellBatch
+from glasstwin.engines.timed import TimedCell
 from glasstwin.metrics.bound import compute_bound
 from glasstwin.policies import get_policy
-from glasstwin.recipe.loading import load_recipe, parse_recipe_text
 from glasstwin.runs.simulate import run_policy
 from glasstwin.scene.compiler import compile_recipe
-from glasstwin.twin import make_cell, rules
-from glasstwin.twin.calibration import Calibration
-from glasstwin.twin.engines.physics import PhysicsCell as CellBatch
-from glasstwin.twin.engines.timed import TimedCell
+from glasstwin.scene.loading import load_recipe, parse_recipe_text
+from glasstwin.twin import rules
 from tests.conftest import LAYOUTS, ROOT
 
 
@@ -150,8 +151,8 @@ def test_input_jitter_follows_the_seed():
 def test_every_glass_is_lifted_after_one_was_lost_on_the_hand():
     """A get that starts with the hand still high (its last glass broke on the way) must lift the next one.
 
-    Regression: the get's lift segments were planned from where the hand stood, so the second lift was
-    skipped, the glass stayed on the loader, and the twin booked a delivery that never happened.
+    A get planned from where the hand stands would skip the second lift: the glass would stay on the loader
+    and the twin would book a delivery that never happened.
     """
     fast = parse_recipe_text(
         "robot: {arms: 1, rotation_speed_dps: 480, rotation_ramp_s: 0.5}\nglass: {friction: 0.3}\n"

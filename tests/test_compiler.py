@@ -7,8 +7,8 @@ import pytest
 from typer.testing import CliRunner
 
 from glasstwin.cli import app
-from glasstwin.recipe.loading import load_recipe
 from glasstwin.scene.compiler import compile_recipe, pool_size
+from glasstwin.scene.loading import load_recipe
 
 
 @pytest.mark.parametrize("name", ["basic", "extension", "two_step_cluster", "inline", "gen6"])

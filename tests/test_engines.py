@@ -16,13 +16,8 @@ from typer.testing import CliRunner
 
 import glasstwin  # noqa: F401 - registers glasstwin/Cell-v0
 from glasstwin.cli import app
-from glasstwin.errors import GlasstwinError
-from glasstwin.metrics.kpis import kpis_from_events
-from glasstwin.policies import SCRIPTED, get_policy
-from glasstwin.recipe.loading import load_recipe, parse_recipe_text
-from glasstwin.scene.compiler import compile_recipe
-from glasstwin.twin import make_cell
-from glasstwin.twin.calibration import (
+from glasstwin.engines import make_cell
+from glasstwin.engines.calibration import (
     DEFAULT_HOURS_PER_RUN,
     Calibration,
     cache_dir,
@@ -32,6 +27,11 @@ from glasstwin.twin.calibration import (
     planned_durations,
     recipe_hash,
 )
+from glasstwin.errors import GlasstwinError
+from glasstwin.metrics.kpis import kpis_from_events
+from glasstwin.policies import SCRIPTED, get_policy
+from glasstwin.scene.compiler import compile_recipe
+from glasstwin.scene.loading import load_recipe, parse_recipe_text
 from glasstwin.twin.observations import observe
 from tests.conftest import LAYOUTS, ROOT
 

@@ -7,8 +7,8 @@ from gymnasium.utils.env_checker import check_env
 from glasstwin.envs.batched import BatchedCells
 from glasstwin.envs.dm import make_env
 from glasstwin.envs.gym_env import GlassTwinGymEnv
-from glasstwin.recipe.loading import load_recipe
 from glasstwin.scene.compiler import compile_recipe
+from glasstwin.scene.loading import load_recipe
 from tests.conftest import ROOT
 
 

@@ -11,17 +11,12 @@ ROOT = Path(__file__).resolve().parents[1]
 
 # Lowest first. ``glasstwin`` is the package's __init__ (it sets the GL backend and names the Gymnasium id).
 LAYERS = (
-    "glasstwin", "errors", "io", "recipe", "scene", "motion", "twin", "policies", "envs", "metrics", "review",
+    "glasstwin", "errors", "io", "recipe", "scene", "motion", "twin", "policies", "engines", "envs", "metrics", "review",
     "runs", "training", "cli", "__main__",
 )  # fmt: skip
 
 # The upward imports still in the code, each with why it is there; the list may only shrink.
-KNOWN_UPWARD = {
-    ("recipe", "scene"): "recipe/loading.py checks a parsed recipe's geometry and robot model (scene.geometry, "
-    "scene.assets) so that every load reports them; the check belongs to a loader above both",
-    ("twin", "policies"): "twin/calibration.py runs the scripted dispatchers to measure the timed engine's "
-    "durations, and the timed engine measures on first use",
-}
+KNOWN_UPWARD = {}
 
 
 def _package(module: str) -> str:
@@ -55,13 +50,7 @@ def upward_imports() -> dict[tuple[str, str], list[str]]:
 
 def test_no_import_climbs_back_up():
     found = upward_imports()
-    new = {edge: where for edge, where in found.items() if edge not in KNOWN_UPWARD}
-    assert not new, f"imports that climb back up (LAYERS in {Path(__file__).name}): {new}"
-
-
-def test_the_known_upward_imports_are_still_there():
-    """A known upward import that is gone leaves the list: it may only shrink."""
-    assert set(KNOWN_UPWARD) <= set(upward_imports())
+    assert not found, f"imports that climb back up (LAYERS in {Path(__file__).name}): {found}"
 
 
 def test_no_relative_imports_hide_a_layer():

@@ -14,15 +14,15 @@ import pytest
 from typer.testing import CliRunner
 
 from glasstwin.cli import app
+from glasstwin.engines.calibration import Calibration
+from glasstwin.engines.timed import TimedCell
 from glasstwin.errors import GlasstwinError
 from glasstwin.metrics.bound import compute_bound
 from glasstwin.policies import get_policy, scripted_for
-from glasstwin.recipe.loading import load_recipe, parse_recipe_text
 from glasstwin.runs.optimum import best_schedule
 from glasstwin.runs.simulate import run_policy
 from glasstwin.scene.compiler import compile_recipe
-from glasstwin.twin.calibration import Calibration
-from glasstwin.twin.engines.timed import TimedCell
+from glasstwin.scene.loading import load_recipe, parse_recipe_text
 from glasstwin.twin.variability import chamber_randomness
 from tests.conftest import ROOT
 from tests.test_bound import GENERATED

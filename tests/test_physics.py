@@ -5,9 +5,9 @@ import math
 import numpy as np
 import pytest
 
-from glasstwin.recipe.loading import load_recipe, parse_recipe_text
+from glasstwin.engines.physics import PhysicsCell as CellBatch
 from glasstwin.scene.compiler import compile_recipe
-from glasstwin.twin.engines.physics import PhysicsCell as CellBatch
+from glasstwin.scene.loading import load_recipe, parse_recipe_text
 from tests.conftest import ROOT
 
 BASIC = (
@@ -19,7 +19,7 @@ BASIC = (
 def _hold(cell: CellBatch, seconds: float) -> None:
     n = int(seconds / cell.dt)
     cell._run_plans(
-        {0: __import__("glasstwin.twin.engines.physics", fromlist=["_Plan"])._Plan(np.repeat(cell.target[0][None], n, 0))},
+        {0: __import__("glasstwin.engines.physics", fromlist=["_Plan"])._Plan(np.repeat(cell.target[0][None], n, 0))},
         cell._new_terms(),
     )
 

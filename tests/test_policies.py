@@ -6,13 +6,13 @@ measured calibration and physics), so that these pin the rules, not the timing.
 
 import numpy as np
 
+from glasstwin.engines.calibration import Calibration
+from glasstwin.engines.timed import TimedCell
 from glasstwin.metrics.bound import compute_bound
 from glasstwin.policies import get_policy, scripted_for
-from glasstwin.recipe.loading import load_recipe
 from glasstwin.runs.simulate import run_policy
 from glasstwin.scene.compiler import compile_recipe
-from glasstwin.twin.calibration import Calibration
-from glasstwin.twin.engines.timed import TimedCell
+from glasstwin.scene.loading import load_recipe
 from tests.conftest import ROOT
 
 
@@ -108,9 +108,9 @@ def test_the_interlock_forbids_a_get_that_would_strand_the_robot():
 def test_least_slack_takes_a_coated_glass_with_its_last_hand_while_the_bakes_are_cleaning():
     """On ``fab_mix`` (LD, COAT with a 10 s limit, BAKE1, BAKE2, ULD): hand 1 holds a coated glass, both bakes
     are empty but cleaning, and COAT has finished the next glass. Taking it fills the last hand, yet the
-    robot is not stranded: the cleanings end by themselves and each glass then has a bake. Until session 18
-    least-slack refused to fill its last hand unless a held glass could be put down at once, waited for the
-    cleaning, and let the coated glass pass its limit: 39 glasses over 5 seeds x 2 h there, 5 since."""
+    robot is not stranded: the cleanings end by themselves and each glass then has a bake. A least-slack that
+    fills its last hand only where a held glass can be put down at once waits for the cleaning and lets the
+    coated glass pass its limit (39 glasses over 5 seeds x 2 h, against 5)."""
     cell = _cell_holding([-1, 5], [-1, 3, -1, -1, -1], {3: 1, 5: 1}, layout="fab_mix", station=1)
     cell.ready_since[0, 1] = cell.time[0]
     cell.clean_end[0, 2:4] = cell.time[0] + 30.0

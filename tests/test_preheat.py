@@ -9,17 +9,17 @@ glass before the search says any schedule can).
 import numpy as np
 import pytest
 
+from glasstwin.engines.calibration import Calibration
+from glasstwin.engines.timed import TimedCell
 from glasstwin.errors import GlasstwinError
 from glasstwin.metrics.bound import compute_bound
 from glasstwin.metrics.kpis import kpis_from_events
 from glasstwin.policies import SCRIPTED
-from glasstwin.recipe.loading import load_recipe, parse_recipe_text
 from glasstwin.review.timetable import timetable_rows
 from glasstwin.runs.optimum import best_schedule
 from glasstwin.scene.compiler import compile_recipe
+from glasstwin.scene.loading import load_recipe, parse_recipe_text
 from glasstwin.twin import rules
-from glasstwin.twin.calibration import Calibration
-from glasstwin.twin.engines.timed import TimedCell
 from glasstwin.twin.intervals import intervals
 from glasstwin.twin.observations import observation_layout, observation_size, observe
 from tests.conftest import ROOT

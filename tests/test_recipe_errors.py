@@ -5,7 +5,7 @@ import yaml
 from typer.testing import CliRunner
 
 from glasstwin.cli import app
-from glasstwin.recipe.loading import load_recipe
+from glasstwin.scene.loading import load_recipe
 from tests.conftest import LAYOUTS
 
 BASE = """name: t
@@ -144,9 +144,9 @@ def test_good_recipe_validates(layouts):
 
 @pytest.mark.parametrize("path", LAYOUTS, ids=[p.stem for p in LAYOUTS])
 def test_a_stored_recipe_loads_back_as_the_same_recipe(path):
-    """A run's recipe.yaml (``Recipe.stored_dump``) loads again: ``export-brain`` reads it. The full dump of
-    runs stored before session 18 held a ramp beside an explicit acceleration, or an input interval
-    beside arrivals per hour, which the recipe refuses."""
+    """A run's recipe.yaml (``Recipe.stored_dump``) loads again: ``export-brain`` reads it. A full dump would hold
+    a ramp beside an explicit acceleration, or an input interval beside arrivals per hour, which the recipe
+    refuses."""
     from glasstwin.recipe import Recipe
     from glasstwin.recipe.model import drop_overridden_fields
 

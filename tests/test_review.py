@@ -7,13 +7,13 @@ import subprocess
 import sys
 from pathlib import Path
 
-from glasstwin.recipe.loading import load_recipe
 from glasstwin.review.read import read_recording, review
 from glasstwin.review.recorder import RerunRecorder
 from glasstwin.review.report import recording_summary
 from glasstwin.review.timetable import plot_timetable, timetable_rows
 from glasstwin.runs.simulate import run_spec
 from glasstwin.scene.compiler import compile_recipe
+from glasstwin.scene.loading import load_recipe
 from tests.conftest import ROOT
 
 

@@ -20,12 +20,12 @@ import pytest
 from typer.testing import CliRunner
 
 from glasstwin.cli import app
+from glasstwin.engines import make_cell
 from glasstwin.errors import GlasstwinError
 from glasstwin.policies import get_policy
-from glasstwin.recipe.loading import load_recipe
 from glasstwin.runs.sweep import plan_sweep, run_sweep
 from glasstwin.scene.compiler import compile_recipe
-from glasstwin.twin import make_cell
+from glasstwin.scene.loading import load_recipe
 from glasstwin.twin.actions import GET, PUT, ROTATE
 from tests.conftest import ROOT
 
@@ -122,7 +122,7 @@ def test_warp_reports_divergence_it_cannot_autoreset():
 
 
 def test_warp_engine_without_mujoco_warp_is_a_clear_error(monkeypatch):
-    import glasstwin.twin.engines.warp as warp_engine
+    import glasstwin.engines.warp as warp_engine
 
     def missing():
         raise GlasstwinError(f"engine warp: MuJoCo Warp is not installed (mujoco_warp); {warp_engine.WARP_INSTALL_HINT}")

@@ -7,8 +7,8 @@ import json
 import pytest
 
 from glasstwin.errors import GlasstwinError
-from glasstwin.recipe.loading import parse_recipe_text
 from glasstwin.runs.sweep import parse_values, plan_sweep, run_sweep, write_best
+from glasstwin.scene.loading import parse_recipe_text
 from tests.conftest import ROOT
 
 # Basic layout; the rotation ramps to speed in 0.5 s (so a speed sweep scales the acceleration too) and the

@@ -103,9 +103,9 @@ def test_semi_markov_discount_follows_step_durations(small_config):
 def test_short_training_beats_random(small_config, tmp_path):
     from glasstwin.metrics.bound import compute_bound
     from glasstwin.policies import get_policy
-    from glasstwin.recipe.loading import load_recipe
     from glasstwin.runs.simulate import run_policy
     from glasstwin.scene.compiler import compile_recipe
+    from glasstwin.scene.loading import load_recipe
     from glasstwin.training.trainer import Trainer
 
     tr = Trainer(ROOT / "layouts/basic.yaml", tmp_path / "run", small_config, seed=1)
@@ -198,8 +198,8 @@ def test_shipped_training_configs_load_and_recommended_is_the_default():
 def test_the_best_teacher_is_the_rule_that_delivers_most_on_the_recipe():
     """imitation.teacher: best clones fetch-ahead on stacked hands (its visit order leaves the lift where the
     chamber's get starts) and swap on the opposed hands of two_step_cluster (at the ceiling there)."""
-    from glasstwin.recipe.loading import load_recipe
     from glasstwin.scene.compiler import compile_recipe
+    from glasstwin.scene.loading import load_recipe
     from glasstwin.training.imitation import best_teacher
 
     for layout, rule, worse in (("extension", "fetch-ahead", "swap"), ("two_step_cluster", "swap", "fetch-ahead")):

@@ -9,13 +9,13 @@ import math
 import numpy as np
 import pytest
 
+from glasstwin.engines.calibration import Calibration
+from glasstwin.engines.timed import TimedCell
 from glasstwin.metrics.kpis import kpis_from_events, longest_stall_s
 from glasstwin.policies import get_policy, scripted_for
-from glasstwin.recipe.loading import load_recipe, parse_recipe_text
 from glasstwin.scene.compiler import compile_recipe
+from glasstwin.scene.loading import load_recipe, parse_recipe_text
 from glasstwin.twin import rules
-from glasstwin.twin.calibration import Calibration
-from glasstwin.twin.engines.timed import TimedCell
 from glasstwin.twin.observations import observation_layout, observe
 from glasstwin.twin.variability import clipped_gamma_mean, draw_process_time_s
 from tests.conftest import ROOT

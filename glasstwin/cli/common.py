@@ -63,7 +63,7 @@ def warn_once(k: dict) -> None:
 
 
 def load(recipe: Path):
-    from glasstwin.recipe.loading import load_recipe
+    from glasstwin.scene.loading import load_recipe
 
     return load_recipe(recipe)
 
@@ -81,21 +81,21 @@ def compile_scene(recipe: Path):
 def check_engine_option(engine: str, scene=None, json_out: bool = False) -> str:
     """Check the engine name; for the timed engine, calibrate the recipe now (with a message) if not cached; for
     warp, check that MuJoCo Warp is installed and say which device it runs on."""
-    from glasstwin.twin import check_engine
+    from glasstwin.engines import check_engine
 
     try:
         check_engine(engine)
     except GlasstwinError as exc:
         raise GlasstwinError(f"--{exc}") from None
     if engine == "warp":
-        from glasstwin.twin.engines.warp import default_device
+        from glasstwin.engines.warp import default_device
 
         if default_device() == "cpu" and not json_out:
             err.print(
                 "[yellow]note:[/yellow] no GPU seen by Warp: the warp engine runs on its CPU device, slowly", highlight=False
             )
     if engine == "timed" and scene is not None:
-        from glasstwin.twin.calibration import load_or_measure
+        from glasstwin.engines.calibration import load_or_measure
 
         load_or_measure(scene, progress=None if json_out else lambda msg: err.print(f"[dim]{msg}[/dim]", highlight=False))
     return engine

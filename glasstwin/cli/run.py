@@ -29,6 +29,7 @@ from glasstwin.cli.common import (
     warn_once,
 )
 from glasstwin.metrics.registry import KPIS, kpis_for, pair_heading
+from glasstwin.twin.chambers import BEHAVIOURS
 
 
 def run(
@@ -77,7 +78,7 @@ def print_kpis(k: dict) -> None:
     table.add_column("KPI")
     table.add_column("value", justify="right")
     for kpi in kpis_for("run"):
-        if kpi.name not in k:  # e.g. the ceiling of the run's own faults, on a cell without faults
+        if kpi.name not in k or (kpi.hide_zero and not k[kpi.name]):  # e.g. the ceiling of the run's own faults
             continue
         if kpi.pair:
             a, b = k[kpi.name], k[kpi.pair]
@@ -88,11 +89,13 @@ def print_kpis(k: dict) -> None:
         if kpi.note and kpi.unit not in ("", "%"):  # the heading carries the note, so the value carries the unit
             value += f" {kpi.unit}"
         table.add_row(kpi.heading, value)
+    # Each chamber: processing, up, and the time each chamber behaviour took (its timed KPIs, labelled as shown).
+    timed = [(key, B.shown.get(kind, (kind,))[0]) for B in BEHAVIOURS for key, kind in B.timed_kpis]
     for name, u in k["chamber_utilisation"].items():
-        up, cleaning = k["chamber_availability"][name], k["chamber_cleaning"][name]
-        if u > 0 or up < 1 or cleaning > 0:
-            extra = [f"up {100 * up:.1f} %"] if up < 1 else []
-            extra += [f"cleaning {100 * cleaning:.1f} %"] if cleaning > 0 else []
+        up = k["chamber_availability"][name]
+        extra = [f"up {100 * up:.1f} %"] if up < 1 else []
+        extra += [f"{label} {100 * k[key][name]:.1f} %" for key, label in timed if k.get(key, {}).get(name, 0) > 0]
+        if u > 0 or extra:
             table.add_row(f"utilisation {name}", f"{100 * u:.1f} %" + (f" ({', '.join(extra)})" if extra else ""))
     out.print(table)
     if k.get("fault"):

@@ -17,9 +17,9 @@ from __future__ import annotations
 
 import numpy as np
 
+from glasstwin.engines import make_cell
 from glasstwin.envs.episode import episode_end
 from glasstwin.scene.compiler import CompiledScene
-from glasstwin.twin import make_cell
 from glasstwin.twin.observations import observation_size, observe
 
 

@@ -6,7 +6,7 @@ accessors) and a :class:`GlassFlowTask` (``initialize_episode``, ``get_observati
 
 A decision step is a macro action of variable length: ``Physics.step`` runs the pending action
 through the shared cell model on the physics engine (N = 1 of
-:class:`~glasstwin.twin.engines.physics.PhysicsCell`) and then mirrors the cell's state into
+:class:`~glasstwin.engines.physics.PhysicsCell`) and then mirrors the cell's state into
 dm_control's ``MjData`` so that its renderer and named indexing show the truth.
 The simulated seconds of each step are in ``task.last_duration_s``; its reward terms in
 ``task.last_terms`` (they sum to the reward).
@@ -26,10 +26,10 @@ from dm_control.rl import control
 from dm_control.suite import base
 from dm_env import specs
 
+from glasstwin.engines.physics import PhysicsCell
 from glasstwin.envs.episode import episode_end
 from glasstwin.recipe import Recipe
 from glasstwin.scene.compiler import CompiledScene, compile_recipe
-from glasstwin.twin.engines.physics import PhysicsCell
 from glasstwin.twin.model import StepResult
 from glasstwin.twin.observations import observation_size, observe
 

@@ -23,11 +23,11 @@ import gymnasium as gym
 import numpy as np
 
 from glasstwin import GYM_ENV_ID as ENV_ID  # noqa: F401 - registered on ``import glasstwin``
+from glasstwin.engines import make_cell
+from glasstwin.engines.calibration import Calibration
 from glasstwin.envs.episode import episode_end
 from glasstwin.recipe import Recipe
 from glasstwin.scene.compiler import compile_recipe
-from glasstwin.twin import make_cell
-from glasstwin.twin.calibration import Calibration
 from glasstwin.twin.observations import observation_size, observe
 
 
@@ -45,7 +45,7 @@ class GlassTwinGymEnv(gym.Env):
         """``calibration``: the timed engine's durations (``Calibration.from_planner(scene)`` for the planner's,
         which needs no physics); ``None`` reads them from the cache or measures them on the physics engine."""
         if not isinstance(recipe, Recipe):
-            from glasstwin.recipe.loading import load_recipe
+            from glasstwin.scene.loading import load_recipe
 
             recipe = load_recipe(recipe)
         self.recipe = recipe

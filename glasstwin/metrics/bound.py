@@ -21,11 +21,11 @@ import math
 
 import numpy as np
 
+from glasstwin.engines import make_cell
+from glasstwin.engines.calibration import motion_key_space, planned_durations
 from glasstwin.errors import GlasstwinError
 from glasstwin.motion import shortest_angle
 from glasstwin.scene.compiler import CompiledScene
-from glasstwin.twin import make_cell
-from glasstwin.twin.calibration import motion_key_space, planned_durations
 from glasstwin.twin.chambers import BEHAVIOURS
 from glasstwin.twin.model import CellModel
 from glasstwin.twin.variability import chamber_randomness
@@ -76,8 +76,8 @@ def measure_motion(scene: CompiledScene, engine: str = "physics") -> dict:
         out = _measure(lambda: make_cell(scene, 1, engine=timer, nthread=1, log_events=False))
         out["source"] = timer
     except _LostWhileMeasuring:
-        from glasstwin.twin.calibration import Calibration
-        from glasstwin.twin.engines.timed import TimedCell
+        from glasstwin.engines.calibration import Calibration
+        from glasstwin.engines.timed import TimedCell
 
         cal = Calibration.from_planner(scene)
         out = _measure(lambda: TimedCell(scene, 1, calibration=cal, log_events=False))
@@ -248,12 +248,9 @@ def motion_floor(scene: CompiledScene) -> dict:
             for a in hands:
                 b = 1 - a
                 high = cell.lift_level_code[a, 1]
-                # The state a get by hand a leaves: a in front (opposed), its lift(s) high.
-                fs = [a] if cell.opposed else list(fronts)
-                if cell.stacked:
-                    codes = [high + high * L]
-                else:
-                    codes = [lc for lc in lifts if (lc // L**a) % L == high]
+                # The state a get by hand a leaves: the fronts it may leave, the lifts it moved high.
+                fs = list(cell.kin.fronts_after_use(a))
+                codes = [lc for lc in lifts if all((lc // L**j) % L == high for j in cell.kin.lifted_with(a))]
                 best = min(best, hand_min(True, k, [b], fs, codes))
             swap_put_s.append(best)
     return {
@@ -263,7 +260,7 @@ def motion_floor(scene: CompiledScene) -> dict:
         "turn_s": turn_s.tolist(),
         "put_front_s": put_front_s.tolist(),
         "swap_put_s": swap_put_s,
-        "opposed": bool(cell.opposed),
+        "fronts_after_use": [list(cell.kin.fronts_after_use(h)) for h in hands],
     }
 
 
@@ -292,7 +289,7 @@ def ceiling(scene: CompiledScene, floor: dict | None = None, availability: np.nd
                 away = min(v[j, d] + put_s[d] + v[d, u] + get_s[u] + v[u, j] for d in downs for u in by_step[i - 1])
                 turn = get_s[j] + away + put_s[j]
             else:
-                turn = get_s[j] + min(swap_put_s[j], _leave_and_return_s(floor, j, floor["opposed"]))
+                turn = get_s[j] + min(swap_put_s[j], _leave_and_return_s(floor, j))
             # The cleaning runs from the get's end to the put's start: the part of the turn between them. With
             # two hands that counts a swap's hand switch as overlapping too, though the put that holds it waits
             # for the cleaning: looser, still valid.
@@ -335,7 +332,7 @@ def realised_ceiling(scene: CompiledScene, chamber_availability: dict[str, float
     return ceiling(scene, floor, up)
 
 
-def _leave_and_return_s(floor: dict, j: int, opposed: bool) -> float:
+def _leave_and_return_s(floor: dict, j: int) -> float:
     """Two hands: the shortest way to put the next glass into chamber j after a get there, leaving j between.
 
     Hand a got the finished glass, so hand b puts the next: the robot turns from j to some station x
@@ -347,7 +344,7 @@ def _leave_and_return_s(floor: dict, j: int, opposed: bool) -> float:
     best = np.inf
     for a in range(H):
         b = 1 - a
-        for f0 in [a] if opposed else range(H):
+        for f0 in floor["fronts_after_use"][a]:
             for x in range(K):
                 if x == j:
                     continue

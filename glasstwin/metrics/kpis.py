@@ -106,8 +106,10 @@ def kpis_from_events(events: Sequence[dict], sim_s: float, chamber_names: Sequen
     lost = count_lost(events)
     thr = steady_throughput_per_h(deliveries, sim_s)
     ivs = intervals(events, sim_s)
-    # Robot utilisation: time spent in motion actions (a rotate, a get, a put).
-    busy = sum(iv.duration_s for iv in ivs if iv.kind in ROBOT_KINDS and iv.closed)
+    # Robot utilisation: the share of the throughput's window (first delivery to end; the whole run where
+    # nothing was delivered) spent in motion actions (a rotate, a get, a put), so that the two read together.
+    t0 = steady_window_start_s(deliveries, sim_s) or 0.0
+    busy = sum(max(0.0, iv.end_s - max(iv.start_s, t0)) for iv in ivs if iv.kind in ROBOT_KINDS and iv.closed)
     # Chamber utilisation: time spent processing (a fault's hold excluded); down time; each behaviour's timed KPIs.
     util = total_s(ivs, "process", closed_only=True)
     down = total_s(ivs, "failed")
@@ -144,7 +146,7 @@ def kpis_from_events(events: Sequence[dict], sim_s: float, chamber_names: Sequen
         "max_glass_offset_mm": max(
             (e["max_offset_mm"] for e in events if e["event"] == "carried" and e.get("max_offset_mm") is not None), default=None
         ),
-        "robot_utilisation": busy / sim_s if sim_s > 0 else 0.0,
+        "robot_utilisation": busy / (sim_s - t0) if sim_s > t0 else 0.0,
         "chamber_utilisation": {name: frac(util, name) for name in chamber_names},
         "chamber_availability": {name: 1.0 - frac(down, name) for name in chamber_names},
         **{key: {name: frac(timed, name) for name in chamber_names} for key, timed in behaviour_times.items()},

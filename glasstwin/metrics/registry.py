@@ -9,6 +9,11 @@ plots, the trainer's TensorBoard scalars and the recording's report read :data:`
 Views: ``run`` (the single-run table of ``glasstwin run``), ``eval`` (the policy table of
 ``glasstwin eval``), ``sweep`` (the sweep's CSV, Markdown and plots), ``train`` (the trainer's
 greedy-evaluation scalars), ``review`` (the recording's report).
+
+``aggregate`` is how ``eval --seeds`` and a greedy evaluation over N cells make one row of several runs. A
+sweep's point reports every KPI of its view as the mean per seed with its spread and 95 % interval instead
+(``runs/sweep_report.py``), so that points with different numbers of finished seeds compare, plus the worst
+seed's losses (``lost_max``).
 """
 
 from __future__ import annotations
@@ -46,6 +51,7 @@ class KPI:
     note: str = ""  # what the figure counts, shown beside the label in the single-run table
     per_seed: bool = False
     pair: str = ""  # another KPI shown in the same row, as "this / that" (lead time p50 / p95)
+    hide_zero: bool = False  # a count only some recipes have (a chamber behaviour's): its row shows where it is not 0
 
     def __post_init__(self) -> None:
         if self.aggregate not in AGGREGATES:
@@ -154,10 +160,10 @@ _ALL = (
     _kpi("work_in_process", "work in process", "", "mean", ".2f", "run"),
     _kpi("max_glass_offset_mm", "largest glass offset on its hand", "mm", "max", ".1f"),
     _kpi("sim_hours", "simulated time", "h", "mean", ".2f"),
-    _kpi("residency_violations", "residency violations", "", "sum", "d"),
-    _kpi("faults", "chamber faults", "", "sum", "d"),
-    _kpi("cleanings", "chamber cleanings", "", "sum", "d"),
-    _kpi("preheats", "chamber pre-heats", "", "sum", "d"),
+    _kpi("residency_violations", "residency violations", "", "sum", "d"),  # the same count as overdue
+    _kpi("faults", "chamber faults", "", "sum", "d", "run", hide_zero=True),
+    _kpi("cleanings", "chamber cleanings", "", "sum", "d", "run", hide_zero=True),
+    _kpi("preheats", "chamber pre-heats", "", "sum", "d", "run", hide_zero=True),
     _kpi("missed_gets", "missed gets", "", "sum", "d"),
     _kpi("divergences", "divergences", "", "sum", "d"),
     _kpi("decisions", "decisions", "", "sum", "d"),

@@ -131,10 +131,13 @@ def absolute_robot_model(data: Any, base_dir: Path | None) -> None:
         robot["model"] = str(((base_dir or Path.cwd()) / model).resolve())
 
 
-def parse_recipe_text(text: str, source: str = "<recipe>", base_dir: Path | None = None) -> tuple[Recipe, dict[PathKey, int]]:
-    """Parse and validate recipe YAML text; raise RecipeError with every problem found.
+def parse_recipe_schema(text: str, source: str = "<recipe>", base_dir: Path | None = None) -> tuple[Recipe, dict[PathKey, int]]:
+    """Parse recipe YAML text and validate it against the recipe language; raise RecipeError with every problem.
 
-    ``base_dir`` is the folder a relative ``robot.model`` path is read from (the recipe file's).
+    The language only: whether the cell can be built (stations that overlap, a robot model without the
+    contract's names) is the scene's to check, so loading a recipe file is
+    :func:`glasstwin.scene.loading.load_recipe`. ``base_dir`` is the folder a relative ``robot.model`` path
+    is read from (the recipe file's).
     """
     data, lines = parse_yaml_mapping(text, source, "a recipe")
     absolute_robot_model(data, base_dir)
@@ -142,21 +145,4 @@ def parse_recipe_text(text: str, source: str = "<recipe>", base_dir: Path | None
         recipe = Recipe.model_validate(data)
     except ValidationError as exc:
         raise RecipeError(validation_problems(exc, data, lines), source) from None
-    from glasstwin.scene.assets import robot_model_problems  # needs a valid recipe first
-    from glasstwin.scene.geometry import check_geometry
-
-    problems = check_geometry(recipe, lines)
-    if not problems:
-        line = lines.get(("robot", "model"))
-        where = "robot.model" + (f" (line {line})" if line else "")
-        problems = [f"{where}: {p}" for p in robot_model_problems(recipe)]
-    if problems:
-        raise RecipeError(problems, source)
     return recipe, lines
-
-
-def load_recipe(path: str | Path) -> Recipe:
-    """Read and validate a recipe file. Raises RecipeError (never a traceback) on any problem."""
-    text = read_text_file(path, "recipe")
-    recipe, _ = parse_recipe_text(text, str(path), Path(path).parent)
-    return recipe

@@ -267,9 +267,7 @@ class Chamber(Strict):
         "from the run's start for its first glass) heats for preheat_s before its next glass processes. The "
         "glass rests in the chamber meanwhile and cannot be taken out.",
     )
-    preheat_s: PositiveFloat | None = Field(
-        None, description="Duration of a pre-heat in s (with preheat_after_idle_s)."
-    )
+    preheat_s: PositiveFloat | None = Field(None, description="Duration of a pre-heat in s (with preheat_after_idle_s).")
 
     @model_validator(mode="after")
     def _process_fields(self) -> Chamber:

@@ -90,7 +90,7 @@ TIMETABLE_IMAGES_MAX = 12
 
 def check_recordable(engine: str) -> None:
     """Recordings need a contact-physics engine (physics, or warp): they show the bodies' motion."""
-    from glasstwin.twin import CONTACT_ENGINES
+    from glasstwin.engines import CONTACT_ENGINES
 
     if engine not in CONTACT_ENGINES:
         raise GlasstwinError(

@@ -12,6 +12,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from pathlib import Path
 
+from glasstwin.engines import make_cell
 from glasstwin.metrics.bound import compute_bound
 from glasstwin.metrics.kpis import kpis_from_events
 from glasstwin.metrics.registry import KPIS
@@ -21,21 +22,17 @@ from glasstwin.runs.pool import run_in_processes
 from glasstwin.runs.rollout import Chooser, from_chooser, rollout
 from glasstwin.runs.simulate import policy_kpis, policy_kpis_in_worker
 from glasstwin.scene.compiler import CompiledScene
-from glasstwin.twin import make_cell
 from glasstwin.twin.model import CellModel
 
 
 def mean_kpis(per_cell: list[dict]) -> dict:
-    """Averages of the per-cell KPIs (losses summed, the longest stall the worst cell's), for one line of a table."""
-    n = len(per_cell)
-    mean = {k: sum(p[k] for p in per_cell) / n for k in ("throughput_per_h", "robot_utilisation", "mean_flow_time_s")}
-    summed = ("entered", "delivered", "broken", "dropped", "scrapped", "fault_scrapped", "lost", "slipped", "invalid_actions")
-    for k in (*summed, "divergences", "inside"):
-        mean[k] = sum(p[k] for p in per_cell)
-    mean["longest_stall_s"] = max(p["longest_stall_s"] for p in per_cell)  # the worst cell's
-    mean["sim_hours"] = sum(p["sim_hours"] for p in per_cell)
-    mean["cells"] = n
-    return mean
+    """The per-cell KPIs of one evaluation as one row, aggregated as the KPI registry says (losses summed,
+    throughput averaged, the longest stall the worst cell's): :func:`over_seeds` with a cell for a seed."""
+    row = over_seeds([{**p, "seed": c} for c, p in enumerate(per_cell)])
+    row.pop("seeds", None)
+    row.pop("seed", None)
+    row["cells"] = len(per_cell)
+    return row
 
 
 def run_chooser(

@@ -3,7 +3,7 @@
 The ceiling (:mod:`glasstwin.metrics.bound`) holds for every policy but may be loose: on ``inline`` it
 leaves out the hand switches and the moves between the two rows, so no dispatcher comes near it. This
 module finds what the best dispatcher can reach instead. It is Dijkstra's search over the states of
-one :class:`~glasstwin.twin.engines.timed.TimedCell`, from the empty cell, expanding every action the
+one :class:`~glasstwin.engines.timed.TimedCell`, from the empty cell, expanding every action the
 mask allows (waits included), in order of simulated time, up to a horizon. It finds, for each d, the
 earliest time at which any schedule delivers its d-th glass without losing one.
 
@@ -28,12 +28,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from glasstwin.engines.calibration import Calibration
+from glasstwin.engines.timed import TimedCell
 from glasstwin.errors import GlasstwinError
 from glasstwin.runs.search import replay_schedule
 from glasstwin.scene.compiler import CompiledScene
-from glasstwin.twin.calibration import Calibration
 from glasstwin.twin.chambers import BEHAVIOURS
-from glasstwin.twin.engines.timed import TimedCell
 from glasstwin.twin.events import COUNTERS
 from glasstwin.twin.state import READ
 from glasstwin.twin.variability import chamber_randomness

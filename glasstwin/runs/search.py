@@ -2,7 +2,7 @@
 
 Used to check the ceiling (no searched schedule may beat it) and to see how far a scripted
 sequence is from the best schedule a search finds. Each beam is a cell of one
-:class:`~glasstwin.twin.engines.timed.TimedCell`; every step expands each beam by every valid action
+:class:`~glasstwin.engines.timed.TimedCell`; every step expands each beam by every valid action
 (copying the cell), steps all children at once and keeps the ``width`` best by a score that
 credits deliveries and route progress and charges elapsed time at ``time_weight`` times the ceiling's rate.
 
@@ -16,11 +16,11 @@ from __future__ import annotations
 
 import numpy as np
 
+from glasstwin.engines.calibration import Calibration
+from glasstwin.engines.timed import TimedCell
 from glasstwin.metrics.kpis import kpis_from_events
 from glasstwin.scene.compiler import CompiledScene
 from glasstwin.twin import rules
-from glasstwin.twin.calibration import Calibration
-from glasstwin.twin.engines.timed import TimedCell
 
 
 def _score(cell: TimedCell, rows: np.ndarray, cycle_s: float) -> np.ndarray:

@@ -13,6 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
+from glasstwin.engines import make_cell
 from glasstwin.errors import GlasstwinError
 from glasstwin.metrics.bound import realised_ceiling
 from glasstwin.metrics.kpis import against_bound, fraction_of_bound, kpis_from_events, steady_availability
@@ -20,7 +21,6 @@ from glasstwin.motion import cruise_warnings
 from glasstwin.policies import POLICY_NAMES, Policy, get_policy
 from glasstwin.runs.rollout import StepHook, rollout, scripted
 from glasstwin.scene.compiler import CompiledScene
-from glasstwin.twin import make_cell
 from glasstwin.twin.model import CellModel
 from glasstwin.twin.variability import chamber_randomness
 
@@ -170,7 +170,7 @@ def policy_kpis_in_worker(
 ) -> dict:
     """:func:`policy_kpis` in a worker process (``glasstwin eval --workers``): the recipe, already checked by the
     parent, is compiled again here; the bound is the parent's, so every row is measured against the same one."""
-    from glasstwin.recipe.loading import load_recipe
     from glasstwin.scene.compiler import compile_recipe
+    from glasstwin.scene.loading import load_recipe
 
     return policy_kpis(compile_recipe(load_recipe(recipe_path)), spec, hours, seed, bound, engine, rrd=rrd)

@@ -23,13 +23,14 @@ from typing import Any
 import yaml
 from pydantic import BaseModel
 
+from glasstwin.engines import check_engine
 from glasstwin.errors import GlasstwinError, RecipeError
 from glasstwin.motion import cruise_warnings
 from glasstwin.recipe import Chamber, Recipe
-from glasstwin.recipe.loading import absolute_robot_model, parse_recipe_text, parse_yaml_mapping
+from glasstwin.recipe.loading import absolute_robot_model, parse_yaml_mapping
 from glasstwin.recipe.paths import parse_path, set_at, submodel
 from glasstwin.scene.geometry import compute_geometry
-from glasstwin.twin import check_engine
+from glasstwin.scene.loading import parse_recipe_text
 
 SWEEP_FORMAT = "glasstwin-sweep/1"
 

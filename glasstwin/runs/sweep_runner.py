@@ -18,8 +18,8 @@ from pathlib import Path
 
 from glasstwin.errors import GlasstwinError
 from glasstwin.io import atomic_write_text
-from glasstwin.recipe.loading import parse_recipe_text
 from glasstwin.runs.sweep_grid import SweepPlan
+from glasstwin.scene.loading import parse_recipe_text
 
 
 def point_path(out: Path, index: int, seed: int) -> Path:

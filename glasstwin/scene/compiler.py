@@ -15,7 +15,7 @@ why MjSpec rather than dm_control's ``mjcf``.
 Glass rests on the hand on sphere pads between guide pins. With ``physics.grip: stick_slip`` (the
 default) each glass also has one inactive weld per hand, ``grip{g}_hand{h}``: the physics engine
 switches it on once the glass rests on the pads and off at the substep the force the glass needs
-exceeds friction (see :mod:`glasstwin.twin.engines.physics`), so a hand driven too hard still lets it
+exceeds friction (see :mod:`glasstwin.engines.physics`), so a hand driven too hard still lets it
 slip, hit a pin and break, or fall.
 
 Collision filtering: glass has ``contype=1 conaffinity=1``, every hard part ``contype=2

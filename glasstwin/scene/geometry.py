@@ -11,7 +11,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
-from glasstwin.recipe import HandLayout, Placement, Recipe, Role
+from glasstwin.recipe import Placement, Recipe, Role
+from glasstwin.scene.kinematics import RobotKinematics, robot_kinematics
 
 MM = 1e-3
 STAGE_HEIGHT_M = 0.9  # top of the support pins
@@ -57,7 +58,7 @@ class CellGeometry:
     chamber_radius_m: float
     stations: list[StationGeometry]
     n_hands: int
-    hand_layout: HandLayout
+    kinematics: RobotKinematics  # how the robot type works its hands (glasstwin.scene.kinematics)
     hand_yaw_rad: list[float]  # each hand's direction on the turret
     hand_base_z_m: list[float]  # pad-top height of each hand at lift 0
     stack_pitch_m: float
@@ -233,14 +234,9 @@ def compute_geometry(recipe: Recipe, lines: dict | None = None) -> CellGeometry:
                         f"{b.x_m / MM:.0f} mm)"
                     )
 
-    arms = recipe.robot.arms
-    pitch_m = recipe.robot.stack_pitch_mm * MM
-    if arms == 2 and recipe.robot.hands is HandLayout.opposed:
-        yaws, base_z = [0.0, math.pi], [STAGE_HEIGHT_M, STAGE_HEIGHT_M]
-    elif arms == 2:
-        yaws, base_z = [0.0, 0.0], [STAGE_HEIGHT_M, STAGE_HEIGHT_M + pitch_m]
-    else:
-        yaws, base_z = [0.0], [STAGE_HEIGHT_M]
+    kin = robot_kinematics(recipe)
+    yaws = list(kin.hand_yaw_rad)
+    base_z = [STAGE_HEIGHT_M + dz for dz in kin.hand_z_offset_m]
     return CellGeometry(
         recipe.placement,
         gw,
@@ -250,11 +246,11 @@ def compute_geometry(recipe: Recipe, lines: dict | None = None) -> CellGeometry:
         sweep,
         radius,
         stations,
-        arms,
-        recipe.robot.hands,
+        kin.n_hands,
+        kin,
         yaws,
         base_z,
-        pitch_m,
+        recipe.robot.stack_pitch_mm * MM,
         track_length_m=track_length,
         problems=problems,
     )

@@ -12,9 +12,9 @@ from typing import Literal
 
 from pydantic import BaseModel, ConfigDict, Field, PositiveFloat, model_validator
 
+from glasstwin.engines import CONTACT_ENGINES, EngineName
 from glasstwin.policies import SCRIPTED
 from glasstwin.recipe.loading import read_text_file, validate_yaml_model
-from glasstwin.twin import CONTACT_ENGINES, EngineName
 
 
 class _Strict(BaseModel):

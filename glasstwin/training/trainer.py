@@ -33,13 +33,14 @@ import numpy as np
 import torch
 import yaml
 
+from glasstwin.engines import check_engine
 from glasstwin.errors import GlasstwinError
 from glasstwin.io import atomic_write_text
 from glasstwin.metrics.bound import compute_bound
 from glasstwin.metrics.kpis import fraction_of_bound
 from glasstwin.policies.brain import recipe_fingerprint
-from glasstwin.recipe.loading import load_recipe
 from glasstwin.scene.compiler import CompiledScene, compile_recipe
+from glasstwin.scene.loading import load_recipe
 from glasstwin.training.checkpoint import (
     CHECKPOINT_FORMAT,
     atomic_torch_save,
@@ -56,7 +57,6 @@ from glasstwin.training.ppo import SemiMarkovPPO
 from glasstwin.training.run_info import phase_engines, trained_on
 from glasstwin.training.selection import better_evaluation, greedy_evaluation, selection_seed
 from glasstwin.training.vecenv import CellVecEnv
-from glasstwin.twin import check_engine
 
 
 class Trainer:

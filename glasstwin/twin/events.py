@@ -33,6 +33,7 @@ LOST_EVENTS: tuple[str, ...] = tuple(name for name, e in EXITS.items() if e.lost
 COUNTERS: tuple[str, ...] = ("entered", *(e.counter for e in EXITS.values()), "slipped")
 REWARD_TERMS: tuple[str, ...] = (*(e.reward for e in EXITS.values()), "time", "invalid")
 
+
 @dataclass(frozen=True)
 class EventKind:
     """One kind of event in a cell's log: its name, its phrase, its fields and the interval it opens or closes.

@@ -173,13 +173,9 @@ class GlassFlow:
         if not hp.any():
             return np.zeros(0, dtype=np.int64)
         c, h, is_get = ids[hp], arg[hp], kind[hp] == GET
-        if self.opposed:
-            self.front[c] = h
+        self.front[c] = self.kin.front_after_use(h, self.front[c])
         level = self.lift_level_code[h, is_get.astype(np.int64)]
-        if self.stacked:
-            self.lift_code[c] = level[:, None]
-        else:
-            self.lift_code[c, h] = level
+        self.lift_code[c] = np.where(self.kin.lift_moves[h], level[:, None], self.lift_code[c])
         k = self.station[c]
         self.picking[c[is_get], k[is_get]] = False
         took = np.ones(len(c), dtype=bool) if lifted is None else np.asarray(lifted)[hp]
@@ -235,4 +231,3 @@ class GlassFlow:
         nxt = np.where(np.isfinite(nxt), nxt, t + self.recipe.line.period_s)
         dur = np.maximum(nxt - t, self.dt)
         return np.maximum(1, np.ceil(dur / self.dt - EPS_S)) * self.dt
-

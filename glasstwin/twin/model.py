@@ -13,8 +13,8 @@
 * the queries that masks, observations and scripted policies read (:mod:`glasstwin.twin.rules`).
 
 An engine subclass carries out the motion of a decision's macro action and reports what the
-physics did: :class:`~glasstwin.twin.engines.physics.PhysicsCell` runs contact physics on
-``mujoco.batch`` (the truth), :class:`~glasstwin.twin.engines.timed.TimedCell` takes each action's
+physics did: :class:`~glasstwin.engines.physics.PhysicsCell` runs contact physics on
+``mujoco.batch`` (the truth), :class:`~glasstwin.engines.timed.TimedCell` takes each action's
 duration from a calibration measured on the physics engine. Both call the same transitions here,
 so the masks, rewards and event logs of the two engines are made by one piece of code.
 
@@ -27,7 +27,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from glasstwin.recipe import HandLayout, Role
+from glasstwin.recipe import Role
 from glasstwin.scene.compiler import CompiledScene
 from glasstwin.twin import rules, state
 from glasstwin.twin.actions import GET, KIND_NAMES, ROTATE, WAIT, ActionSpace
@@ -87,8 +87,7 @@ class CellModel(GlassFlow):
         self.is_loader = np.array([r is Role.loader for r in roles])
         self.is_process = np.array([r is Role.process for r in roles])
         self.is_unloader = np.array([r is Role.unloader for r in roles])
-        self.stacked = self.H == 2 and recipe.robot.hands is HandLayout.stacked
-        self.opposed = self.H == 2 and geo.hand_layout is HandLayout.opposed
+        self.kin = geo.kinematics  # how the robot type works its hands (glasstwin.scene.kinematics)
         self.rw = recipe.rewards
         # Lift positions as codes into one sorted list of the values the lifts are ever commanded to.
         values = sorted({round(geo.lift_target_m(h, lv), 9) for h in range(self.H) for lv in LIFT_LEVELS})
@@ -197,8 +196,7 @@ class CellModel(GlassFlow):
             return
         state.reset(self, self.state_arrays, ids)
         self.station[ids] = self.loader
-        low = self.lift_level_code[:, 0]
-        self.lift_code[ids] = low[0] if self.stacked else low
+        self.lift_code[ids] = [self.lift_level_code[self.kin.home_level_hand(h), 0] for h in range(self.H)]
         self.counters.clear(ids)
         for c in ids:
             self.events[c] = []

@@ -124,7 +124,7 @@ def observation_layout(cell: CellModel, kind: str) -> list[dict]:
             ("hand_holds", H, "1 if the hand holds a glass"),
             ("hand_route_progress", H, "(route steps done + 1) / (steps + 1) of the held glass, 0 if empty"),
             ("facing_station_onehot", K, "station the robot faces"),
-            ("front_hand_onehot", H, "hand in front (stacked hands)"),
+            ("front_hand_onehot", H, "hand in front of the station the robot faces"),
             ("heading_cos_sin", 2, "robot heading"),
             ("chamber_up", K, "1 if the chamber is neither failed nor being cleaned"),
             ("chamber_until_up", K, "time until it is up again / max(process, cleaning, repair time, input interval)"),

@@ -148,7 +148,7 @@ def approach_hand(m: CellModel, ids: np.ndarray, stations: np.ndarray) -> np.nda
     ids = np.asarray(ids, dtype=np.int64)
     stations = np.asarray(stations, dtype=np.int64)
     front = m.front[ids]
-    if not m.opposed or len(ids) == 0:
+    if not m.kin.rotate_picks_hand or len(ids) == 0:
         return front
     empty = m.hand_glass[ids] < 0  # (n, H)
     holds = (m.chamber_glass[ids, stations] >= 0) | (stations == m.loader)

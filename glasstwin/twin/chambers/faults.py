@@ -33,6 +33,7 @@ class Faults(ChamberBehaviour):
         EventKind("process_resume", "{chamber} resumes glass {glass}", opens="process", closes=("held",)),
         EventKind("fault_scrapped", "glass {glass} SCRAPPED in {chamber}: chamber failed", closes=("process", "waiting")),
     )
+    counted_kpis = (("faults", "fault"),)
     has_timers = True
     search_refuses = "chambers fail (mtbf_h)"
     shown = {"failed": ("failed", "#2b2b2b"), "held": ("held (fault)", "#f5c98a")}

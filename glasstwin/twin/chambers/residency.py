@@ -67,4 +67,3 @@ class Residency(ChamberBehaviour):
         limit = m.var.max_wait_s
         ready = np.where(np.isfinite(m.ready_since[ids]), m.ready_since[ids], ends)
         return [np.where(full & np.isfinite(limit), -(ready + np.where(np.isfinite(limit), limit, 0.0)), 0.0)]
-

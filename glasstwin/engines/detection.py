@@ -1,6 +1,6 @@
 """Loss detection: breaks, drops, slips and divergence from the records of every substep of a chunk.
 
-:class:`Detection` is a mixin of :class:`~glasstwin.twin.engines.physics.PhysicsCell`; it also holds
+:class:`Detection` is a mixin of :class:`~glasstwin.engines.physics.PhysicsCell`; it also holds
 the hand-frame kinematics the detection reads (a glass's place on a hand, its speed relative to the
 fork, whether it rests on the pads).
 """
@@ -17,7 +17,7 @@ WARNING_NAMES = [w for w in mujoco.mjtWarning.__members__ if w != "mjNWARNING"]
 
 
 class Detection:
-    """The loss detection of :class:`~glasstwin.twin.engines.physics.PhysicsCell` (state lives on the cell)."""
+    """The loss detection of :class:`~glasstwin.engines.physics.PhysicsCell` (state lives on the cell)."""
 
     def _lifted(self, c: int, g: int) -> bool:
         """Glass g is off its stage's pins (at least 10 mm above where it rests on them)."""

@@ -7,14 +7,14 @@ the model's rules run (arrivals, process ends, settling) and the physics is read
 substep's records:
 
 * a glass held by its grip (``physics.grip: stick_slip``) slips at the substep the force it needs
-  exceeds what friction gives (:mod:`glasstwin.twin.engines.grip`),
+  exceeds what friction gives (:mod:`glasstwin.engines.grip`),
 * a contact force above ``glass.break_force_n`` breaks a glass,
 * a glass that falls below every support is dropped,
 * a glass sliding on a hand faster than ``SLIP_SPEED_M_S`` has slipped,
 * divergence: MuJoCo's warning counters stop the cell; it reports a ``divergence`` and ends.
 
-The breaks, drops, slips and divergence are found by :mod:`glasstwin.twin.engines.detection`, and
-the joint segments of each action are planned by :mod:`glasstwin.twin.engines.planner`.
+The breaks, drops, slips and divergence are found by :mod:`glasstwin.engines.detection`, and
+the joint segments of each action are planned by :mod:`glasstwin.engines.planner`.
 
 Waits advance to the next event; once everything rests the clocks advance without physics.
 """
@@ -29,14 +29,14 @@ import mujoco
 import mujoco.batch
 import numpy as np
 
+from glasstwin.engines.detection import DROP_DEPTH_M, Detection
+from glasstwin.engines.detection import SLIP_SPEED_M_S as SLIP_SPEED_M_S
+from glasstwin.engines.grip import _STATE_FIELDS as _STATE_FIELDS
+from glasstwin.engines.grip import STATE, Grip
+from glasstwin.engines.planner import act_index, actuators_of, home_target, plan_segments, set_base_target
 from glasstwin.motion import plan_controls
 from glasstwin.scene.compiler import CompiledScene, park_position
 from glasstwin.twin.actions import GET, ROTATE, WAIT
-from glasstwin.twin.engines.detection import DROP_DEPTH_M, Detection
-from glasstwin.twin.engines.detection import SLIP_SPEED_M_S as SLIP_SPEED_M_S
-from glasstwin.twin.engines.grip import _STATE_FIELDS as _STATE_FIELDS
-from glasstwin.twin.engines.grip import STATE, Grip
-from glasstwin.twin.engines.planner import act_index, actuators_of, home_target, plan_segments
 from glasstwin.twin.flow import EPS_S
 from glasstwin.twin.model import CellModel
 
@@ -60,8 +60,8 @@ class _Plan:
 class PhysicsCell(Grip, Detection, CellModel):
     """N cells of one recipe in contact physics, stepped together in native threads.
 
-    The grip (:class:`~glasstwin.twin.engines.grip.Grip`) and the loss detection
-    (:class:`~glasstwin.twin.engines.detection.Detection`) are mixins working on the cell's state.
+    The grip (:class:`~glasstwin.engines.grip.Grip`) and the loss detection
+    (:class:`~glasstwin.engines.detection.Detection`) are mixins working on the cell's state.
     """
 
     engine = "physics"
@@ -183,9 +183,7 @@ class PhysicsCell(Grip, Detection, CellModel):
 
     def place_robot(self, c: int, station: int) -> None:
         super().place_robot(c, station)
-        self.target[c, self.act.theta] = float(self.station_heading_rad(np.array([station]), self.front[c : c + 1])[0])
-        if self.act.travel is not None:
-            self.target[c, self.act.travel] = self.geo.stations[station].track_m
+        set_base_target(self, self.act, self.target[c], station, int(self.front[c]))
 
     # ------------------------------------------------------------------------------------------
     # Carrying out the actions

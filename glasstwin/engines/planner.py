@@ -1,6 +1,6 @@
 """The motion planner: a macro action as joint segments, the home pose and the robot's actuators.
 
-Pure functions of the cell's geometry and the compiled scene: :class:`~glasstwin.twin.engines.physics.PhysicsCell`
+Pure functions of the cell's geometry and the compiled scene: :class:`~glasstwin.engines.physics.PhysicsCell`
 turns the segments into per-substep controls (:func:`glasstwin.motion.plan_controls`), and the
 calibration plans with them without a cell in physics.
 """
@@ -52,7 +52,7 @@ def plan_segments(
         if abs(goal - cur) > 1e-9:
             seg.move(act.theta, goal, *act.limits["rotation"])
             target[act.theta] = goal
-        if act.travel is not None and abs(target[act.travel] - st.track_m) > 1e-9:
+        if cell.kin.on_track and abs(target[act.travel] - st.track_m) > 1e-9:
             seg.move(act.travel, st.track_m, *act.limits["travel"])
             target[act.travel] = st.track_m
         if seg.moves:
@@ -61,7 +61,7 @@ def plan_segments(
     def lift(hand: int, level: str) -> None:
         value = geo.lift_target_m(hand, level)
         seg = Segment()
-        for h in range(cell.H) if cell.stacked else [hand]:
+        for h in cell.kin.lifted_with(hand):
             if abs(target[act.lift[h]] - value) > 1e-9:
                 seg.move(act.lift[h], value, *act.limits["lift"])
                 target[act.lift[h]] = value
@@ -77,7 +77,7 @@ def plan_segments(
         turn(arg, front)
     elif kind in (GET, PUT):
         h = arg
-        if cell.opposed and front != h:
+        if cell.kin.turns_to_use(h, front):
             turn(station, h)
         first, second = ("low", "high") if kind == GET else ("high", "low")
         lift(h, first)
@@ -87,15 +87,19 @@ def plan_segments(
     return segs
 
 
+def set_base_target(cell: CellModel, act: Actuators, target: np.ndarray, station: int, front: int) -> None:
+    """Command the base (turret, and track where the robot rides one) to put hand ``front`` before ``station``."""
+    target[act.theta] = float(cell.station_heading_rad(np.array([station]), np.array([front]))[0])
+    if cell.kin.on_track:
+        target[act.travel] = cell.geo.stations[station].track_m
+
+
 def home_target(cell: CellModel, act: Actuators, nu: int) -> np.ndarray:
     """The commanded pose at an episode start: facing the loader with hand 0, lifts low, hands retracted."""
     target = np.zeros(nu)
-    st = cell.geo.stations[cell.loader]
-    target[act.theta] = st.heading_rad - cell.geo.hand_yaw_rad[0]
-    if act.travel is not None:
-        target[act.travel] = st.track_m
+    set_base_target(cell, act, target, cell.loader, 0)
     for h in range(cell.H):
-        target[act.lift[h]] = cell.geo.lift_target_m(0 if cell.stacked else h, "low")
+        target[act.lift[h]] = cell.geo.lift_target_m(cell.kin.home_level_hand(h), "low")
     return target
 
 

@@ -1,6 +1,6 @@
 """The stick-slip grip (``physics.grip: stick_slip``): a weld while friction can hold the glass.
 
-:class:`Grip` is a mixin of :class:`~glasstwin.twin.engines.physics.PhysicsCell`: it switches a
+:class:`Grip` is a mixin of :class:`~glasstwin.engines.physics.PhysicsCell`: it switches a
 glass's weld on where a get lifts it and off where a put sets it down, finds the substep at which
 the force a held glass needs exceeds what friction gives (the glass then slips and the cell goes
 back to that substep), and puts a cell back to a recorded batch state.
@@ -38,7 +38,7 @@ STATE = int(mujoco.mjtState.mjSTATE_INTEGRATION)
 
 
 class Grip:
-    """The grip methods of :class:`~glasstwin.twin.engines.physics.PhysicsCell` (state lives on the cell)."""
+    """The grip methods of :class:`~glasstwin.engines.physics.PhysicsCell` (state lives on the cell)."""
 
     def _init_grip(self, scene: CompiledScene) -> None:
         """Ids and constants of the stick-slip grip (``physics.grip: stick_slip``).

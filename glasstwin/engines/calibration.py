@@ -30,9 +30,12 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
+from glasstwin.engines.physics import PhysicsCell
+from glasstwin.engines.planner import actuators_of, plan_segments, set_base_target
 from glasstwin.errors import GlasstwinError
 from glasstwin.io import atomic_write_text
 from glasstwin.motion import plan_controls
+from glasstwin.policies import SCRIPTED, make_random
 from glasstwin.scene.compiler import CompiledScene
 from glasstwin.twin import rules
 from glasstwin.twin.actions import GET, PUT, ROTATE, WAIT
@@ -128,8 +131,6 @@ def motion_keys(
 
 def planned_durations(scene: CompiledScene) -> np.ndarray:
     """Every key's duration as the physics engine's motion planner lays it out (no physics)."""
-    from glasstwin.twin.engines.physics import actuators_of, plan_segments
-
     cell = CellModel(scene, 1, log_events=False)
     act = actuators_of(scene)
     space = motion_key_space(cell)
@@ -139,14 +140,12 @@ def planned_durations(scene: CompiledScene) -> np.ndarray:
         kind, a, b, front, extra = space.decode(key)
         station = a
         target = np.zeros(scene.model.nu)
-        target[act.theta] = float(cell.station_heading_rad(np.array([station]), np.array([front]))[0])
-        if act.travel is not None:
-            target[act.travel] = cell.geo.stations[station].track_m
+        set_base_target(cell, act, target, station, front)
         codes = extra if kind != ROTATE else tuple(cell.lift_level_code[h, 0] for h in range(cell.H))
         for h in range(cell.H):
             target[act.lift[h]] = cell.lift_values_m[codes[h]]
-        if kind == ROTATE and (a == b or (not cell.opposed and extra[1] != front)):
-            continue  # never a motion: a rotate to where the robot stands, a stacked robot's front change
+        if kind == ROTATE and (a == b or (not cell.kin.rotate_picks_hand and extra[1] != front)):
+            continue  # never a motion: a rotate to where the robot stands, or to another front where no rotate picks one
         segs = plan_segments(cell, act, target.copy(), station, extra[1] if kind == ROTATE else front, kind, b)
         out[key] = len(plan_controls(target, segs, dt)) * dt  # 0: no motion, a rotate approach_hand never makes
     return out
@@ -168,8 +167,6 @@ def calibration_hours() -> float:
 
 def calibration_dispatchers(random_seeds: tuple[int, ...] = DEFAULT_RANDOM_SEEDS) -> list[str]:
     """The dispatchers a calibration runs: every scripted one, then random ones with these seeds."""
-    from glasstwin.policies import SCRIPTED
-
     return [*SCRIPTED, *(f"random:{s}" for s in random_seeds)]
 
 
@@ -300,8 +297,6 @@ def measure_calibration(
     scene: CompiledScene, hours_per_run: float | None = None, random_seeds: tuple[int, ...] = DEFAULT_RANDOM_SEEDS
 ) -> Calibration:
     """Run the scripted dispatchers and random ones side by side on the physics engine; time every action."""
-    from glasstwin.policies import SCRIPTED, make_random
-    from glasstwin.twin.engines.physics import PhysicsCell
 
     # A cell with random process times, faults or jitter visits other states under another stream: each
     # scripted dispatcher runs in two cells there (each cell has its own streams), to cover more of them.

@@ -1,7 +1,7 @@
 """The timed engine: the same cell model with no contact physics, every action timed by calibration.
 
 Each macro action takes the duration the physics engine measured for it on the same recipe
-(:mod:`glasstwin.twin.calibration`), so N cells advance together with numpy operations over the
+(:mod:`glasstwin.engines.calibration`), so N cells advance together with numpy operations over the
 cells: Python loops over cells run only to write the event log (off for training) and to draw
 input jitter from each cell's own stream. It never breaks, drops or slips glass, and
 every report made with it says ``engine: timed`` so that no figure from it is taken for physics.
@@ -16,9 +16,9 @@ from __future__ import annotations
 
 import numpy as np
 
+from glasstwin.engines.calibration import Calibration, load_or_measure, motion_key_space, motion_keys
 from glasstwin.scene.compiler import CompiledScene
 from glasstwin.twin.actions import PUT, WAIT
-from glasstwin.twin.calibration import Calibration, load_or_measure, motion_key_space, motion_keys
 from glasstwin.twin.flow import EPS_S
 from glasstwin.twin.model import CellModel
 from glasstwin.twin.state import IGNORED, StateArray
@@ -28,9 +28,7 @@ class TimedCell(CellModel):
     """N cells of one recipe whose actions take their calibrated durations."""
 
     engine = "timed"
-    ENGINE_STATE = (
-        StateArray("uncalibrated", (), np.int64, 0, IGNORED, "a count of actions the planner timed: bookkeeping"),
-    )
+    ENGINE_STATE = (StateArray("uncalibrated", (), np.int64, 0, IGNORED, "a count of actions the planner timed: bookkeeping"),)
 
     def __init__(
         self, scene: CompiledScene, n_cells: int = 1, calibration: Calibration | None = None, log_events: bool = True

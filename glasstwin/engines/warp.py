@@ -1,6 +1,6 @@
 """The physics engine on MuJoCo Warp: the same compiled MJCF, N cells as N worlds, on a GPU (or Warp's CPU device).
 
-:class:`WarpCell` *is* :class:`~glasstwin.twin.engines.physics.PhysicsCell` (the same motion
+:class:`WarpCell` *is* :class:`~glasstwin.engines.physics.PhysicsCell` (the same motion
 planning, grip, loss detection, event log and rules); only the simulator under it changes. The
 physics engine talks to ``mujoco.batch.Batch`` through a handful of calls (``bind``, ``expand``,
 ``reset``, ``forward``, ``rollout``, ``warning``, ``error``), and :class:`WarpBatch` gives those
@@ -39,9 +39,9 @@ import copy
 import mujoco
 import numpy as np
 
+from glasstwin.engines.physics import _STATE_FIELDS, STATE, PhysicsCell
 from glasstwin.errors import GlasstwinError
 from glasstwin.scene.compiler import CompiledScene
-from glasstwin.twin.engines.physics import _STATE_FIELDS, STATE, PhysicsCell
 
 WARP_INSTALL_HINT = "pip install 'glasstwin[warp]' (mujoco-warp 4.0.0, which matches mujoco 4.0.1)"
 _W = mujoco.mjtWarning

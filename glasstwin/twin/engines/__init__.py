@@ -1,1 +1,0 @@
-"""The engines that carry out a cell's macro actions: ``physics`` (contact physics) and ``timed``."""
