@@ -5,6 +5,10 @@ name: inline
 placement: inline
 line:
   input_interval_s: 25
+glass:
+  size_mm: [1000, 1000]
+  thickness_mm: 0.5
+  mass_kg: 1.2
 robot:
   arms: 2
   hands: stacked

@@ -11,8 +11,8 @@ ROOT = Path(__file__).resolve().parents[1]
 
 # Lowest first. ``glasstwin`` is the package's __init__ (it sets the GL backend and names the Gymnasium id).
 LAYERS = (
-    "glasstwin", "errors", "io", "recipe", "scene", "motion", "twin", "policies", "engines", "envs", "metrics", "review",
-    "runs", "training", "cli", "__main__",
+    "glasstwin", "errors", "io", "recipe", "scene", "motion", "bending", "twin", "policies", "engines", "envs",
+    "metrics", "review", "runs", "training", "cli", "__main__",
 )  # fmt: skip
 
 # The upward imports still in the code, each with why it is there; the list may only shrink.

@@ -20,6 +20,7 @@ from typing import Annotated, Literal
 from pydantic import Field, model_validator
 
 from glasstwin.recipe.base import PositiveFloat, Strict
+from glasstwin.recipe.glass import Glass
 from glasstwin.recipe.settings import Physics, Rewards
 
 
@@ -73,27 +74,6 @@ class Line(Strict):
             name = "3600 / arrivals_per_h" if self.scheduled else "input_interval_s"
             raise ValueError(f"input_jitter_s ({self.input_jitter_s:g}) must be smaller than {name} ({self.period_s:g})")
         return self
-
-
-class Glass(Strict):
-    """The glass sheet carried through the cell."""
-
-    size_mm: tuple[PositiveFloat, PositiveFloat] = Field(
-        (1000.0, 1000.0),
-        description="[width, length] in mm. Width lies across the hand, length along its extension.",
-    )
-    thickness_mm: PositiveFloat = Field(0.5, description="Sheet thickness in mm.")
-    mass_kg: PositiveFloat = Field(
-        1.2, description="Sheet mass in kg (0.5 mm x 1 m^2 of 2.38 g/cm^3 display glass is about 1.2 kg)."
-    )
-    friction: PositiveFloat = Field(
-        0.6,
-        description="Coefficient of friction between glass and the pads and pins (the paper used 0.6).",
-    )
-    break_force_n: PositiveFloat = Field(
-        60.0,
-        description="Contact force in N on the glass from any single contact above which it breaks.",
-    )
 
 
 class HandLayout(str, Enum):

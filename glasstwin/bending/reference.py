@@ -1,0 +1,117 @@
+"""The reference a bending model is checked against: the same sheet as a MuJoCo flex shell, right and slow.
+
+A ``flexcomp`` grid (``dim="2"``, inextensible edges, ``elastic2d="bend"``) with the sheet's mass, thickness and
+Poisson's ratio. MuJoCo's discrete-shell bending is written with the shear modulus, not the plate stiffness
+D = E t^3 / (12 (1 - nu^2)), which makes a sheet 4 / (3 (1 - nu)) times too soft (1.73 at nu = 0.23), so
+Young's modulus is scaled by that factor (:data:`MODULUS_CORRECTION`; docs/physics.md gives the measurement).
+Its edges do not stretch, so unlike :mod:`glasstwin.bending.plate` it stiffens in its plane as a real sheet
+does once the sag passes the thickness.
+
+A support the sheet rests on holds a vertex at its height and lets it slide (held both ways vertically: a sheet
+resting under its weight pushes on all of them, which the plate model's reactions confirm); a clamp is two
+rows of pinned vertices, acting at the second. The sheet never
+touches anything else (no contacts), so this runs in tests and in ``bench/bench_bending.py``, never in a
+cell: a Gen 8.5 sheet runs at about real time on one core against some 200 x for the rigid cell.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+from glasstwin.bending.plate import Sheet
+from glasstwin.bending.theory import G_M_S2
+
+TIMESTEP_S = 0.002  # the flex's explicit bending needs a small step (docs/physics.md)
+
+
+def modulus_correction(poisson: float) -> float:
+    """The factor on Young's modulus that gives MuJoCo's shell the plate stiffness D: 4 / (3 (1 - nu))."""
+    return 4.0 / (3.0 * (1.0 - poisson))
+
+
+@dataclass(frozen=True)
+class FlexRun:
+    """A flex sheet's vertex heights over time (relative to where it started), sampled every step."""
+
+    dz_m: np.ndarray  # (steps, nx, ny)
+    timestep_s: float
+    cpu_s: float
+
+    @property
+    def sag_m(self) -> np.ndarray:
+        """(nx, ny) the sag at rest: the mean over the last 10 % of the run, down positive."""
+        tail = max(1, len(self.dz_m) // 10)
+        return -self.dz_m[-tail:].mean(axis=0)
+
+    def frequency_hz(self, i: int, j: int) -> float:
+        """The ringing frequency of vertex (i, j) from its upward zero crossings about its rest height."""
+        x = self.dz_m[:, i, j] + self.sag_m[i, j]
+        up = np.flatnonzero((x[:-1] < 0) & (x[1:] >= 0))
+        if len(up) < 3:
+            return float("nan")
+        return 1.0 / (float(np.diff(up).mean()) * self.timestep_s)
+
+
+def flex_xml(sheet: Sheet, nx: int, ny: int, pinned: np.ndarray, damping: float, gravity_m_s2: float = G_M_S2) -> str:
+    """MJCF of the sheet as an ``nx x ny`` flex grid centred at the origin, ``pinned`` an (nx, ny) mask."""
+    hx, hy = sheet.width_m / (nx - 1), sheet.length_m / (ny - 1)
+    mass = sheet.mass_per_area_kg_m2 * sheet.width_m * sheet.length_m
+    young = sheet.youngs_modulus_pa * modulus_correction(sheet.poisson)
+    ids = " ".join(str(int(k)) for k in np.flatnonzero(pinned.ravel()))  # vertex i * ny + j, as the grid is laid out
+    return f"""<mujoco model="sheet">
+  <option timestep="{TIMESTEP_S}" integrator="discrete" gravity="0 0 {-gravity_m_s2}"/>
+  <worldbody>
+    <flexcomp name="sheet" type="grid" count="{nx} {ny} 1" spacing="{hx} {hy} 1" pos="0 0 0" dim="2"
+              mass="{mass}" radius="{sheet.thickness_m / 2}">
+      <contact contype="0" conaffinity="0"/>
+      <edge equality="true"/>
+      <elasticity young="{young}" poisson="{sheet.poisson}" thickness="{sheet.thickness_m}" elastic2d="bend"
+                  damping="{damping}"/>
+      {f'<pin id="{ids}"/>' if ids else ""}
+    </flexcomp>
+  </worldbody>
+</mujoco>"""
+
+
+def run_flex(
+    sheet: Sheet,
+    nx: int,
+    ny: int,
+    pinned: np.ndarray | None = None,
+    seconds: float = 2.0,
+    damping: float = 0.002,
+    resting: np.ndarray | None = None,
+) -> FlexRun:
+    """Let the flat sheet settle under gravity and record every vertex's height for ``seconds``.
+
+    ``pinned``: vertices held in place (a clamp is two rows of them); ``resting``: vertices held at their height
+    only, free to slide in the plane (a pin or pad the sheet lies on: its friction is far too weak to hold the
+    sheet's membrane forces, :meth:`glasstwin.bending.plate.PlateGrid.static`). Both (nx, ny) masks.
+    """
+    import time
+
+    none = np.zeros((nx, ny), dtype=bool)
+    pinned = none if pinned is None else pinned
+    resting = none if resting is None else resting & ~pinned
+    spec = mujoco.MjSpec.from_string(flex_xml(sheet, nx, ny, pinned, damping))
+    for k in np.flatnonzero(resting.ravel()):  # vertex k is body sheet_k with slides along x, y and z
+        body = spec.body(f"sheet_{k}")
+        for joint in list(body.joints):
+            if abs(joint.axis[2]) > 0.5:
+                spec.delete(joint)
+    model = spec.compile()
+    data = mujoco.MjData(model)
+    mujoco.mj_forward(model, data)
+    z0 = data.flexvert_xpos[:, 2].copy()
+    steps = int(round(seconds / TIMESTEP_S))
+    out = np.empty((steps, nx * ny))
+    start = time.process_time()
+    for s in range(steps):
+        mujoco.mj_step(model, data)
+        out[s] = data.flexvert_xpos[:, 2] - z0
+    if not np.isfinite(out).all():
+        raise FloatingPointError("the flex reference diverged: use a smaller timestep or more damping")
+    return FlexRun(out.reshape(steps, nx, ny), TIMESTEP_S, time.process_time() - start)
