@@ -16,6 +16,11 @@ def _sheet(width_m: float, length_m: float, thickness_m: float = 0.5e-3, e_pa: f
     return Sheet(width_m, length_m, thickness_m, e_pa, NU, RHO)
 
 
+def _even(sheet: Sheet, nx: int, ny: int) -> tuple[Sheet, np.ndarray, np.ndarray]:
+    """The sheet and an even grid of nx x ny nodes over it."""
+    return sheet, np.linspace(-sheet.width_m / 2, sheet.width_m / 2, nx), np.linspace(-sheet.length_m / 2, sheet.length_m / 2, ny)
+
+
 def _strip_theory(length_m: float, thickness_m: float = 0.5e-3, e_pa: float = E_PA) -> tuple[float, float, float]:
     """(tip sag m, root stress Pa, first frequency Hz) of an overhang in cylindrical bending."""
     q, d = th.self_weight_pa(RHO, thickness_m), th.bending_stiffness_nm(e_pa, thickness_m, NU)
@@ -105,7 +110,7 @@ def test_the_flex_reference_overhang_sags_and_rings_as_theory_says():
     nx, ny, length = 5, 31, 0.3
     pinned = np.zeros((nx, ny), dtype=bool)
     pinned[:, :2] = True
-    run = run_flex(_sheet(0.1, length), nx, ny, pinned, seconds=2.5)
+    run = run_flex(*_even(_sheet(0.1, length), nx, ny), pinned, seconds=2.5)
     sag, _, freq = _strip_theory(length - length / (ny - 1))
     assert run.sag_m[nx // 2, -1] == pytest.approx(sag, rel=0.10)
     assert run.frequency_hz(nx // 2, ny - 1) == pytest.approx(freq, rel=0.10)
@@ -119,6 +124,49 @@ def test_the_flex_reference_without_the_modulus_correction_is_too_soft(monkeypat
     nx, ny, length = 3, 16, 0.3
     pinned = np.zeros((nx, ny), dtype=bool)
     pinned[:, :2] = True
-    run = ref.run_flex(_sheet(0.1, length), nx, ny, pinned, seconds=2.0, damping=0.02)
+    run = ref.run_flex(*_even(_sheet(0.1, length), nx, ny), pinned, seconds=2.0, damping=0.02)
     sag, _, _ = _strip_theory(length - length / (ny - 1))
     assert run.sag_m[nx // 2, -1] / sag > 1.5
+
+
+def test_a_clamped_circle_stretches_as_ways_large_deflection_relation_says():
+    """A plate clamped on a circle of radius a, with its edge held in place, sags past its thickness: Way's relation
+    (Timoshenko and Woinowsky-Krieger, large deflections of clamped circular plates, nu = 0.3) is
+    w/t + 0.488 (w/t)^3 = q a^4 / (64 D t). Both figures are taken over the linear ones of the same grid, which
+    cancels the staircase outline of a circle on a square grid (+15 % on the linear sag). The model comes out
+    the stiffer, by 17 % on this grid (14 % on 49 x 49 nodes)."""
+    sheet = Sheet(0.24, 0.24, 0.5e-3, E_PA, 0.3, RHO)
+    grid = PlateGrid(sheet, 33, 33)
+    x, y = np.meshgrid(grid.x_m, grid.y_m, indexing="ij")
+    held = np.hypot(x, y) >= 0.1
+    centre = (grid.nx // 2, grid.ny // 2)
+    accel = 200 * 9.81  # a load that bends it to about 2.3 t
+    linear = -grid.static(held=held, accel_m_s2=accel, membrane=False).w_m[centre]
+    stretched = -grid.static(held=held, accel_m_s2=accel).w_m[centre]
+    rhs = RHO * 0.5e-3 * accel * 0.1**4 / (64 * th.bending_stiffness_nm(E_PA, 0.5e-3, 0.3) * 0.5e-3)
+    way = max(r.real for r in np.roots([0.488, 0.0, 1.0, -rhs]) if abs(r.imag) < 1e-9)
+    assert stretched / linear == pytest.approx(way / rhs, rel=0.20)
+    assert stretched / linear < 0.35  # far from linear: the membrane carries most of the load
+
+
+def test_a_sheet_on_four_pins_drapes_across_one_pair_and_stays_straight_the_other_way():
+    """A 1 m, 0.5 mm sheet on four pins (the paper's stage): it drapes like a strip across one pair (plate theory
+    for a 760 mm simple span: 63 mm) instead of stretching into a dish, and is nearly straight the other way."""
+    grid = PlateGrid(_sheet(1.0, 1.0), 21, 21)
+    pins = grid.points([(sx * 0.4, sy * 0.4) for sx in (-1, 1) for sy in (-1, 1)])
+    rest = grid.static(resting=pins)
+    sag = -rest.w_m
+    q, d = th.self_weight_pa(RHO, 0.5e-3), th.bending_stiffness_nm(E_PA, 0.5e-3, NU)
+    assert sag.max() == pytest.approx(th.simple_span_sag_m(q, 0.8, d), rel=0.25)
+    along_x, along_y = np.ptp(sag[:, grid.ny // 2]), np.ptp(sag[grid.nx // 2, :])
+    assert min(along_x, along_y) < 0.25 * max(along_x, along_y)  # a cylinder, not a dish
+
+
+@pytest.mark.slow
+def test_the_model_and_the_flex_reference_agree_on_four_pins():
+    """The same 1 m sheet on four pins as a flex (21 x 21 vertices, 4 s): both drape, within 10 %."""
+    grid = PlateGrid(_sheet(1.0, 1.0), 21, 21)
+    pins = grid.points([(sx * 0.4, sy * 0.4) for sx in (-1, 1) for sy in (-1, 1)])
+    rest = grid.static(resting=pins)
+    flex = run_flex(grid.sheet, grid.x_m, grid.y_m, resting=rest.supported, seconds=4.0, damping=0.01)
+    assert rest.max_sag_m == pytest.approx(float(flex.sag_m.max()), rel=0.10)

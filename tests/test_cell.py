@@ -13,7 +13,7 @@ from glasstwin.runs.simulate import run_policy
 from glasstwin.scene.compiler import compile_recipe
 from glasstwin.scene.loading import load_recipe, parse_recipe_text
 from glasstwin.twin import rules
-from tests.conftest import LAYOUTS, ROOT
+from tests.conftest import LARGE_GLASS, LAYOUTS, ROOT
 
 
 def _scene(name):
@@ -63,7 +63,11 @@ def test_random_policy_one_hour_accounts_for_every_glass():
     assert k["entered"] == k["delivered"] + k["unprocessed_at_unloader"] + lost + k["inside"]
 
 
-@pytest.mark.parametrize("path", LAYOUTS, ids=[p.stem for p in LAYOUTS])
+@pytest.mark.parametrize(
+    "path",
+    [pytest.param(p, marks=pytest.mark.slow) if p.stem in LARGE_GLASS else p for p in LAYOUTS],
+    ids=[p.stem for p in LAYOUTS],
+)
 def test_conservation_randomized_batched(path):
     """Four cells, random valid and invalid actions; the invariant is checked after every step."""
     cell = CellBatch(compile_recipe(load_recipe(path)), 4, nthread=2)

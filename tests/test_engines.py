@@ -33,7 +33,7 @@ from glasstwin.policies import SCRIPTED, get_policy
 from glasstwin.scene.compiler import compile_recipe
 from glasstwin.scene.loading import load_recipe, parse_recipe_text
 from glasstwin.twin.observations import observe
-from tests.conftest import LAYOUTS, ROOT
+from tests.conftest import LARGE_GLASS, LAYOUTS, ROOT
 
 _SCENES: dict = {}
 
@@ -85,13 +85,16 @@ def _agree(name: str, policy: str, hours: float) -> dict:
 
 
 HARD = ("extension_variable", "cleaning", "residency", "faults", "fab_mix")
+LARGE = LARGE_GLASS  # their physics runs go under -m slow
 PAIRS = [(p.stem, pol) for p in LAYOUTS for pol in SCRIPTED]
 # make test: every deterministic layout under the fab rule (the backward sequence too on the one-hand basic
 # layout, the swap sequence too on the default layout) for 0.05 h, and fab_mix (every source of variation at
 # once) under least-slack for 0.1 h (it delivers nothing steady in 0.05 h); every pair runs for an hour under
 # -m slow.
 QUICK_PAIRS = [
-    (n, p) for n, p in PAIRS if n not in HARD and (p == "fab-rule" or (n, p) in (("basic", "backward"), ("extension", "swap")))
+    (n, p)
+    for n, p in PAIRS
+    if n not in HARD + LARGE and (p == "fab-rule" or (n, p) in (("basic", "backward"), ("extension", "swap")))
 ]
 QUICK_PAIRS += [("fab_mix", "least-slack")]
 
@@ -208,7 +211,7 @@ def test_timed_engine_never_loses_glass_where_physics_does():
 @pytest.mark.parametrize("path", LAYOUTS, ids=[p.stem for p in LAYOUTS])
 def test_timed_batched_random_conserves_glass_and_observes_finite(path):
     scene = compile_recipe(load_recipe(path))
-    cal = Calibration.from_planner(scene) if path.stem in HARD else None  # the rules under test, not the timing
+    cal = Calibration.from_planner(scene) if path.stem in HARD + LARGE else None  # the rules under test, not the timing
     cell = make_cell(scene, 64, "timed", log_events=False, calibration=cal)
     rng = np.random.default_rng(0)
     for _ in range(300):

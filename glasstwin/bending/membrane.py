@@ -34,11 +34,15 @@ class MembraneOperators:
     cells: np.ndarray  # (P,) the cell of each Gauss point (row-major over the (nx - 1) x (ny - 1) cells)
 
 
-def operators(nx: int, ny: int, hx: float, hy: float) -> MembraneOperators:
+def operators(dx: np.ndarray, dy: np.ndarray) -> MembraneOperators:
+    """The gradients at the 2 x 2 Gauss points of every cell of a grid with intervals ``dx`` across and ``dy``
+    along (nodes row-major: node (i, j) is i * ny + j)."""
+    nx, ny = len(dx) + 1, len(dy) + 1
     ci, cj = np.meshgrid(np.arange(nx - 1), np.arange(ny - 1), indexing="ij")
     ci, cj = ci.ravel(), cj.ravel()
+    hx, hy = dx[ci], dy[cj]
     corners = [(0, 0), (1, 0), (0, 1), (1, 1)]
-    rows, cols, vx, vy, cells = [], [], [], [], []
+    rows, cols, vx, vy, cells, areas = [], [], [], [], [], []
     p = 0
     for a in GAUSS:  # x within the cell
         for b in GAUSS:  # y within the cell
@@ -50,14 +54,15 @@ def operators(nx: int, ny: int, hx: float, hy: float) -> MembraneOperators:
                 y_val, dy_val = (b, 1.0) if dj else (1.0 - b, -1.0)
                 rows.append(idx)
                 cols.append(node)
-                vx.append(np.full(len(ci), dx_val * y_val / hx))
-                vy.append(np.full(len(ci), x_val * dy_val / hy))
+                vx.append(dx_val * y_val / hx)
+                vy.append(x_val * dy_val / hy)
             cells.append(np.arange(len(ci)))
+            areas.append(hx * hy / 4.0)
             p += len(ci)
     n, r, c = nx * ny, np.concatenate(rows), np.concatenate(cols)
     gx = sp.csr_matrix((np.concatenate(vx), (r, c)), shape=(p, n))
     gy = sp.csr_matrix((np.concatenate(vy), (r, c)), shape=(p, n))
-    return MembraneOperators(gx, gy, np.full(p, hx * hy / 4.0), np.concatenate(cells))
+    return MembraneOperators(gx, gy, np.concatenate(areas), np.concatenate(cells))
 
 
 @dataclass(frozen=True)

@@ -64,6 +64,7 @@ class Static:
     q: np.ndarray  # (3 N,) the in-plane and out-of-plane displacements [u, v, w] (u = v = 0 without stretching)
     clamped: tuple[str, ...] = ()
     membrane: bool = True
+    held: np.ndarray | None = None  # (nx, ny) the nodes held in place (clamps)
 
     @property
     def max_sag_m(self) -> float:
@@ -77,57 +78,73 @@ class Static:
 class PlateGrid:
     """The sheet's grid and its matrices: stiffness ``K`` (N/m per node pair), lumped mass and nodal areas."""
 
-    def __init__(self, sheet: Sheet, nx: int, ny: int) -> None:
-        if nx < 3 or ny < 3:
-            raise ValueError(f"plate grid {nx} x {ny}: at least 3 x 3 nodes")
-        self.sheet, self.nx, self.ny = sheet, nx, ny
-        self.hx, self.hy = sheet.width_m / (nx - 1), sheet.length_m / (ny - 1)
-        self.x_m = np.linspace(-sheet.width_m / 2, sheet.width_m / 2, nx)
-        self.y_m = np.linspace(-sheet.length_m / 2, sheet.length_m / 2, ny)
-        wx = np.full(nx, self.hx)
-        wx[[0, -1]] /= 2
-        wy = np.full(ny, self.hy)
-        wy[[0, -1]] /= 2
+    def __init__(self, sheet: Sheet, nx: int, ny: int, x_m: np.ndarray | None = None, y_m: np.ndarray | None = None) -> None:
+        """An even ``nx x ny`` grid, or one through the given node coordinates (``x_m`` across, ``y_m`` along,
+        ascending, from edge to edge), so that supports can lie on nodes."""
+        half_w, half_l = sheet.width_m / 2, sheet.length_m / 2
+        self.x_m = np.linspace(-half_w, half_w, nx) if x_m is None else np.asarray(x_m, dtype=float)
+        self.y_m = np.linspace(-half_l, half_l, ny) if y_m is None else np.asarray(y_m, dtype=float)
+        self.nx, self.ny = len(self.x_m), len(self.y_m)
+        if self.nx < 3 or self.ny < 3:
+            raise ValueError(f"plate grid {self.nx} x {self.ny}: at least 3 x 3 nodes")
+        for name, c, half in (("x_m", self.x_m, half_w), ("y_m", self.y_m, half_l)):
+            if not (np.all(np.diff(c) > 0) and np.isclose(c[0], -half) and np.isclose(c[-1], half)):
+                raise ValueError(f"plate grid {name}: ascending coordinates from edge to edge ({-half:g} to {half:g} m)")
+        self.sheet = sheet
+        self.dx, self.dy = np.diff(self.x_m), np.diff(self.y_m)  # the intervals between nodes
+        wx = np.concatenate([[0.0], self.dx]) / 2 + np.concatenate([self.dx, [0.0]]) / 2
+        wy = np.concatenate([[0.0], self.dy]) / 2 + np.concatenate([self.dy, [0.0]]) / 2
+        self.width_of_node_m, self.length_of_node_m = wx, wy
         self.area_m2 = np.outer(wx, wy)  # each node's share of the sheet
         self.dxx, self.dyy, self.dxy = self._operators()
         D, nu = sheet.d_nm, sheet.poisson
         a = sp.diags(self.area_m2.ravel())
-        cell = self.hx * self.hy
+        cells = sp.diags(np.outer(self.dx, self.dy).ravel())
         both = sp.diags((self._has_xx & self._has_yy).ravel() * self.area_m2.ravel())
         k = self.dxx.T @ a @ self.dxx + self.dyy.T @ a @ self.dyy
         k = k + nu * (self.dxx.T @ both @ self.dyy + self.dyy.T @ both @ self.dxx)
-        k = k + 2.0 * (1.0 - nu) * cell * (self.dxy.T @ self.dxy)
+        k = k + 2.0 * (1.0 - nu) * (self.dxy.T @ cells @ self.dxy)
         self.K = (D * k).tocsc()
         self.mass_kg = sheet.mass_per_area_kg_m2 * self.area_m2.ravel()
-        self.ops = mem.operators(nx, ny, self.hx, self.hy)
+        self.ops = mem.operators(self.dx, self.dy)
         self.c_n_m = sheet.youngs_modulus_pa * sheet.thickness_m / (1.0 - sheet.poisson**2)  # membrane stiffness
         self._plane_lu: dict[bytes, spla.SuperLU] = {}
+
+    @property
+    def spacing_m(self) -> tuple[float, float]:
+        """The largest interval between nodes across and along."""
+        return float(self.dx.max()), float(self.dy.max())
 
     def index(self, i: int, j: int) -> int:
         return i * self.ny + j
 
     def _operators(self) -> tuple[sp.csr_matrix, sp.csr_matrix, sp.csr_matrix]:
-        """Second differences at the nodes (zero rows where the stencil does not fit) and the mixed one per cell."""
+        """Second differences at the nodes (zero rows where the stencil does not fit; three-point stencils of
+        uneven intervals) and the mixed one per cell."""
         nx, ny, n = self.nx, self.ny, self.nx * self.ny
         ii, jj = np.meshgrid(np.arange(nx), np.arange(ny), indexing="ij")
         self._has_xx = (ii > 0) & (ii < nx - 1)
         self._has_yy = (jj > 0) & (jj < ny - 1)
 
-        def second(has: np.ndarray, step: int, h: float) -> sp.csr_matrix:
+        def second(has: np.ndarray, step: int, h: np.ndarray, along: np.ndarray) -> sp.csr_matrix:
             rows = np.flatnonzero(has.ravel())
+            k = along.ravel()[rows]  # the node's index along the axis
+            before, after = h[k - 1], h[k]
+            lo, hi = 2.0 / (before * (before + after)), 2.0 / (after * (before + after))
             r = np.repeat(rows, 3)
             c = np.stack([rows - step, rows, rows + step], axis=1).ravel()
-            v = np.tile([1.0, -2.0, 1.0], len(rows)) / h**2
+            v = np.stack([lo, -(lo + hi), hi], axis=1).ravel()
             return sp.csr_matrix((v, (r, c)), shape=(n, n))
 
-        dxx = second(self._has_xx, ny, self.hx)
-        dyy = second(self._has_yy, 1, self.hy)
+        dxx = second(self._has_xx, ny, self.dx, ii)
+        dyy = second(self._has_yy, 1, self.dy, jj)
         ci, cj = np.meshgrid(np.arange(nx - 1), np.arange(ny - 1), indexing="ij")
         base = (ci * ny + cj).ravel()
         m = len(base)
         r = np.repeat(np.arange(m), 4)
         c = np.stack([base, base + 1, base + ny, base + ny + 1], axis=1).ravel()
-        v = np.tile([1.0, -1.0, -1.0, 1.0], m) / (self.hx * self.hy)
+        area = (self.dx[ci] * self.dy[cj]).ravel()
+        v = (np.array([1.0, -1.0, -1.0, 1.0])[None, :] / area[:, None]).ravel()
         dxy = sp.csr_matrix((v, (r, c)), shape=(m, n))
         return dxx, dyy, dxy
 
@@ -165,11 +182,11 @@ class PlateGrid:
         extra = np.zeros((self.nx, self.ny))
         for side in clamped:
             if side in ("y0", "y1"):
-                inner = (slice(None), 1 if side == "y0" else -2)
-                extra[inner] += 2.0 * self.sheet.d_nm * self.hx / self.hy**3
+                inner, h = (slice(None), 1 if side == "y0" else -2), self.dy[0 if side == "y0" else -1]
+                extra[inner] += 2.0 * self.sheet.d_nm * self.width_of_node_m / h**3
             else:
-                inner = (1 if side == "x0" else -2, slice(None))
-                extra[inner] += 2.0 * self.sheet.d_nm * self.hy / self.hx**3
+                inner, h = (1 if side == "x0" else -2, slice(None)), self.dx[0 if side == "x0" else -1]
+                extra[inner] += 2.0 * self.sheet.d_nm * self.length_of_node_m / h**3
         return sp.diags(extra.ravel()).tocsc()
 
     # -- solutions -------------------------------------------------------------------------------------
@@ -179,17 +196,19 @@ class PlateGrid:
         clamped: tuple[str, ...] = (),
         accel_m_s2: float = G_M_S2,
         membrane: bool = True,
+        held: np.ndarray | None = None,
     ) -> Static:
         """The sheet at rest under ``accel_m_s2`` of downward acceleration (its weight: g).
 
-        ``resting``: an (nx, ny) mask of the supports the sheet lies on, which only push (pins, tines) and hold it
-        in its plane (friction); ``clamped``: edges held level both ways (:meth:`edge` names them), for the checks
-        against theory. ``membrane``: with the mid-plane's stretching (:mod:`glasstwin.bending.membrane`), else
-        linear plate theory.
+        ``resting``: an (nx, ny) mask of the supports the sheet lies on, which only push and let it slide in its
+        plane (pins, pads); ``clamped``: edges held level and in place (:meth:`edge` names them); ``held``: an
+        (nx, ny) mask of nodes held in place (a band of them two deep clamps any outline), for the checks against
+        theory. ``membrane``: with the mid-plane's stretching (:mod:`glasstwin.bending.membrane`), else linear
+        plate theory.
         """
         shape, n = (self.nx, self.ny), self.nx * self.ny
         rest = (np.zeros(shape, dtype=bool) if resting is None else resting).ravel().copy()
-        hold = np.zeros(shape, dtype=bool)
+        hold = np.zeros(shape, dtype=bool) if held is None else held.copy()
         for side in clamped:
             hold |= self.edge(side)
         hold = hold.ravel()
@@ -218,6 +237,7 @@ class PlateGrid:
             q,
             tuple(clamped),
             membrane,
+            hold.reshape(shape),
         )
 
     def _internal_force(self, kb: sp.csr_matrix, q: np.ndarray, membrane: bool) -> np.ndarray:
@@ -266,7 +286,8 @@ class PlateGrid:
         keeps to the branch it starts on, so a first solve starts from a cylinder along each axis (the linear
         rest of a sheet that cannot curve the other way) and keeps the rest of least energy, and from the flat
         sheet under a load raised in steps only where neither converges; a solve after a support was let go
-        starts from the rest before it.
+        starts from the rest before it. (Starting from the linear rest instead finds rests of higher energy on
+        the stages of gen85.yaml and gen105.yaml, and more slowly.)
         """
         n = self.nx * self.ny
         free = np.concatenate([~plane_held if membrane else np.zeros(2 * n, bool), ~fixed])
@@ -357,13 +378,13 @@ class PlateGrid:
         w2 = w.reshape(self.nx, self.ny)
         for side in clamped:
             if side == "y0":
-                wyy[:, 0] = 2.0 * w2[:, 1] / self.hy**2
+                wyy[:, 0] = 2.0 * w2[:, 1] / self.dy[0] ** 2
             elif side == "y1":
-                wyy[:, -1] = 2.0 * w2[:, -2] / self.hy**2
+                wyy[:, -1] = 2.0 * w2[:, -2] / self.dy[-1] ** 2
             elif side == "x0":
-                wxx[0, :] = 2.0 * w2[1, :] / self.hx**2
+                wxx[0, :] = 2.0 * w2[1, :] / self.dx[0] ** 2
             else:
-                wxx[-1, :] = 2.0 * w2[-2, :] / self.hx**2
+                wxx[-1, :] = 2.0 * w2[-2, :] / self.dx[-1] ** 2
         wxy = self._cells_to_nodes((self.dxy @ w).reshape(self.nx - 1, self.ny - 1))
         mx = -s.d_nm * (wxx + s.poisson * wyy)
         my = -s.d_nm * (wyy + s.poisson * wxx)
@@ -401,9 +422,7 @@ class PlateGrid:
         kb = (self.K + self._clamp_stiffness(rest.clamped)).tocsr()
         h = self._tangent(kb, rest.q, rest.membrane)
         fixed = rest.supported.ravel()
-        hold = np.zeros(n, dtype=bool)
-        for side in rest.clamped:
-            hold |= self.edge(side).ravel()
+        hold = np.zeros(n, dtype=bool) if rest.held is None else rest.held.ravel()
         plane = ~self._in_plane_held(fixed, hold) if rest.membrane else np.zeros(2 * n, dtype=bool)
         free = np.concatenate([plane, ~fixed])
         mass = np.tile(self.mass_kg, 3)[free]

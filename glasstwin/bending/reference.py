@@ -1,17 +1,18 @@
 """The reference a bending model is checked against: the same sheet as a MuJoCo flex shell, right and slow.
 
-A ``flexcomp`` grid (``dim="2"``, inextensible edges, ``elastic2d="bend"``) with the sheet's mass, thickness and
-Poisson's ratio. MuJoCo's discrete-shell bending is written with the shear modulus, not the plate stiffness
-D = E t^3 / (12 (1 - nu^2)), which makes a sheet 4 / (3 (1 - nu)) times too soft (1.73 at nu = 0.23), so
-Young's modulus is scaled by that factor (:data:`MODULUS_CORRECTION`; docs/physics.md gives the measurement).
-Its edges do not stretch, so unlike :mod:`glasstwin.bending.plate` it stiffens in its plane as a real sheet
-does once the sag passes the thickness.
+A ``flexcomp`` through the plate model's own nodes (``dim="2"``, inextensible edges, ``elastic2d="bend"``)
+with the sheet's mass, thickness and Poisson's ratio. MuJoCo's discrete-shell bending is written with the
+shear modulus, not the plate stiffness D = E t^3 / (12 (1 - nu^2)), which makes a sheet 4 / (3 (1 - nu))
+times too soft (1.73 at nu = 0.23), so Young's modulus is scaled by that factor (:func:`modulus_correction`;
+docs/physics.md gives the measurement). Its edges are held at their length by soft equality constraints, so it
+stretches far more easily than glass: it is a reference for sheets that bend without having to stretch (on
+supports they slide on), which is how a sheet on pins and pads rests.
 
 A support the sheet rests on holds a vertex at its height and lets it slide (held both ways vertically: a sheet
 resting under its weight pushes on all of them, which the plate model's reactions confirm); a clamp is two
-rows of pinned vertices, acting at the second. The sheet never
-touches anything else (no contacts), so this runs in tests and in ``bench/bench_bending.py``, never in a
-cell: a Gen 8.5 sheet runs at about real time on one core against some 200 x for the rigid cell.
+rows of pinned vertices, acting at the second. The sheet never touches anything else (no contacts), so this
+runs in tests and in ``glasstwin sag --reference``, never in a cell: a Gen 8.5 sheet runs slower than real
+time on one core, against some 200 x real time for the whole rigid cell.
 """
 
 from __future__ import annotations
@@ -55,16 +56,27 @@ class FlexRun:
         return 1.0 / (float(np.diff(up).mean()) * self.timestep_s)
 
 
-def flex_xml(sheet: Sheet, nx: int, ny: int, pinned: np.ndarray, damping: float, gravity_m_s2: float = G_M_S2) -> str:
-    """MJCF of the sheet as an ``nx x ny`` flex grid centred at the origin, ``pinned`` an (nx, ny) mask."""
-    hx, hy = sheet.width_m / (nx - 1), sheet.length_m / (ny - 1)
+def flex_xml(
+    sheet: Sheet, x_m: np.ndarray, y_m: np.ndarray, pinned: np.ndarray, damping: float, gravity_m_s2: float = G_M_S2
+) -> str:
+    """MJCF of the sheet as a flex through the grid nodes ``x_m`` x ``y_m`` (vertex i * ny + j at (x_i, y_j), as
+    :class:`~glasstwin.bending.plate.PlateGrid` numbers its nodes), each cell two triangles split along the same
+    diagonal as MuJoCo's own ``type="grid"`` (the discrete shell depends on its mesh: with alternating diagonals a
+    1 m sheet on four pins sags 98 mm, with these 76 mm, as the plate model); ``pinned`` an (nx, ny) mask."""
+    nx, ny = len(x_m), len(y_m)
+    points = " ".join(f"{x:.9g} {y:.9g} 0" for x in x_m for y in y_m)
+    elements = []
+    for i in range(nx - 1):
+        for j in range(ny - 1):
+            a, b, c, d = i * ny + j, i * ny + j + 1, (i + 1) * ny + j, (i + 1) * ny + j + 1
+            elements += [a, c, d, a, d, b]
     mass = sheet.mass_per_area_kg_m2 * sheet.width_m * sheet.length_m
     young = sheet.youngs_modulus_pa * modulus_correction(sheet.poisson)
-    ids = " ".join(str(int(k)) for k in np.flatnonzero(pinned.ravel()))  # vertex i * ny + j, as the grid is laid out
+    ids = " ".join(str(int(k)) for k in np.flatnonzero(pinned.ravel()))
     return f"""<mujoco model="sheet">
   <option timestep="{TIMESTEP_S}" integrator="discrete" gravity="0 0 {-gravity_m_s2}"/>
   <worldbody>
-    <flexcomp name="sheet" type="grid" count="{nx} {ny} 1" spacing="{hx} {hy} 1" pos="0 0 0" dim="2"
+    <flexcomp name="sheet" type="direct" dim="2" point="{points}" element="{" ".join(map(str, elements))}"
               mass="{mass}" radius="{sheet.thickness_m / 2}">
       <contact contype="0" conaffinity="0"/>
       <edge equality="true"/>
@@ -78,8 +90,8 @@ def flex_xml(sheet: Sheet, nx: int, ny: int, pinned: np.ndarray, damping: float,
 
 def run_flex(
     sheet: Sheet,
-    nx: int,
-    ny: int,
+    x_m: np.ndarray,
+    y_m: np.ndarray,
     pinned: np.ndarray | None = None,
     seconds: float = 2.0,
     damping: float = 0.002,
@@ -93,10 +105,11 @@ def run_flex(
     """
     import time
 
+    nx, ny = len(x_m), len(y_m)
     none = np.zeros((nx, ny), dtype=bool)
     pinned = none if pinned is None else pinned
     resting = none if resting is None else resting & ~pinned
-    spec = mujoco.MjSpec.from_string(flex_xml(sheet, nx, ny, pinned, damping))
+    spec = mujoco.MjSpec.from_string(flex_xml(sheet, np.asarray(x_m), np.asarray(y_m), pinned, damping))
     for k in np.flatnonzero(resting.ravel()):  # vertex k is body sheet_k with slides along x, y and z
         body = spec.body(f"sheet_{k}")
         for joint in list(body.joints):

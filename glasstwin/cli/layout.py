@@ -1,4 +1,4 @@
-"""Commands on a recipe and its layout: ``validate``, ``schema``, ``build-layout`` and ``bound``."""
+"""Commands on a recipe and its layout: ``validate``, ``schema``, ``build-layout``, ``bound`` and ``sag``."""
 
 from __future__ import annotations
 
@@ -186,3 +186,58 @@ def _warn_short_search(scene, best: dict) -> None:
         )
     for w in best["warnings"]:
         warn(w)
+
+
+SpacingOpt = Annotated[float, typer.Option("--spacing-mm", help="Grid spacing of the plate model in mm (finer: slower).")]
+ReferenceOpt = Annotated[
+    bool, typer.Option("--reference", help="Also run each support layout as a MuJoCo flex sheet (slow) and give the ratio.")
+]
+
+
+def sag(recipe: RecipeArg, spacing_mm: SpacingOpt = 50.0, reference: ReferenceOpt = False, json_out: JsonOpt = False) -> None:
+    """How the recipe's glass bends on the fork's pads and on each station's pins: sag, stress, ringing.
+
+    The sheet is a thin plate with stretching (docs/physics.md) resting on the supports, which push only and
+    let it slide. Per support layout: the largest sag (and what linear plate theory would say), the largest
+    stress beside the glass's strength (glass.strength_mpa, from its flaw), the first natural frequencies
+    about the rest, the supports it lifts off and the largest support force.
+    """
+    from glasstwin.bending.on_supports import sag_report, supports_of
+
+    if not spacing_mm > 0:
+        raise GlasstwinError(f"--spacing-mm {spacing_mm:g}: expected a positive spacing")
+    r = load(recipe)
+    with progress(json_out, unit="solves") as bar:
+        task = bar.add_task("sag", total=len(supports_of(r)) * (2 if reference else 1))
+
+        def step(text: str) -> None:
+            bar.update(task, description=text)
+            bar.advance(task)
+
+        rep = sag_report(r, spacing_mm, reference, progress=step)
+    if json_out:
+        emit_json(rep)
+        return
+    w, length, t = rep["glass_mm"]
+    table = Table(title=f"{r.name}: {w:g} x {length:g} x {t:g} mm glass (glasstwin.bending, docs/physics.md)")
+    for column in ("support", "points", "grid", "sag mm", "linear mm", "stress MPa", "of strength", "modes Hz", "lifted off"):
+        table.add_column(column, justify="left" if column == "support" else "right")
+    if reference:
+        table.add_column("flex sag mm", justify="right")
+    for row in rep["supports"]:
+        cells = [
+            row["support"],
+            str(row["points"]),
+            f"{row['grid'][0]} x {row['grid'][1]}",
+            f"{row['max_sag_mm']:.2f}",
+            f"{row['linear_sag_mm']:.2f}",
+            f"{row['max_stress_mpa']:.1f}",
+            f"{100 * row['stress_of_strength']:.0f} %",
+            ", ".join(f"{f:.1f}" for f in row["modes_hz"]),
+            str(row["lifted_off"]),
+        ]
+        if reference:
+            ref = row["reference"]
+            cells.append(f"{ref['max_sag_mm']:.2f} ({ref['model_over_reference']:.2f} x)")
+        table.add_row(*cells)
+    out.print(table)

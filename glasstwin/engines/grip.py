@@ -14,6 +14,7 @@ import mujoco
 import numpy as np
 
 from glasstwin.scene.compiler import CompiledScene, grip_name
+from glasstwin.scene.geometry import fork_pads_xy_m
 from glasstwin.twin.actions import GET, PUT
 
 # The components of a batch row (mjSTATE_INTEGRATION) in their order, and the MjData field of each.
@@ -54,8 +55,8 @@ class Grip:
         self.gripped = np.full((self.n, self.G), -1, dtype=np.int64)  # the hand whose weld holds glass g
         self.mu = self.recipe.glass.friction
         self.gravity = float(-m.opt.gravity[2])
-        pad = m.geom("hand0_pad0").pos
-        self.grip_radius_m = float(math.hypot(pad[0], pad[1]))  # the pads' distance from the glass centre
+        # The pads' mean distance from the glass centre: the lever of the friction that resists a turn.
+        self.grip_radius_m = float(np.mean([math.hypot(x, y) for x, y in fork_pads_xy_m(self.recipe)]))
         self.glass_izz_per_kg = (self.geo.glass_l_m**2 + self.geo.glass_w_m**2) / 12.0
         self.grip_utilization = np.zeros((self.n, self.G))  # the largest demand / friction limit while held
         if not self.grip:

@@ -136,6 +136,14 @@ class Robot(Strict):
         "for the placement and hands. docs/assets.md states the names and axes a model must have.",
     )
     stack_pitch_mm: PositiveFloat = Field(200.0, description="Vertical distance in mm between stacked hands (stacked only).")
+    tines: int = Field(2, ge=2, le=12, description="Tines per fork, evenly spaced across it (large glass needs more).")
+    tine_span_mm: PositiveFloat | None = Field(
+        None, description="Distance in mm between the two outer tines. Default: 0.4 x the glass width."
+    )
+    pads_per_tine: int = Field(2, ge=2, le=12, description="Support pads the glass rests on along each tine.")
+    pad_span_mm: PositiveFloat | None = Field(
+        None, description="Distance in mm between the first and the last pad of a tine. Default: 0.7 x the glass length."
+    )
     guide_pin_clearance_mm: Annotated[float, Field(ge=0)] = Field(
         8.0, description="Gap in mm between a centred glass edge and the hand's guide pins."
     )
@@ -248,6 +256,16 @@ class Chamber(Strict):
         "glass rests in the chamber meanwhile and cannot be taken out.",
     )
     preheat_s: PositiveFloat | None = Field(None, description="Duration of a pre-heat in s (with preheat_after_idle_s).")
+    pins: tuple[Annotated[int, Field(ge=2, le=20)], Annotated[int, Field(ge=2, le=20)]] = Field(
+        (2, 2),
+        description="[across, along] the grid of support pins the glass rests on in this station, evenly over pin_span_mm "
+        "(large glass needs more than four).",
+    )
+    pin_span_mm: tuple[PositiveFloat, PositiveFloat] | None = Field(
+        None,
+        description="[across, along] in mm between the outer pins of the grid. Default: 0.8 x the glass width and "
+        "0.76 x its length.",
+    )
 
     @model_validator(mode="after")
     def _process_fields(self) -> Chamber:

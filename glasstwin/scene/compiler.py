@@ -43,6 +43,9 @@ from glasstwin.scene.geometry import (
     CellGeometry,
     StationGeometry,
     compute_geometry,
+    fork_pads_xy_m,
+    fork_tines_y_m,
+    stage_pins_xy_m,
 )
 
 PARK_HEIGHT_M = 3.0
@@ -102,8 +105,8 @@ def compose(recipe: Recipe, geo: CellGeometry | None = None) -> mujoco.MjSpec:
     _set_options(spec, recipe)
     _drop_unused_hands(spec, recipe)
     _fit_robot(spec, recipe, geo)
-    for st in geo.stations:
-        _add_station(spec, st, geo)
+    for index, st in enumerate(geo.stations):
+        _add_station(spec, recipe, index, st, geo)
     for geom in spec.geoms:  # the robot's and the chambers' geoms: hard parts, with the cell's contact
         if geom.contype or geom.conaffinity:
             geom.contype, geom.conaffinity = HARD_CONTYPE, HARD_CONAFFINITY
@@ -168,7 +171,9 @@ def _fit_robot(spec: mujoco.MjSpec, recipe: Recipe, geo: CellGeometry) -> None:
             track.pos = [geo.track_length_m / 2, 0.0, track.pos[2]]
     turret_z = _height_above_world(spec.body("turret"))
     gw, gl = geo.glass_w_m, geo.glass_l_m
-    tine_l, tine_y = 0.9 * gl, 0.2 * gw
+    tine_l = 0.9 * gl
+    tines_y, pads = fork_tines_y_m(recipe), fork_pads_xy_m(recipe)
+    outer_y = max(abs(y) for y in tines_y)
     clear = recipe.robot.guide_pin_clearance_mm * 1e-3
     for h in range(geo.n_hands):
         p = f"hand{h}"
@@ -184,23 +189,25 @@ def _fit_robot(spec: mujoco.MjSpec, recipe: Recipe, geo: CellGeometry) -> None:
         _limit(spec.joint(f"{p}_extend"), stroke)
         ctrl[f"{p}_extend"] = stroke
         tine_z = -2 * PAD_RADIUS_M
-        for s, sy in enumerate((-1, 1)):
-            tine = spec.geom(f"{p}_tine{s}")
+        for s, y in enumerate(tines_y):  # the model's two tines, and copies of the first for more
+            tine = spec.geom(f"{p}_tine{s}") or _copy_geom(spec.geom(f"{p}_tine0"), f"{p}_tine{s}")
             tine.size = [tine_l / 2, tine.size[1], tine.size[2]]
-            tine.pos = [0.0, sy * tine_y, tine_z]
-            if (shell := spec.geom(f"{p}_tine{s}_shell")) is not None:  # the tine's visual mesh, if any
-                shell.pos = [0.0, sy * tine_y, tine_z]
+            tine.pos = [0.0, y, tine_z]
+            shell = spec.geom(f"{p}_tine{s}_shell")  # the tine's visual mesh, if any
+            if shell is None and s >= 2 and (first := spec.geom(f"{p}_tine0_shell")) is not None:
+                shell = _copy_geom(first, f"{p}_tine{s}_shell")
+            if shell is not None:
+                shell.pos = [0.0, y, tine_z]
                 mesh = spec.mesh(shell.meshname)  # drawn at unit length along x
                 mesh.scale = [tine_l, mesh.scale[1], mesh.scale[2]]
         bridge = spec.geom(f"{p}_bridge")
-        bridge.size = [bridge.size[0], tine_y + 0.03, bridge.size[2]]
+        bridge.size = [bridge.size[0], outer_y + 0.03, bridge.size[2]]
         bridge.pos = [-tine_l / 2, 0.0, tine_z]
-        pads = [(sx * 0.35 * gl, sy * tine_y) for sx in (-1, 1) for sy in (-1, 1)]
         for k, (x, y) in enumerate(pads):
-            pad = spec.geom(f"{p}_pad{k}")
+            pad = spec.geom(f"{p}_pad{k}") or _copy_geom(spec.geom(f"{p}_pad0"), f"{p}_pad{k}")
             pad.size = [PAD_RADIUS_M, 0.0, 0.0]
             pad.pos = [x, y, -PAD_RADIUS_M]
-        guide = [(sx * (gl / 2 + clear + GUIDE_PIN_RADIUS_M), sy * tine_y) for sx in (-1, 1) for sy in (-1, 1)]
+        guide = [(sx * (gl / 2 + clear + GUIDE_PIN_RADIUS_M), sy * outer_y) for sx in (-1, 1) for sy in (-1, 1)]
         guide += [(sx * 0.3 * gl, sy * (gw / 2 + clear + GUIDE_PIN_RADIUS_M)) for sx in (-1, 1) for sy in (-1, 1)]
         for k, (x, y) in enumerate(guide):
             pin = spec.geom(f"{p}_guide{k}")
@@ -209,6 +216,21 @@ def _fit_robot(spec: mujoco.MjSpec, recipe: Recipe, geo: CellGeometry) -> None:
     for act in spec.actuators:
         if act.target in ctrl and act.name == act.target:  # position servos; velocity servos are unlimited
             act.ctrlrange, act.ctrllimited = list(ctrl[act.target]), mujoco.mjtLimited.mjLIMITED_TRUE
+
+
+# What a copy of a geom takes from its template (every attribute that says what it is and how it touches).
+_GEOM_ATTRIBUTES = (
+    "type", "size", "pos", "quat", "fromto", "rgba", "material", "meshname", "contype", "conaffinity", "condim",
+    "friction", "solref", "solimp", "solmix", "margin", "gap", "priority", "group", "mass", "density", "typeinertia",
+)  # fmt: skip
+
+
+def _copy_geom(template, name: str):
+    """A geom like ``template`` in the same body, named ``name`` (a model's two tines or four pins, extended)."""
+    geom = template.parent.add_geom(name=name)
+    for attribute in _GEOM_ATTRIBUTES:
+        setattr(geom, attribute, getattr(template, attribute))
+    return geom
 
 
 def _orient(body, yaw_rad: float) -> None:
@@ -231,7 +253,7 @@ def _height_above_world(body) -> float:
     return z
 
 
-def _add_station(spec: mujoco.MjSpec, st: StationGeometry, geo: CellGeometry) -> None:
+def _add_station(spec: mujoco.MjSpec, recipe: Recipe, index: int, st: StationGeometry, geo: CellGeometry) -> None:
     """One copy of the station's chamber model, named after it, facing the robot, sized to its stage."""
     path = chamber_model_path(st.role)
     chamber = load_model(path, "chamber")
@@ -246,10 +268,8 @@ def _add_station(spec: mujoco.MjSpec, st: StationGeometry, geo: CellGeometry) ->
         else:  # the housing or cassette frame around the stage
             m = 2 * HOUSING_MARGIN_M
             mesh.scale = [st.stage_l_m + m, st.stage_w_m + m, z + HOUSING_ABOVE_STAGE_M]
-    px, py = 0.38 * geo.glass_l_m, 0.4 * geo.glass_w_m
-    pins = [(sx * px, sy * py) for sx in (-1, 1) for sy in (-1, 1)]
-    for k, (x, y) in enumerate(pins):
-        pin = chamber.geom(f"pin{k}")
+    for k, (x, y) in enumerate(stage_pins_xy_m(recipe, index)):
+        pin = chamber.geom(f"pin{k}") or _copy_geom(chamber.geom("pin0"), f"pin{k}")
         pin.size = [PIN_RADIUS_M, 0.0, 0.0]
         pin.fromto = [x, y, foot, x, y, z - PIN_RADIUS_M]
     chamber.site("presence_site").pos = [0.0, 0.0, z - 0.03]

@@ -98,6 +98,35 @@ def _stage_size(recipe: Recipe, i: int) -> tuple[float, float]:
     return w * MM + 2 * STAGE_MARGIN_M, length * MM + 2 * STAGE_MARGIN_M
 
 
+def _spread(n: int, span_m: float) -> list[float]:
+    """``n`` positions evenly over ``span_m``, centred on 0."""
+    return [span_m * (k / (n - 1) - 0.5) for k in range(n)]
+
+
+def fork_tines_y_m(recipe: Recipe) -> list[float]:
+    """Each tine's place across the fork (m, from the glass centre line), in ascending order."""
+    rb = recipe.robot
+    span = rb.tine_span_mm * MM if rb.tine_span_mm is not None else 0.4 * recipe.glass.size_mm[0] * MM
+    return _spread(rb.tines, span)
+
+
+def fork_pads_xy_m(recipe: Recipe) -> list[tuple[float, float]]:
+    """Where the glass rests on a fork: (along the stroke, across) from the glass centre, in m, pad by pad (every
+    tine's pads at the first place along it, then at the next)."""
+    rb = recipe.robot
+    span = rb.pad_span_mm * MM if rb.pad_span_mm is not None else 0.7 * recipe.glass.size_mm[1] * MM
+    return [(x, y) for x in _spread(rb.pads_per_tine, span) for y in fork_tines_y_m(recipe)]
+
+
+def stage_pins_xy_m(recipe: Recipe, k: int) -> list[tuple[float, float]]:
+    """Where the glass rests on station k's pins: (along the stroke, across) from the stage centre, in m."""
+    c = recipe.chambers[k]
+    across, along = c.pins
+    gw, gl = (v * MM for v in recipe.glass.size_mm)
+    span_w, span_l = (c.pin_span_mm[0] * MM, c.pin_span_mm[1] * MM) if c.pin_span_mm is not None else (0.8 * gw, 0.76 * gl)
+    return [(x, y) for x in _spread(along, span_l) for y in _spread(across, span_w)]
+
+
 def _route_step(recipe: Recipe, i: int) -> int:
     c = recipe.chambers[i]
     if c.role is Role.loader:

@@ -1,0 +1,144 @@
+"""A recipe's glass on the supports of its cell: the fork's pads and each station's pins.
+
+:func:`sag_report` gives, for the fork and for every different pin layout of the stations, the sheet at rest
+(:class:`~glasstwin.bending.plate.PlateGrid` with stretching): its largest sag, what linear plate theory would
+say, its largest stress beside the glass's strength, its first natural frequencies about that rest, the
+supports it lifts off and the largest support force. With ``reference`` the same sheet on the same supports is
+run as a MuJoCo flex (:mod:`glasstwin.bending.reference`) and the ratio given: the check that the model is
+right where it is used.
+
+Each support layout gets its own grid, with a row and a column of nodes through every support (marks closer than
+a quarter of the spacing merged) and no interval longer than ``spacing_mm`` (coarser where the grid would pass
+:data:`MAX_NODES` a side); the report names both.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+
+import numpy as np
+
+from glasstwin.bending.plate import PlateGrid, Sheet, Static
+from glasstwin.bending.reference import run_flex
+from glasstwin.recipe import Recipe
+from glasstwin.scene.geometry import fork_pads_xy_m, stage_pins_xy_m
+
+MM = 1e-3
+MAX_NODES = 61
+DEFAULT_SPACING_MM = 80.0
+REFERENCE_SECONDS = 4.0  # the flex settles from flat in about 3 s at its damping
+REFERENCE_DAMPING = 0.01
+
+
+def sheet_of(recipe: Recipe) -> Sheet:
+    g = recipe.glass
+    return Sheet(
+        g.size_mm[0] * MM, g.size_mm[1] * MM, g.thickness_mm * MM, g.youngs_modulus_gpa * 1e9, g.poisson, g.density_kg_m3
+    )
+
+
+def _axis(half_m: float, marks_m: list[float], spacing_m: float) -> np.ndarray:
+    """Node coordinates from edge to edge through every mark (closer marks merged), no interval above the spacing."""
+    fixed = sorted({-half_m, half_m, *(m for m in marks_m if -half_m < m < half_m)})
+    merged = [fixed[0]]
+    for m in fixed[1:]:
+        if m - merged[-1] < spacing_m / 4 and m != fixed[-1]:
+            continue  # a mark this close to the last keeps the last
+        merged.append(m)
+    out = [merged[0]]
+    for a, b in zip(merged[:-1], merged[1:], strict=True):
+        parts = max(1, math.ceil((b - a) / spacing_m - 1e-9))
+        out += list(np.linspace(a, b, parts + 1)[1:])
+    return np.array(out)
+
+
+def grid_for(sheet: Sheet, places: list[tuple[float, float]], spacing_mm: float = DEFAULT_SPACING_MM) -> PlateGrid:
+    """A grid over the sheet with a node at every support (a support's row and column), intervals at most
+    ``spacing_mm`` apart (coarser where that would pass :data:`MAX_NODES` a side)."""
+    spacing = spacing_mm * MM
+    while True:
+        x = _axis(sheet.width_m / 2, [p[0] for p in places], spacing)
+        y = _axis(sheet.length_m / 2, [p[1] for p in places], spacing)
+        if max(len(x), len(y)) <= MAX_NODES:
+            return PlateGrid(sheet, len(x), len(y), x, y)
+        spacing *= 1.25
+
+
+def supports_of(recipe: Recipe) -> dict[str, list[tuple[float, float]]]:
+    """Each support layout of the cell: 'fork' and one per different pin grid (named by its stations), as
+    (across, along) places in m from the glass centre, the plate's (x, y)."""
+    out = {"fork": [(y, x) for x, y in fork_pads_xy_m(recipe)]}
+    by_grid: dict[tuple, list[str]] = {}
+    for c in recipe.chambers:
+        by_grid.setdefault((tuple(c.pins), c.pin_span_mm), []).append(c.name)
+    for names in by_grid.values():
+        k = [c.name for c in recipe.chambers].index(names[0])
+        out["stage " + ", ".join(names)] = [(y, x) for x, y in stage_pins_xy_m(recipe, k)]
+    return out
+
+
+def _figures(grid: PlateGrid, rest: Static, linear: Static, strength_mpa: float, modes: int) -> dict:
+    freqs, _ = grid.modes(rest, k=modes)
+    return {
+        "max_sag_mm": 1e3 * rest.max_sag_m,
+        "linear_sag_mm": 1e3 * linear.max_sag_m,
+        "max_stress_mpa": 1e-6 * rest.max_stress_pa,
+        "strength_mpa": strength_mpa,
+        "stress_of_strength": 1e-6 * rest.max_stress_pa / strength_mpa,
+        "modes_hz": [float(f) for f in freqs],
+        "max_support_force_n": float(rest.reaction_n.max()),
+    }
+
+
+def reference_check(sheet: Sheet, places: list[tuple[float, float]], nx: int, ny: int) -> dict:
+    """The model against the flex reference on one even ``nx x ny`` grid, the supports on its nearest nodes.
+
+    The reference's discrete shell is only right on an even mesh (on one with intervals of 7.5 and 21 mm an
+    overhang sags 0.73 x plate theory, against 1.05 x on an even one), so both run on the same even grid, where
+    a support may sit up to half an interval from its place; the model's figures above come from its own grid
+    through the supports.
+    """
+    even = PlateGrid(sheet, nx, ny)
+    mask = even.points(places)
+    rest = even.static(resting=mask)
+    flex = run_flex(sheet, even.x_m, even.y_m, resting=rest.supported, seconds=REFERENCE_SECONDS, damping=REFERENCE_DAMPING)
+    sag = float(flex.sag_m.max())
+    return {
+        "max_sag_mm": 1e3 * sag,
+        "model_max_sag_mm": 1e3 * rest.max_sag_m,
+        "model_over_reference": rest.max_sag_m / sag,
+        "cpu_s": flex.cpu_s,
+    }
+
+
+def sag_report(
+    recipe: Recipe,
+    spacing_mm: float = DEFAULT_SPACING_MM,
+    reference: bool = False,
+    modes: int = 3,
+    progress: Callable[[str], None] | None = None,
+) -> dict:
+    """The sheet at rest on each of the cell's support layouts (see the module docstring)."""
+    sheet = sheet_of(recipe)
+    out = {"recipe": recipe.name, "glass_mm": [*recipe.glass.size_mm, recipe.glass.thickness_mm], "supports": []}
+    for name, places in supports_of(recipe).items():
+        if progress is not None:
+            progress(f"{name}: {len(places)} supports")
+        grid = grid_for(sheet, places, spacing_mm)
+        mask = grid.points(places)
+        rest = grid.static(resting=mask)
+        row = {
+            "support": name,
+            "points": len(places),
+            "grid": [grid.nx, grid.ny],
+            "spacing_mm": [1e3 * s for s in grid.spacing_m],
+            "lifted_off": int((mask & ~rest.supported).sum()),
+            **_figures(grid, rest, grid.static(resting=mask, membrane=False), recipe.glass.strength_mpa, modes),
+        }
+        if reference:
+            if progress is not None:
+                progress(f"{name}: the flex reference ({REFERENCE_SECONDS:g} s of a {grid.nx} x {grid.ny} sheet)")
+            row["reference"] = reference_check(sheet, places, grid.nx, grid.ny)
+        out["supports"].append(row)
+    return out
