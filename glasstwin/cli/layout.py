@@ -188,13 +188,15 @@ def _warn_short_search(scene, best: dict) -> None:
         warn(w)
 
 
-SpacingOpt = Annotated[float, typer.Option("--spacing-mm", help="Grid spacing of the plate model in mm (finer: slower).")]
+SpacingOpt = Annotated[
+    float, typer.Option("--spacing-mm", help="Largest grid interval of the plate model in mm (finer: slower).")
+]
 ReferenceOpt = Annotated[
     bool, typer.Option("--reference", help="Also run each support layout as a MuJoCo flex sheet (slow) and give the ratio.")
 ]
 
 
-def sag(recipe: RecipeArg, spacing_mm: SpacingOpt = 50.0, reference: ReferenceOpt = False, json_out: JsonOpt = False) -> None:
+def sag(recipe: RecipeArg, spacing_mm: SpacingOpt = 80.0, reference: ReferenceOpt = False, json_out: JsonOpt = False) -> None:
     """How the recipe's glass bends on the fork's pads and on each station's pins: sag, stress, ringing.
 
     The sheet is a thin plate with stretching (docs/physics.md) resting on the supports, which push only and
