@@ -1,6 +1,7 @@
 """The cell's behaviour on every shipped layout under every scripted dispatcher, as a fingerprint.
 
-``python -m tests.regression --write`` stores the fingerprints in ``tests/data/regression.json.gz``;
+``python -m tests.regression --write`` stores the fingerprints in ``tests/data/regression.json.gz`` (``--add NAME ...``
+measures only a layout added since and adds it);
 ``tests/test_regression.py`` runs the same cells and compares. A refactoring of the cell model must
 leave every fingerprint as it is: the same events (a digest of the whole log), deliveries and losses,
 on the physics engine and on the timed engine. The timed runs use the calibration stored beside the
@@ -96,8 +97,15 @@ def load() -> dict:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--write", action="store_true", help=f"store the fingerprints in {BASELINE.relative_to(ROOT)}")
+    parser.add_argument(
+        "--add", nargs="+", metavar="LAYOUT", help="measure only these layouts (by name) and add them to the stored fingerprints"
+    )
     args = parser.parse_args()
-    data = measure()
+    if args.add:
+        data = load()
+        data.update(measure([ROOT / "layouts" / f"{name}.yaml" for name in args.add]))
+    else:
+        data = measure()
     text = json.dumps(data, sort_keys=True)
     if args.write:
         BASELINE.write_bytes(gzip.compress(text.encode(), mtime=0))

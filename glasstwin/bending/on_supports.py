@@ -3,9 +3,9 @@
 :func:`sag_report` gives, for the fork and for every different pin layout of the stations, the sheet at rest
 (:class:`~glasstwin.bending.plate.PlateGrid` with stretching): its largest sag, what linear plate theory would
 say, its largest stress beside the glass's strength, its first natural frequencies about that rest, the
-supports it lifts off and the largest support force. With ``reference`` the same sheet on the same supports is
-run as a MuJoCo flex (:mod:`glasstwin.bending.reference`) and the ratio given: the check that the model is
-right where it is used.
+supports it lifts off and the largest support force. With ``reference`` the model and a MuJoCo flex of the same
+sheet (:mod:`glasstwin.bending.reference`) run on one even grid, the supports on its nearest nodes, and the ratio
+of their sags is given (:func:`reference_check`; docs/physics.md says where the two agree and where not).
 
 Each support layout gets its own grid, with a row and a column of nodes through every support (marks closer than
 a quarter of the spacing merged) and no interval longer than ``spacing_mm`` (coarser where the grid would pass
@@ -27,6 +27,7 @@ from glasstwin.scene.geometry import fork_pads_xy_m, stage_pins_xy_m
 MM = 1e-3
 MAX_NODES = 61
 DEFAULT_SPACING_MM = 80.0
+MIN_INTERVALS = 20
 REFERENCE_SECONDS = 4.0  # the flex settles from flat in about 3 s at its damping
 REFERENCE_DAMPING = 0.01
 
@@ -53,10 +54,17 @@ def _axis(half_m: float, marks_m: list[float], spacing_m: float) -> np.ndarray:
     return np.array(out)
 
 
-def grid_for(sheet: Sheet, places: list[tuple[float, float]], spacing_mm: float = DEFAULT_SPACING_MM) -> PlateGrid:
+def default_spacing_mm(sheet: Sheet) -> float:
+    """:data:`DEFAULT_SPACING_MM`, or finer on a small sheet: at least :data:`MIN_INTERVALS` intervals on its shorter
+    side (a 1 m sheet on four pads sags 20 % more on a 14 x 14 grid than on a 21 x 21 one)."""
+    return min(DEFAULT_SPACING_MM, 1e3 * min(sheet.width_m, sheet.length_m) / MIN_INTERVALS)
+
+
+def grid_for(sheet: Sheet, places: list[tuple[float, float]], spacing_mm: float | None = None) -> PlateGrid:
     """A grid over the sheet with a node at every support (a support's row and column), intervals at most
-    ``spacing_mm`` apart (coarser where that would pass :data:`MAX_NODES` a side)."""
-    spacing = spacing_mm * MM
+    ``spacing_mm`` apart (:func:`default_spacing_mm` if None; coarser where that would pass :data:`MAX_NODES` a
+    side)."""
+    spacing = (default_spacing_mm(sheet) if spacing_mm is None else spacing_mm) * MM
     while True:
         x = _axis(sheet.width_m / 2, [p[0] for p in places], spacing)
         y = _axis(sheet.length_m / 2, [p[1] for p in places], spacing)
@@ -114,7 +122,7 @@ def reference_check(sheet: Sheet, places: list[tuple[float, float]], nx: int, ny
 
 def sag_report(
     recipe: Recipe,
-    spacing_mm: float = DEFAULT_SPACING_MM,
+    spacing_mm: float | None = None,
     reference: bool = False,
     modes: int = 3,
     progress: Callable[[str], None] | None = None,

@@ -189,14 +189,18 @@ def _warn_short_search(scene, best: dict) -> None:
 
 
 SpacingOpt = Annotated[
-    float, typer.Option("--spacing-mm", help="Largest grid interval of the plate model in mm (finer: slower).")
+    float | None,
+    typer.Option(
+        "--spacing-mm",
+        help="Largest grid interval of the plate model in mm (finer: slower). Default: 80, or 1/20 of a shorter side.",
+    ),
 ]
 ReferenceOpt = Annotated[
     bool, typer.Option("--reference", help="Also run each support layout as a MuJoCo flex sheet (slow) and give the ratio.")
 ]
 
 
-def sag(recipe: RecipeArg, spacing_mm: SpacingOpt = 80.0, reference: ReferenceOpt = False, json_out: JsonOpt = False) -> None:
+def sag(recipe: RecipeArg, spacing_mm: SpacingOpt = None, reference: ReferenceOpt = False, json_out: JsonOpt = False) -> None:
     """How the recipe's glass bends on the fork's pads and on each station's pins: sag, stress, ringing.
 
     The sheet is a thin plate with stretching (docs/physics.md) resting on the supports, which push only and
@@ -206,7 +210,7 @@ def sag(recipe: RecipeArg, spacing_mm: SpacingOpt = 80.0, reference: ReferenceOp
     """
     from glasstwin.bending.on_supports import sag_report, supports_of
 
-    if not spacing_mm > 0:
+    if spacing_mm is not None and not spacing_mm > 0:
         raise GlasstwinError(f"--spacing-mm {spacing_mm:g}: expected a positive spacing")
     r = load(recipe)
     with progress(json_out, unit="solves") as bar:
