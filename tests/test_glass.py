@@ -77,7 +77,8 @@ def test_more_tines_pads_and_pins_are_built_into_the_scene():
 
 def test_sag_reports_each_support_layout_in_json():
     """The paper's 1 m sheet on its four pads and four pins: it hangs tens of mm (the membrane halves what linear
-    theory says) at a stress well under its strength."""
+    theory says) at a stress well under its strength, more than the lift's 20 mm margin: on the fork it would
+    drag over the pins on a put, on the pins it would meet the tines of a get."""
     result = CliRunner().invoke(app, ["sag", str(ROOT / "layouts/basic.yaml"), "--json"])
     assert result.exit_code == 0, result.output
     rep = json.loads(result.output)
@@ -87,6 +88,8 @@ def test_sag_reports_each_support_layout_in_json():
         assert 10 < row["max_sag_mm"] < row["linear_sag_mm"]
         assert 0 < row["max_stress_mpa"] < row["strength_mpa"]
         assert row["modes_hz"] == sorted(row["modes_hz"]) and row["modes_hz"][0] > 0
+        assert row["clearance_mm"] == pytest.approx(20.0 - row["max_sag_mm"], abs=1e-6) if row["support"] == "fork" else True
+        assert row["clearance_mm"] < 0
 
 
 def test_sag_refuses_a_spacing_that_is_not_positive():

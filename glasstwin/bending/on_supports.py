@@ -3,7 +3,8 @@
 :func:`sag_report` gives, for the fork and for every different pin layout of the stations, the sheet at rest
 (:class:`~glasstwin.bending.plate.PlateGrid` with stretching): its largest sag, what linear plate theory would
 say, its largest stress beside the glass's strength, its first natural frequencies about that rest, the
-supports it lifts off and the largest support force. With ``reference`` the model and a MuJoCo flex of the same
+supports it lifts off, the largest support force, and whether it clears the pins on a put and the tines on a
+get (:func:`clearance_m`). With ``reference`` the model and a MuJoCo flex of the same
 sheet (:mod:`glasstwin.bending.reference`) run on one even grid, the supports on its nearest nodes, and the ratio
 of their sags is given (:func:`reference_check`; docs/physics.md says where the two agree and where not).
 
@@ -22,7 +23,7 @@ import numpy as np
 from glasstwin.bending.plate import PlateGrid, Sheet, Static
 from glasstwin.bending.reference import run_flex
 from glasstwin.recipe import Recipe
-from glasstwin.scene.geometry import fork_pads_xy_m, stage_pins_xy_m
+from glasstwin.scene.geometry import LIFT_CLEARANCE_M, fork_pads_xy_m, fork_tines_y_m, stage_pins_xy_m
 
 MM = 1e-3
 MAX_NODES = 61
@@ -120,6 +121,20 @@ def reference_check(sheet: Sheet, places: list[tuple[float, float]], nx: int, ny
     }
 
 
+def clearance_m(recipe: Recipe, grid: PlateGrid, rest: Static, on_fork: bool) -> float:
+    """How far the sagging sheet clears what passes under or beside it (negative: it touches).
+
+    A put carries the glass with its supports ``LIFT_CLEARANCE_M`` above the stage's pins, so the sheet's lowest
+    point on the fork must clear that: ``LIFT_CLEARANCE_M - sag``. A get slides the tines in with their pads
+    ``LIFT_CLEARANCE_M`` under the sheet on the pins, so the sheet's sag along the tines' lines must clear that.
+    """
+    sag = -rest.w_m
+    if on_fork:
+        return LIFT_CLEARANCE_M - float(sag.max())
+    along_tines = [np.interp(y, grid.x_m, sag[:, j]) for y in fork_tines_y_m(recipe) for j in range(grid.ny)]
+    return LIFT_CLEARANCE_M - float(max(along_tines))
+
+
 def sag_report(
     recipe: Recipe,
     spacing_mm: float | None = None,
@@ -143,6 +158,7 @@ def sag_report(
             "spacing_mm": [1e3 * s for s in grid.spacing_m],
             "lifted_off": int((mask & ~rest.supported).sum()),
             **_figures(grid, rest, grid.static(resting=mask, membrane=False), recipe.glass.strength_mpa, modes),
+            "clearance_mm": 1e3 * clearance_m(recipe, grid, rest, name == "fork"),
         }
         if reference:
             if progress is not None:

@@ -206,7 +206,9 @@ def sag(recipe: RecipeArg, spacing_mm: SpacingOpt = None, reference: ReferenceOp
     The sheet is a thin plate with stretching (docs/physics.md) resting on the supports, which push only and
     let it slide. Per support layout: the largest sag (and what linear plate theory would say), the largest
     stress beside the glass's strength (glass.strength_mpa, from its flaw), the first natural frequencies
-    about the rest, the supports it lifts off and the largest support force.
+    about the rest, the supports it lifts off and the largest support force. Clearance: how far the sheet on the
+    fork clears the pins as a put brings it in, and the sheet on the pins clears the tines as a get slides them
+    under it (the lift's 20 mm margin less the sag; negative: they touch).
     """
     from glasstwin.bending.on_supports import sag_report, supports_of
 
@@ -226,7 +228,8 @@ def sag(recipe: RecipeArg, spacing_mm: SpacingOpt = None, reference: ReferenceOp
         return
     w, length, t = rep["glass_mm"]
     table = Table(title=f"{r.name}: {w:g} x {length:g} x {t:g} mm glass (glasstwin.bending, docs/physics.md)")
-    for column in ("support", "points", "grid", "sag mm", "linear mm", "stress MPa", "of strength", "modes Hz", "lifted off"):
+    columns = ("support", "points", "grid", "sag mm", "linear mm", "stress MPa", "of strength", "modes Hz", "lifted off")
+    for column in (*columns, "clearance mm"):
         table.add_column(column, justify="left" if column == "support" else "right")
     if reference:
         table.add_column("flex sag mm", justify="right")
@@ -241,6 +244,7 @@ def sag(recipe: RecipeArg, spacing_mm: SpacingOpt = None, reference: ReferenceOp
             f"{100 * row['stress_of_strength']:.0f} %",
             ", ".join(f"{f:.1f}" for f in row["modes_hz"]),
             str(row["lifted_off"]),
+            f"{row['clearance_mm']:.1f}" if row["clearance_mm"] >= 0 else f"[red]{row['clearance_mm']:.1f}[/red]",
         ]
         if reference:
             ref = row["reference"]
