@@ -1,8 +1,9 @@
 # Gen 8.5 mother glass: 2200 x 2500 mm, 0.5 mm thick, 6.5 kg (2.38 g/cm^3). A sheet this thin and this large
-# bends like a membrane: on the paper's four pins it would hang half a metre, so the fork has six tines 400 mm
-# apart (100 mm in from the side edges) with five pads each, and every stage a grid of 5 x 5 pins midway between
-# the tines, so that the fork lowers between them (glasstwin sag layouts/gen85.yaml gives the sag, stress and
-# ringing on each). The robot turns slower than for smaller glass: the sheet sits 1.6 m from the turret axis.
+# hangs between its supports (on the paper's four pins even a 1 m sheet hangs 59 mm: glasstwin sag
+# layouts/basic.yaml), so the fork has six tines 400 mm apart (100 mm in from the side edges) with five pads each,
+# and every stage a grid of 5 x 5 pins midway between the tines, so that the fork lowers between them (glasstwin
+# sag layouts/gen85.yaml gives the sag, stress, ringing and clearance on each: 12.5 mm, 7.5 mm clear). The
+# robot turns slower than for smaller glass: the sheet sits 1.6 m from the turret axis.
 name: gen85
 placement: cluster
 line:

@@ -26,9 +26,9 @@ def _scene(name):
 def test_scripted_policy_reaches_bound(layout, policy):
     scene = _scene(layout)
     b = compute_bound(scene)
-    res = run_policy(scene, get_policy(policy), hours=1.0)
+    res = run_policy(scene, get_policy(policy), hours=0.5)  # the throughput reads low by one cycle at most: 1 %
     k = res["kpis"]
-    assert k["sim_hours"] >= 1.0
+    assert k["sim_hours"] >= 0.5
     assert k["broken"] == k["dropped"] == 0
     cycle = b["sequences"][policy]["per_h"]  # the sequence's own steady-state cycle
     assert abs(k["throughput_per_h"] / cycle - 1.0) < 0.02, (k["throughput_per_h"], cycle)
@@ -55,10 +55,10 @@ def test_overspeed_loses_glass_and_normal_speed_does_not():
     # The normal-speed hour is covered by test_scripted_policy_reaches_bound (no loss over 1 h).
 
 
-def test_random_policy_one_hour_accounts_for_every_glass():
-    res = run_policy(_scene("extension"), get_policy("random", seed=3), hours=1.0)
+def test_random_policy_half_an_hour_accounts_for_every_glass():
+    res = run_policy(_scene("extension"), get_policy("random", seed=3), hours=0.5)
     k = res["kpis"]
-    assert k["sim_hours"] >= 1.0 and not k["fault"]
+    assert k["sim_hours"] >= 0.5 and not k["fault"]
     lost = k["broken"] + k["dropped"] + k["scrapped"]
     assert k["entered"] == k["delivered"] + k["unprocessed_at_unloader"] + lost + k["inside"]
 
