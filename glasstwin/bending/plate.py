@@ -115,9 +115,6 @@ class PlateGrid:
         """The largest interval between nodes across and along."""
         return float(self.dx.max()), float(self.dy.max())
 
-    def index(self, i: int, j: int) -> int:
-        return i * self.ny + j
-
     def _operators(self) -> tuple[sp.csr_matrix, sp.csr_matrix, sp.csr_matrix]:
         """Second differences at the nodes (zero rows where the stencil does not fit; three-point stencils of
         uneven intervals) and the mixed one per cell."""
