@@ -173,18 +173,36 @@ class PlateGrid:
         mask[index[side]] = True
         return mask
 
-    def _clamp_stiffness(self, clamped: tuple[str, ...]) -> sp.csc_matrix:
-        """The bending energy a clamp adds at its edge: the edge row held level, so the curvature across it there
-        is 2 w_1 / h^2 (the node beyond the edge mirrors the first inside it), over half a row of area."""
-        extra = np.zeros((self.nx, self.ny))
+    def _clamp_curvatures(self, clamped: tuple[str, ...]) -> tuple[sp.csr_matrix, sp.csr_matrix]:
+        """The curvatures a clamp adds at its edge nodes, across the edge (``w_xx`` rows, ``w_yy`` rows): the edge is
+        held level, so the node beyond it mirrors the first inside it and the curvature there is 2 w_1 / h^2. The
+        stiffness (:meth:`_clamp_stiffness`) and the stress read these rows, so the clamp is one rule."""
+        n = self.nx * self.ny
+        rows = {"xx": ([], [], []), "yy": ([], [], [])}
         for side in clamped:
+            edge = np.flatnonzero(self.edge(side).ravel())
             if side in ("y0", "y1"):
-                inner, h = (slice(None), 1 if side == "y0" else -2), self.dy[0 if side == "y0" else -1]
-                extra[inner] += 2.0 * self.sheet.d_nm * self.width_of_node_m / h**3
+                step, h, key = (1 if side == "y0" else -1), self.dy[0 if side == "y0" else -1], "yy"
             else:
-                inner, h = (1 if side == "x0" else -2, slice(None)), self.dx[0 if side == "x0" else -1]
-                extra[inner] += 2.0 * self.sheet.d_nm * self.length_of_node_m / h**3
-        return sp.diags(extra.ravel()).tocsc()
+                step, h, key = (self.ny if side == "x0" else -self.ny), self.dx[0 if side == "x0" else -1], "xx"
+            r, c, v = rows[key]
+            r.append(edge)
+            c.append(edge + step)
+            v.append(np.full(len(edge), 2.0 / h**2))
+
+        def matrix(key: str) -> sp.csr_matrix:
+            r, c, v = rows[key]
+            if not r:
+                return sp.csr_matrix((n, n))
+            return sp.csr_matrix((np.concatenate(v), (np.concatenate(r), np.concatenate(c))), shape=(n, n))
+
+        return matrix("xx"), matrix("yy")
+
+    def _clamp_stiffness(self, clamped: tuple[str, ...]) -> sp.csr_matrix:
+        """The bending energy of the clamps' curvatures, each over its edge node's area (half a row)."""
+        cxx, cyy = self._clamp_curvatures(clamped)
+        a = sp.diags(self.area_m2.ravel())
+        return (self.sheet.d_nm * (cxx.T @ a @ cxx + cyy.T @ a @ cyy)).tocsr()
 
     # -- solutions -------------------------------------------------------------------------------------
     def static(
@@ -370,18 +388,9 @@ class PlateGrid:
         2 w_1 / h^2)."""
         s, n = self.sheet, self.nx * self.ny
         w = q[2 * n :]
-        wxx = (self.dxx @ w).reshape(self.nx, self.ny)
-        wyy = (self.dyy @ w).reshape(self.nx, self.ny)
-        w2 = w.reshape(self.nx, self.ny)
-        for side in clamped:
-            if side == "y0":
-                wyy[:, 0] = 2.0 * w2[:, 1] / self.dy[0] ** 2
-            elif side == "y1":
-                wyy[:, -1] = 2.0 * w2[:, -2] / self.dy[-1] ** 2
-            elif side == "x0":
-                wxx[0, :] = 2.0 * w2[1, :] / self.dx[0] ** 2
-            else:
-                wxx[-1, :] = 2.0 * w2[-2, :] / self.dx[-1] ** 2
+        cxx, cyy = self._clamp_curvatures(clamped)
+        wxx = ((self.dxx + cxx) @ w).reshape(self.nx, self.ny)
+        wyy = ((self.dyy + cyy) @ w).reshape(self.nx, self.ny)
         wxy = self._cells_to_nodes((self.dxy @ w).reshape(self.nx - 1, self.ny - 1))
         mx = -s.d_nm * (wxx + s.poisson * wyy)
         my = -s.d_nm * (wyy + s.poisson * wxx)

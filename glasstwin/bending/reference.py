@@ -17,6 +17,7 @@ time on one core, against some 200 x real time for the whole rigid cell.
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass
 
 import mujoco
@@ -103,8 +104,6 @@ def run_flex(
     only, free to slide in the plane (a pin or pad the sheet lies on: its friction is far too weak to hold the
     sheet's membrane forces, :meth:`glasstwin.bending.plate.PlateGrid.static`). Both (nx, ny) masks.
     """
-    import time
-
     nx, ny = len(x_m), len(y_m)
     none = np.zeros((nx, ny), dtype=bool)
     pinned = none if pinned is None else pinned
