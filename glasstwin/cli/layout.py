@@ -30,14 +30,14 @@ def validate(recipe: RecipeArg, json_out: JsonOpt = False) -> None:
     """Check a recipe without building it: one line per problem, exit code 2 if any.
 
     Warnings (exit code 0) name what is valid but probably not meant, such as a cruise speed that no
-    move of the layout is long enough to reach, or a glass mass far from what its size and thickness weigh.
+    move of the layout is long enough to reach, a glass mass far from what its size and thickness weigh, or a slot
+    valve that the sheet's sag on the fork does not fit.
     """
-    from glasstwin.motion import cruise_warnings
-    from glasstwin.recipe.glass import glass_warnings
+    from glasstwin.runs.warnings import recipe_warnings
     from glasstwin.scene.geometry import compute_geometry
 
     r = load(recipe)
-    warnings = glass_warnings(r.glass) + cruise_warnings(r.robot, compute_geometry(r))
+    warnings = recipe_warnings(r, compute_geometry(r))
     if json_out:
         emit_json({"valid": True, "name": r.name, "chambers": len(r.chambers), "steps": r.n_steps, "warnings": warnings})
         return

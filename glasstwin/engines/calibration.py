@@ -20,7 +20,6 @@ scripted runs; the hours are part of the cache key.
 
 from __future__ import annotations
 
-import fcntl
 import hashlib
 import json
 import os
@@ -33,7 +32,7 @@ import numpy as np
 from glasstwin.engines.physics import PhysicsCell
 from glasstwin.engines.planner import actuators_of, plan_segments, set_base_target
 from glasstwin.errors import GlasstwinError
-from glasstwin.io import atomic_write_text
+from glasstwin.io import cache_root, load_or_make
 from glasstwin.motion import plan_controls
 from glasstwin.policies import SCRIPTED, make_random
 from glasstwin.scene.compiler import CompiledScene
@@ -360,39 +359,15 @@ def measure_calibration(
 
 
 def cache_dir() -> Path:
-    return Path(os.environ.get("GLASSTWIN_CACHE", Path.home() / ".cache" / "glasstwin")) / "calibration"
+    return cache_root() / "calibration"
 
 
 def load_or_measure(scene: CompiledScene, progress=None) -> Calibration:
-    """The recipe's calibration from the cache, measured (and cached) the first time.
+    """The recipe's calibration from the cache, measured (and cached) the first time (:func:`glasstwin.io.load_or_make`)."""
 
-    Processes that need the same calibration at once (sweep workers, parallel tests) take turns on a
-    lock file beside it: the first measures, the others wait and read what it wrote.
-    """
-    path = cache_dir() / f"{recipe_hash(scene)}.json"
-    cal = _read_cached(path)
-    if cal is not None:
-        return cal
-    path.parent.mkdir(parents=True, exist_ok=True)
-    with open(path.with_suffix(".lock"), "a+") as lock:
-        fcntl.flock(lock, fcntl.LOCK_EX)
-        try:
-            cal = _read_cached(path)  # measured by another process while this one waited
-            if cal is not None:
-                return cal
-            if progress is not None:
-                progress(f"calibrating the timed engine on the physics engine (once per recipe, cached in {path.parent})")
-            cal = measure_calibration(scene)
-            atomic_write_text(path, cal.to_json())
-            return cal
-        finally:
-            fcntl.flock(lock, fcntl.LOCK_UN)
+    def measure() -> Calibration:
+        if progress is not None:
+            progress(f"calibrating the timed engine on the physics engine (once per recipe, cached in {cache_dir()})")
+        return measure_calibration(scene)
 
-
-def _read_cached(path: Path) -> Calibration | None:
-    if not path.exists():
-        return None
-    try:
-        return Calibration.from_json(path.read_text(encoding="utf-8"))
-    except (ValueError, KeyError, json.JSONDecodeError):
-        return None  # a stale or damaged cache entry is measured again
+    return load_or_make(cache_dir() / f"{recipe_hash(scene)}.json", Calibration.from_json, measure, Calibration.to_json)

@@ -46,7 +46,7 @@ class Detection:
                 over = np.flatnonzero(normal[i, :, g] > self.break_force)
                 if len(over):
                     force = float(normal[i, :, g].max())
-                    self._exit(c, g, "broken", terms, t=at(int(over[0])), force_n=round(force, 2))
+                    self._exit(c, g, "broken", terms, t=at(int(over[0])), cause="contact", force_n=round(force, 2))
                     continue
                 below = np.flatnonzero(qpos[i, :, self.glass_qadr[g] + 2] < self.drop_z)
                 if len(below):
@@ -68,8 +68,8 @@ class Detection:
                         self.counters.slipped[c] += 1
                         self._log(c, "slipped", g, hand=h, t=at(int(fast[0])), speed_m_s=round(float(speed.max()), 4))
 
-    def _carry_offset_mm(self, c: int, g: int) -> float | None:
-        return round(1e3 * float(self.carry_offset_m[c, g]), 3)
+    def _carry_figures(self, c: int, g: int) -> dict:
+        return {"max_offset_mm": round(1e3 * float(self.carry_offset_m[c, g]), 3), **self._bending_figures(c, g)}
 
     def _on_hand_xy(self, qpos: np.ndarray, g: int, h: int) -> np.ndarray:
         """(steps, 2) position of glass g in hand h's frame (along the stroke from the fork centre, across it)."""

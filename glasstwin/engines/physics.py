@@ -34,6 +34,7 @@ from glasstwin.engines.detection import SLIP_SPEED_M_S as SLIP_SPEED_M_S
 from glasstwin.engines.grip import _STATE_FIELDS as _STATE_FIELDS
 from glasstwin.engines.grip import STATE, Grip
 from glasstwin.engines.planner import act_index, actuators_of, home_target, plan_segments, set_base_target
+from glasstwin.engines.ringing import Ringing
 from glasstwin.motion import plan_controls
 from glasstwin.scene.compiler import CompiledScene, park_position
 from glasstwin.twin.actions import GET, ROTATE, WAIT
@@ -54,14 +55,21 @@ class _Plan:
     done_step: int = 0
     action: tuple[int, int] | None = None  # (kind, arg) to finish when the controls have run
     held_steps: int = 0  # substeps held after the profile, waiting to be in position
-    marks: list[tuple[int, str, int, int]] = field(default_factory=list)  # (substep, "engage"/"release", glass, hand)
+    marks: list[tuple[int, str, int, int]] = field(default_factory=list)  # (substep, what, glass, hand): MARK_ORDER
+    ringing_since: float | None = None  # a sheet's ringing holds the motion since then (s)
 
 
-class PhysicsCell(Grip, Detection, CellModel):
+# What happens at a substep of a get or a put, in this order where several fall on one: a get's grip takes the
+# sheet, its ringing starts and settles before the hand retracts; a put's sheet settles before the grip lets go.
+MARK_ORDER = {"engage": 0, "ring_get": 1, "settle": 2, "release": 3, "ring_put": 4}
+
+
+class PhysicsCell(Grip, Detection, Ringing, CellModel):
     """N cells of one recipe in contact physics, stepped together in native threads.
 
-    The grip (:class:`~glasstwin.engines.grip.Grip`) and the loss detection
-    (:class:`~glasstwin.engines.detection.Detection`) are mixins working on the cell's state.
+    The grip (:class:`~glasstwin.engines.grip.Grip`), the loss detection
+    (:class:`~glasstwin.engines.detection.Detection`) and the sheets' bending
+    (:class:`~glasstwin.engines.ringing.Ringing`) are mixins working on the cell's state.
     """
 
     engine = "physics"
@@ -124,6 +132,7 @@ class PhysicsCell(Grip, Detection, CellModel):
         self.carry_ref = np.zeros((n_cells, self.G, 2))
         self.carry_offset_m = np.zeros((n_cells, self.G))
         self._init_grip(scene)
+        self._init_ringing(scene)
         # Optional observer of every substep: trace(cell_index, times_s, qpos) (the Rerun recorder).
         self.trace: Callable[[int, np.ndarray, np.ndarray], None] | None = None
         self.reset()
@@ -141,6 +150,7 @@ class PhysicsCell(Grip, Detection, CellModel):
     def _reset_engine(self, ids: np.ndarray) -> None:
         self.batch.reset(ids)  # also switches every grip weld off (the model's default)
         self.gripped[ids] = -1
+        self._reset_ringing(ids)
         home = home_target(self, self.act, self.model.nu)
         for c in ids:
             self.target[c] = home
@@ -201,7 +211,8 @@ class PhysicsCell(Grip, Detection, CellModel):
             controls = plan_controls(self.target[c], segs, self.dt)
             if len(controls):
                 self.target[c] = controls[-1]
-            plans[c] = _Plan(controls, action=(kd, ag), marks=self._grip_marks(c, kd, ag, segs))
+            marks = self._grip_marks(c, kd, ag, segs) + self._ring_marks(c, kd, ag, segs, controls)
+            plans[c] = _Plan(controls, action=(kd, ag), marks=sorted(marks, key=lambda m: (m[0], MARK_ORDER[m[1]])))
         if waits:
             self._run_waits(waits, terms)
         if plans:
@@ -243,6 +254,7 @@ class PhysicsCell(Grip, Detection, CellModel):
                 continue
             if self._at_rest(c):
                 self.time[c] += left * self.dt  # nothing moves: advance the clocks, skip the physics
+                self._ring_idle(c, left)
             else:
                 rest[c] = self._hold(c, left)
         if rest:
@@ -295,6 +307,7 @@ class PhysicsCell(Grip, Detection, CellModel):
     ) -> None:
         """Read the records of the cells that ran ``chunk`` substeps; finish the actions that ended."""
         self._detect(active, rec, terms)
+        self._ring_chunk(active, rec["qpos"], rec["qvel"], terms)
         if self.trace is not None:
             offsets = self.dt * np.arange(chunk - 1, -1, -1)
             for i, c in enumerate(active):
@@ -304,9 +317,7 @@ class PhysicsCell(Grip, Detection, CellModel):
             c = int(c)
             p = plans[c]
             p.done_step += chunk
-            for step, what, g, h in p.marks:
-                if step == p.done_step and not self.fault[c]:
-                    self._engage(c, g, h) if what == "engage" else self._release(c, g)
+            self._run_marks(c, p, terms)
             self._settle(c, terms)
             if p.done_step >= len(p.controls) and p.action is not None and not self.fault[c]:
                 if not self._in_position(c, rec["qpos"][i, -1], rec["qvel"][i, -1], p):
@@ -323,6 +334,28 @@ class PhysicsCell(Grip, Detection, CellModel):
                 self._settle(c, terms)
                 del plans[c]
         self._arrivals(active)
+
+    def _run_marks(self, c: int, p: _Plan, terms: dict) -> None:
+        """Carry out the marks at this substep of the plan, in order; a settle that must wait holds the pose there
+        (rows inserted into the controls) and moves itself and every later mark by as much."""
+        i = 0
+        while i < len(p.marks):
+            step, what, g, h = p.marks[i]
+            if step == p.done_step and not self.fault[c]:
+                held = 0
+                if what == "engage":
+                    self._engage(c, g, h)
+                elif what == "release":
+                    self._release(c, g)
+                else:
+                    held = self._ring_mark(c, p, what, g, h, terms)
+                if held:
+                    row = p.controls[p.done_step - 1].copy() if p.done_step > 0 else self.target[c].copy()
+                    row[len(row) // 2 :] = 0.0  # hold the position, no feed-forward velocity
+                    hold = np.repeat(row[None, :], held, axis=0)
+                    p.controls = np.concatenate([p.controls[: p.done_step], hold, p.controls[p.done_step :]])
+                    p.marks[i:] = [(s + held, *rest) for s, *rest in p.marks[i:]]
+            i += 1
 
     def _in_position(self, c: int, qpos: np.ndarray, qvel: np.ndarray, plan: _Plan) -> bool:
         """Every joint within its window of the target and nearly at rest; else hold the target a little longer.

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import bisect
 from collections.abc import Sequence
 
 import numpy as np
@@ -98,6 +99,36 @@ def longest_stall_s(events: Sequence[dict], sim_s: float) -> float:
     return max(longest, stall())
 
 
+BREAK_CAUSES = ("contact", "bending", "slot_valve")  # the ``cause`` of a ``broken`` event (twin/events.py)
+
+
+def bending_kpis(events: Sequence[dict], ivs: Sequence) -> dict:
+    """The bending model's figures (physics; None without it): the largest sag on a fork and on a stage, the
+    largest stress, and each get's and put's mean hold for its sheet's ringing to settle (s per motion)."""
+    carried = [e for e in events if e["event"] == "carried" and e.get("max_sag_mm") is not None]
+    broken = [e["stress_mpa"] for e in events if e["event"] == "broken" and e.get("stress_mpa") is not None]
+    out: dict = {"max_sag_mm_hand": None, "max_sag_mm_stage": None, "max_stress_mpa": None}
+    out.update(settle_s_get=None, settle_s_put=None)
+    if not carried and not broken:
+        return out
+    out["max_sag_mm_hand"] = max((e["max_sag_mm"] for e in carried), default=None)
+    out["max_sag_mm_stage"] = max((e["stage_sag_mm"] for e in carried), default=None)
+    out["max_stress_mpa"] = max([e["max_stress_mpa"] for e in carried] + broken)
+    # Each ringing hold belongs to the get or the put it happened in (the robot interval around its start).
+    robot = sorted((iv for iv in ivs if iv.kind in ("get", "put")), key=lambda iv: iv.start_s)
+    starts = [iv.start_s for iv in robot]
+    held = {"get": 0.0, "put": 0.0}
+    for iv in ivs:
+        if iv.kind == "ringing":
+            i = bisect.bisect_right(starts, iv.start_s) - 1
+            if i >= 0:
+                held[robot[i].kind] += iv.duration_s
+    for kind in held:
+        n = sum(1 for iv in robot if iv.kind == kind)
+        out[f"settle_s_{kind}"] = held[kind] / n if n else 0.0
+    return out
+
+
 def kpis_from_events(events: Sequence[dict], sim_s: float, chamber_names: Sequence[str], n_hands: int) -> dict:
     """Throughput, losses, cycle time, utilisation and work in process of one cell's log."""
     deliveries = [e["t"] for e in events if e["event"] == "delivered"]
@@ -128,6 +159,10 @@ def kpis_from_events(events: Sequence[dict], sim_s: float, chamber_names: Sequen
         "delivered": count("delivered"),
         "unprocessed_at_unloader": count("unprocessed"),
         "broken": count("broken"),
+        **{
+            f"broken_{cause}": sum(1 for e in events if e["event"] == "broken" and e.get("cause") == cause)
+            for cause in BREAK_CAUSES
+        },
         "dropped": count("dropped"),
         "overdue": count("overdue"),
         "fault_scrapped": count("fault_scrapped"),
@@ -153,6 +188,7 @@ def kpis_from_events(events: Sequence[dict], sim_s: float, chamber_names: Sequen
         **{key: count(event) for key, event in behaviour_counts.items()},
         "work_in_process": (sum(flow) / sim_s) if sim_s > 0 else 0.0,
         "longest_stall_s": longest_stall_s(events, sim_s),
+        **bending_kpis(events, ivs),
     }
 
 

@@ -133,6 +133,9 @@ _ALL = (
     _kpi("delivered", "delivered", "", "sum", "d", "run eval sweep review"),
     _kpi("unprocessed_at_unloader", "unprocessed at unloader", "", "sum", "d", "run"),
     _kpi("broken", "broken", "", "sum", "d", "run sweep review"),
+    _kpi("broken_contact", "broken by a contact force", "", "sum", "d", "run", hide_zero=True),
+    _kpi("broken_bending", "broken by bending stress", "", "sum", "d", "run sweep", hide_zero=True, column="broken: bending"),
+    _kpi("broken_slot_valve", "broken on a slot valve", "", "sum", "d", "run sweep", hide_zero=True, column="broken: slot"),
     _kpi("dropped", "dropped", "", "sum", "d", "run sweep review"),
     _kpi("overdue", "scrapped: overdue (residency)", "", "sum", "d", "run"),
     _kpi("fault_scrapped", "scrapped: in a failed chamber", "", "sum", "d", "run"),
@@ -159,6 +162,25 @@ _ALL = (
     _kpi("lead_time_p95_s", "lead time p95", "s", "mean", ".1f"),
     _kpi("work_in_process", "work in process", "", "mean", ".2f", "run"),
     _kpi("max_glass_offset_mm", "largest glass offset on its hand", "mm", "max", ".1f"),
+    # The bending model's (glass.model: bending, physics): None without it, so their rows show only with it.
+    _kpi(
+        "max_sag_mm_hand", "largest sag on a fork", "mm", "max", ".1f", "run sweep review", hide_zero=True, column="sag fork mm"
+    ),
+    _kpi(
+        "max_sag_mm_stage",
+        "largest sag on a stage",
+        "mm",
+        "max",
+        ".1f",
+        "run sweep review",
+        hide_zero=True,
+        column="sag stage mm",
+    ),
+    _kpi(
+        "max_stress_mpa", "largest bending stress", "MPa", "max", ".1f", "run sweep review", hide_zero=True, column="stress MPa"
+    ),
+    _kpi("settle_s_get", "ringing hold per get", "s", "mean", ".2f", "run sweep review", hide_zero=True, column="settle get s"),
+    _kpi("settle_s_put", "ringing hold per put", "s", "mean", ".2f", "run sweep review", hide_zero=True, column="settle put s"),
     _kpi("sim_hours", "simulated time", "h", "mean", ".2f"),
     _kpi("residency_violations", "residency violations", "", "sum", "d"),  # the same count as overdue
     _kpi("faults", "chamber faults", "", "sum", "d", "run", hide_zero=True),

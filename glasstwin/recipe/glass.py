@@ -11,6 +11,7 @@ a 20 um flaw and 35 MPa for a 100 um edge chip (docs/physics.md).
 from __future__ import annotations
 
 import math
+from typing import Literal
 
 from pydantic import Field, field_validator, model_validator
 
@@ -25,6 +26,7 @@ GENERATIONS_MM: dict[float, tuple[float, float]] = {
 }
 DEFAULT_SIZE_MM = (1000.0, 1000.0)  # the paper's sheet
 MASS_WARNING_FACTOR = 2.0
+BENDING_FROM_GENERATION = 8.5  # the smallest generation whose sheet bends by default (glass.model)
 FLAW_GEOMETRY_FACTOR = 1.12  # a shallow surface flaw
 
 
@@ -75,6 +77,26 @@ class Glass(Strict):
         description="Contact force in N on the glass from any single contact above which it breaks.",
     )
 
+    model: Literal["rigid", "bending"] | None = Field(
+        None,
+        description="How the sheet behaves in a physics run: 'rigid' (a rigid plate on its pads and pins) or 'bending' "
+        "(the rigid plate carries the sheet's bending modes on its fork and pins: sag, ringing after a lift or a "
+        "hand-over, settling before a move, bending stress; docs/physics.md). Default: 'bending' from generation 8.5, "
+        "else 'rigid'.",
+    )
+    damping_ratio: float = Field(
+        0.03,
+        gt=0.0,
+        lt=1.0,
+        description="Fraction of critical damping of the sheet's bending modes (air and material). An assumption: 0.03 "
+        "is in the range reported for thin panels in air; measure it on your sheet (the decay of its ringing).",
+    )
+    settle_mm: PositiveFloat = Field(
+        1.0,
+        description="Ringing amplitude in mm below which a sheet counts as settled on its fork (bending model): a get "
+        "retracts and a put sets the sheet down only below it.",
+    )
+
     @field_validator("generation")
     @classmethod
     def _known_generation(cls, value: float | None) -> float | None:
@@ -90,6 +112,9 @@ class Glass(Strict):
             self.mass_kg = round(self.sheet_mass_kg, 4)
         if self.strength_mpa is None:
             self.strength_mpa = round(self.flaw_strength_mpa, 2)
+        if self.model is None:
+            large = self.generation is not None and self.generation >= BENDING_FROM_GENERATION
+            self.model = "bending" if large else "rigid"
         return self
 
     @property

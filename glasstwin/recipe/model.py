@@ -266,6 +266,13 @@ class Chamber(Strict):
         description="[across, along] in mm between the outer pins of the grid. Default: 0.8 x the glass width and "
         "0.76 x its length.",
     )
+    slot_mm: PositiveFloat | None = Field(
+        None,
+        description="Height in mm of the slot valve's opening that a hand passes through into this station, centred on "
+        "the plane the sheet is carried in (None: an open stage). With the bending model a sheet whose sag and ringing "
+        "reach past half of it while the hand moves through touches the valve and is broken (cause 'slot_valve'); "
+        "validate warns where its sag alone does not fit.",
+    )
 
     @model_validator(mode="after")
     def _process_fields(self) -> Chamber:

@@ -23,12 +23,19 @@ KIND_COLORS = {
     "put": "#3cbf5a",
     "move": "#9b9b9b",
     "holding": "#a4c8f0",
+    "ringing": "#d62fb4",
     "robot wait": "#e8e8e8",
 } | {label: colour for B in BEHAVIOURS for label, colour in B.shown.values()}
 # The interval kinds (glasstwin.twin.intervals) a row shows, with their label there.
-_LABELS = {"waiting": "waiting", "process": "processing", "get": "get", "put": "put", "move": "move", "holding": "holding"} | {
-    kind: label for B in BEHAVIOURS for kind, (label, _) in B.shown.items()
-}
+_LABELS = {
+    "waiting": "waiting",
+    "process": "processing",
+    "get": "get",
+    "put": "put",
+    "move": "move",
+    "holding": "holding",
+    "ringing": "ringing",
+} | {kind: label for B in BEHAVIOURS for kind, (label, _) in B.shown.items()}
 
 # Handling incidents drawn as markers (matplotlib line styles): slips are defects, breaks and drops losses.
 INCIDENT_MARKERS = {
@@ -57,11 +64,13 @@ def timetable_rows(events: list[dict], chambers: list[str], n_hands: int, end_s:
             continue
         if iv.chamber in rows and iv.kind != "holding":
             rows[iv.chamber].append(span)
-        if iv.hand is not None and iv.kind in ("get", "put", "holding"):
+        if iv.hand is not None and iv.kind in ("get", "put", "holding", "ringing"):
             rows[f"hand {iv.hand}"].append(span)
-    # "holding" spans under the moves and actions: draw it first so they stay visible on top.
+    # "holding" spans under the moves and actions, a get's or put's hold for its sheet's ringing (the bending
+    # model) over them: drawn in that order so that each stays visible.
+    layer = {"holding": 0, "ringing": 2}
     for name in rows:
-        rows[name].sort(key=lambda iv: (iv[2] != "holding", iv[0]))
+        rows[name].sort(key=lambda iv: (layer.get(iv[2], 1), iv[0]))
     return rows
 
 

@@ -17,10 +17,9 @@ from glasstwin.engines import make_cell
 from glasstwin.errors import GlasstwinError
 from glasstwin.metrics.bound import realised_ceiling
 from glasstwin.metrics.kpis import against_bound, fraction_of_bound, kpis_from_events, steady_availability
-from glasstwin.motion import cruise_warnings
 from glasstwin.policies import POLICY_NAMES, Policy, get_policy
-from glasstwin.recipe.glass import glass_warnings
 from glasstwin.runs.rollout import StepHook, rollout, scripted
+from glasstwin.runs.warnings import recipe_warnings
 from glasstwin.scene.compiler import CompiledScene
 from glasstwin.twin.model import CellModel
 from glasstwin.twin.variability import chamber_randomness
@@ -109,7 +108,7 @@ def run_spec(
         recorder.attach(cell)
         hook = lambda cell, res: recorder.on_step(cell, float(res.reward[0]))  # noqa: E731
     res = run_policy(scene, policy, hours, seed=seed, progress=progress, on_step=hook, cell=cell)
-    res["warnings"] = warnings + glass_warnings(scene.recipe.glass) + cruise_warnings(scene.recipe.robot, scene.geometry)
+    res["warnings"] = warnings + recipe_warnings(scene.recipe, scene.geometry)
     return res
 
 

@@ -25,11 +25,10 @@ from pydantic import BaseModel
 
 from glasstwin.engines import check_engine
 from glasstwin.errors import GlasstwinError, RecipeError
-from glasstwin.motion import cruise_warnings
 from glasstwin.recipe import Chamber, Recipe
-from glasstwin.recipe.glass import glass_warnings
 from glasstwin.recipe.loading import absolute_robot_model, parse_yaml_mapping
 from glasstwin.recipe.paths import parse_path, set_at, submodel
+from glasstwin.runs.warnings import recipe_warnings
 from glasstwin.scene.geometry import compute_geometry
 from glasstwin.scene.loading import parse_recipe_text
 
@@ -217,7 +216,7 @@ def plan_sweep(
         except RecipeError as exc:
             problems += [f"--set {label}: {p}" for p in exc.problems]
             continue
-        for w in glass_warnings(point_recipe.glass) + cruise_warnings(point_recipe.robot, compute_geometry(point_recipe)):
+        for w in recipe_warnings(point_recipe, compute_geometry(point_recipe)):
             warned.setdefault(w, []).append(label)
         points.append(point)
         texts.append(t)

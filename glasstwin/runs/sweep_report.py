@@ -40,6 +40,9 @@ def aggregate(plan: SweepPlan, records: list[list[dict]]) -> list[dict]:
             continue
         row: dict[str, Any] = {"index": i, **point, "seeds_done": len(recs)}
         for k in (kpi.name for kpi in KPIS):
+            if all(r.get(k) is None for r in recs) and any(k in r for r in recs):
+                row[f"{k}_mean"] = row[f"{k}_std"] = row[f"{k}_ci95"] = None  # a figure this cell has not (bending)
+                continue
             vals = np.array([r.get(k, 0.0) if r.get(k, 0.0) is not None else np.inf for r in recs], dtype=float)
             if np.isinf(vals).any():  # a cycle time with nothing delivered is infinite: no spread to give
                 row[f"{k}_mean"], row[f"{k}_std"], row[f"{k}_ci95"] = float(np.mean(vals)), 0.0, 0.0
@@ -74,9 +77,15 @@ def _mean_and_interval(kpi: KPI, row: dict) -> str:
     """A table cell: the mean over seeds ± the half-width of its 95 % interval, each as the KPI's column shows it
     (an infinite mean, a cycle time where nothing was delivered, has no interval)."""
     mean = kpi.format(row[kpi.name + "_mean"], column=True)
-    if not np.isfinite(row[kpi.name + "_mean"]):
+    if row[kpi.name + "_mean"] is None or not np.isfinite(row[kpi.name + "_mean"]):
         return mean
     return f"{mean} ± {kpi.format(row[kpi.name + '_ci95'], column=True)}"
+
+
+def shown(rows: list[dict]) -> list[KPI]:
+    """The KPIs the Markdown table and the plots show: a count or figure only some cells have (``hide_zero``: a
+    chamber behaviour's, the bending model's) only where a point has it."""
+    return [k for k in KPIS if not k.hide_zero or any(r.get(f"{k.name}_mean") not in (None, 0, 0.0) for r in rows)]
 
 
 def write_tables(plan: SweepPlan, rows: list[dict], out: Path) -> None:
@@ -96,7 +105,8 @@ def write_tables(plan: SweepPlan, rows: list[dict], out: Path) -> None:
     for r in rows:
         w.writerow({c: (json.dumps(r[c]) if isinstance(r[c], list) else r[c]) for c in cols})
     atomic_write_text(out / "results.csv", buf.getvalue())
-    head = [*fields, *(k.column_heading for k in KPIS)]
+    kpis = shown(rows)
+    head = [*fields, *(k.column_heading for k in kpis)]
     lines = [
         f"# Sweep of {plan.source}: policy {plan.policy}, {plan.hours:g} h x {plan.seeds} seed(s)",
         "",
@@ -106,7 +116,7 @@ def write_tables(plan: SweepPlan, rows: list[dict], out: Path) -> None:
         "|" + "---|" * len(head),
     ]
     for r in rows:
-        cells = [_fmt(r[f]) for f in fields] + [_mean_and_interval(k, r) for k in KPIS]
+        cells = [_fmt(r[f]) for f in fields] + [_mean_and_interval(k, r) for k in kpis]
         lines.append("| " + " | ".join(cells) + " |")
     b = best_row(rows)
     lines += [
@@ -137,8 +147,9 @@ def plot_sweep(plan: SweepPlan, rows: list[dict], out: Path) -> list[str]:
         groups: dict[tuple, list[dict]] = {}
         for r in rows:
             groups.setdefault(tuple(_fmt(r[g]) for g in others), []).append(r)
-        fig, axes = plt.subplots(1, len(KPIS), figsize=(3.2 * len(KPIS), 3.2))
-        for ax, kpi in zip(axes, KPIS, strict=True):
+        kpis = shown(rows)
+        fig, axes = plt.subplots(1, len(kpis), figsize=(3.2 * len(kpis), 3.2))
+        for ax, kpi in zip(axes, kpis, strict=True):
             k = kpi.name
             for key, rs in groups.items():
                 rs = sorted(rs, key=lambda r: plan.axes[fields.index(f)].values.index(r[f]))

@@ -61,13 +61,21 @@ CORE_EVENTS: tuple[EventKind, ...] = (
     EventKind("rotate_start", "robot turns hand {hand} to {chamber}", opens="move"),
     EventKind("rotate_end", "robot faces {chamber} with hand {hand}", closes=("move",)),
     EventKind("wait_start", "robot waits", ("duration_s",)),
-    # A put's glass, with how far it moved on the hand since its get (physics; None on timed).
-    EventKind("carried", "glass {glass} carried on hand {hand}", ("max_offset_mm",)),
+    # A put's glass, with how far it moved on the hand since its get (physics; None on timed) and, with the bending
+    # model, its largest sag on the fork and on the stage it was put on and its largest stress (docs/physics.md).
+    EventKind(
+        "carried", "glass {glass} carried on hand {hand}", ("max_offset_mm", "max_sag_mm", "stage_sag_mm", "max_stress_mpa")
+    ),
+    # A get or a put holds its pose until the sheet's ringing is below glass.settle_mm (the bending model).
+    EventKind("ringing", "glass {glass} rings on hand {hand}", ("motion", "amplitude_mm"), opens="ringing"),
+    EventKind("ring_settled", "glass {glass} settled on hand {hand}", ("timeout",), closes=("ringing",)),
     EventKind("process_start", "{chamber} starts glass {glass}", ("process_s",), opens="process", closes=("settle",)),
     EventKind("process_end", "{chamber} finished glass {glass}", closes=("process",), opens="waiting"),
     EventKind("delivered", "glass {glass} delivered at {chamber}", closes=("settle",)),
     EventKind("unprocessed", "glass {glass} reached {chamber} unprocessed", closes=("settle",)),
-    EventKind("broken", "glass {glass} BROKEN", ("force_n",)),
+    # cause: "contact" (a contact force above glass.break_force_n), "bending" (the bending stress above
+    # glass.strength_mpa, where on the sheet), "slot_valve" (the sagging sheet met a station's slot valve).
+    EventKind("broken", "glass {glass} BROKEN", ("cause", "force_n", "stress_mpa", "where_mm", "sag_mm")),
     EventKind("dropped", "glass {glass} DROPPED"),
     EventKind("slipped", "glass {glass} slipped on hand {hand}", ("cause", "speed_m_s")),
     EventKind("invalid_action", "invalid action", ("action",)),

@@ -210,7 +210,7 @@ class GlassFlow:
             for ci, hi, ki, gi in zip(cg, hg, kg, g, strict=True):
                 self._log(int(ci), "get_end", int(gi), int(ki), int(hi))
             for ci, hi, ki, gi in zip(cp, hp_, kp, gp, strict=True):
-                self._log(int(ci), "carried", int(gi), hand=int(hi), max_offset_mm=self._carry_offset_mm(int(ci), int(gi)))
+                self._log(int(ci), "carried", int(gi), hand=int(hi), **self._carry_figures(int(ci), int(gi)))
                 self._log(int(ci), "put_end", int(gi), int(ki), int(hi))
         return cp
 

@@ -5,7 +5,8 @@ Each :class:`~glasstwin.twin.events.EventKind` says which interval kind it opens
 module), so the KPIs, the timetable, the recording and the calibration read one table. The kinds:
 
 * the robot's: ``move`` (a rotate), ``get`` and ``put`` (one at a time);
-* a hand's: ``holding`` (from a get's end to the next put's start);
+* a hand's: ``holding`` (from a get's end to the next put's start), ``ringing`` (a get or a put holding its
+  pose until its sheet's ringing is below ``glass.settle_mm``: the bending model);
 * a chamber's: ``waiting`` (a glass ready to take: an arrival at the loader, or processing ended),
   ``process``, and the behaviours' (``failed``, ``held``, ``cleaning``, ``preheat``);
 * a glass's: ``settle``, from a put's end to the glass at rest (its pre-heat or processing starts, or it
@@ -20,7 +21,7 @@ from dataclasses import dataclass
 from glasstwin.twin.chambers import EVENT_KINDS
 
 ROBOT_KINDS = ("move", "get", "put")  # one at a time: the robot's current action
-HAND_KINDS = ("holding",)
+HAND_KINDS = ("holding", "ringing")
 GLASS_KINDS = ("settle",)
 
 

@@ -176,9 +176,10 @@ class CellModel(GlassFlow):
     def _park_glass(self, ids: np.ndarray, slots: np.ndarray) -> None:
         """A glass left the cell (the physics engine parks its body)."""
 
-    def _carry_offset_mm(self, c: int, g: int) -> float | None:
-        """How far glass g moved on its hand between its get and its put (None: the engine has no bodies)."""
-        return None
+    def _carry_figures(self, c: int, g: int) -> dict:
+        """The put's ``carried`` event fields of glass g: how far it moved on its hand since its get (None: the engine
+        has no bodies) and, with the bending model, its largest sag and stress (the physics engine's)."""
+        return {"max_offset_mm": None}
 
     # ------------------------------------------------------------------------------------------
     # Episode start

@@ -1,0 +1,14 @@
+"""What a recipe allows but probably does not mean: the one list ``validate``, ``run`` and ``sweep`` print."""
+
+from __future__ import annotations
+
+from glasstwin.bending.modal import slot_warnings
+from glasstwin.motion import cruise_warnings
+from glasstwin.recipe import Recipe
+from glasstwin.recipe.glass import glass_warnings
+from glasstwin.scene.geometry import CellGeometry
+
+
+def recipe_warnings(recipe: Recipe, geometry: CellGeometry) -> list[str]:
+    """A glass mass far from what its sheet weighs, a cruise speed no move reaches, a slot valve its sag does not fit."""
+    return glass_warnings(recipe.glass) + cruise_warnings(recipe.robot, geometry) + slot_warnings(recipe)
