@@ -162,3 +162,29 @@ def test_the_model_is_cached_by_what_it_depends_on(model):
     assert model_hash(bend(glass=", damping_ratio: 0.1, settle_mm: 3, strength_mpa: 40")) == model_hash(bend())
     again = cached_bending_model(bend(glass=", damping_ratio: 0.1, strength_mpa: 40"))
     assert again.fork.sag_m == model.fork.sag_m and again.damping_ratio == 0.1 and again.strength_pa == 40e6
+
+
+def test_the_recording_shows_each_sheet_bent_and_coloured_by_its_stress(tmp_path):
+    """A recording of a bending run holds each sheet's mesh: sagging below its supports, coloured by stress."""
+    from rerun.chunk import RrdReader
+
+    from glasstwin.review.recorder import RerunRecorder, recording_summary
+    from glasstwin.runs.simulate import run_spec
+
+    scene = compile_recipe(bend())
+    path = tmp_path / "bend.rrd"
+    rec = RerunRecorder(path, scene, "swap", seed=0, bound_per_h=60.0)
+    res = run_spec(scene, "swap", hours=0.02, seed=0, recorder=rec)
+    rec.close(recording_summary(scene, "swap", res["cell"], res["kpis"], 60.0))
+    meshes = [ch.to_record_batch() for ch in RrdReader(path).stream() if ch.entity_path.endswith("/sheet")]
+    assert meshes
+    names = {c for rb in meshes for c in rb.schema.names}
+    assert "Mesh3D:vertex_colors" in names and "Mesh3D:triangle_indices" in names
+    meshes = [
+        m
+        for rb in meshes
+        if "Mesh3D:vertex_positions" in rb.schema.names
+        for m in rb.column("Mesh3D:vertex_positions").to_pylist()
+    ]
+    lowest_m = min(p[2] for mesh in meshes if mesh for p in mesh)
+    assert lowest_m < -0.02  # the Gen 4.5 sheet on four pads hangs tens of mm

@@ -46,7 +46,7 @@ from glasstwin.io import cache_root, load_or_make
 from glasstwin.recipe import Recipe
 
 MODES = 6
-MODEL_VERSION = 1  # part of the cache key: raise it when what the model computes changes
+MODEL_VERSION = 2  # part of the cache key: raise it when what the model computes changes
 
 
 @dataclass
@@ -62,10 +62,14 @@ class SupportModes:
     participation_kg: list[float]  # (k,) sum of m phi (unit modal mass): the response to a vertical acceleration
     peak_m: list[float]  # (k,) the largest |phi| per unit modal coordinate
     mode_stress_pa: list[list[list[float]]]  # (k, nx, ny) bending stress per unit modal coordinate
+    rest_w_m: list[list[float]]  # (nx, ny) the rest's deflection (up positive)
+    mode_w: list[list[list[float]]]  # (k, nx, ny) each mode's deflection per unit coordinate
 
     def __post_init__(self) -> None:
         self._rest = np.asarray(self.rest_stress_pa)
         self._modes = np.asarray(self.mode_stress_pa)
+        self._rest_w = np.asarray(self.rest_w_m)
+        self._mode_w = np.asarray(self.mode_w)
         self.omega = 2 * np.pi * np.asarray(self.freq_hz)
         self.peak = np.asarray(self.peak_m)
         self.gamma = np.asarray(self.participation_kg)
@@ -78,9 +82,17 @@ class SupportModes:
         """The largest deflection beyond the rest at modal coordinates ``q`` (an upper bound: the peaks add)."""
         return float(np.abs(q) @ self.peak)
 
+    def stress_field_pa(self, q: np.ndarray) -> np.ndarray:
+        """(nx, ny) the stress at modal coordinates ``q``: the rest's plus ``|q_i|`` times each mode's."""
+        return self._rest + np.tensordot(np.abs(q), self._modes, axes=1)
+
+    def shape_m(self, q: np.ndarray) -> np.ndarray:
+        """(nx, ny) the sheet's deflection at modal coordinates ``q``: the rest plus the modes."""
+        return self._rest_w + np.tensordot(q, self._mode_w, axes=1)
+
     def stress(self, q: np.ndarray) -> tuple[float, tuple[float, float]]:
         """The largest stress (Pa) at modal coordinates ``q`` and where it is ((across, along) m from the centre)."""
-        field = self._rest + np.tensordot(np.abs(q), self._modes, axes=1)
+        field = self.stress_field_pa(q)
         i, j = np.unravel_index(int(np.argmax(field)), field.shape)
         return float(field[i, j]), (self.x_m[i], self.y_m[j])
 
@@ -204,6 +216,8 @@ def _support_modes(name: str, grid: PlateGrid, places: list[tuple[float, float]]
         participation_kg=[float((mass * phi).sum()) for phi in shapes],
         peak_m=[float(np.abs(phi).max()) for phi in shapes],
         mode_stress_pa=stress,
+        rest_w_m=rest.w_m.tolist(),
+        mode_w=shapes.tolist(),
     )
     modes._shapes = shapes  # noqa: SLF001 (kept for the hand-overs, not cached)
     modes._mass = mass  # noqa: SLF001

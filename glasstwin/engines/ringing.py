@@ -26,12 +26,12 @@ import math
 
 import numpy as np
 
-from glasstwin.bending.modal import MODES, ModalOscillator, bending_model
+from glasstwin.bending.modal import MODES, ModalOscillator, SupportModes, bending_model
 from glasstwin.scene.compiler import CompiledScene
 from glasstwin.twin.actions import GET, PUT
 
 SETTLE_MAX_S = 30.0  # a sheet still ringing after this long: the motion goes on and the log says so
-MOVING_M_S = 1e-3  # a hand's extension faster than this passes through the station's opening
+MOVING_M_S = 0.01  # a hand extending faster than this is passing through the station's opening (a servo's wobble is slower)
 
 
 class Ringing:
@@ -187,3 +187,17 @@ class Ringing:
             "stage_sag_mm": round(1e3 * float(self.ring_stage_sag_m[c, g]), 3),
             "max_stress_mpa": round(1e-6 * float(self.ring_stress_pa[c, g]), 3),
         }
+
+    def sheet_shape(self, c: int, g: int) -> tuple[np.ndarray, np.ndarray, SupportModes] | None:
+        """Glass g's deflection and stress fields (nx, ny) now and the support they are on (None: no bending model,
+        or the glass is not on a fork or a stage): for the recording."""
+        if self.bending is None:
+            return None
+        where = int(self.glass_where[c, g])
+        if self.ring_hand[c, g] >= 0:
+            modes, q = self.bending.fork, self.ring[c, g, :, 0]
+        elif 0 <= where < self.K:
+            modes, q = self.bending.stage(where), np.zeros(MODES)
+        else:
+            return None
+        return modes.shape_m(q), modes.stress_field_pa(q), modes

@@ -10,6 +10,9 @@ What a recording holds (entity paths), and why each is logged the way it is:
   hand. A glass that is not in the cell (parked in the pool, delivered, lost) is cleared, so it is not
   drawn and does not pull the camera out. A lost glass leaves a red box where it was lost
   (``cell/lost/glass<id>``).
+* ``cell/bodies/glass<slot>/sheet``: with the bending model (docs/physics.md), the sheet as it bends, true
+  to scale in its body's frame, coloured by its stress over its strength (green to red), logged at each
+  decision while it rings on a fork and once on each stage.
 * ``cell/status/<chamber>``: a tile on the stage of each chamber in its state's colour (idle,
   waiting, processing, done waiting, cleaning, failed), labelled with the chamber's name and state;
   the chambers themselves are neutral grey.
@@ -49,7 +52,7 @@ from glasstwin.review.report import (
     recording_summary,  # noqa: F401  (the recorder's callers import it from here)
     report_markdown,
 )
-from glasstwin.review.scene_to_rerun import glass_box, hex_rgba, log_scene, moving_bodies
+from glasstwin.review.scene_to_rerun import glass_box, hex_rgba, log_scene, moving_bodies, sheet_mesh
 from glasstwin.review.timetable import KIND_COLORS, plot_timetable, timetable_rows
 from glasstwin.scene.compiler import CompiledScene
 from glasstwin.twin import rules
@@ -195,6 +198,7 @@ class RerunRecorder:
         self.lost = 0
         self.slipped = 0
         self.glass_state: list[str | None] = []
+        self.sheet_logged: dict[int, tuple] = {}  # what each slot's bent sheet was last logged as
         self.chamber_state: list[str] = []
         self.brain_decisions = 0
         self.cell: CellModel | None = None
@@ -301,8 +305,28 @@ class RerunRecorder:
                 rec.log(path, glass_box(self.scene, GLASS_COLORS[state]))
         self.glass_state = glass
         rec.set_time(TIMELINE, duration=t)
+        if getattr(cell, "bending", None) is not None:
+            self._log_sheets(cell)
         if t - self.last_kpi_t >= KPI_PERIOD_S:
             self._log_kpis(cell, t)
+
+    def _log_sheets(self, cell: CellModel) -> None:
+        """Each sheet as the bending model has it now (its sag and ringing, true to scale, coloured by its stress
+        over the strength: green none, red at breaking), on a grid of at most ``SHEET_NODES`` a side."""
+        strength = cell.bending.strength_pa
+        for g in range(cell.G):
+            path = f"cell/bodies/{self.glass_bodies[g]}/sheet"
+            shape = cell.sheet_shape(self.c, g)
+            if shape is None:
+                if self.sheet_logged.pop(g, None) is not None:
+                    self.rec.log(path, rr.Clear(recursive=False))
+                continue
+            w, stress, modes = shape
+            key = (modes.name, round(float(np.abs(w).max()), 5))
+            if self.sheet_logged.get(g) == key:
+                continue  # unchanged (a sheet resting on a stage)
+            self.sheet_logged[g] = key
+            self.rec.log(path, sheet_mesh(modes.x_m, modes.y_m, w, stress / strength, self.scene.geometry.glass_t_m))
 
     def _log_event(self, cell: CellModel, e: dict) -> None:
         rec = self.rec

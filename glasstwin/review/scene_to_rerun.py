@@ -184,3 +184,27 @@ def glass_box(scene: CompiledScene, color: tuple[int, int, int, int]) -> rr.Boxe
     """A glass sheet of the recipe's size, solid in ``color``, in its body's frame."""
     geo = scene.geometry
     return rr.Boxes3D(half_sizes=[[geo.glass_l_m / 2, geo.glass_w_m / 2, geo.glass_t_m / 2]], colors=[color], fill_mode="solid")
+
+
+SHEET_NODES = 16  # a bent sheet's mesh in a recording: at most this many nodes a side
+
+
+def sheet_mesh(x_m, y_m, w_m: np.ndarray, of_strength: np.ndarray, thickness_m: float) -> rr.Mesh3D:
+    """A bent sheet as a mesh in its body's frame: x along the hand, y across, z its deflection (its underside at
+    the supports on the rigid box's underside), on at most :data:`SHEET_NODES` of the model's nodes a side, each
+    vertex coloured by its stress as a fraction of the strength: green at 0, yellow at a half, red from 1."""
+    i = np.unique(np.linspace(0, len(x_m) - 1, min(SHEET_NODES, len(x_m))).round().astype(int))
+    j = np.unique(np.linspace(0, len(y_m) - 1, min(SHEET_NODES, len(y_m))).round().astype(int))
+    across, along = np.asarray(x_m)[i], np.asarray(y_m)[j]
+    xx, yy = np.meshgrid(across, along, indexing="ij")
+    w = w_m[np.ix_(i, j)]
+    vertices = np.stack([yy.ravel(), xx.ravel(), w.ravel() - thickness_m / 2], axis=1)
+    f = np.clip(of_strength[np.ix_(i, j)].ravel(), 0.0, 1.0)
+    red = np.clip(2.0 * f, 0.0, 1.0)
+    green = np.clip(2.0 * (1.0 - f), 0.0, 1.0)
+    colors = (255 * np.stack([red, green, np.zeros_like(f), np.ones_like(f)], axis=1)).astype(np.uint8)
+    ni, nj = len(i), len(j)
+    idx = np.arange(ni * nj).reshape(ni, nj)
+    a, b, c, d = idx[:-1, :-1].ravel(), idx[1:, :-1].ravel(), idx[1:, 1:].ravel(), idx[:-1, 1:].ravel()
+    triangles = np.concatenate([np.stack([a, b, c], axis=1), np.stack([a, c, d], axis=1)])
+    return rr.Mesh3D(vertex_positions=vertices, triangle_indices=triangles, vertex_colors=colors)
