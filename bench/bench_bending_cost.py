@@ -2,8 +2,8 @@
 
 The same recipe and dispatcher on the physics engine with ``glass.model: rigid`` and ``bending`` (the bending
 model built and cached first; its build time is reported apart), each timed in CPU seconds per simulated
-second, and their ratio; then the MuJoCo flex reference (``glasstwin/bending/reference.py``) of the same sheet
-on the fork, on an even grid of about the model's size, in CPU seconds per simulated second.
+second, and their ratio; then the stretching MuJoCo flex reference (``glasstwin/bending/reference.py``) of the
+same sheet on the fork, on an even grid of about the model's size, in simulated seconds per CPU second.
 
     python bench/bench_bending_cost.py layouts/gen85.yaml [--hours 0.25] [--policy swap] [--json]
 """
@@ -62,7 +62,7 @@ def main() -> None:
     fork = supports_of(recipe)["fork"]
     own = grid_for(sheet, fork)
     even = PlateGrid(sheet, own.nx, own.ny)
-    flex = run_flex(sheet, even.x_m, even.y_m, resting=even.points(fork), seconds=FLEX_SECONDS, damping=0.01)
+    flex = run_flex(sheet, even.x_m, even.y_m, resting=even.points(fork), seconds=FLEX_SECONDS, damping=0.02, stretch=True)
     out = {
         "recipe": recipe.name,
         "policy": args.policy,
@@ -83,7 +83,7 @@ def main() -> None:
         )
     print(f"  bending / rigid speed: {out['bending_over_rigid_speed']:.3f}")
     print(
-        f"  flex reference, the sheet alone on the fork ({even.nx} x {even.ny} vertices): "
+        f"  stretching flex reference, the sheet alone on the fork ({even.nx} x {even.ny} vertices): "
         f"{out['flex_sim_s_per_cpu_s']:.3f} simulated s per CPU s"
     )
 

@@ -18,8 +18,9 @@ os.environ.setdefault("GLASSTWIN_CACHE", str(_cache))
 os.environ.setdefault("GLASSTWIN_CALIBRATION_HOURS", "0.1")
 ROOT = Path(__file__).resolve().parents[1]
 LAYOUTS = sorted((ROOT / "layouts").glob("*.yaml"))
-# The Gen 8.5 and 10.5 sheets rest on 30 to 48 pads and pins: their physics runs cost seconds per simulated minute,
-# so the tests that run every layout on the physics engine run these under -m slow.
+# The Gen 8.5 and 10.5 sheets rest on 30 to 48 pads and pins: their physics runs cost seconds per simulated minute
+# and build the sheet's bending model first (10 to 20 s), so the tests that run every layout on the physics engine
+# (the ceiling's check too: it times the motion there) run these under -m slow.
 LARGE_GLASS = ("gen85", "gen105")
 
 

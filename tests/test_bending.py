@@ -117,7 +117,8 @@ def test_the_flex_reference_overhang_sags_and_rings_as_theory_says():
 
 
 def test_the_flex_reference_without_the_modulus_correction_is_too_soft(monkeypatch):
-    """Why the reference scales Young's modulus: MuJoCo's shell bending with the bare modulus sags 1.7 x theory."""
+    """Why the bending flex scales Young's modulus: on a strip three vertices wide MuJoCo's shell with the bare
+    modulus sags 1.7 x theory (it approaches theory as the vertices across grow: 1.11 x on 21 x 31)."""
     import glasstwin.bending.reference as ref
 
     monkeypatch.setattr(ref, "modulus_correction", lambda nu: 1.0)
@@ -170,3 +171,32 @@ def test_the_model_and_the_flex_reference_agree_on_four_pins():
     rest = grid.static(resting=pins)
     flex = run_flex(grid.sheet, grid.x_m, grid.y_m, resting=rest.supported, seconds=4.0, damping=0.01)
     assert rest.max_sag_m == pytest.approx(float(flex.sag_m.max()), rel=0.10)
+
+
+def test_the_stretching_flex_reference_stretches_as_ways_relation_says():
+    """The flex that stretches (elastic2d="both", glass's own E, nu and t) on the clamped circle of Way's relation,
+    loaded to sag 2.35 thicknesses (200 g; nu 0.3 as in Way's coefficient): within 10 % of Way's deflection."""
+    nu, t = 0.3, 0.5e-3
+    sheet = Sheet(0.24, 0.24, t, E_PA, nu, RHO)
+    grid = PlateGrid(sheet, 33, 33)
+    xx, yy = np.meshgrid(grid.x_m, grid.y_m, indexing="ij")
+    held = np.hypot(xx, yy) >= 0.1
+    accel = 200 * th.G_M_S2
+    rhs = RHO * t * accel * 0.1**4 / (64 * th.bending_stiffness_nm(E_PA, t, nu) * t)
+    way_m = t * max(r.real for r in np.roots([0.488, 0.0, 1.0, -rhs]) if abs(r.imag) < 1e-9)
+    flex = run_flex(sheet, grid.x_m, grid.y_m, held, seconds=0.6, damping=0.01, stretch=True, gravity_m_s2=accel)
+    assert float(flex.sag_m[16, 16]) == pytest.approx(way_m, rel=0.10)
+
+
+def test_the_model_and_the_stretching_flex_agree_on_the_gen85_fork_and_stage():
+    """On the 30 pads of the Gen 8.5 fork and its 5 x 5 pins the sheet sags 20 to 25 thicknesses between supports:
+    the model's largest sag within 10 % of the stretching flex's on one even 23 x 27 grid (docs/physics.md)."""
+    from glasstwin.bending.on_supports import reference_check, sheet_of, supports_of
+    from glasstwin.scene.loading import load_recipe
+    from tests.conftest import ROOT
+
+    recipe = load_recipe(ROOT / "layouts/gen85.yaml")
+    for name, places in supports_of(recipe).items():
+        check = reference_check(sheet_of(recipe), places, 23, 27)
+        assert check["model_over_reference"] == pytest.approx(1.0, abs=0.10), name
+        assert check["rms_difference_mm"] < 0.1 * check["max_sag_mm"], name

@@ -19,7 +19,7 @@ from glasstwin.runs.search import beam_search
 from glasstwin.runs.simulate import against_realised_bound, run_policy
 from glasstwin.scene.compiler import compile_recipe
 from glasstwin.scene.loading import load_recipe, parse_recipe_text
-from tests.conftest import LAYOUTS, ROOT
+from tests.conftest import LARGE_GLASS, LAYOUTS, ROOT
 
 NOISE = 0.01  # the steady-throughput estimator's noise over half an hour (first-to-last delivery)
 # The beam search's time charge: the ceiling's rate, and 0.3 of it, under which it delivers on the
@@ -137,7 +137,11 @@ def test_every_policy_meets_the_same_faults_and_none_beats_the_ceiling_of_its_ow
 EXACTLY_SEARCHED = ("basic", "inline", "residency", "extension")  # tests/test_optimum.py: SHIPPED
 
 
-@pytest.mark.parametrize("path", LAYOUTS, ids=[p.stem for p in LAYOUTS])
+@pytest.mark.parametrize(
+    "path",
+    [pytest.param(p, marks=pytest.mark.slow) if p.stem in LARGE_GLASS else p for p in LAYOUTS],
+    ids=[p.stem for p in LAYOUTS],
+)
 def test_no_policy_beats_the_ceiling_on_shipped_layouts(path):
     """Every rule and random policy, and a beam search where no exact search covers the layout (the layouts
     of tests/test_optimum.py: there every schedule is searched, and none beats the ceiling)."""

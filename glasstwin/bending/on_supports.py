@@ -4,7 +4,7 @@
 (:class:`~glasstwin.bending.plate.PlateGrid` with stretching): its largest sag, what linear plate theory would
 say, its largest stress beside the glass's strength, its first natural frequencies about that rest, the
 supports it lifts off, the largest support force, and whether it clears the pins on a put and the tines on a
-get (:func:`clearance_m`). With ``reference`` the model and a MuJoCo flex of the same
+get (:func:`clearance_m`). With ``reference`` the model and the stretching MuJoCo flex of the same
 sheet (:mod:`glasstwin.bending.reference`) run on one even grid, the supports on its nearest nodes, and the ratio
 of their sags is given (:func:`reference_check`; docs/physics.md says where the two agree and where not).
 
@@ -29,8 +29,10 @@ MM = 1e-3
 MAX_NODES = 61
 DEFAULT_SPACING_MM = 80.0
 MIN_INTERVALS = 20
-REFERENCE_SECONDS = 4.0  # the flex settles from flat in about 3 s at its damping
+REFERENCE_SECONDS = 4.0  # the bending flex settles from flat in about 3 s at its damping
 REFERENCE_DAMPING = 0.01
+STRETCH_REFERENCE_SECONDS = 1.5  # the stretching flex settles in 0.5 to 0.6 s
+STRETCH_REFERENCE_DAMPING = 0.02
 
 
 def sheet_of(recipe: Recipe) -> Sheet:
@@ -100,24 +102,30 @@ def _figures(grid: PlateGrid, rest: Static, linear: Static, strength_mpa: float,
     }
 
 
-def reference_check(sheet: Sheet, places: list[tuple[float, float]], nx: int, ny: int) -> dict:
+def reference_check(sheet: Sheet, places: list[tuple[float, float]], nx: int, ny: int, stretch: bool = True) -> dict:
     """The model against the flex reference on one even ``nx x ny`` grid, the supports on its nearest nodes.
 
     The reference's discrete shell is only right on an even mesh (on one with intervals of 7.5 and 21 mm an
     overhang sags 0.73 x plate theory, against 1.05 x on an even one), so both run on the same even grid, where
     a support may sit up to half an interval from its place; the model's figures above come from its own grid
-    through the supports.
+    through the supports. ``stretch``: the flex that stretches (the reference for a sheet that sags past its
+    thickness between point supports, docs/physics.md), else the bending flex with inextensible edges.
     """
     even = PlateGrid(sheet, nx, ny)
     mask = even.points(places)
     rest = even.static(resting=mask)
-    flex = run_flex(sheet, even.x_m, even.y_m, resting=rest.supported, seconds=REFERENCE_SECONDS, damping=REFERENCE_DAMPING)
+    seconds = STRETCH_REFERENCE_SECONDS if stretch else REFERENCE_SECONDS
+    damping = STRETCH_REFERENCE_DAMPING if stretch else REFERENCE_DAMPING
+    flex = run_flex(sheet, even.x_m, even.y_m, resting=rest.supported, seconds=seconds, damping=damping, stretch=stretch)
     sag = float(flex.sag_m.max())
     return {
+        "reference": "stretching flex" if stretch else "bending flex",
         "max_sag_mm": 1e3 * sag,
         "model_max_sag_mm": 1e3 * rest.max_sag_m,
         "model_over_reference": rest.max_sag_m / sag,
+        "rms_difference_mm": 1e3 * float(np.sqrt(np.mean((-rest.w_m - flex.sag_m) ** 2))),
         "cpu_s": flex.cpu_s,
+        "solver_warnings": flex.solver_warnings,
     }
 
 
@@ -162,7 +170,7 @@ def sag_report(
         }
         if reference:
             if progress is not None:
-                progress(f"{name}: the flex reference ({REFERENCE_SECONDS:g} s of a {grid.nx} x {grid.ny} sheet)")
+                progress(f"{name}: the stretching flex ({STRETCH_REFERENCE_SECONDS:g} s of a {grid.nx} x {grid.ny} sheet)")
             row["reference"] = reference_check(sheet, places, grid.nx, grid.ny)
         out["supports"].append(row)
     return out

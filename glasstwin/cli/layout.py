@@ -196,7 +196,12 @@ SpacingOpt = Annotated[
     ),
 ]
 ReferenceOpt = Annotated[
-    bool, typer.Option("--reference", help="Also run each support layout as a MuJoCo flex sheet (slow) and give the ratio.")
+    bool,
+    typer.Option(
+        "--reference",
+        help="Also run each support layout as a MuJoCo flex sheet that bends and stretches (slow: seconds to a minute "
+        "each) and give the ratio of the sags.",
+    ),
 ]
 
 

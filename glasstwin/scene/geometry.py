@@ -170,6 +170,11 @@ def compute_geometry(recipe: Recipe, lines: dict | None = None) -> CellGeometry:
             )
     max_stage_l = max(sl for _, sl in stage_sizes)
     radius_min = sweep + SWEEP_CLEARANCE_M + max_stage_l / 2
+    n = len(recipe.chambers)
+    if recipe.placement is Placement.cluster and n >= 2 and all(c.angle_deg is None for c in recipe.chambers):
+        # Evenly spaced stages must not overlap at their inner edges: a chord of 2 pi / n there holds the widest.
+        max_stage_w = max(sw for sw, _ in stage_sizes)
+        radius_min = max(radius_min, max_stage_w / (2 * math.sin(math.pi / n)) + max_stage_l / 2)
     if recipe.chamber_radius_mm is None:
         radius = radius_min
     else:
