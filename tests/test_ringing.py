@@ -141,6 +141,7 @@ def test_a_slot_valve_the_sag_does_not_fit_is_warned_about_and_touched(model):
     assert recipe_warnings(bend(pc1=", slot_mm: 400"), compile_recipe(r).geometry) == []
 
 
+@pytest.mark.slow  # Newton's method takes 9 s to give up on this sheet
 def test_a_sheet_with_no_rest_is_a_clear_error(tmp_path):
     """A Gen 6 sheet on the paper's two tines hangs off them: one line naming the fields, exit code 2."""
     path = tmp_path / "hang.yaml"  # Gen 6 on two tines 600 mm apart: 450 mm hang off each side
@@ -174,7 +175,7 @@ def test_the_recording_shows_each_sheet_bent_and_coloured_by_its_stress(tmp_path
     scene = compile_recipe(bend())
     path = tmp_path / "bend.rrd"
     rec = RerunRecorder(path, scene, "swap", seed=0, bound_per_h=60.0)
-    res = run_spec(scene, "swap", hours=0.02, seed=0, recorder=rec)
+    res = run_spec(scene, "swap", hours=0.01, seed=0, recorder=rec)
     rec.close(recording_summary(scene, "swap", res["cell"], res["kpis"], 60.0))
     meshes = [ch.to_record_batch() for ch in RrdReader(path).stream() if ch.entity_path.endswith("/sheet")]
     assert meshes

@@ -31,7 +31,7 @@ DEFAULT_SPACING_MM = 80.0
 MIN_INTERVALS = 20
 REFERENCE_SECONDS = 4.0  # the bending flex settles from flat in about 3 s at its damping
 REFERENCE_DAMPING = 0.01
-STRETCH_REFERENCE_SECONDS = 1.5  # the stretching flex settles in 0.5 to 0.6 s
+STRETCH_REFERENCE_SECONDS = 1.0  # the stretching flex settles in 0.5 to 0.6 s (the same sag as after 1.5 s)
 STRETCH_REFERENCE_DAMPING = 0.02
 
 
