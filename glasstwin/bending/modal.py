@@ -316,6 +316,13 @@ def slot_warnings(recipe: Recipe) -> list[str]:
     slotted = [c for c in recipe.chambers if c.slot_mm is not None]
     if not slotted:
         return []
+    # Linear plate theory first (one solve): stretching only stiffens a sheet on its supports, so where even the
+    # linear sag fits every valve, the sheet's does (on gen85's fork 14.0 mm against its 12.5).
+    fork = supports_of(recipe)["fork"]
+    grid = grid_for(sheet_of(recipe), fork)
+    linear_mm = 1e3 * grid.static(resting=grid.points(fork), membrane=False).max_sag_m
+    if linear_mm <= min(c.slot_mm for c in slotted) / 2:
+        return []
     try:
         sag_mm = 1e3 * cached_bending_model(recipe).fork.sag_m
     except GlasstwinError as exc:
