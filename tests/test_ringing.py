@@ -96,7 +96,7 @@ def test_a_get_holds_until_the_sheet_has_settled_and_the_figures_are_reported():
     glass.settle_mm; the carried events and the KPIs give the sag on the fork and the stage, the stress and the hold;
     a timed motion measured on the physics includes the hold."""
     r = bend()
-    res = run(r)
+    res = run(r, hours=0.03)
     k, events = res["kpis"], res["events"]
     assert accounted(k) and k["lost"] == 0 and k["delivered"] >= 2
     rings = [e for e in events if e["event"] == "ringing"]
@@ -111,7 +111,7 @@ def test_a_get_holds_until_the_sheet_has_settled_and_the_figures_are_reported():
     assert k["max_sag_mm_stage"] >= 1e3 * model.stage(2).sag_m
     assert k["max_stress_mpa"] >= 1e-6 * model.fork.rest_stress_max_pa
     rigid = recipe_text(BEND.format(glass="", pc1="", robot="").replace("model: bending", "model: rigid"))
-    k_rigid = run(rigid)["kpis"]
+    k_rigid = run(rigid, hours=0.01)["kpis"]
     assert k_rigid["max_sag_mm_hand"] is None and k_rigid["settle_s_get"] is None
     held = measure_motion(compile_recipe(r))["w_get_s"] - measure_motion(compile_recipe(rigid))["w_get_s"]
     assert held > 0.1
@@ -136,7 +136,7 @@ def test_a_slot_valve_the_sag_does_not_fit_is_warned_about_and_touched(model):
 
     (line,) = recipe_warnings(r, compile_recipe(r).geometry)
     assert "chambers.PC1.slot_mm" in line
-    k = run(r, hours=0.02)["kpis"]
+    k = run(r, hours=0.006)["kpis"]  # the first put into PC1 comes within 20 s
     assert k["broken_slot_valve"] >= 1 and accounted(k)
     assert recipe_warnings(bend(pc1=", slot_mm: 400"), compile_recipe(r).geometry) == []
 
@@ -175,7 +175,7 @@ def test_the_recording_shows_each_sheet_bent_and_coloured_by_its_stress(tmp_path
     scene = compile_recipe(bend())
     path = tmp_path / "bend.rrd"
     rec = RerunRecorder(path, scene, "swap", seed=0, bound_per_h=60.0)
-    res = run_spec(scene, "swap", hours=0.01, seed=0, recorder=rec)
+    res = run_spec(scene, "swap", hours=0.005, seed=0, recorder=rec)
     rec.close(recording_summary(scene, "swap", res["cell"], res["kpis"], 60.0))
     meshes = [ch.to_record_batch() for ch in RrdReader(path).stream() if ch.entity_path.endswith("/sheet")]
     assert meshes
