@@ -119,7 +119,7 @@ def bending_kpis(events: Sequence[dict], ivs: Sequence) -> dict:
     starts = [iv.start_s for iv in robot]
     held = {"get": 0.0, "put": 0.0}
     for iv in ivs:
-        if iv.kind == "ringing":
+        if iv.kind == "ringing" and iv.closed:  # one left open ended with its sheet (lost mid-hold) or the run
             i = bisect.bisect_right(starts, iv.start_s) - 1
             if i >= 0:
                 held[robot[i].kind] += iv.duration_s
