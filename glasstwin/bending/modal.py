@@ -46,33 +46,38 @@ from glasstwin.io import cache_root, load_or_make
 from glasstwin.recipe import Recipe
 
 MODES = 6
-MODEL_VERSION = 2  # part of the cache key: raise it when what the model computes changes
+MODEL_VERSION = 3  # part of the cache key: raise it when what the model computes changes
 
 
 @dataclass
 class SupportModes:
-    """The sheet at rest on one support and its lowest modes about that rest (SI units)."""
+    """The sheet at rest on one support and its lowest modes about that rest (SI units).
+
+    The fields are what the grid's solve gives (and the cache stores); ``sag_m``, ``peak`` (each mode's largest
+    ``|phi|`` per unit coordinate), ``gamma`` (its participation ``sum of m phi`` in a vertical acceleration) and
+    ``omega`` follow from them.
+    """
 
     name: str
     x_m: list[float]  # the grid's nodes across the sheet
     y_m: list[float]  # and along it
-    sag_m: float  # the rest's largest sag
+    mass_kg: list[list[float]]  # (nx, ny) each node's share of the sheet's mass
+    rest_w_m: list[list[float]]  # (nx, ny) the rest's deflection (up positive)
     rest_stress_pa: list[list[float]]  # (nx, ny)
     freq_hz: list[float]  # (k,)
-    participation_kg: list[float]  # (k,) sum of m phi (unit modal mass): the response to a vertical acceleration
-    peak_m: list[float]  # (k,) the largest |phi| per unit modal coordinate
+    mode_w: list[list[list[float]]]  # (k, nx, ny) each mode's deflection per unit coordinate (unit modal mass)
     mode_stress_pa: list[list[list[float]]]  # (k, nx, ny) bending stress per unit modal coordinate
-    rest_w_m: list[list[float]]  # (nx, ny) the rest's deflection (up positive)
-    mode_w: list[list[list[float]]]  # (k, nx, ny) each mode's deflection per unit coordinate
 
     def __post_init__(self) -> None:
+        self._mass = np.asarray(self.mass_kg)
         self._rest = np.asarray(self.rest_stress_pa)
         self._modes = np.asarray(self.mode_stress_pa)
         self._rest_w = np.asarray(self.rest_w_m)
         self._mode_w = np.asarray(self.mode_w)
+        self.sag_m = max(0.0, -float(self._rest_w.min()))
         self.omega = 2 * np.pi * np.asarray(self.freq_hz)
-        self.peak = np.asarray(self.peak_m)
-        self.gamma = np.asarray(self.participation_kg)
+        self.peak = np.abs(self._mode_w).max(axis=(1, 2))
+        self.gamma = (self._mass * self._mode_w).sum(axis=(1, 2))
 
     @property
     def rest_stress_max_pa(self) -> float:
@@ -196,50 +201,40 @@ class ModalOscillator:
         return math.log(amp / below_m) / float(self.decay_per_s.min())
 
 
-def _support_modes(name: str, grid: PlateGrid, places: list[tuple[float, float]]) -> tuple[SupportModes, np.ndarray]:
+def _support_modes(name: str, grid: PlateGrid, places: list[tuple[float, float]]) -> SupportModes:
     rest = grid.static(resting=grid.points(places))
     freqs, shapes = grid.modes(rest, k=MODES)
     n = grid.nx * grid.ny
-    mass = grid.mass_kg.reshape(grid.nx, grid.ny)
     stress = []
     for phi in shapes:
         q = np.zeros(3 * n)
         q[2 * n :] = phi.ravel()
         stress.append(grid.surface_stress_pa(q, membrane=False).tolist())
-    modes = SupportModes(
+    return SupportModes(
         name=name,
         x_m=grid.x_m.tolist(),
         y_m=grid.y_m.tolist(),
-        sag_m=rest.max_sag_m,
+        mass_kg=grid.mass_kg.reshape(grid.nx, grid.ny).tolist(),
+        rest_w_m=rest.w_m.tolist(),
         rest_stress_pa=rest.stress_pa.tolist(),
         freq_hz=[float(f) for f in freqs],
-        participation_kg=[float((mass * phi).sum()) for phi in shapes],
-        peak_m=[float(np.abs(phi).max()) for phi in shapes],
-        mode_stress_pa=stress,
-        rest_w_m=rest.w_m.tolist(),
         mode_w=shapes.tolist(),
+        mode_stress_pa=stress,
     )
-    modes._shapes = shapes  # noqa: SLF001 (kept for the hand-overs, not cached)
-    modes._mass = mass  # noqa: SLF001
-    return modes, rest.w_m
 
 
-def _hand_over(
-    old_w: np.ndarray, old: SupportModes, new: SupportModes, new_w: np.ndarray, new_places, lift_speed_m_s: float
-) -> HandOver:
+def _hand_over(old: SupportModes, new: SupportModes, new_places, lift_speed_m_s: float) -> HandOver:
     """The ringing a hand-over from ``old`` onto ``new`` leaves (module docstring)."""
-    at = RegularGridInterpolator((np.asarray(old.x_m), np.asarray(old.y_m)), old_w, bounds_error=False, fill_value=None)
+    at = RegularGridInterpolator((np.asarray(old.x_m), np.asarray(old.y_m)), old._rest_w, bounds_error=False, fill_value=None)
     xx, yy = np.meshgrid(new.x_m, new.y_m, indexing="ij")
     carried = at(np.stack([xx.ravel(), yy.ravel()], axis=1)).reshape(xx.shape)
     level = float(np.mean(at(np.asarray(new_places))))  # the old rest where the new supports meet it
-    d = carried - level - new_w
+    d = carried - level - new._rest_w
     diff = float(np.abs(d).max())
     ramp_s = diff / lift_speed_m_s
-    q = []
-    for phi, w in zip(new._shapes, new.omega, strict=True):  # noqa: SLF001
-        step = float((new._mass * phi * d).sum())  # noqa: SLF001
-        q.append(step * min(1.0, 2.0 / (w * ramp_s)) if ramp_s > 0 else step)
-    return HandOver(q=q, ramp_s=ramp_s, difference_m=diff)
+    steps = (new._mass * new._mode_w * d).sum(axis=(1, 2))  # the projection on each mode (unit modal mass)
+    scale = np.minimum(1.0, 2.0 / (new.omega * ramp_s)) if ramp_s > 0 else np.ones_like(steps)
+    return HandOver(q=(steps * scale).tolist(), ramp_s=ramp_s, difference_m=diff)
 
 
 def build_bending_model(recipe: Recipe) -> BendingModel:
@@ -259,20 +254,20 @@ def build_bending_model(recipe: Recipe) -> BendingModel:
                 f"{len(p)} supports (it would hang further than a plate can model): give it more tines and pads "
                 "(robot.tines, robot.pads_per_tine) or pins (chambers[].pins), or glass.model: rigid"
             ) from None
-    fork, fork_w = built.pop("fork")
+    fork = built.pop("fork")
     names = [c.name for c in recipe.chambers]
     station_stage = []
     for c in names:
         station_stage.append(next(name for name in built if c in name.removeprefix("stage ").split(", ")))
     get, put = [], []
     for stage_name in station_stage:
-        stage, stage_w = built[stage_name]
-        get.append(_hand_over(stage_w, stage, fork, fork_w, places["fork"], lift_speed))
-        put.append(_hand_over(fork_w, fork, stage, stage_w, places[stage_name], lift_speed))
+        stage = built[stage_name]
+        get.append(_hand_over(stage, fork, places["fork"], lift_speed))
+        put.append(_hand_over(fork, stage, places[stage_name], lift_speed))
     g = recipe.glass
     return BendingModel(
         fork=fork,
-        stages={name: modes for name, (modes, _) in built.items()},
+        stages=built,
         station_stage=station_stage,
         get=get,
         put=put,

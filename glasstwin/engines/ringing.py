@@ -138,9 +138,11 @@ class Ringing:
         for i, c in enumerate(active):
             c = int(c)
             v = qvel[i][:, self.v_lift]  # (steps, H)
-            accel = np.diff(np.concatenate([self.lift_v[c][None], v]), axis=0) / self.dt
+            ringing = np.flatnonzero(self.ring_hand[c] >= 0)
+            if len(ringing):
+                accel = np.diff(np.concatenate([self.lift_v[c][None], v]), axis=0) / self.dt
             self.lift_v[c] = v[-1]
-            for g in np.flatnonzero(self.ring_hand[c] >= 0):
+            for g in ringing:
                 g, h = int(g), int(self.ring_hand[c, g])
                 if self.glass_where[c, g] < 0:
                     self.ring_hand[c, g] = -1

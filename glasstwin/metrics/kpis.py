@@ -8,7 +8,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from glasstwin.twin.chambers import BEHAVIOURS
-from glasstwin.twin.events import EXITS, SCRAPPED_EVENTS, count_lost
+from glasstwin.twin.events import BREAK_CAUSES, EXITS, SCRAPPED_EVENTS, count_lost
 from glasstwin.twin.intervals import ROBOT_KINDS, intervals, total_s
 
 
@@ -99,16 +99,12 @@ def longest_stall_s(events: Sequence[dict], sim_s: float) -> float:
     return max(longest, stall())
 
 
-BREAK_CAUSES = ("contact", "bending", "slot_valve")  # the ``cause`` of a ``broken`` event (twin/events.py)
-
-
 def bending_kpis(events: Sequence[dict], ivs: Sequence) -> dict:
     """The bending model's figures (physics; None without it): the largest sag on a fork and on a stage, the
     largest stress, and each get's and put's mean hold for its sheet's ringing to settle (s per motion)."""
     carried = [e for e in events if e["event"] == "carried" and e.get("max_sag_mm") is not None]
     broken = [e["stress_mpa"] for e in events if e["event"] == "broken" and e.get("stress_mpa") is not None]
-    out: dict = {"max_sag_mm_hand": None, "max_sag_mm_stage": None, "max_stress_mpa": None}
-    out.update(settle_s_get=None, settle_s_put=None)
+    out: dict = dict.fromkeys(("max_sag_mm_hand", "max_sag_mm_stage", "max_stress_mpa", "settle_s_get", "settle_s_put"))
     if not carried and not broken:
         return out
     out["max_sag_mm_hand"] = max((e["max_sag_mm"] for e in carried), default=None)

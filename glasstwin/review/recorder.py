@@ -305,7 +305,7 @@ class RerunRecorder:
                 rec.log(path, glass_box(self.scene, GLASS_COLORS[state]))
         self.glass_state = glass
         rec.set_time(TIMELINE, duration=t)
-        if getattr(cell, "bending", None) is not None:
+        if cell.bending is not None:
             self._log_sheets(cell)
         if t - self.last_kpi_t >= KPI_PERIOD_S:
             self._log_kpis(cell, t)

@@ -28,6 +28,9 @@ EXITS: dict[str, Exit] = {
     "overdue": Exit("overdue", "overdue", lost=True),  # a processed glass past its chamber's max_wait_s
     "fault_scrapped": Exit("fault_scrapped", "fault_scrapped", lost=True),  # in a chamber that failed (on_fault: scrap)
 }
+# A broken glass's cause: a contact force above glass.break_force_n, its bending stress above glass.strength_mpa
+# (the bending model, with where on the sheet), or its sag meeting a station's slot valve (the bending model).
+BREAK_CAUSES: tuple[str, ...] = ("contact", "bending", "slot_valve")
 SCRAPPED_EVENTS: tuple[str, ...] = ("overdue", "fault_scrapped")  # the losses that are scrap, not breakage
 LOST_EVENTS: tuple[str, ...] = tuple(name for name, e in EXITS.items() if e.lost)
 COUNTERS: tuple[str, ...] = ("entered", *(e.counter for e in EXITS.values()), "slipped")
@@ -73,8 +76,7 @@ CORE_EVENTS: tuple[EventKind, ...] = (
     EventKind("process_end", "{chamber} finished glass {glass}", closes=("process",), opens="waiting"),
     EventKind("delivered", "glass {glass} delivered at {chamber}", closes=("settle",)),
     EventKind("unprocessed", "glass {glass} reached {chamber} unprocessed", closes=("settle",)),
-    # cause: "contact" (a contact force above glass.break_force_n), "bending" (the bending stress above
-    # glass.strength_mpa, where on the sheet), "slot_valve" (the sagging sheet met a station's slot valve).
+    # cause: one of BREAK_CAUSES.
     EventKind("broken", "glass {glass} BROKEN", ("cause", "force_n", "stress_mpa", "where_mm", "sag_mm")),
     EventKind("dropped", "glass {glass} DROPPED"),
     EventKind("slipped", "glass {glass} slipped on hand {hand}", ("cause", "speed_m_s")),

@@ -63,6 +63,7 @@ class CellModel(GlassFlow):
     """N cells of one recipe: the rules and the log; an engine subclass supplies the motion."""
 
     engine = "model"
+    bending = None  # the sheets' bending model (glasstwin.bending.modal): the physics engine's, with glass.model: bending
 
     def __init__(self, scene: CompiledScene, n_cells: int = 1, log_events: bool = True) -> None:
         self.scene = scene
