@@ -14,7 +14,7 @@ $(STAMP): pyproject.toml
 	$(PIP) install -q --upgrade pip
 	# torch first, from the CPU wheel: a bare 'torch' requirement would pull a CUDA build.
 	$(PIP) install -q torch==2.13.0
-	$(PIP) install -q -e '.[dev,ray,warp]'
+	$(PIP) install -q -e '.[dev,ray,warp,search]'
 	touch $(STAMP)
 
 install: $(STAMP)
@@ -39,7 +39,7 @@ demo: $(STAMP)
 
 test: $(STAMP)
 	$(VENV)/bin/ruff check glasstwin tests bench
-	$(PY) -m pytest -q -n 2
+	$(PY) -m pytest -q -n 2 --durations=15
 
 lint: $(STAMP)
 	$(VENV)/bin/ruff check glasstwin tests bench

@@ -44,7 +44,7 @@ def test_rotation_speed_sweep_finds_a_loss_threshold_that_rises_with_friction(lo
     assert low is not None and high is not None, rows
     assert high > low
     assert (tmp_path / "sw/results.csv").exists() and (tmp_path / "sw/results.md").exists()
-    assert {p.split("/")[-1] for p in res["plots"]} == {"robot.rotation_speed_dps.png", "glass.friction.png"}
+    assert {p.split("/")[-1] for p in res["plots"]} == {"robot.rotation_speed_dps.png", "glass.friction.png", "pareto.png"}
     best = write_best(plan, rows, tmp_path / "sw")
     text = best.read_text()
     assert text.startswith("# Written by `glasstwin sweep`") and "no glass lost" in text

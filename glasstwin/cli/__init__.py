@@ -52,6 +52,7 @@ app.command("export-brain")(train.export_brain_cmd)
 app.command("review")(review.review)
 app.command()(review.timetable)
 app.command("sweep")(sweep.sweep)
+app.command("study")(sweep.study)
 
 
 def main() -> None:

@@ -12,7 +12,10 @@ resumable) and reported (:mod:`.sweep_report`). A sweep folder holds:
   so a killed sweep never leaves a half-written result and never runs a finished one twice;
 * ``results.csv``, ``results.md``: one row per point, KPIs averaged over seeds with their spread;
 * ``plots/<field>.png``: each KPI against each swept field (lost glass against rotation speed is
-  the paper's figure); ``best.yaml`` with ``--best``.
+  the paper's figure); ``best.yaml`` with ``--best`` (with ``--target-per-h``: the cheapest point that meets it
+  with no glass lost);
+* ``pareto.csv``, ``plots/pareto.png``: the lossless points no other beats on both cost and throughput
+  (:mod:`.cost`); with ``--search optuna``, ``plots/search.png`` (:mod:`.sweep_search`).
 
 Fields are dotted recipe paths (``robot.rotation_speed_dps``, ``glass.friction``,
 ``chambers.PC1.process_time_s`` or ``chambers[1].process_time_s``, ``placement``); values are a
@@ -25,7 +28,16 @@ from collections.abc import Callable
 from pathlib import Path
 
 from glasstwin.runs.sweep_grid import Axis, SweepPlan, parse_set, parse_values, plan_sweep
-from glasstwin.runs.sweep_report import aggregate, best_row, plot_sweep, write_best, write_tables
+from glasstwin.runs.sweep_report import (
+    aggregate,
+    best_row,
+    best_sentence,
+    pareto_front,
+    plot_sweep,
+    write_best,
+    write_pareto,
+    write_tables,
+)
 from glasstwin.runs.sweep_runner import read_points, run_point, run_points
 
 # The sweep's library entry points, importable from here (the command line, the tests, the benchmarks).
@@ -50,7 +62,12 @@ def run_sweep(
     ``max_new`` stops after that many new results (used to test resuming after a kill).
     """
     out = Path(out)
-    ran, failed, complete = run_points(plan, out, workers, progress, max_new, use_ray, ray_address)
+    if plan.search == "grid":
+        ran, failed, complete = run_points(plan, out, workers, progress, max_new, use_ray, ray_address)
+    else:
+        from glasstwin.runs.sweep_search import run_search
+
+        ran, failed, complete = run_search(plan, out, workers, progress, max_new, use_ray, ray_address)
     rows = aggregate(plan, read_points(plan, out))
     result = {
         "out": str(out),
@@ -65,5 +82,15 @@ def run_sweep(
     }
     if complete or (failed and rows):
         write_tables(plan, rows, out)
-        result["plots"] = plot_sweep(plan, rows, out)
+        result["plots"] = [*plot_sweep(plan, rows, out), write_pareto(plan, rows, out)]
+        result["pareto"] = [
+            {f: r[f] for f in ("index", *(a.field for a in plan.axes), "cost", "throughput_per_h_mean")}
+            for r in pareto_front(rows)
+        ]
+        if plan.search != "grid":
+            from glasstwin.runs.sweep_search import plot_search, search_summary
+
+            result["search"] = search_summary(plan, rows)
+            result["plots"].append(plot_search(plan, rows, out))
+        result["best_sentence"] = best_sentence(plan, rows)
     return result

@@ -28,6 +28,7 @@ from glasstwin.errors import GlasstwinError, RecipeError
 from glasstwin.recipe import Chamber, Recipe
 from glasstwin.recipe.loading import absolute_robot_model, parse_yaml_mapping
 from glasstwin.recipe.paths import parse_path, set_at, submodel
+from glasstwin.runs.cost import CellCosts
 from glasstwin.runs.warnings import recipe_warnings
 from glasstwin.scene.geometry import compute_geometry
 from glasstwin.scene.loading import parse_recipe_text
@@ -156,8 +157,24 @@ def _resolve(field: str, data: dict) -> list[str | int]:
     return out
 
 
+# Fields whose value replaces others of the recipe (unless those are swept too): a generation brings its own size,
+# and the mass follows from the size (its thickness and density).
+REPLACES = {
+    ("glass", "generation"): (("glass", "size_mm"), ("glass", "mass_kg")),
+    ("glass", "size_mm"): (("glass", "mass_kg"),),
+}
+SEARCHES = ("grid", "optuna")
+
+
 @dataclass
 class SweepPlan:
+    """What a sweep runs: the base recipe, the axes, and each point with its recipe text.
+
+    A grid's points are all built (and validated) when it is planned. A search (``search: optuna``) starts
+    with none: :func:`glasstwin.runs.sweep_search.run_search` builds each trial's point with
+    :meth:`build_point` as the sampler asks for it and appends it to ``points`` and ``texts``.
+    """
+
     recipe_text: str
     source: str
     axes: list[Axis]
@@ -168,9 +185,16 @@ class SweepPlan:
     texts: list[str]  # recipe YAML per point
     engine: str = "physics"
     warnings: list[str] = dataclass_field(default_factory=list)  # e.g. a swept speed that no move reaches
+    costs: CellCosts = dataclass_field(default_factory=CellCosts)
+    target_per_h: float | None = None  # --target-per-h: the cheapest lossless point that moves this many glass/h
+    search: str = "grid"
+    trials: int = 0  # a search's number of trials
+    search_seed: int = 0  # a search's sampler seed
+    base_data: dict = dataclass_field(default_factory=dict, repr=False)  # the recipe as a mapping (points start from it)
+    paths: list[list[str | int]] = dataclass_field(default_factory=list, repr=False)  # each axis's resolved path
 
     def spec(self) -> dict:
-        return {
+        spec = {
             "format": SWEEP_FORMAT,
             "recipe": self.source,
             "recipe_sha256": hashlib.sha256(self.recipe_text.encode()).hexdigest(),
@@ -180,12 +204,78 @@ class SweepPlan:
             "seeds": self.seeds,
             "engine": self.engine,
         }
+        if self.search != "grid":  # what a search asks for depends on its objective, so the target is part of it
+            spec.update(search=self.search, trials=self.trials, seed=self.search_seed, target_per_h=self.target_per_h)
+        return spec
+
+    def build_point(self, combo: tuple) -> tuple[dict, str, Recipe]:
+        """The point of one value per axis: its labels, its recipe text and its validated recipe (RecipeError
+        naming the point)."""
+        d = copy.deepcopy(self.base_data)
+        swept = {tuple(p) for p in self.paths}
+        for path, v in zip(self.paths, combo, strict=True):
+            for replaced in REPLACES.get(tuple(path), ()):
+                if replaced not in swept:
+                    _drop_at(d, replaced)
+            set_at(d, path, v)
+        point = {a.field: v for a, v in zip(self.axes, combo, strict=True)}
+        text = yaml.safe_dump(d, sort_keys=False)
+        label = ", ".join(f"{k}={v}" for k, v in point.items())
+        try:
+            point_recipe, _ = parse_recipe_text(text, "point")
+        except RecipeError as exc:
+            raise RecipeError([f"--set {label}: {p}" for p in exc.problems], self.source) from None
+        return point, text, point_recipe
+
+
+def _drop_at(data: dict, path: tuple) -> None:
+    node = data
+    for part in path[:-1]:
+        node = node.get(part) if isinstance(node, dict) else None
+        if node is None:
+            return
+    if isinstance(node, dict):
+        node.pop(path[-1], None)
+
+
+def _replacement_warnings(axes: list[Axis], paths: list[list[str | int]], data: dict) -> list[str]:
+    swept = {tuple(p) for p in paths}
+    out = []
+    for a, path in zip(axes, paths, strict=True):
+        dropped = [r for r in REPLACES.get(tuple(path), ()) if r not in swept and _has(data, r)]
+        if dropped:
+            names = " and ".join(".".join(map(str, r)) for r in dropped)
+            out.append(f"--set {a.field}: each point takes its value's own sheet; the recipe's {names} are left out")
+    return out
+
+
+def _has(data: dict, path: tuple) -> bool:
+    node: Any = data
+    for part in path:
+        if not isinstance(node, dict) or part not in node:
+            return False
+        node = node[part]
+    return True
 
 
 def plan_sweep(
-    recipe_path: str | Path, sets: list[str], policy: str, hours: float, seeds: int, engine: str = "physics"
+    recipe_path: str | Path,
+    sets: list[str],
+    policy: str,
+    hours: float,
+    seeds: int,
+    engine: str = "physics",
+    costs: CellCosts | None = None,
+    target_per_h: float | None = None,
+    search: str = "grid",
+    trials: int = 0,
+    search_seed: int = 0,
 ) -> SweepPlan:
-    """Parse and validate every point before any runs; RecipeError names the field and value."""
+    """Parse and validate a sweep before any point runs; RecipeError names the field and value.
+
+    A grid builds and validates every point here; a search (``search="optuna"``) checks the axes and the
+    first point (each axis's first value) and builds the others as its trials ask for them.
+    """
     from glasstwin.recipe.loading import read_text_file
 
     text = read_text_file(recipe_path, "recipe")
@@ -197,29 +287,36 @@ def plan_sweep(
         raise GlasstwinError("--set: give at least one FIELD=V1,V2,...")
     if seeds < 1:
         raise GlasstwinError("--seeds: must be at least 1")
+    if search not in SEARCHES:
+        raise GlasstwinError(f"--search {search}: expected one of {', '.join(SEARCHES)}")
+    if search != "grid" and trials < 1:
+        raise GlasstwinError(f"--trials: a search needs at least 1 trial (got {trials})")
+    if target_per_h is not None and not (target_per_h > 0 and math.isfinite(target_per_h)):
+        raise GlasstwinError(f"--target-per-h {target_per_h}: must be a positive number of glass per hour")
     axes = [parse_set(s) for s in sets]
     fields = [a.field for a in axes]
     if len(set(fields)) != len(fields):
         raise GlasstwinError(f"--set: a field is given twice: {', '.join(f for f in fields if fields.count(f) > 1)}")
     paths = [_resolve(a.field, data) for a in axes]
-    points, texts, problems = [], [], []
+    plan = SweepPlan(
+        text, str(recipe_path), axes, policy, hours, seeds, [], [], engine, _replacement_warnings(axes, paths, data),
+        costs or CellCosts(), target_per_h, search, trials, search_seed, data, paths,
+    )  # fmt: skip
+    combos = itertools.product(*(a.values for a in axes)) if search == "grid" else [tuple(a.values[0] for a in axes)]
+    problems = []
     warned: dict[str, list[str]] = {}  # warning -> the points it applies to
-    for combo in itertools.product(*(a.values for a in axes)):
-        d = copy.deepcopy(data)
-        for path, v in zip(paths, combo, strict=True):
-            set_at(d, path, v)
-        point = {a.field: v for a, v in zip(axes, combo, strict=True)}
-        t = yaml.safe_dump(d, sort_keys=False)
-        label = ", ".join(f"{k}={v}" for k, v in point.items())
+    for combo in combos:
         try:
-            point_recipe, _ = parse_recipe_text(t, "point")
+            point, point_text, point_recipe = plan.build_point(combo)
         except RecipeError as exc:
-            problems += [f"--set {label}: {p}" for p in exc.problems]
+            problems += exc.problems
             continue
+        label = ", ".join(f"{k}={v}" for k, v in point.items())
         for w in recipe_warnings(point_recipe, compute_geometry(point_recipe)):
             warned.setdefault(w, []).append(label)
-        points.append(point)
-        texts.append(t)
+        if search == "grid":
+            plan.points.append(point)
+            plan.texts.append(point_text)
     if problems:
         raise RecipeError(problems, str(recipe_path))
     from glasstwin.runs.simulate import is_brain_spec
@@ -231,5 +328,6 @@ def plan_sweep(
     elif not Path(policy).exists():
         raise GlasstwinError(f"--policy: brain not found: {policy}")
     check_engine(engine)
-    warnings = [f"{w} (at {at[0]})" if len(at) == 1 else f"{w} (at {len(at)} points, e.g. {at[0]})" for w, at in warned.items()]
-    return SweepPlan(text, str(recipe_path), axes, policy, hours, seeds, points, texts, engine, warnings)
+    where = lambda at: at[0] if len(at) == 1 else f"{len(at)} points, e.g. {at[0]}"  # noqa: E731
+    plan.warnings += [f"{w} (at {where(at)})" for w, at in warned.items()]
+    return plan

@@ -14,6 +14,7 @@ from __future__ import annotations
 import csv
 import io
 import json
+import math
 from datetime import date
 from pathlib import Path
 from typing import Any
@@ -23,7 +24,9 @@ import numpy as np
 from glasstwin.io import atomic_write_text
 from glasstwin.metrics.registry import KPI, kpis_for
 from glasstwin.metrics.stats import mean_ci95
+from glasstwin.runs.cost import cell_cost
 from glasstwin.runs.sweep_grid import SweepPlan
+from glasstwin.scene.loading import parse_recipe_text
 
 KPIS: list[KPI] = kpis_for("sweep")
 """The KPIs a sweep aggregates, tabulates and plots: the registry's ``sweep`` view, in its display order."""
@@ -51,17 +54,37 @@ def aggregate(plan: SweepPlan, records: list[list[dict]]) -> list[dict]:
                 row[f"{k}_std"] = float(np.std(vals))
         row["lost_max"] = int(max(r["lost"] for r in recs))
         row["bound_per_h"] = recs[0]["bound_per_h"]
+        row["bottleneck"] = recs[0].get("bottleneck")
+        row["cost"] = point_cost(plan, i)
         rows.append(row)
     return rows
 
 
-def best_row(rows: list[dict], allow_slips: bool = False) -> dict | None:
+def point_cost(plan: SweepPlan, index: int) -> float:
+    """What point ``index``'s cell costs (:mod:`glasstwin.runs.cost`, in the units of the plan's prices)."""
+    recipe, _ = parse_recipe_text(plan.texts[index], "point")
+    return cell_cost(recipe, plan.costs)
+
+
+def meets_target(row: dict, target_per_h: float) -> bool:
+    """A point that lost no glass under any seed and moved at least the target on the mean over seeds."""
+    return row["lost_max"] == 0 and row["throughput_per_h_mean"] >= target_per_h - 1e-9
+
+
+def best_row(rows: list[dict], allow_slips: bool = False, target_per_h: float | None = None) -> dict | None:
     """The best point that lost no glass under any seed.
 
     Slips are handling defects: among the safe points the fewest slips come first, then the highest
-    throughput. With ``allow_slips`` throughput comes first and slips only break ties.
+    throughput. With ``allow_slips`` throughput comes first and slips only break ties. With a target, the
+    cheapest safe point that meets it, then the fewest slips (or, with ``allow_slips``, the highest throughput).
     """
     safe = [r for r in rows if r["lost_max"] == 0]
+    if target_per_h is not None:
+        meeting = [r for r in safe if meets_target(r, target_per_h)]
+        if not meeting:
+            return None
+        second = (lambda r: -r["throughput_per_h_mean"]) if allow_slips else (lambda r: r["slipped_mean"])
+        return min(meeting, key=lambda r: (r["cost"], second(r), -r["throughput_per_h_mean"]))
     if not safe:
         return None
     thr = lambda r: round(r["throughput_per_h_mean"], 6)  # noqa: E731
@@ -88,6 +111,16 @@ def shown(rows: list[dict]) -> list[KPI]:
     return [k for k in KPIS if not k.hide_zero or any(r.get(f"{k.name}_mean") not in (None, 0, 0.0) for r in rows)]
 
 
+def write_csv(path: Path, cols: list[str], rows: list[dict]) -> None:
+    """Rows as CSV with these columns (a list value, such as a glass size, as JSON), written atomically."""
+    buf = io.StringIO()
+    w = csv.DictWriter(buf, fieldnames=cols, extrasaction="ignore")
+    w.writeheader()
+    for r in rows:
+        w.writerow({c: (json.dumps(r.get(c)) if isinstance(r.get(c), list) else r.get(c)) for c in cols})
+    atomic_write_text(path, buf.getvalue())
+
+
 def write_tables(plan: SweepPlan, rows: list[dict], out: Path) -> None:
     """``results.csv`` (mean, spread and interval of every KPI) and ``results.md`` (mean ± interval)."""
     fields = [a.field for a in plan.axes]
@@ -98,36 +131,98 @@ def write_tables(plan: SweepPlan, rows: list[dict], out: Path) -> None:
         *[f"{k.name}_{s}" for k in KPIS for s in ("mean", "std", "ci95")],
         "lost_max",
         "bound_per_h",
+        "bottleneck",
+        "cost",
     ]
-    buf = io.StringIO()
-    w = csv.DictWriter(buf, fieldnames=cols, extrasaction="ignore")
-    w.writeheader()
-    for r in rows:
-        w.writerow({c: (json.dumps(r[c]) if isinstance(r[c], list) else r[c]) for c in cols})
-    atomic_write_text(out / "results.csv", buf.getvalue())
+    write_csv(out / "results.csv", cols, rows)
     kpis = shown(rows)
-    head = [*fields, *(k.column_heading for k in kpis)]
+    head = [*fields, "cost", *(k.column_heading for k in kpis)]
+    how = f"search {plan.search}, {plan.trials} trials (seed {plan.search_seed}), " if plan.search != "grid" else ""
     lines = [
-        f"# Sweep of {plan.source}: policy {plan.policy}, {plan.hours:g} h x {plan.seeds} seed(s)",
+        f"# Sweep of {plan.source}: {how}policy {plan.policy}, {plan.hours:g} h x {plan.seeds} seed(s)",
         "",
-        "Mean over seeds ± the half-width of its 95 % interval (Student's t; 0 with one seed).",
+        "Mean over seeds ± the half-width of its 95 % interval (Student's t; 0 with one seed). Cost: the cell's "
+        "(`glasstwin/runs/cost.py`; its prices in `--costs`).",
         "",
         "| " + " | ".join(head) + " |",
         "|" + "---|" * len(head),
     ]
     for r in rows:
-        cells = [_fmt(r[f]) for f in fields] + [_mean_and_interval(k, r) for k in kpis]
+        cells = [_fmt(r[f]) for f in fields] + [f"{r['cost']:g}"] + [_mean_and_interval(k, r) for k in kpis]
         lines.append("| " + " | ".join(cells) + " |")
-    b = best_row(rows)
-    lines += [
-        "",
-        f"Best point with no glass lost: {', '.join(f'{f}={_fmt(b[f])}' for f in fields)}, "
-        f"{b['throughput_per_h_mean']:.2f} glass/h."
-        if b
-        else "",
-        "",
-    ]
+    lines += ["", best_sentence(plan, rows), ""]
     atomic_write_text(out / "results.md", "\n".join(lines))
+
+
+def best_sentence(plan: SweepPlan, rows: list[dict]) -> str:
+    """One line on the point ``--best`` picks (or why there is none)."""
+    fields = [a.field for a in plan.axes]
+    b = best_row(rows, target_per_h=plan.target_per_h)
+    if b is None and plan.target_per_h is not None:
+        safe = [r for r in rows if r["lost_max"] == 0]
+        top = max((r["throughput_per_h_mean"] for r in safe), default=None)
+        reached = f"the best lossless point moves {top:.2f} glass/h" if top is not None else "every point lost glass"
+        return f"No point meets {plan.target_per_h:g} glass/h with no glass lost: {reached}."
+    if b is None:
+        return "Every point lost glass."
+    where = ", ".join(f"{f}={_fmt(b[f])}" for f in fields)
+    if plan.target_per_h is not None:
+        return (
+            f"Cheapest point with no glass lost that meets {plan.target_per_h:g} glass/h: {where}, cost {b['cost']:g}, "
+            f"{b['throughput_per_h_mean']:.2f} glass/h."
+        )
+    return f"Best point with no glass lost: {where}, {b['throughput_per_h_mean']:.2f} glass/h."
+
+
+def pareto_front(rows: list[dict]) -> list[dict]:
+    """The lossless points no other lossless point beats on both cost and throughput, cheapest first.
+
+    A point that lost glass under any seed is no design a fab would build, so it is not on the front."""
+    safe = sorted((r for r in rows if r["lost_max"] == 0), key=lambda r: (r["cost"], -r["throughput_per_h_mean"]))
+    front, best = [], -math.inf
+    for r in safe:
+        if r["throughput_per_h_mean"] > best + 1e-9:
+            front.append(r)
+            best = r["throughput_per_h_mean"]
+    return front
+
+
+def write_pareto(plan: SweepPlan, rows: list[dict], out: Path) -> str:
+    """``pareto.csv`` (the front) and ``plots/pareto.png`` (every point, the front joined, the target drawn)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fields = [a.field for a in plan.axes]
+    front = pareto_front(rows)
+    cols = [*fields, "cost", "throughput_per_h_mean", "fraction_of_bound_mean", "slipped_mean", "bottleneck"]
+    write_csv(out / "pareto.csv", cols, front)
+    (out / "plots").mkdir(exist_ok=True)
+    fig, ax = plt.subplots(figsize=(5.5, 4))
+    safe = [r for r in rows if r["lost_max"] == 0]
+    lossy = [r for r in rows if r["lost_max"] > 0]
+    ax.scatter([r["cost"] for r in safe], [r["throughput_per_h_mean"] for r in safe], c="tab:blue", s=18, label="no glass lost")
+    if lossy:
+        ax.scatter([r["cost"] for r in lossy], [r["throughput_per_h_mean"] for r in lossy], c="tab:red", marker="x", s=22,
+                   label="glass lost")  # fmt: skip
+    ax.step([r["cost"] for r in front], [r["throughput_per_h_mean"] for r in front], where="post", c="k", lw=1,
+            label="Pareto front")  # fmt: skip
+    for r in front:
+        ax.annotate(", ".join(_fmt(r[f]) for f in fields), (r["cost"], r["throughput_per_h_mean"]), fontsize=6,
+                    xytext=(3, -8), textcoords="offset points")  # fmt: skip
+    if plan.target_per_h is not None:
+        ax.axhline(plan.target_per_h, ls="--", c="tab:green", lw=1, label=f"target {plan.target_per_h:g}/h")
+    ax.set_xlabel("cell cost")
+    ax.set_ylabel("glass/h")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7)
+    ax.set_title(f"{Path(plan.source).name}: throughput against cost ({plan.policy})", fontsize=9)
+    fig.tight_layout()
+    path = out / "plots" / "pareto.png"
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+    return str(path)
 
 
 def plot_sweep(plan: SweepPlan, rows: list[dict], out: Path) -> list[str]:
@@ -145,8 +240,8 @@ def plot_sweep(plan: SweepPlan, rows: list[dict], out: Path) -> list[str]:
         xs_label = not all(isinstance(r[f], int | float) and not isinstance(r[f], bool) for r in rows)
         others = [g for g in fields if g != f]
         groups: dict[tuple, list[dict]] = {}
-        for r in rows:
-            groups.setdefault(tuple(_fmt(r[g]) for g in others), []).append(r)
+        for r in rows:  # a grid: one line per setting of the other fields; a search's scattered trials: points
+            groups.setdefault(tuple(_fmt(r[g]) for g in others) if plan.search == "grid" else (), []).append(r)
         kpis = shown(rows)
         fig, axes = plt.subplots(1, len(kpis), figsize=(3.2 * len(kpis), 3.2))
         for ax, kpi in zip(axes, kpis, strict=True):
@@ -154,15 +249,16 @@ def plot_sweep(plan: SweepPlan, rows: list[dict], out: Path) -> list[str]:
             for key, rs in groups.items():
                 rs = sorted(rs, key=lambda r: plan.axes[fields.index(f)].values.index(r[f]))
                 xs = [str(r[f]) if xs_label else r[f] for r in rs]
-                label = ", ".join(f"{g}={v}" for g, v in zip(others, key, strict=True)) or None
+                label = ", ".join(f"{g}={v}" for g, v in zip(others, key, strict=False)) or None
                 ax.errorbar(
-                    xs, [r[f"{k}_mean"] for r in rs], yerr=[r[f"{k}_std"] for r in rs], marker="o", capsize=3, label=label
-                )
+                    xs, [r[f"{k}_mean"] for r in rs], yerr=[r[f"{k}_std"] for r in rs], marker="o", capsize=3, label=label,
+                    ls="-" if plan.search == "grid" else "none",
+                )  # fmt: skip
             ax.set_title(kpi.heading, fontsize=9)
             ax.set_xlabel(f, fontsize=8)
             ax.tick_params(labelsize=7)
             ax.grid(alpha=0.3)
-        if others:
+        if others and plan.search == "grid":
             axes[0].legend(fontsize=7)
         fig.suptitle(
             f"{Path(plan.source).name}: sweep of {f} ({plan.policy}, {plan.hours:g} h x {plan.seeds} seeds)", fontsize=10
@@ -177,7 +273,7 @@ def plot_sweep(plan: SweepPlan, rows: list[dict], out: Path) -> list[str]:
 
 def write_best(plan: SweepPlan, rows: list[dict], out: Path, allow_slips: bool = False) -> Path | None:
     """The best point's recipe as YAML, with a comment saying how it was found."""
-    b = best_row(rows, allow_slips)
+    b = best_row(rows, allow_slips, plan.target_per_h)
     if b is None:
         return None
     text = plan.texts[b["index"]]
@@ -187,6 +283,7 @@ def write_best(plan: SweepPlan, rows: list[dict], out: Path, allow_slips: bool =
         f"# Swept: {'; '.join(f'{a.field} over {list(a.values)}' for a in plan.axes)}.",
         f"# Policy {plan.policy}, {plan.hours:g} simulated h x {plan.seeds} seed(s) per point.",
         f"# Chosen: {', '.join(f'{f}={_fmt(b[f])}' for f in fields)}: no glass lost under any seed, then "
+        + (f"at least {plan.target_per_h:g} glass/h at the least cost ({b['cost']:g}), then " if plan.target_per_h else "")
         + ("the highest throughput (slips allowed)" if allow_slips else "the fewest slips, then the highest throughput")
         + ":",
         f"# {b['throughput_per_h_mean']:.2f} glass/h ({100 * b['fraction_of_bound_mean']:.1f} % of the bound "

@@ -35,8 +35,9 @@ def run_point(recipe_text: str, policy: str, hours: float, seed: int, engine: st
 
     recipe, _ = parse_recipe_text(recipe_text, "point")
     scene = compile_recipe(recipe)
-    k = policy_kpis(scene, policy, hours, seed, compute_bound(scene, engine=engine), engine)
-    return {key: v for key, v in k.items() if not key.startswith("chamber_")}
+    bound = compute_bound(scene, engine=engine)
+    k = policy_kpis(scene, policy, hours, seed, bound, engine)
+    return {**{key: v for key, v in k.items() if not key.startswith("chamber_")}, "bottleneck": bound["bottleneck"]}
 
 
 PointResult = tuple[int, int, dict | None, str | None]  # (point index, seed, KPIs or None, why it failed or None)
@@ -49,9 +50,28 @@ def _failure(exc: BaseException) -> str:
     return f"{type(cause).__name__}: {text[-1] if text else ''}".rstrip(": ")
 
 
-def pool_results(plan: SweepPlan, todo: list[tuple[int, int]], workers: int) -> Iterator[PointResult]:
-    """Run the points in local worker processes (one MuJoCo thread each), as they finish."""
-    with ProcessPoolExecutor(max_workers=workers, mp_context=get_context("spawn")) as pool:
+def local_results(plan: SweepPlan, todo: list[tuple[int, int]]) -> Iterator[PointResult]:
+    """Run the points one after another in this process (one worker: no process to start and import MuJoCo in)."""
+    for i, s in todo:
+        try:
+            yield i, s, run_point(plan.texts[i], plan.policy, plan.hours, s, plan.engine), None
+        except Exception as exc:  # a point's failure is reported; the sweep goes on
+            yield i, s, None, _failure(exc)
+
+
+def worker_pool(workers: int) -> ProcessPoolExecutor:
+    """Local worker processes for a sweep's points (spawned: each imports MuJoCo afresh, one thread each)."""
+    return ProcessPoolExecutor(max_workers=workers, mp_context=get_context("spawn"))
+
+
+def pool_results(
+    plan: SweepPlan, todo: list[tuple[int, int]], workers: int, pool: ProcessPoolExecutor | None = None
+) -> Iterator[PointResult]:
+    """Run the points in local worker processes (one MuJoCo thread each), as they finish (in ``pool`` if given,
+    else in one started for them)."""
+    own = pool is None
+    pool = pool or worker_pool(workers)
+    try:
         futures = {pool.submit(run_point, plan.texts[i], plan.policy, plan.hours, s, plan.engine): (i, s) for i, s in todo}
         for fut in as_completed(futures):
             i, s = futures[fut]
@@ -59,6 +79,9 @@ def pool_results(plan: SweepPlan, todo: list[tuple[int, int]], workers: int) -> 
                 yield i, s, fut.result(), None
             except Exception as exc:  # a point's failure is reported; the sweep goes on
                 yield i, s, None, _failure(exc)
+    finally:
+        if own:
+            pool.shutdown()
 
 
 def _check_reachable(address: str, timeout_s: float = 5.0) -> None:
@@ -76,27 +99,34 @@ def _check_reachable(address: str, timeout_s: float = 5.0) -> None:
         raise GlasstwinError(f"--ray-address {address}: no Ray head answers there ({exc.strerror or exc})") from None
 
 
+def ray_start(address: str | None) -> bool:
+    """Join the Ray cluster at ``address``, or start a local instance; True if this call started it (then its
+    caller shuts it down), False if Ray was already running in this process."""
+    try:
+        import ray
+    except ImportError:
+        raise GlasstwinError("--ray: Ray is not installed; pip install 'glasstwin[ray]'") from None
+    if ray.is_initialized():
+        return False
+    if address and address != "auto":
+        _check_reachable(address)
+    try:
+        ray.init(address=address, log_to_driver=False, include_dashboard=False, configure_logging=False)
+    except (ConnectionError, RuntimeError, ValueError) as exc:
+        where = f"--ray-address {address}: cannot join the Ray cluster" if address else "--ray: cannot start a local Ray instance"
+        raise GlasstwinError(f"{where}: {exc}") from None
+    return True
+
+
 def ray_results(plan: SweepPlan, todo: list[tuple[int, int]], address: str | None) -> Iterator[PointResult]:
     """Run the points as Ray tasks (one CPU each), as they finish: on ``address``, or a local instance.
 
     With no address (and no ``RAY_ADDRESS``) Ray starts a local instance for this sweep and stops it
     after; with one it joins that cluster, whose workers need glasstwin installed (docs/scale.md).
     """
-    try:
-        import ray
-    except ImportError:
-        raise GlasstwinError("--ray: Ray is not installed; pip install 'glasstwin[ray]'") from None
-    started = not ray.is_initialized()
-    if started:
-        if address and address != "auto":
-            _check_reachable(address)
-        try:
-            ray.init(address=address, log_to_driver=False, include_dashboard=False, configure_logging=False)
-        except (ConnectionError, RuntimeError, ValueError) as exc:
-            where = (
-                f"--ray-address {address}: cannot join the Ray cluster" if address else "--ray: cannot start a local Ray instance"
-            )
-            raise GlasstwinError(f"{where}: {exc}") from None
+    started = ray_start(address)  # first: it names a missing Ray in one line
+    import ray
+
     try:
         task = ray.remote(num_cpus=1, max_retries=1)(run_point)
         refs = {task.remote(plan.texts[i], plan.policy, plan.hours, s, plan.engine): (i, s) for i, s in todo}
@@ -113,6 +143,27 @@ def ray_results(plan: SweepPlan, todo: list[tuple[int, int]], address: str | Non
             ray.shutdown()
 
 
+def claim_folder(plan: SweepPlan, out: Path) -> None:
+    """Make ``out`` this sweep's folder: write what it asks, or check that the folder asked the same (then the
+    sweep continues there)."""
+    (out / "points").mkdir(parents=True, exist_ok=True)
+    spec = plan.spec()
+    spec_file = out / "sweep.json"
+    if spec_file.exists():
+        old = json.loads(spec_file.read_text())
+        if old != spec:
+            diff = [k for k in {**old, **spec} if old.get(k) != spec.get(k)]
+            raise GlasstwinError(f"--out: {out} holds a different sweep (differs in: {', '.join(diff)}); choose another --out")
+    else:
+        atomic_write_text(spec_file, json.dumps(spec, indent=2))
+
+
+def record_result(plan: SweepPlan, out: Path, i: int, s: int, kpis: dict) -> None:
+    """Keep one finished (point, seed): written whole or not at all."""
+    record = {"point": plan.points[i], "index": i, "seed": s, "kpis": kpis}
+    atomic_write_text(point_path(out, i, s), json.dumps(record, indent=2))
+
+
 def run_points(
     plan: SweepPlan,
     out: Path,
@@ -126,16 +177,7 @@ def run_points(
 
     ``max_new`` stops after that many new results (used to test resuming after a kill).
     """
-    (out / "points").mkdir(parents=True, exist_ok=True)
-    spec = plan.spec()
-    spec_file = out / "sweep.json"
-    if spec_file.exists():
-        old = json.loads(spec_file.read_text())
-        if old != spec:
-            diff = [k for k in spec if old.get(k) != spec[k]]
-            raise GlasstwinError(f"--out: {out} holds a different sweep (differs in: {', '.join(diff)}); choose another --out")
-    else:
-        atomic_write_text(spec_file, json.dumps(spec, indent=2))
+    claim_folder(plan, out)
     tasks = [(i, s) for i in range(len(plan.points)) for s in range(plan.seeds)]
     done = {t for t in tasks if point_path(out, *t).exists()}
     todo = [t for t in tasks if t not in done]
@@ -147,13 +189,15 @@ def run_points(
     workers = max(1, min(workers or os.cpu_count() or 1, len(todo) or 1))
     ran, failed = 0, []
     if todo:
-        results = ray_results(plan, todo, ray_address) if use_ray else pool_results(plan, todo, workers)
+        if use_ray:
+            results = ray_results(plan, todo, ray_address)
+        else:
+            results = local_results(plan, todo) if workers == 1 else pool_results(plan, todo, workers)
         for i, s, kpis, reason in results:
             if kpis is None:
                 failed.append({"point": plan.points[i], "index": i, "seed": s, "reason": reason})
                 continue
-            record = {"point": plan.points[i], "index": i, "seed": s, "kpis": kpis}
-            atomic_write_text(point_path(out, i, s), json.dumps(record, indent=2))
+            record_result(plan, out, i, s, kpis)
             n_done += 1
             ran += 1
             if progress:
