@@ -117,6 +117,10 @@ def test_short_training_beats_random(small_config, tmp_path):
     assert learned["lost"] == 0
     assert learned["throughput_per_h"] > random_thr + 10.0
     assert learned["throughput_per_h"] <= compute_bound(scene)["bound_per_h"] * 1.01
+    glass = summary["glass_in_training"]  # every glass of every training episode, accounted for
+    assert glass["entered"] > 0 and glass["delivered"] > 0
+    assert glass["entered"] == glass["delivered"] + glass["unprocessed"] + glass["lost"] + glass["inside"]
+    assert glass["lost"] == glass["broken"] + glass["dropped"] + glass["overdue"] + glass["fault_scrapped"]
 
 
 def test_resume_gives_same_parameters_and_actions(small_config, tmp_path):
@@ -136,8 +140,10 @@ def test_resume_gives_same_parameters_and_actions(small_config, tmp_path):
         assert torch.equal(v, params[k]), k
     assert np.array_equal(torch_chooser(again.alg.actor)(obs, mask), actions)
     assert again.alg.learning_rate == first.alg.learning_rate
-    again.train(iterations=3)
-    assert again.iteration == 3
+    before = first.env.cells.glass_counts()
+    assert again.env.cells.glass_counts()["entered"] == before["entered"]  # the run's glass goes on from the checkpoint
+    summary = again.train(iterations=3)
+    assert again.iteration == 3 and summary["glass_in_training"]["entered"] > before["entered"]
     with pytest.raises(GlasstwinError, match="does not match this recipe"):
         Trainer(ROOT / "layouts/extension.yaml", out, resume=True)
 

@@ -112,6 +112,12 @@ def train(
         f"simulated h in {summary['wall_s'] / 60:.1f} min; best greedy evaluation: {best['throughput_per_h']:.2f} glass/h "
         f"= {100 * best['fraction_of_bound']:.1f} % of the bound, {best['lost']} lost (iteration {best['iteration']})"
     )
+    g = summary["glass_in_training"]
+    ratio = f"{g['delivered_per_lost']:g}:1" if g["delivered_per_lost"] is not None else "none lost"
+    out.print(
+        f"glass in training: {g['entered']:,} in, {g['delivered']:,} delivered, {g['lost']:,} lost "
+        f"({g['broken']:,} broken, {g['dropped']:,} dropped), {g['inside']:,} still inside; delivered:lost {ratio}"
+    )
     e = summary["engines"]
     phases = ", ".join(f"{k} on {v}" for k, v in e.items() if v is not None)
     out.print(f"engines: {phases}; curves: {summary['curves']}")

@@ -20,6 +20,7 @@ import numpy as np
 from glasstwin.engines import make_cell
 from glasstwin.envs.episode import episode_end
 from glasstwin.scene.compiler import CompiledScene
+from glasstwin.twin.events import COUNTERS, EXITS, LOST_EVENTS
 from glasstwin.twin.observations import observation_size, observe
 
 
@@ -53,7 +54,22 @@ class BatchedCells:
         self.start_delivered = np.zeros(n_cells, dtype=np.int64)
         self.start_lost = np.zeros(n_cells, dtype=np.int64)
         self.process_time_scale = process_time_scale
+        self.glass_before = dict.fromkeys(COUNTERS, 0)  # the glass counters of every episode that has ended
         self._new_episode(np.arange(n_cells))
+
+    def resume_glass_counts(self, saved: dict[str, int]) -> None:
+        """Carry a checkpoint's counts (:meth:`glass_counts`) into a resumed run's fresh cells."""
+        for name in COUNTERS:
+            self.glass_before[name] = int(saved.get(name, 0)) - int(getattr(self.cell.counters, name).sum())
+
+    def glass_counts(self) -> dict[str, int]:
+        """The glass of every episode so far, the running ones included (the paper's '10,409 glasses were input'):
+        entered, each exit's count, ``lost`` (their sum over the lost ones), ``inside`` and ``slipped``."""
+        c = self.cell.counters
+        out = {name: int(self.glass_before[name] + getattr(c, name).sum()) for name in COUNTERS}
+        out["lost"] = sum(out[EXITS[e].counter] for e in LOST_EVENTS)
+        out["inside"] = out["entered"] - sum(out[e.counter] for e in EXITS.values())
+        return out
 
     def _new_episode(self, ids: np.ndarray) -> None:
         """Freshly reset cells ``ids``: draw their process-time scale (if randomised), then the mid-run start."""
@@ -95,6 +111,8 @@ class BatchedCells:
         if done.any():
             self.cell.check_conservation()
             ids = np.flatnonzero(done)
+            for name in COUNTERS:
+                self.glass_before[name] += int(getattr(self.cell.counters, name)[ids].sum())
             self.cell.reset(ids)
             self._new_episode(ids)
             self.episode_steps[done] = 0

@@ -36,6 +36,7 @@ import yaml
 from glasstwin.errors import GlasstwinError
 from glasstwin.io import atomic_write_text
 from glasstwin.training.config import TrainConfig, load_train_config
+from glasstwin.training.run_info import training_glass
 from glasstwin.training.selection import better_evaluation, selection_seed
 from glasstwin.training.trainer import Trainer
 
@@ -229,6 +230,13 @@ class PopulationTrainer:
             "iterations": self.iteration,
             "sim_hours_trained": self.env.sim_s_total / 3600.0,
             "decisions": self.env.decisions_total,
+            "glass_in_training": training_glass(
+                {
+                    k: sum(sm["glass_in_training"][k] for sm in summaries)
+                    for k in summaries[0]["glass_in_training"]
+                    if k != "delivered_per_lost"
+                }
+            ),
             "wall_s": sum(m.wall_s for m in self.members),
             "best": self.members[chosen].best,
             "population": {

@@ -36,3 +36,10 @@ def trained_on(cfg: TrainConfig, recipe: Recipe, seed: int, teacher: str | None)
         "chamber_variation": {k: v for k, v in varies.items() if v},
         "input_jitter_s": recipe.line.input_jitter_s,
     }
+
+
+def training_glass(counts: dict[str, int]) -> dict:
+    """A run's glass over all its training episodes (the paper counts 10,409 in, 8,326 delivered and 2,165 lost,
+    a best delivered:lost ratio of 40:1), with ``delivered_per_lost`` (None while nothing was lost)."""
+    lost = counts.get("lost", 0)
+    return {**counts, "delivered_per_lost": round(counts.get("delivered", 0) / lost, 2) if lost else None}

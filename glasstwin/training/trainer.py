@@ -54,7 +54,7 @@ from glasstwin.training.imitation import BEST, best_teacher, clone, collect_demo
 from glasstwin.training.logs import curve_point, log_evaluation, log_iteration, open_writer
 from glasstwin.training.model import torch_chooser
 from glasstwin.training.ppo import SemiMarkovPPO
-from glasstwin.training.run_info import phase_engines, trained_on
+from glasstwin.training.run_info import phase_engines, trained_on, training_glass
 from glasstwin.training.selection import better_evaluation, greedy_evaluation, selection_seed
 from glasstwin.training.vecenv import CellVecEnv
 
@@ -157,6 +157,7 @@ class Trainer:
                 "sim_s": self.env.sim_s_total,
                 "decisions": self.env.decisions_total,
                 "wall_s": self.wall_s,
+                "glass": self.env.cells.glass_counts(),
             },
             "history": self.history,
             "curve": self.curve,
@@ -188,6 +189,7 @@ class Trainer:
         self.env.sim_s_total = float(ck["counters"]["sim_s"])
         self.env.decisions_total = int(ck["counters"]["decisions"])
         self.wall_s = float(ck["counters"]["wall_s"])
+        self.env.cells.resume_glass_counts(ck["counters"].get("glass", {}))
         self.history = list(ck["history"])
         self.curve = list(ck.get("curve", []))
         self.best = ck["best"]
@@ -322,6 +324,7 @@ class Trainer:
             "decisions": self.env.decisions_total,
             "reward_per_decision": float(np.mean(rewards)),
             "lost_in_rollout": lost,
+            "glass_in_training": self.env.cells.glass_counts(),
             "episode_delivered_per_h": ep[-1] if ep else None,
             "collect_s": collect_s,
             "learn_s": step_s - collect_s,
@@ -388,6 +391,7 @@ class Trainer:
             "iterations": self.iteration,
             "sim_hours_trained": self.env.sim_s_total / 3600.0,
             "decisions": self.env.decisions_total,
+            "glass_in_training": training_glass(self.env.cells.glass_counts()),
             "wall_s": self.wall_s,
             "bound_per_h": self.bound["bound_per_h"],
             "best": self.best,
