@@ -11,7 +11,8 @@
 #   - Invalid actions are masked (zero probability). The paper let the agent pick them and penalised them;
 #     set env.masked: false to reproduce that (rewards.invalid_action in the recipe is the penalty).
 #   - Discount per decision, as in the paper (algorithm.discount_unit_s: null).
-# Measured (docs/benchmarks.md): reaches the bound on the basic layout within a few iterations.
+# Measured (bench/bench_paper_training.py, docs/benchmarks.md): from random weights on physics, 99.6 % of the
+# ceiling on basic.yaml after 11 iterations (3 minutes on 2 cores), none lost; 1.1 % on extension.yaml.
 description: The paper's basic-experiment PPO hyperparameters (full observation, per-decision discount).
 env:
   engine: physics      # the paper trained in its physics (Unity); so do these

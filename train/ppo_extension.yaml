@@ -11,6 +11,8 @@
 #     what we use instead (a discount per simulated second and a warm start).
 #   - No LSTM (the compact observation carries the timers that make the state Markov).
 #   - Invalid actions masked; env.masked: false restores the paper's penalties.
+# Measured (bench/bench_paper_training.py, docs/benchmarks.md): in 3 minutes on physics the brain delivers nothing
+# (gamma 0.01 to 0.9 per decision); gamma 0.99 per decision 58.9 %, 0.998 per simulated second 79.6 % of the ceiling.
 description: The paper's extension-experiment PPO hyperparameters (compact observation, gamma 0.01).
 env:
   engine: physics      # the paper trained in its physics (Unity); so do these
