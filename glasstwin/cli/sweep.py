@@ -133,7 +133,8 @@ def sweep(
         path = write_best(plan, res["rows"], out_path, allow_slips)
         res["best_yaml"] = str(path) if path else None
         if path is None:
-            warn(f"{res.get('best_sentence') or 'every point lost glass'}: no best.yaml written")
+            why = (res.get("best_sentence") or "every point lost glass").rstrip(".")
+            warn(f"{why}; no best.yaml written")
     if json_out:
         emit_json(res)
     else:

@@ -1,10 +1,11 @@
-"""The grid of a sweep: ``--set FIELD=VALUES`` parsed, each field checked against the recipe models, and
-every point's recipe built and validated before any point runs.
+"""The points of a sweep: ``--set FIELD=VALUES`` parsed, each field checked against the recipe models, and
+every point's recipe built and validated before any point runs (a grid's all at once; a search's first one,
+then each as its trials ask for it).
 
 Fields are dotted recipe paths (``robot.rotation_speed_dps``, ``glass.friction``,
-``chambers.PC1.process_time_s`` or ``chambers[1].process_time_s``, ``placement``); values are a
-comma list or ``start:stop:step`` (inclusive). A bad field, value or point is a
-:class:`~glasstwin.errors.GlasstwinError` (a :class:`~glasstwin.errors.RecipeError` for a point's recipe)
+``chambers.PC1.process_time_s`` or ``chambers[1].process_time_s``, ``chambers.PC1.count``, ``placement``,
+``glass.generation``); values are a comma list or ``start:stop:step`` (inclusive). A bad field, value or point is
+a :class:`~glasstwin.errors.GlasstwinError` (a :class:`~glasstwin.errors.RecipeError` for a point's recipe)
 naming the assignment, so a sweep never starts with a point that cannot run.
 """
 
@@ -245,7 +246,8 @@ def _replacement_warnings(axes: list[Axis], paths: list[list[str | int]], data: 
         dropped = [r for r in REPLACES.get(tuple(path), ()) if r not in swept and _has(data, r)]
         if dropped:
             names = " and ".join(".".join(map(str, r)) for r in dropped)
-            out.append(f"--set {a.field}: each point takes its value's own sheet; the recipe's {names} are left out")
+            verb = "is" if len(dropped) == 1 else "are"
+            out.append(f"--set {a.field}: each point takes its value's own sheet; the recipe's {names} {verb} left out")
     return out
 
 
