@@ -39,6 +39,7 @@ def test_run_json_fields():
         assert key in k
     assert k["delivered"] > 0
     assert "realised_bound_per_h" not in k  # no chamber fails: the ceiling is the run's own
+    assert k["above_bound_why"] is None  # below the ceiling: nothing to explain
 
 
 @pytest.mark.slow  # two 2 h physics runs; test_bound checks the own-faults ceiling on the timed engine
@@ -222,3 +223,18 @@ def test_sweep_through_the_cli(tmp_path):
     r = CliRunner().invoke(app, ["sweep", basic, "--set", "robot.speed=1", "--out", str(tmp_path / "bad")])
     assert r.exit_code == 2 and "unknown field 'speed' in robot" in r.output
     assert not (tmp_path / "bad").exists()
+
+
+def test_a_fraction_of_the_ceiling_above_one_names_why():
+    """The ceiling of a recipe with faults or draws is an expected value, so one run may pass it; the run says so,
+    and where no draw could explain it, calls it a bug (issue: honest fractions)."""
+    from glasstwin.runs.simulate import above_bound_why
+    from glasstwin.scene.compiler import compile_recipe
+    from glasstwin.scene.loading import load_recipe
+
+    faults = compile_recipe(load_recipe(ROOT / "layouts/faults.yaml"))
+    basic = compile_recipe(load_recipe(ROOT / "layouts/basic.yaml"))
+    assert above_bound_why({"fraction_of_bound": 0.99}, basic) is None
+    assert "a bug" in above_bound_why({"fraction_of_bound": 1.01}, basic)
+    own = above_bound_why({"fraction_of_bound": 1.02, "fraction_of_realised_bound": 0.984}, faults)
+    assert "98.4 % of the ceiling of its own faults" in own

@@ -89,6 +89,8 @@ def print_kpis(k: dict) -> None:
         if kpi.note and kpi.unit not in ("", "%"):  # the heading carries the note, so the value carries the unit
             value += f" {kpi.unit}"
         table.add_row(kpi.heading, value)
+        if kpi.name == "fraction_of_bound" and k.get("above_bound_why"):
+            table.add_row("why above 100 %", k["above_bound_why"])
     # Each chamber: processing, up, and the time each chamber behaviour took (its timed KPIs, labelled as shown).
     timed = [(key, B.shown.get(kind, (kind,))[0]) for B in BEHAVIOURS for key, kind in B.timed_kpis]
     for name, u in k["chamber_utilisation"].items():

@@ -140,6 +140,7 @@ def policy_kpis(
     res = run_spec(scene, spec, hours, seed=seed, progress=progress, recorder=recorder, engine=engine)
     k = against_realised_bound(against_bound(res["kpis"], bound), scene, bound, res["events"], float(res["cell"].time[0]))
     k.update(policy=spec, recipe=scene.recipe.name, seed=seed, warnings=res["warnings"])
+    k["above_bound_why"] = above_bound_why(k, scene)
     if recorder is not None:
         from glasstwin.review.recorder import recording_summary
 
@@ -163,6 +164,24 @@ def against_realised_bound(kpis: dict, scene: CompiledScene, bound: dict, events
         realised_bound_per_h=top["per_h"], fraction_of_realised_bound=fraction_of_bound(kpis["throughput_per_h"], top["per_h"])
     )
     return kpis
+
+
+def above_bound_why(kpis: dict, scene: CompiledScene) -> str | None:
+    """Why a run's fraction of the ceiling passes 1 (None where it does not): the ceiling is an expected value
+    where the recipe draws faults, process times or arrivals, and one run's draws can be kinder than the mean;
+    on a recipe without draws it holds for every run, and passing it is a bug."""
+    if not kpis.get("fraction_of_bound", 0.0) > 1.0 + 1e-9:
+        return None
+    own = kpis.get("fraction_of_realised_bound")
+    if own is not None and own <= 1.0 + 1e-9:
+        return (
+            "the ceiling counts each chamber's expected up time; this run's faults left more of it: "
+            f"{100 * own:.1f} % of the ceiling of its own faults"
+        )
+    var, r = chamber_randomness(scene.recipe), scene.recipe
+    if var.varies or var.cleans or var.fails or r.line.input_jitter_s > 0:
+        return "the ceiling is an expected value over this recipe's random draws; this run's draws were kinder than the mean"
+    return "a ceiling that holds for every run was passed: a bug in the twin or the ceiling (please report it)"
 
 
 def policy_kpis_in_worker(
