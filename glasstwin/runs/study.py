@@ -86,6 +86,15 @@ class Study(Strict):
     costs: CellCosts = Field(default_factory=CellCosts, description="Prices of a cell's parts (glasstwin/runs/cost.py).")
     splits: list[Split] = Field(min_length=1, description="The parameters, each a sweep from the recipe.")
 
+    @field_validator("splits")
+    @classmethod
+    def _distinct_folders(cls, splits: list[Split]) -> list[Split]:
+        folders = [slug(sp.parameter) for sp in splits]
+        twice = sorted({f for f in folders if folders.count(f) > 1})
+        if twice:
+            raise ValueError(f"two splits would share the folder {', '.join(twice)}: give each parameter its own name")
+        return splits
+
 
 def load_study(path: str | Path) -> Study:
     from glasstwin.recipe.loading import read_text_file, validate_yaml_model
@@ -116,7 +125,8 @@ def pick_row(rows: list[dict], split: Split, study: Study, fields: list[str]) ->
     top = max(r["throughput_per_h_mean"] for r in safe)
     tied = [r for r in safe if r["throughput_per_h_mean"] >= (1 - study.tolerance) * top - 1e-9]
     first = fields[0]
-    if split.prefer == "first":
+    numeric = all(isinstance(r[first], int | float) and not isinstance(r[first], bool) for r in tied)
+    if split.prefer == "first" or not numeric:  # a placement or a size has no high or low end: the listed order
         end = lambda r: r["index"]  # noqa: E731
     else:
         end = (lambda r: -r[first]) if split.prefer == "high" else (lambda r: r[first])  # noqa: E731
