@@ -116,7 +116,8 @@ def train(
     ratio = f"{g['delivered_per_lost']:g}:1" if g["delivered_per_lost"] is not None else "none lost"
     out.print(
         f"glass in training: {g['entered']:,} in, {g['delivered']:,} delivered, {g['lost']:,} lost "
-        f"({g['broken']:,} broken, {g['dropped']:,} dropped), {g['inside']:,} still inside; delivered:lost {ratio}"
+        f"({g['broken']:,} broken, {g['dropped']:,} dropped), {g['inside']:,} inside a cell when its episode ended; "
+        f"delivered:lost {ratio}"
     )
     e = summary["engines"]
     phases = ", ".join(f"{k} on {v}" for k, v in e.items() if v is not None)

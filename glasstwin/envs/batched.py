@@ -64,7 +64,8 @@ class BatchedCells:
 
     def glass_counts(self) -> dict[str, int]:
         """The glass of every episode so far, the running ones included (the paper's '10,409 glasses were input'):
-        entered, each exit's count, ``lost`` (their sum over the lost ones), ``inside`` and ``slipped``."""
+        entered, each exit's count, ``lost`` (their sum over the lost ones), ``slipped`` and ``inside`` (in a cell
+        when its episode ended, which a reset clears, or in a running one now)."""
         c = self.cell.counters
         out = {name: int(self.glass_before[name] + getattr(c, name).sum()) for name in COUNTERS}
         out["lost"] = sum(out[EXITS[e].counter] for e in LOST_EVENTS)
