@@ -162,3 +162,18 @@ def test_the_search_accounts_for_every_cell_state_array():
     # A core array nobody reads is refused.
     cell.state_arrays = (*cell.state_arrays, StateArray("new_clock", (), np.float64, 0.0, READ))
     assert optimum.unread_state(cell) == ["new_clock"]
+
+
+def test_a_steady_cycle_is_a_state_that_repeats_and_a_short_window_is_a_transient():
+    """The search calls a rate steady only where its schedule comes back to a state it was in (the same
+    configuration, every clock as far from now), and then the rate is that period's; two deliveries in 90 s on
+    two parallel chambers are a transient, whatever pace they show."""
+    ext = compile_recipe(load_recipe(ROOT / "layouts/extension.yaml"))
+    best = best_schedule(ext, 300.0, calibration=Calibration.from_planner(ext))
+    rep = best["repeat"]
+    assert best["steady"] and rep["glasses"] >= 1 and rep["from_s"] + rep["length_s"] <= 300.0
+    assert best["cycle_s"] == pytest.approx(rep["length_s"] / rep["glasses"])
+    text = (ROOT / "layouts/extension.yaml").read_text().replace("process_time_s: 30}", "process_time_s: 30, count: 2}")
+    two = compile_recipe(parse_recipe_text(text)[0])
+    short = best_schedule(two, 90.0, calibration=Calibration.from_planner(two))
+    assert not short["steady"] and short["repeat"] is None

@@ -148,11 +148,22 @@ def bound(recipe: RecipeArg, engine: EngineOpt = "physics", search_s: SearchOpt 
     out.print(f"  measured on the {b['engine']} engine: get {m['w_get_s']:.2f} s, put {m['w_put_s']:.2f} s{swap_s}")
     best = b.get("best_schedule")
     if best is not None:
+        searched = (
+            f"every lossless schedule searched on the timed engine over {best['horizon_s']:.0f} s ({best['states']:,} "
+            f"states); none delivers any of its {best['delivered']} glasses sooner"
+        )
+        rep = best["repeat"]
+        if rep is None:  # no state repeats: the pace of a transient, never a cycle the cell can keep
+            out.print(
+                f"  [bold]best schedule[/bold] within {best['horizon_s']:.0f} s: {best['delivered']} glasses, "
+                f"{best['cycle_s']:.2f} s per glass over the second half ({100 * best['fraction_of_ceiling']:.1f} % of "
+                f"the ceiling's pace): a transient, not a steady cycle (no state of it repeats; search longer); {searched}"
+            )
+            return
         out.print(
-            f"  [bold]best schedule[/bold]: {best['cycle_s']:.2f} s per glass = [bold]{best['per_h']:.2f} glass/h[/bold] "
-            f"({100 * best['fraction_of_ceiling']:.1f} % of the ceiling): every lossless schedule searched on the timed "
-            f"engine over {best['horizon_s']:.0f} s ({best['states']:,} states); none delivers any of its "
-            f"{best['delivered']} glasses sooner"
+            f"  [bold]best schedule[/bold]: {rep['cycle_s']:.2f} s per glass = [bold]{best['per_h']:.2f} glass/h[/bold] "
+            f"({100 * best['fraction_of_ceiling']:.1f} % of the ceiling), a steady cycle: its state at "
+            f"{rep['from_s']:.1f} s repeats {rep['length_s']:.2f} s and {rep['glasses']} glass(es) later; {searched}"
         )
         period = best["period_glasses"]
         what = "one cycle of it" if period == 1 else f"one period of it ({period} glasses)"
@@ -170,7 +181,10 @@ def _search_best(scene, recipe: Path, horizon_s: float, json_out: bool) -> dict:
         except GlasstwinError as exc:
             raise GlasstwinError(exc.problems, str(recipe)) from None
         prog.update(task, completed=horizon_s)
-    keep = ("horizon_s", "delivered", "cycle_s", "period_glasses", "per_h", "delivery_s", "one_cycle", "states", "expanded")
+    keep = (
+        "horizon_s", "delivered", "cycle_s", "period_glasses", "per_h", "steady", "repeat", "delivery_s", "one_cycle", "states",
+        "expanded",
+    )  # fmt: skip
     return {**{k: r[k] for k in keep}, "engine": "timed", "warnings": []}
 
 

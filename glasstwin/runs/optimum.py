@@ -130,6 +130,34 @@ def state_keys(cell: TimedCell, ids: np.ndarray) -> tuple[np.ndarray, np.ndarray
     return key, np.concatenate([t[:, None], *clocks, arrival[:, None], delivered], axis=1)
 
 
+NEVER_S = 1e11  # a clock this far ahead is a behaviour's "not running" (an idle chamber's process end)
+SAME_CLOCK_S = 1e-6  # two clocks this close are the same (the sums of durations carry rounding)
+
+
+def repeated_state(scene: CompiledScene, actions: list[int], calibration: Calibration, horizon_s: float) -> dict | None:
+    """The schedule's first true period: the earliest pair of decisions at which the cell is in the same state
+    (the same configuration, every clock at the same distance from now) with glass delivered between them.
+    From there the schedule can repeat forever, one period after another, so its deliveries per period are a
+    steady rate. None where no state repeats within the horizon: the deliveries are then a transient."""
+    cell = TimedCell(scene, 1, calibration=calibration, log_events=False)
+    cell.reset(seed=0)
+    ids = np.array([0])
+    seen: dict[bytes, list[tuple[np.ndarray, float, int]]] = {}
+    for a in actions:
+        if cell.time[0] >= horizon_s:
+            break
+        key, clocks = state_keys(cell, ids)
+        t, delivered = float(cell.time[0]), int(cell.counters.delivered[0])
+        absolute = clocks[0, 1:-1]  # the clocks (the time itself and the count left out), from now; "never" stays so
+        relative = np.where(absolute >= NEVER_S, -1.0, absolute - t)
+        for earlier, t0, d0 in seen.get(key[0].tobytes(), []):
+            if delivered > d0 and np.abs(earlier - relative).max(initial=0.0) < SAME_CLOCK_S:
+                return {"from_s": t0, "length_s": t - t0, "glasses": delivered - d0, "cycle_s": (t - t0) / (delivered - d0)}
+        seen.setdefault(key[0].tobytes(), []).append((relative, t, delivered))
+        cell.step([a])
+    return None
+
+
 def best_schedule(
     scene: CompiledScene,
     horizon_s: float,
@@ -140,9 +168,12 @@ def best_schedule(
 ) -> dict:
     """The earliest time of each delivery over every lossless schedule up to ``horizon_s``, and one schedule.
 
-    Returns ``delivery_s`` (the d-th entry: the earliest any schedule delivers d + 1 glasses), the steady
-    ``cycle_s`` and the period it repeats in (:func:`steady_cycle_s`), ``actions``
-    (a schedule reaching the last delivery earliest) with its KPIs, and the search's size.
+    Returns ``delivery_s`` (the d-th entry: the earliest any schedule delivers d + 1 glasses), the
+    ``cycle_s`` of those times and the period it repeats in (:func:`steady_cycle_s`), ``actions``
+    (a schedule reaching the last delivery earliest) with its KPIs, and the search's size. ``steady`` says
+    whether that schedule reaches a state it was in before (``repeat``: when, how long a period, how many
+    glasses: :func:`repeated_state`); where it does not, ``cycle_s`` is the pace of a transient within the
+    horizon, not a rate the cell can keep.
     """
     problems = deterministic_problems(scene)
     if problems:
@@ -251,6 +282,9 @@ def best_schedule(
         actions.append(action_of[node])
         node = parent[node]
     actions.reverse()
+    repeat = repeated_state(scene, actions, cal, horizon_s)
+    if repeat is not None:  # a true period: its rate is the steady one
+        cycle_s, period = repeat["cycle_s"], repeat["glasses"]
     run = replay_schedule(scene, actions, cal, horizon_s)
     steps = run["steps"]
     delivered_at = [e["t"] for e in run["events"] if e["event"] == "delivered"]
@@ -264,6 +298,8 @@ def best_schedule(
         "cycle_s": cycle_s,
         "period_glasses": period,
         "per_h": 3600.0 / cycle_s,
+        "steady": repeat is not None,
+        "repeat": repeat,
         "actions": actions,
         "one_cycle": [name for end, name in steps if gap[0] + 1e-9 < end <= gap[1] + 1e-9],
         "kpis": run["kpis"],
