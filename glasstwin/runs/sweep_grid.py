@@ -193,6 +193,7 @@ class SweepPlan:
     search_seed: int = 0  # a search's sampler seed
     base_data: dict = dataclass_field(default_factory=dict, repr=False)  # the recipe as a mapping (points start from it)
     paths: list[list[str | int]] = dataclass_field(default_factory=list, repr=False)  # each axis's resolved path
+    point_costs: dict[int, float] = dataclass_field(default_factory=dict, repr=False)  # each point's cost, once known
 
     def spec(self) -> dict:
         spec = {

@@ -61,9 +61,12 @@ def aggregate(plan: SweepPlan, records: list[list[dict]]) -> list[dict]:
 
 
 def point_cost(plan: SweepPlan, index: int) -> float:
-    """What point ``index``'s cell costs (:mod:`glasstwin.runs.cost`, in the units of the plan's prices)."""
-    recipe, _ = parse_recipe_text(plan.texts[index], "point")
-    return cell_cost(recipe, plan.costs)
+    """What point ``index``'s cell costs (:mod:`glasstwin.runs.cost`, in the units of the plan's prices); a search
+    aggregates after every batch, so each point's recipe is parsed for it once."""
+    if index not in plan.point_costs:
+        recipe, _ = parse_recipe_text(plan.texts[index], "point")
+        plan.point_costs[index] = cell_cost(recipe, plan.costs)
+    return plan.point_costs[index]
 
 
 def meets_target(row: dict, target_per_h: float) -> bool:

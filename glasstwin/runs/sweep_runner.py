@@ -187,22 +187,49 @@ def run_points(
     if progress:
         progress(n_done, len(tasks))
     workers = max(1, min(workers or os.cpu_count() or 1, len(todo) or 1))
-    ran, failed = 0, []
-    if todo:
-        if use_ray:
-            results = ray_results(plan, todo, ray_address)
-        else:
-            results = local_results(plan, todo) if workers == 1 else pool_results(plan, todo, workers)
-        for i, s, kpis, reason in results:
-            if kpis is None:
-                failed.append({"point": plan.points[i], "index": i, "seed": s, "reason": reason})
-                continue
-            record_result(plan, out, i, s, kpis)
-            n_done += 1
-            ran += 1
-            if progress:
-                progress(n_done, len(tasks))
+
+    def one_more() -> None:
+        nonlocal n_done
+        n_done += 1
+        if progress:
+            progress(n_done, len(tasks))
+
+    ran, failed = run_todo(plan, out, todo, workers, use_ray, ray_address, on_done=one_more)
     return ran, sorted(failed, key=lambda f: (f["index"], f["seed"])), n_done == len(tasks)
+
+
+def run_todo(
+    plan: SweepPlan,
+    out: Path,
+    todo: list[tuple[int, int]],
+    workers: int,
+    use_ray: bool = False,
+    ray_address: str | None = None,
+    pool: ProcessPoolExecutor | None = None,
+    on_done: Callable[[], None] | None = None,
+) -> tuple[int, list[dict]]:
+    """Run these (point, seed) pairs and keep each result as it finishes; (how many ran, the failures).
+
+    As Ray tasks with ``use_ray``, else in ``pool`` (or a pool started for them), or in this process with one
+    worker. ``on_done`` is called after each result is kept (a progress bar)."""
+    if not todo:
+        return 0, []
+    if use_ray:
+        results = ray_results(plan, todo, ray_address)
+    elif pool is None and workers == 1:
+        results = local_results(plan, todo)
+    else:
+        results = pool_results(plan, todo, workers, pool)
+    ran, failed = 0, []
+    for i, s, kpis, reason in results:
+        if kpis is None:
+            failed.append({"point": plan.points[i], "index": i, "seed": s, "reason": reason})
+            continue
+        record_result(plan, out, i, s, kpis)
+        ran += 1
+        if on_done:
+            on_done()
+    return ran, failed
 
 
 def read_points(plan: SweepPlan, out: Path) -> list[list[dict]]:

@@ -37,13 +37,11 @@ from glasstwin.runs.sweep_grid import SweepPlan
 from glasstwin.runs.sweep_report import aggregate, meets_target
 from glasstwin.runs.sweep_runner import (
     claim_folder,
-    local_results,
     point_path,
-    pool_results,
-    ray_results,
     ray_start,
     read_points,
     record_result,
+    run_todo,
     worker_pool,
 )
 
@@ -200,20 +198,16 @@ def run_search(
                 progress(done + len(invalid) * plan.seeds, total)
             if max_new is not None:
                 todo = todo[: max(0, max_new - ran)]
-            if todo:
-                if use_ray:
-                    results = ray_results(plan, todo, ray_address)
-                else:
-                    results = local_results(plan, todo) if pool is None else pool_results(plan, todo, workers, pool)
-                for i, s, kpis, reason in results:
-                    if kpis is None:
-                        failed.append({"point": plan.points[i], "index": i, "seed": s, "reason": reason})
-                        continue
-                    record_result(plan, out, i, s, kpis)
-                    ran += 1
-                    done += 1
-                    if progress:
-                        progress(done + len(invalid) * plan.seeds, total)
+
+            def one_more() -> None:
+                nonlocal done
+                done += 1
+                if progress:
+                    progress(done + len(invalid) * plan.seeds, total)
+
+            new_runs, new_failed = run_todo(plan, out, todo, workers, use_ray, ray_address, pool, one_more)
+            ran += new_runs
+            failed += new_failed
             records = read_points(plan, out)
             if failed or any(len(records[i]) < plan.seeds for i in ids):
                 break  # stopped (max_new) or a run failed: the next batch needs this one's results
