@@ -34,7 +34,8 @@ EngineOpt = Annotated[
 PolicyOpt = Annotated[
     str,
     typer.Option(
-        help="fab-rule, backward, swap, fetch-ahead, least-slack, random, or a brain file (runs/NAME/brain.onnx) or run folder."
+        help="fab-rule, backward, swap, fetch-ahead, least-slack, random, lookahead (or lookahead:rules=best,"
+        "actions=rules,samples=4,horizon_s=1200: docs/lookahead.md), or a brain file (runs/NAME/brain.onnx) or run folder."
     ),
 ]
 SeedOpt = Annotated[int, typer.Option(help="Seed of the run (arrival jitter, the random policy).")]

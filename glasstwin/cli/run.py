@@ -109,6 +109,14 @@ def eval_(
     policy: Annotated[Path, typer.Option(help="The brain: runs/NAME/brain.onnx, or the run folder.")],
     hours: Annotated[float, typer.Option(help="Simulated hours per policy.", min=0.001)] = 1.0,
     baselines: Annotated[bool, typer.Option(help="Also run the scripted heuristics for comparison.")] = True,
+    also: Annotated[
+        list[str] | None,
+        typer.Option(
+            "--also",
+            help="Another named policy to run beside them (repeat it): lookahead, or "
+            "lookahead:rules=best,actions=rules,samples=4,horizon_s=1200 (docs/lookahead.md).",
+        ),
+    ] = None,
     seed: SeedOpt = 0,
     seeds: Annotated[
         int,
@@ -132,13 +140,17 @@ def eval_(
 ) -> None:
     """Run a trained brain in the twin (onnxruntime, no torch) beside the scripted heuristics and the bound."""
     from glasstwin.metrics.bound import compute_bound
+    from glasstwin.policies import get_policy
     from glasstwin.runs.evaluate import eval_policies, evaluate
 
     scene = compile_scene(recipe)
     engine = check_engine_option(engine, scene, json_out)
     b = compute_bound(scene, engine=engine)
-    args = dict(seed=seed, seeds=seeds, baselines=baselines, engine=engine, bound=b, rrd=rrd)
-    n_runs = len(eval_policies(scene, str(policy), baselines)) * seeds
+    extra = tuple(also or ())
+    for name in extra:
+        get_policy(name)  # an unknown name or a bad look-ahead spec fails here, before any run
+    args = dict(seed=seed, seeds=seeds, baselines=baselines, engine=engine, bound=b, rrd=rrd, also=extra)
+    n_runs = len(eval_policies(scene, str(policy), baselines, extra)) * seeds
     if workers > 1 and n_runs > 1:
         if rrd is not None:
             from glasstwin.review.recorder import check_recordable
@@ -168,7 +180,7 @@ def eval_(
 def print_eval(result: dict, rrd: Path | None = None) -> None:
     """The policy table of ``eval``: a row per policy, a column per KPI of the ``eval`` view that the runs have."""
     seeds, realised = result["seeds"], result["realised_bound_per_h"]
-    rows = [result["brain"], *result["baselines"]]
+    rows = [result["brain"], *result["baselines"], *result.get("also", [])]
     per = f"{result['hours']:g} simulated h x {seeds} seeds" if seeds > 1 else f"{result['hours']:g} simulated h"
     title = f"{result['recipe']}: {per} per policy on the {result['engine']} engine, bound {result['bound_per_h']:.2f} glass/h"
     if realised is not None:

@@ -189,6 +189,17 @@ _ALL = (
     _kpi("missed_gets", "missed gets", "", "sum", "d"),
     _kpi("divergences", "divergences", "", "sum", "d"),
     _kpi("decisions", "decisions", "", "sum", "d"),
+    _kpi(
+        "dispatch_ms_per_decision",
+        "dispatcher time per decision",
+        "ms",
+        "mean",
+        ".3f",
+        "run eval",
+        column="ms/decision",
+        column_fmt=".2f",
+        note="wall time on this machine: the rule, the brain's onnxruntime call or the look-ahead's futures",
+    ),
 )
 
 KPIS: dict[str, KPI] = {k.name: k for k in _ALL}

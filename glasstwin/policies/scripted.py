@@ -37,7 +37,14 @@ Policy = Callable[[CellModel, int], int]
 
 def _free_targets(cell: CellModel, c: int, dest_step: int) -> list[int]:
     """Stations of route step ``dest_step`` that can take a glass now (:func:`glasstwin.twin.rules.route_targets`)."""
-    return np.flatnonzero(rules.route_targets(cell, np.full(cell.n, dest_step))[c]).tolist()
+    memo = cell.memo  # kept while the state is frozen (rules.memoised)
+    key = ("route_targets", dest_step)
+    targets = None if memo is None else memo.get(key)
+    if targets is None:
+        targets = rules.route_targets(cell, np.full(cell.n, dest_step))
+        if memo is not None:
+            memo[key] = targets
+    return np.flatnonzero(targets[c]).tolist()
 
 
 def _stations_of(cell: CellModel, step: int) -> list[int]:
@@ -248,8 +255,22 @@ SCRIPTED: dict[str, Policy] = {
     "fetch-ahead": fetch_ahead,
     "least-slack": least_slack,
 }
-POLICY_NAMES: tuple[str, ...] = (*SCRIPTED, "random")  # every policy a user can name (brains are files)
+POLICY_NAMES: tuple[str, ...] = (*SCRIPTED, "random", "lookahead")  # every policy a user can name (brains are files)
 TWO_HAND_ONLY = frozenset({"swap", "fetch-ahead"})  # on one hand each is the backward sequence
+
+
+def same_rule_as(name: str, cell: CellModel) -> str | None:
+    """The other rule that ``name`` runs step for step on this cell, if one does (None otherwise).
+
+    Least-slack rescues glass with a residency limit and is swap on a cell with none (on one hand: backward);
+    swap and fetch-ahead are the backward sequence on one hand. A caller running several rules (the look-ahead)
+    runs one of each pair.
+    """
+    if name == "least-slack" and not np.isfinite(cell.var.max_wait_s).any():
+        return "swap" if cell.H >= 2 else "backward"
+    if name in TWO_HAND_ONLY and cell.H < 2:
+        return "backward"
+    return None
 
 
 def scripted_for(arms: int) -> list[str]:
@@ -261,12 +282,18 @@ def scripted_for(arms: int) -> list[str]:
 
 
 def get_policy(name: str, seed: int | None = None) -> Policy:
+    """A named dispatcher: a scripted rule, ``random``, or the look-ahead (``lookahead[:key=value,...]``)."""
     if name == "random":
         return make_random(seed)
+    from glasstwin.policies.lookahead import LookAhead, is_lookahead, parse_spec
+
+    if is_lookahead(name):
+        return LookAhead(parse_spec(name), seed or 0)
     if name not in SCRIPTED:
         from glasstwin.errors import GlasstwinError
 
         raise GlasstwinError(
-            f"--policy: unknown policy '{name}'; choose one of: {', '.join(POLICY_NAMES)}, or a brain file (brain.onnx)"
+            f"--policy: unknown policy '{name}'; choose one of: {', '.join(POLICY_NAMES)}, "
+            "lookahead:base=RULE,samples=N,horizon_s=S, or a brain file (brain.onnx)"
         )
     return SCRIPTED[name]

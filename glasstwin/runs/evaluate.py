@@ -106,9 +106,10 @@ def over_seeds(runs: list[dict]) -> dict:
     return k
 
 
-def eval_policies(scene: CompiledScene, brain: str, baselines: bool = True) -> list[str]:
-    """What ``glasstwin eval`` runs: the brain, then (with ``baselines``) the scripted dispatchers that fit the robot."""
-    return [brain, *(scripted_for(scene.recipe.robot.arms) if baselines else [])]
+def eval_policies(scene: CompiledScene, brain: str, baselines: bool = True, also: tuple[str, ...] = ()) -> list[str]:
+    """What ``glasstwin eval`` runs: the brain, then (with ``baselines``) the scripted dispatchers that fit the robot,
+    then the named policies ``also`` (for example the look-ahead)."""
+    return [brain, *(scripted_for(scene.recipe.robot.arms) if baselines else []), *also]
 
 
 def evaluate(
@@ -126,6 +127,7 @@ def evaluate(
     recipe_path: Path | str | None = None,
     run_one: RunOne | None = None,
     on_run: Callable[[dict], None] | None = None,
+    also: tuple[str, ...] = (),
 ) -> dict:
     """What ``glasstwin eval --json`` prints: a brain beside the scripted heuristics and the bound, over seeds.
 
@@ -141,11 +143,12 @@ def evaluate(
     The result: ``recipe``, ``hours``, ``seeds``, ``engine``, ``bound_per_h``, ``realised_bound_per_h`` (where
     chambers fail: the mean of the seeds' own ceilings, the same faults under every policy; else None),
     ``brain`` and ``baselines`` (rows of :func:`over_seeds`; the brain's policy reads ``brain (PATH)``),
-    ``best_scripted_per_h`` (the best baseline that lost no glass) and ``brain_vs_best_scripted``.
+    ``best_scripted_per_h`` (the best baseline that lost no glass), ``brain_vs_best_scripted``, and ``also``: the
+    rows of the other named policies (``also``, for example ``lookahead``), which the best rule does not count.
     """
     if bound is None:
         bound = compute_bound(scene, engine=engine)
-    policies = eval_policies(scene, brain, baselines)
+    policies = eval_policies(scene, brain, baselines, also)
     jobs: list[Job] = [(p, seed + i) for p in policies for i in range(seeds)]
     if workers > 1 and len(jobs) > 1:
         if recipe_path is None:
@@ -165,6 +168,8 @@ def evaluate(
     runs = dict(zip(jobs, done, strict=True))
     rows = [over_seeds([runs[p, seed + i] for i in range(seeds)]) for p in policies]
     rows[0]["policy"] = f"brain ({brain})"
+    others = rows[len(rows) - len(also) :] if also else []
+    rows = rows[: len(rows) - len(also)]
     best_scripted = max((r["throughput_per_h"] for r in rows[1:] if r["lost"] == 0), default=None)
     return {
         "recipe": scene.recipe.name,
@@ -175,6 +180,7 @@ def evaluate(
         "realised_bound_per_h": rows[0].get("realised_bound_per_h"),
         "brain": rows[0],
         "baselines": rows[1:],
+        "also": others,
         "best_scripted_per_h": best_scripted,
         "brain_vs_best_scripted": rows[0]["throughput_per_h"] / best_scripted if best_scripted else None,
     }

@@ -8,6 +8,7 @@ a Rerun recording.
 
 from __future__ import annotations
 
+import time
 from collections.abc import Callable
 from pathlib import Path
 
@@ -41,9 +42,18 @@ def run_policy(
     if cell is None:
         cell = make_cell(scene, 1, engine=engine, nthread=1, skip_idle=skip_idle)
         cell.reset(seed=seed)
-    decisions = rollout(cell, scripted(policy), hours, on_step=on_step, progress=progress, max_decisions=max_decisions)
+    spent_s = [0.0]
+
+    def timed_policy(cell: CellModel, c: int) -> int:
+        t0 = time.perf_counter()
+        action = policy(cell, c)
+        spent_s[0] += time.perf_counter() - t0
+        return action
+
+    decisions = rollout(cell, scripted(timed_policy), hours, on_step=on_step, progress=progress, max_decisions=max_decisions)
     k = kpis_from_events(cell.events[0], float(cell.time[0]), cell.chamber_names, cell.H)
     k["decisions"] = decisions
+    k["dispatch_ms_per_decision"] = 1000.0 * spent_s[0] / max(decisions, 1)  # wall time, this machine
     k["fault"] = bool(cell.fault[0])
     k["engine"] = cell.engine
     return {"kpis": k, "events": cell.events[0], "cell": cell}

@@ -10,9 +10,10 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Literal
 
-from pydantic import BaseModel, ConfigDict, Field, PositiveFloat, model_validator
+from pydantic import BaseModel, ConfigDict, Field, PositiveFloat, field_validator, model_validator
 
 from glasstwin.engines import CONTACT_ENGINES, EngineName
+from glasstwin.errors import GlasstwinError
 from glasstwin.policies import SCRIPTED
 from glasstwin.recipe.loading import read_text_file, validate_yaml_model
 
@@ -109,11 +110,13 @@ class NetworkConfig(_Strict):
 
 
 class ImitationConfig(_Strict):
-    teacher: Literal[(*SCRIPTED, "best")] | None = Field(  # type: ignore[valid-type]
+    teacher: str | None = Field(
         "best",
         description="Warm start: clone a scripted dispatcher before PPO (swap and fetch-ahead fall back to "
         "backward on one hand). 'best': the scripted dispatcher that delivers most on the recipe, no glass "
-        "lost first, over an hour of the timed engine (the run's summary names it). Null: PPO from random weights.",
+        "lost first, over an hour of the timed engine (the run's summary names it). 'lookahead' (or "
+        "'lookahead:key=value,...', docs/lookahead.md): the look-ahead dispatcher, which costs tens to hundreds "
+        "of ms per decision it labels. Null: PPO from random weights.",
     )
     steps_per_cell: int = Field(
         256,
@@ -145,6 +148,21 @@ class ImitationConfig(_Strict):
     epochs: int = Field(20, gt=0, description="Passes over the demonstrations (in each fit).")
     batch_size: int = Field(512, gt=0, description="Minibatch size for the cloning loss.")
     learning_rate: float = Field(1e-3, gt=0, description="Adam step size for cloning.")
+
+    @field_validator("teacher")
+    @classmethod
+    def _known_teacher(cls, teacher: str | None) -> str | None:
+        from glasstwin.policies.lookahead import is_lookahead, parse_spec
+
+        if teacher is None or teacher in (*SCRIPTED, "best"):
+            return teacher
+        if is_lookahead(teacher):
+            try:
+                parse_spec(teacher, "imitation.teacher")  # a bad spec is refused with its key named
+            except GlasstwinError as exc:
+                raise ValueError(str(exc)) from None
+            return teacher
+        raise ValueError(f"'{teacher}' is not a teacher; choose one of: {', '.join(SCRIPTED)}, best, lookahead[:...]")
 
 
 class RunnerConfig(_Strict):

@@ -63,6 +63,7 @@ class CellModel(GlassFlow):
     """N cells of one recipe: the rules and the log; an engine subclass supplies the motion."""
 
     engine = "model"
+    memo: dict | None = None  # answers kept while the state is frozen (glasstwin.twin.rules.memoised)
     bending = None  # the sheets' bending model (glasstwin.bending.modal): the physics engine's, with glass.model: bending
 
     def __init__(self, scene: CompiledScene, n_cells: int = 1, log_events: bool = True) -> None:
@@ -309,6 +310,7 @@ class CellModel(GlassFlow):
     def chamber_state(self) -> np.ndarray:
         return rules.chamber_state(self)
 
+    @rules.memoised
     def remaining_process_s(self) -> np.ndarray:
         """(N, K) processing time left; a glass a fault holds counts the repair time too, a pre-heat its heating."""
         rem = self.proc_end - self.time[:, None]
@@ -316,6 +318,7 @@ class CellModel(GlassFlow):
             rem = np.where(np.isfinite(rem), rem, b.pending_s())
         return np.where(np.isfinite(rem), np.maximum(rem, 0.0), 0.0)
 
+    @rules.memoised
     def unavailable_s(self) -> np.ndarray:
         """(N, K) time until each station is up again (the latest end of its blocks: cleaning, repair; 0 if up)."""
         until = np.zeros((self.n, self.K))
@@ -324,11 +327,13 @@ class CellModel(GlassFlow):
             until = np.maximum(until, np.where(np.isfinite(u), u, 0.0))
         return np.maximum(until - self.time[:, None], 0.0)
 
+    @rules.memoised
     def slack_s(self) -> np.ndarray:
         """(N, K) time a processed glass may still wait in its chamber before it is overdue (inf: no limit)."""
         residency = self.behaviour("residency")
         return residency.slack_s() if residency is not None else np.full((self.n, self.K), np.inf)
 
+    @rules.memoised
     def busy(self) -> np.ndarray:
         """(N, K) a behaviour keeps the chamber busy with its glass though no process timer runs (held, pre-heat)."""
         out = np.zeros((self.n, self.K), dtype=bool)
@@ -336,6 +341,7 @@ class CellModel(GlassFlow):
             out |= b.processing()
         return out
 
+    @rules.memoised
     def blocked(self) -> np.ndarray:
         """(N, K) the chamber takes no glass now (failed, cleaning)."""
         out = np.zeros((self.n, self.K), dtype=bool)
@@ -343,6 +349,7 @@ class CellModel(GlassFlow):
             out |= b.blocked()
         return out
 
+    @rules.memoised
     def gets_blocked(self) -> np.ndarray:
         """(N, K) the chamber's glass cannot be taken out now (failed)."""
         out = np.zeros((self.n, self.K), dtype=bool)
@@ -364,6 +371,7 @@ class CellModel(GlassFlow):
                 out[c][k] = b.display
         return out
 
+    @rules.memoised
     def time_to_arrival_s(self) -> np.ndarray:
         occupied = self.chamber_glass[:, self.loader] >= 0
         return np.where(occupied, 0.0, np.maximum(self.next_arrival - self.time, 0.0))

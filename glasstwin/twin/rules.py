@@ -7,7 +7,9 @@ Each function takes a :class:`~glasstwin.twin.model.CellModel` and returns array
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
+import functools
+from collections.abc import Callable
+from typing import TYPE_CHECKING, TypeVar
 
 import numpy as np
 
@@ -19,7 +21,32 @@ if TYPE_CHECKING:
 # Glass state of a station, as seen by observations and the recording.
 EMPTY, UNPROCESSED, PROCESSING, PROCESSED = 0, 1, 2, 3
 
+F = TypeVar("F", bound=Callable)
 
+
+def memoised(fn: F) -> F:
+    """``fn(m)`` kept in ``m.memo`` while that is a dict, computed at every call while it is None (the default).
+
+    Why: the look-ahead (:mod:`glasstwin.policies.lookahead`) runs a scripted rule in each of many rows of one
+    cell between two steps, and each rule asks these questions of all rows for the one row it decides; the state
+    does not change between the rows' decisions, so each answer is worked out once. Whoever sets ``m.memo``
+    clears it (None) before the state changes. Calls with more arguments than the cell are never kept.
+    """
+
+    @functools.wraps(fn)
+    def wrapper(m, *args, **kwargs):
+        memo = m.memo
+        if memo is None or args or kwargs:
+            return fn(m, *args, **kwargs)
+        out = memo.get(fn)
+        if out is None:
+            out = memo[fn] = fn(m)
+        return out
+
+    return wrapper  # type: ignore[return-value]
+
+
+@memoised
 def glass_steps_at(m: CellModel) -> np.ndarray:
     """(N, K) route steps done by the glass on each station; -1 where the station is empty."""
     g = m.chamber_glass
@@ -27,16 +54,19 @@ def glass_steps_at(m: CellModel) -> np.ndarray:
     return np.where(g >= 0, steps, -1)
 
 
+@memoised
 def processing(m: CellModel) -> np.ndarray:
     """(N, K) a process chamber is processing its glass (its timer runs, or a behaviour holds it: fault, pre-heat)."""
     return np.isfinite(m.proc_end) | m.busy()
 
 
+@memoised
 def available(m: CellModel) -> np.ndarray:
     """(N, K) the chamber is up: no behaviour blocks it (failed, cleaning)."""
     return ~m.blocked()
 
 
+@memoised
 def processed(m: CellModel) -> np.ndarray:
     """(N, K) a process chamber holds a glass that has finished its step there."""
     return m.is_process[None, :] & (glass_steps_at(m) >= m.step_of[None, :]) & ~processing(m) & (m.chamber_glass >= 0)
@@ -47,23 +77,27 @@ def route_done(m: CellModel, cells=slice(None), slots=slice(None)) -> np.ndarray
     return m.glass_steps[cells, slots] >= m.n_steps
 
 
+@memoised
 def chamber_state(m: CellModel) -> np.ndarray:
     """(N, K) EMPTY, UNPROCESSED, PROCESSING or PROCESSED per station."""
     full = m.chamber_glass >= 0
     return np.where(~full, EMPTY, np.where(processing(m), PROCESSING, np.where(processed(m), PROCESSED, UNPROCESSED)))
 
 
+@memoised
 def takeable(m: CellModel) -> np.ndarray:
     """(N, K) a glass rests on the station and may be taken: a new glass at the loader or a processed one."""
     full = (m.chamber_glass >= 0) & ~m.settling & ~m.gets_blocked()
     return full & (m.is_loader[None, :] | processed(m))
 
 
+@memoised
 def accepts(m: CellModel) -> np.ndarray:
     """(N, K) the station is free to receive a glass (empty, nothing settling on it, up)."""
     return (m.chamber_glass < 0) & ~m.settling & available(m)
 
 
+@memoised
 def hand_destination(m: CellModel) -> np.ndarray:
     """(N, H) the route step each held glass goes to next (n + 1 is the unloader); -1 for an empty hand."""
     g = m.hand_glass
@@ -71,6 +105,7 @@ def hand_destination(m: CellModel) -> np.ndarray:
     return np.where(g >= 0, steps + 1, -1)
 
 
+@memoised
 def may_put(m: CellModel) -> np.ndarray:
     """(N, H, K) hand h may put its glass on station k: the next chamber of its route, or the unloader.
 
@@ -100,6 +135,7 @@ def stranded(m: CellModel) -> np.ndarray:
     return full & ~_has_place(m, dest, m.chamber_glass < 0).any(axis=1)
 
 
+@memoised
 def get_strands(m: CellModel, station: np.ndarray | None = None) -> np.ndarray:
     """(N, H) a get with hand h at ``station`` ((N,); the robot's own by default) would leave the robot
     :func:`stranded`: h is the last empty hand, and neither the held glass nor the glass taken (counting the
@@ -165,6 +201,7 @@ def approach_hand(m: CellModel, ids: np.ndarray, stations: np.ndarray) -> np.nda
     return np.where(keep | still, front, other)
 
 
+@memoised
 def valid_mask(m: CellModel) -> np.ndarray:
     """(N, A) the actions that can be carried out now (the observation's action mask).
 

@@ -84,6 +84,10 @@ class ChamberBehaviour:
     def on_reset(self, ids: np.ndarray) -> None:
         """Cells ``ids`` start an episode (their declared state is reset already)."""
 
+    def redraw_hidden(self, ids: np.ndarray) -> None:
+        """Draw again, from cells ``ids``' current streams, what the behaviour holds of the future that no rule or
+        observation is told (the look-ahead's futures: :mod:`glasstwin.policies.lookahead`). Most hold none."""
+
     # -- the glass in a chamber -------------------------------------------------------------------
     def defer_start(self, cells: np.ndarray, ks: np.ndarray) -> np.ndarray | None:
         """A glass came to rest in chambers ``ks`` of ``cells`` and may start: True where it must wait."""

@@ -62,6 +62,16 @@ class Faults(ChamberBehaviour):
             return np.inf
         return float(drawable(m.fault_rngs[c], k).exponential(mean_s))
 
+    def redraw_hidden(self, ids: np.ndarray) -> None:
+        """When an up chamber fails next is hidden (no rule reads it): drawn again from now, which the exponential's
+        lack of memory makes a draw of the same law. A repair's end is shown (``unavailable_s``), so it stays."""
+        m = self.cell
+        for c in ids:
+            c = int(c)
+            for k in range(m.K):
+                if np.isfinite(m.next_fault[c, k]):
+                    m.next_fault[c, k] = float(m.time[c]) + self._draw_exp(c, k, m.var.mtbf_s[k])
+
     def repairs(self, ids: np.ndarray, t: np.ndarray) -> None:
         m = self.cell
         i, k = np.nonzero(m.down_until[ids] <= t[:, None] + EPS_S)

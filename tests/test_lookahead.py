@@ -1,0 +1,128 @@
+"""The look-ahead dispatcher: its futures start from the cell's state, see only what the rules see, and it is no
+worse than the rule it follows on a cell with faults."""
+
+import json
+
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from glasstwin.cli import app
+from glasstwin.engines.calibration import Calibration
+from glasstwin.engines.timed import TimedCell
+from glasstwin.errors import GlasstwinError
+from glasstwin.policies import get_policy
+from glasstwin.policies.lookahead import LookAhead, copy_into, parse_spec
+from glasstwin.scene.compiler import compile_recipe
+from glasstwin.scene.loading import load_recipe, parse_recipe_text
+from tests.conftest import ROOT
+
+_SCENES: dict = {}
+# A small cell with frequent faults and varying process times: two parallel chambers that fail every 6 min on
+# average, so the rules' choices matter within minutes.
+FAULTY = """name: faulty
+line: {input_interval_s: 30}
+robot: {arms: 2, hands: opposed}
+chambers:
+  - {name: LD, role: loader, angle_deg: 0}
+  - {name: CLN, role: process, step: 1, process_time_s: 20, angle_deg: 72}
+  - {name: DEP1, role: process, step: 2, process_time_s: 60, process_time_cv: 0.2, mtbf_h: 0.1, mttr_min: 3, angle_deg: 144}
+  - {name: DEP2, role: process, step: 2, process_time_s: 60, process_time_cv: 0.2, mtbf_h: 0.1, mttr_min: 3, angle_deg: 216}
+  - {name: ULD, role: unloader, angle_deg: 288}
+"""
+
+
+def _timed(name: str) -> TimedCell:
+    """A shipped layout (or FAULTY) on the planner's timing (these tests pin the dispatcher, not the calibration)."""
+    if name not in _SCENES:
+        recipe = parse_recipe_text(FAULTY)[0] if name == "faulty" else load_recipe(ROOT / "layouts" / f"{name}.yaml")
+        _SCENES[name] = compile_recipe(recipe)
+    scene = _SCENES[name]
+    return TimedCell(scene, 1, calibration=Calibration.from_planner(scene))
+
+
+def _run(cell: TimedCell, policy, hours: float, seed: int) -> TimedCell:
+    cell.reset(seed=seed)
+    while cell.time[0] < hours * 3600.0:
+        cell.step([policy(cell, 0)])
+        cell.check_conservation()
+    return cell
+
+
+@pytest.mark.parametrize(
+    ("spec", "words"),
+    [
+        ("lookahead:depth=3", "depth=3"),
+        ("lookahead:rules=swap+nope", "nope"),
+        ("lookahead:samples=0", "samples"),
+        ("lookahead:horizon_s=abc", "horizon_s"),
+        ("lookahead:actions=some", "actions"),
+    ],
+)
+def test_a_bad_spec_names_what_is_wrong(spec, words):
+    with pytest.raises(GlasstwinError, match=words):
+        parse_spec(spec)
+
+
+def test_a_spec_sets_its_fields():
+    s = parse_spec("lookahead:rules=swap+least-slack,actions=all,samples=2,horizon_s=90")
+    assert (s.rules, s.actions, s.samples, s.horizon_s) == ("swap+least-slack", "all", 2, 90.0)
+    assert parse_spec(s.spec()) == s
+
+
+def test_a_future_starts_where_the_cell_is():
+    """On a cell without draws, a row copied from the cell and run under a rule is the cell's own future."""
+    cell = _run(_timed("extension"), get_policy("swap"), 0.05, seed=0)
+    la = LookAhead(parse_spec("lookahead:rules=swap"))
+    sim = la._prepare(cell)
+    assert la.samples == 1  # nothing to draw: one future is exact
+    copy_into(cell, 0, sim, np.array([0]))
+    swap, t0, d0 = get_policy("swap"), float(cell.time[0]), int(cell.counters.delivered[0])
+    while cell.time[0] < t0 + 600.0:
+        cell.step([swap(cell, 0)])
+    while sim.time[0] < t0 + 600.0:
+        sim.step([swap(sim, 0)], ids=np.array([0]))
+    assert sim.time[0] == cell.time[0] and sim.counters.delivered[0] == cell.counters.delivered[0] > d0
+
+
+def test_it_does_not_see_or_use_up_the_cells_future():
+    """Faults fall in calendar time from the cell's own streams: the same under the look-ahead as under a rule, so
+    its futures neither read the cell's draws nor use them up; and a future's next fault is drawn again."""
+    la = get_policy("lookahead:horizon_s=120,samples=2", 0)
+    ruled = _run(_timed("faulty"), get_policy("swap"), 0.2, seed=4)
+    looked = _run(_timed("faulty"), la, 0.2, seed=4)
+    faults = [[e["t"] for e in c.events[0] if e["event"] == "fault"] for c in (ruled, looked)]
+    n = min(len(f) for f in faults)
+    assert n >= 1 and faults[0][:n] == faults[1][:n]
+    up = np.isfinite(looked.next_fault[0])
+    copy_into(looked, 0, la._sim, np.arange(2))
+    la._draw_futures(la._sim, np.arange(2), np.arange(2))
+    assert not np.allclose(la._sim.next_fault[:2][:, up], looked.next_fault[0][up])
+
+
+def test_it_is_no_worse_than_the_rules_it_follows_on_a_cell_with_faults():
+    """Choosing at each decision between the futures of swap, least-slack and fetch-ahead: over three seeds it
+    delivers at least as many as the best of them and loses no more (the cell's draws are the same for all: one
+    stream per chamber and seed), and it did look ahead (the rules disagree)."""
+    seeds, hours = (0, 1, 2), 0.25
+    rules = {
+        r: [_run(_timed("faulty"), get_policy(r), hours, s).counters for s in seeds]
+        for r in ("swap", "least-slack", "fetch-ahead")
+    }
+    la = get_policy("lookahead:rules=swap+least-slack+fetch-ahead,horizon_s=180,samples=2", 0)
+    looked = [_run(_timed("faulty"), la, hours, s).counters for s in seeds]
+    best = max(sum(int(c.delivered[0]) for c in cs) for cs in rules.values())
+    assert sum(int(c.delivered[0]) for c in looked) >= best
+    assert sum(int(c.lost()[0]) for c in looked) <= min(sum(int(c.lost()[0]) for c in cs) for cs in rules.values())
+    assert la.cost()["decisions"] > 0
+
+
+def test_run_names_the_lookahead_and_reports_its_cost(tmp_path):
+    runner = CliRunner()
+    args = ["run", str(ROOT / "layouts" / "basic.yaml"), "--engine", "timed", "--hours", "0.05", "--json"]
+    r = runner.invoke(app, [*args, "--policy", "lookahead:horizon_s=60"])
+    assert r.exit_code == 0, r.output
+    k = json.loads(r.output)
+    assert k["delivered"] > 0 and k["dispatch_ms_per_decision"] > 0
+    bad = runner.invoke(app, [*args, "--policy", "lookahead:samples=x"])
+    assert bad.exit_code == 2 and "samples" in bad.output
