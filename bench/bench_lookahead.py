@@ -60,12 +60,13 @@ def main() -> None:
     from glasstwin.engines.calibration import load_or_measure
     from glasstwin.metrics.bound import compute_bound
     from glasstwin.metrics.stats import mean_ci95
-    from glasstwin.policies import get_policy, scripted_for
+    from glasstwin.policies import scripted_for
+    from glasstwin.runs.simulate import named_policy
     from glasstwin.scene.compiler import compile_recipe
     from glasstwin.scene.loading import load_recipe
 
     for spec in args.lookahead:
-        get_policy(spec)  # a bad spec fails before any run
+        named_policy(spec)  # a bad spec fails before any run
     ceilings, policies, jobs = {}, {}, []
     for layout in args.layouts:
         scene = compile_recipe(load_recipe(_path(layout)))

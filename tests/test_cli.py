@@ -90,6 +90,15 @@ def test_help_on_every_command():
         assert result.exit_code == 0 and "Usage" in result.output
 
 
+def _without_wall_time(result: dict) -> dict:
+    """An eval result without the dispatchers' wall time per decision (a measurement of the machine, not the cell)."""
+    rows = [result["brain"], *result["baselines"], *result["also"]]
+    for r in rows:
+        for key in [k for k in r if k.startswith("dispatch_ms_per_decision")]:
+            r.pop(key)
+    return result
+
+
 def test_train_eval_review_timetable_through_the_cli(tmp_path):
     """The user's path: train a few iterations, export, evaluate with a recording, review, timetable."""
     cfg = tmp_path / "cfg.yaml"
@@ -146,7 +155,7 @@ def test_train_eval_review_timetable_through_the_cli(tmp_path):
     assert r.exit_code == 0, r.output
     pooled = json.loads(r.output)
     assert pooled["brain"].pop("rrd") == str(rrd2) and read_recording(rrd2)["brain_choices"]
-    assert pooled == two
+    assert _without_wall_time(pooled) == _without_wall_time(two)
     r = CliRunner().invoke(app, ["review", str(rrd), "--json"])
     assert r.exit_code == 0, r.output
     rv = json.loads(r.output)

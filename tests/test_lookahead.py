@@ -11,8 +11,8 @@ from glasstwin.cli import app
 from glasstwin.engines.calibration import Calibration
 from glasstwin.engines.timed import TimedCell
 from glasstwin.errors import GlasstwinError
-from glasstwin.policies import get_policy
-from glasstwin.policies.lookahead import LookAhead, copy_into, parse_spec
+from glasstwin.runs.lookahead import LookAhead, copy_into, parse_spec
+from glasstwin.runs.simulate import named_policy
 from glasstwin.scene.compiler import compile_recipe
 from glasstwin.scene.loading import load_recipe, parse_recipe_text
 from tests.conftest import ROOT
@@ -72,12 +72,12 @@ def test_a_spec_sets_its_fields():
 
 def test_a_future_starts_where_the_cell_is():
     """On a cell without draws, a row copied from the cell and run under a rule is the cell's own future."""
-    cell = _run(_timed("extension"), get_policy("swap"), 0.05, seed=0)
+    cell = _run(_timed("extension"), named_policy("swap"), 0.05, seed=0)
     la = LookAhead(parse_spec("lookahead:rules=swap"))
     sim = la._prepare(cell)
     assert la.samples == 1  # nothing to draw: one future is exact
     copy_into(cell, 0, sim, np.array([0]))
-    swap, t0, d0 = get_policy("swap"), float(cell.time[0]), int(cell.counters.delivered[0])
+    swap, t0, d0 = named_policy("swap"), float(cell.time[0]), int(cell.counters.delivered[0])
     while cell.time[0] < t0 + 600.0:
         cell.step([swap(cell, 0)])
     while sim.time[0] < t0 + 600.0:
@@ -88,8 +88,8 @@ def test_a_future_starts_where_the_cell_is():
 def test_it_does_not_see_or_use_up_the_cells_future():
     """Faults fall in calendar time from the cell's own streams: the same under the look-ahead as under a rule, so
     its futures neither read the cell's draws nor use them up; and a future's next fault is drawn again."""
-    la = get_policy("lookahead:horizon_s=120,samples=2", 0)
-    ruled = _run(_timed("faulty"), get_policy("swap"), 0.2, seed=4)
+    la = named_policy("lookahead:horizon_s=120,samples=2", 0)
+    ruled = _run(_timed("faulty"), named_policy("swap"), 0.2, seed=4)
     looked = _run(_timed("faulty"), la, 0.2, seed=4)
     faults = [[e["t"] for e in c.events[0] if e["event"] == "fault"] for c in (ruled, looked)]
     n = min(len(f) for f in faults)
@@ -106,10 +106,10 @@ def test_it_is_no_worse_than_the_rules_it_follows_on_a_cell_with_faults():
     stream per chamber and seed), and it did look ahead (the rules disagree)."""
     seeds, hours = (0, 1, 2), 0.25
     rules = {
-        r: [_run(_timed("faulty"), get_policy(r), hours, s).counters for s in seeds]
+        r: [_run(_timed("faulty"), named_policy(r), hours, s).counters for s in seeds]
         for r in ("swap", "least-slack", "fetch-ahead")
     }
-    la = get_policy("lookahead:rules=swap+least-slack+fetch-ahead,horizon_s=180,samples=2", 0)
+    la = named_policy("lookahead:rules=swap+least-slack+fetch-ahead,horizon_s=180,samples=2", 0)
     looked = [_run(_timed("faulty"), la, hours, s).counters for s in seeds]
     best = max(sum(int(c.delivered[0]) for c in cs) for cs in rules.values())
     assert sum(int(c.delivered[0]) for c in looked) >= best
@@ -126,3 +126,16 @@ def test_run_names_the_lookahead_and_reports_its_cost(tmp_path):
     assert k["delivered"] > 0 and k["dispatch_ms_per_decision"] > 0
     bad = runner.invoke(app, [*args, "--policy", "lookahead:samples=x"])
     assert bad.exit_code == 2 and "samples" in bad.output
+
+
+def test_sweep_and_timetable_take_the_lookahead(tmp_path):
+    runner = CliRunner()
+    basic, spec = str(ROOT / "layouts" / "basic.yaml"), "lookahead:horizon_s=60"
+    sweep = ["sweep", basic, "--set", "line.input_interval_s=20,25", "--policy", spec, "--hours", "0.01"]
+    r = runner.invoke(app, [*sweep, "--engine", "timed", "--workers", "1", "--out", str(tmp_path / "sw"), "--json"])
+    assert r.exit_code == 0, r.output
+    assert json.loads(r.output)["complete"]
+    png = tmp_path / "tt.png"
+    r = runner.invoke(app, ["timetable", basic, "--policy", spec, "--span-s", "120", "-o", str(png), "--json"])
+    assert r.exit_code == 0, r.output
+    assert png.stat().st_size > 10_000

@@ -140,15 +140,15 @@ def eval_(
 ) -> None:
     """Run a trained brain in the twin (onnxruntime, no torch) beside the scripted heuristics and the bound."""
     from glasstwin.metrics.bound import compute_bound
-    from glasstwin.policies import get_policy
     from glasstwin.runs.evaluate import eval_policies, evaluate
+    from glasstwin.runs.simulate import named_policy
 
     scene = compile_scene(recipe)
     engine = check_engine_option(engine, scene, json_out)
     b = compute_bound(scene, engine=engine)
     extra = tuple(also or ())
     for name in extra:
-        get_policy(name)  # an unknown name or a bad look-ahead spec fails here, before any run
+        named_policy(name)  # an unknown name or a bad look-ahead spec fails here, before any run
     args = dict(seed=seed, seeds=seeds, baselines=baselines, engine=engine, bound=b, rrd=rrd, also=extra)
     n_runs = len(eval_policies(scene, str(policy), baselines, extra)) * seeds
     if workers > 1 and n_runs > 1:

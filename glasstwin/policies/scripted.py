@@ -255,7 +255,7 @@ SCRIPTED: dict[str, Policy] = {
     "fetch-ahead": fetch_ahead,
     "least-slack": least_slack,
 }
-POLICY_NAMES: tuple[str, ...] = (*SCRIPTED, "random", "lookahead")  # every policy a user can name (brains are files)
+POLICY_NAMES: tuple[str, ...] = (*SCRIPTED, "random")  # named here; runs/lookahead.py adds its own; brains are files
 TWO_HAND_ONLY = frozenset({"swap", "fetch-ahead"})  # on one hand each is the backward sequence
 
 
@@ -282,18 +282,15 @@ def scripted_for(arms: int) -> list[str]:
 
 
 def get_policy(name: str, seed: int | None = None) -> Policy:
-    """A named dispatcher: a scripted rule, ``random``, or the look-ahead (``lookahead[:key=value,...]``)."""
+    """A scripted rule or ``random`` by name (the look-ahead sits above the engines: ``runs/simulate.py:
+    named_policy`` resolves every name)."""
     if name == "random":
         return make_random(seed)
-    from glasstwin.policies.lookahead import LookAhead, is_lookahead, parse_spec
-
-    if is_lookahead(name):
-        return LookAhead(parse_spec(name), seed or 0)
     if name not in SCRIPTED:
         from glasstwin.errors import GlasstwinError
 
         raise GlasstwinError(
             f"--policy: unknown policy '{name}'; choose one of: {', '.join(POLICY_NAMES)}, "
-            "lookahead:base=RULE,samples=N,horizon_s=S, or a brain file (brain.onnx)"
+            "lookahead:rules=R1+R2,actions=rules|all,samples=N,horizon_s=S, or a brain file (brain.onnx)"
         )
     return SCRIPTED[name]

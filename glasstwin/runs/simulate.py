@@ -59,8 +59,22 @@ def run_policy(
     return {"kpis": k, "events": cell.events[0], "cell": cell}
 
 
+def named_policy(spec: str, seed: int | None = None) -> Policy:
+    """A dispatcher by name: a scripted rule, ``random``, or the look-ahead (``lookahead[:key=value,...]``,
+    :mod:`glasstwin.runs.lookahead`); a clear error naming the choices otherwise."""
+    from glasstwin.runs.lookahead import LookAhead, is_lookahead, parse_spec
+
+    if is_lookahead(spec):
+        return LookAhead(parse_spec(spec), seed or 0)
+    return get_policy(spec, seed)
+
+
 def is_brain_spec(spec: str) -> bool:
-    return spec not in POLICY_NAMES and (spec.endswith((".onnx", ".json")) or Path(spec).is_dir())
+    from glasstwin.runs.lookahead import is_lookahead
+
+    if spec in POLICY_NAMES or is_lookahead(spec):
+        return False
+    return spec.endswith((".onnx", ".json")) or Path(spec).is_dir()
 
 
 ChoiceHook = Callable[[CellModel, int, int, np.ndarray], None]
@@ -97,7 +111,7 @@ def resolve_policy(
     if is_brain_spec(spec):
         policy, warnings, _ = brain_policy(scene, spec, on_choice)
         return policy, warnings
-    return get_policy(spec, seed), []
+    return named_policy(spec, seed), []
 
 
 def run_spec(

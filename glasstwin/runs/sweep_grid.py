@@ -325,9 +325,9 @@ def plan_sweep(
     from glasstwin.runs.simulate import is_brain_spec
 
     if not is_brain_spec(policy):
-        from glasstwin.policies import get_policy
+        from glasstwin.runs.simulate import named_policy
 
-        get_policy(policy)  # unknown names fail here, before any point runs
+        named_policy(policy)  # unknown names fail here, before any point runs
     elif not Path(policy).exists():
         raise GlasstwinError(f"--policy: brain not found: {policy}")
     check_engine(engine)

@@ -152,7 +152,7 @@ class ImitationConfig(_Strict):
     @field_validator("teacher")
     @classmethod
     def _known_teacher(cls, teacher: str | None) -> str | None:
-        from glasstwin.policies.lookahead import is_lookahead, parse_spec
+        from glasstwin.runs.lookahead import is_lookahead, parse_spec
 
         if teacher is None or teacher in (*SCRIPTED, "best"):
             return teacher

@@ -25,6 +25,7 @@ import torch
 from tensordict import TensorDict
 
 from glasstwin.policies import get_policy
+from glasstwin.runs.simulate import named_policy
 from glasstwin.scene.compiler import CompiledScene
 from glasstwin.training.config import ImitationConfig
 from glasstwin.training.model import MASK_GROUP
@@ -65,7 +66,7 @@ def collect_demonstrations(
     cells, ...). The teacher drives the cells, or ``driver`` (``choose(obs, mask) -> actions``, the clone in a
     DAgger round) does, and ``act`` is then what the teacher would have done in the state the driver reached
     (``took``: what the driver did)."""
-    policy = get_policy(teacher)
+    policy = named_policy(teacher)
     cells = env.cells.cell
     obs, mask, act, took, rew, dur, done = [], [], [], [], [], [], []
     o, m = env._obs, env._mask

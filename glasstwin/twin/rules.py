@@ -27,7 +27,7 @@ F = TypeVar("F", bound=Callable)
 def memoised(fn: F) -> F:
     """``fn(m)`` kept in ``m.memo`` while that is a dict, computed at every call while it is None (the default).
 
-    Why: the look-ahead (:mod:`glasstwin.policies.lookahead`) runs a scripted rule in each of many rows of one
+    Why: the look-ahead (:mod:`glasstwin.runs.lookahead`) runs a scripted rule in each of many rows of one
     cell between two steps, and each rule asks these questions of all rows for the one row it decides; the state
     does not change between the rows' decisions, so each answer is worked out once. Whoever sets ``m.memo``
     clears it (None) before the state changes. Calls with more arguments than the cell are never kept.

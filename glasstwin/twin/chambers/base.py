@@ -86,7 +86,7 @@ class ChamberBehaviour:
 
     def redraw_hidden(self, ids: np.ndarray) -> None:
         """Draw again, from cells ``ids``' current streams, what the behaviour holds of the future that no rule or
-        observation is told (the look-ahead's futures: :mod:`glasstwin.policies.lookahead`). Most hold none."""
+        observation is told (the look-ahead's futures: :mod:`glasstwin.runs.lookahead`). Most hold none."""
 
     # -- the glass in a chamber -------------------------------------------------------------------
     def defer_start(self, cells: np.ndarray, ks: np.ndarray) -> np.ndarray | None:

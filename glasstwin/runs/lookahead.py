@@ -23,8 +23,9 @@ exact, so ``samples`` is then 1. On the physics engine the futures run on the ti
 physics (a recipe without a cached calibration measures one once).
 
 Named ``lookahead`` or ``lookahead:rules=best,actions=rules,samples=4,horizon_s=1200`` wherever a policy is
-(``run``, ``eval --also``, ``sweep``, ``timetable``); docs/lookahead.md. It sits above the engines, so the
-scripted policies import it only when it is asked for.
+(``run``, ``eval --also``, ``sweep``, ``timetable``; ``runs/simulate.py: named_policy`` resolves the names);
+docs/lookahead.md. It runs the timed engine and reads the ceiling, so it sits with the runs, above the engines and
+the metrics, not with the scripted policies.
 """
 
 from __future__ import annotations
@@ -34,9 +35,14 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
+from glasstwin.engines.calibration import load_or_measure
+from glasstwin.engines.timed import TimedCell
 from glasstwin.errors import GlasstwinError
+from glasstwin.metrics.bound import ceiling
+from glasstwin.policies.scripted import SCRIPTED, same_rule_as, scripted_for
 from glasstwin.twin.events import EXITS
 from glasstwin.twin.model import CellModel
+from glasstwin.twin.variability import FAULT_STREAM, PROCESS_STREAM
 
 NAME = "lookahead"
 # Rewards are discounted in simulated time with a time constant of horizon_s / DISCOUNT_HORIZONS: a future in which
@@ -71,8 +77,6 @@ def rule_names(rules: str, arms: int) -> list[str]:
     """The scripted rules named by ``rules``: ``all`` (every rule that differs on ``arms`` hands), ``best`` (the
     same without the fab's one-glass rule, and without the one-hand sequence on two hands: they are never the
     best rule of a shipped layout, docs/benchmarks.md) or names joined by "+"; in :data:`TIE_ORDER`."""
-    from glasstwin.policies.scripted import scripted_for
-
     if rules not in ("all", "best"):
         return rules.split("+")
     names = scripted_for(arms)
@@ -88,8 +92,6 @@ def is_lookahead(spec: str) -> bool:
 def parse_spec(spec: str, field: str = "--policy") -> LookAheadSettings:
     """``lookahead`` or ``lookahead:key=value,...`` (keys: the fields of :class:`LookAheadSettings`) as settings; a
     clear error naming ``field`` (where the spec was given) and the key otherwise."""
-    from glasstwin.policies.scripted import SCRIPTED
-
     if not is_lookahead(spec):
         raise GlasstwinError(f"{field}: '{spec}' is not a look-ahead policy")
     values: dict[str, object] = {}
@@ -159,10 +161,6 @@ class LookAhead:
     def _prepare(self, cell: CellModel):
         """The rules it follows and the timed cells the futures run in, made once per recipe."""
         if self._sim is None or self._scene is not cell.scene:
-            from glasstwin.engines.calibration import load_or_measure
-            from glasstwin.engines.timed import TimedCell
-            from glasstwin.policies.scripted import SCRIPTED, same_rule_as
-
             named = rule_names(self.settings.rules, cell.H)
             # A rule that runs another's steps on this cell (same_rule_as) would only repeat its futures.
             self.rule_names = [r for r in named if same_rule_as(r, cell) not in named]
@@ -175,15 +173,11 @@ class LookAhead:
             self._progress_value = cell.rw.delivered / (cell.n_steps + 1)
             self.horizon_s = self.settings.horizon_s
             if self.horizon_s is None:
-                from glasstwin.metrics.bound import ceiling
-
                 self.horizon_s = HORIZON_GLASS * ceiling(cell.scene)["cycle_time_s"]
         return self._sim
 
     def _draw_futures(self, sim, rows: np.ndarray, sample: np.ndarray) -> None:
         """Give each row the fresh streams of its sample (shared by the rows of one sample) and redraw what is hidden."""
-        from glasstwin.twin.variability import FAULT_STREAM, PROCESS_STREAM
-
         base = (self.seed, self.decisions)
         for r, s in zip(rows.tolist(), sample.tolist(), strict=True):
             sim.rngs[r] = np.random.default_rng((*base, s, 0))
