@@ -53,7 +53,7 @@ DISCOUNT_HORIZONS = 0.5
 # enough to see a cleaning or a fault come and go, so the horizon scales with the cell. Measured on the timed engine
 # (docs/lookahead.md): on cleaning 300 s and 600 s horizons take worse plans than fetch-ahead alone, 1200 s better.
 HORIZON_GLASS = 20.0
-# Where plans tie, the first rule's plan is taken: with "all", the rules in this order (the best first, as measured
+# Where plans tie, the first rule's plan is taken: with "best" or "all", the rules in this order (the best first, as measured
 # across the shipped layouts in docs/benchmarks.md).
 TIE_ORDER = ("fetch-ahead", "swap", "least-slack", "backward", "fab-rule")
 
@@ -95,7 +95,7 @@ def parse_spec(spec: str, field: str = "--policy") -> LookAheadSettings:
     if not is_lookahead(spec):
         raise GlasstwinError(f"{field}: '{spec}' is not a look-ahead policy")
     values: dict[str, object] = {}
-    known = {f.name: f.type for f in fields(LookAheadSettings)}
+    known = [f.name for f in fields(LookAheadSettings)]
     for part in filter(None, spec[len(NAME) + 1 :].split(",")):
         key, sep, value = part.partition("=")
         key = key.strip()
@@ -112,7 +112,7 @@ def parse_spec(spec: str, field: str = "--policy") -> LookAheadSettings:
     bad = [r for r in rule_names(settings.rules, 2) if r not in SCRIPTED]
     if bad:
         raise GlasstwinError(
-            f"{field} {spec}: rules '{'+'.join(bad)}' not scripted; give 'best', 'all' or rules joined by '+' of: "
+            f"{field} {spec}: '{'+'.join(bad)}' is not a scripted rule; give 'best', 'all' or rules joined by '+' of: "
             f"{', '.join(SCRIPTED)}"
         )
     if settings.actions not in ("rules", "all"):

@@ -19,6 +19,7 @@ from glasstwin.errors import GlasstwinError
 from glasstwin.metrics.bound import realised_ceiling
 from glasstwin.metrics.kpis import against_bound, fraction_of_bound, kpis_from_events, steady_availability
 from glasstwin.policies import POLICY_NAMES, Policy, get_policy
+from glasstwin.runs.lookahead import LookAhead, is_lookahead, parse_spec
 from glasstwin.runs.rollout import StepHook, rollout, scripted
 from glasstwin.runs.warnings import recipe_warnings
 from glasstwin.scene.compiler import CompiledScene
@@ -62,16 +63,12 @@ def run_policy(
 def named_policy(spec: str, seed: int | None = None) -> Policy:
     """A dispatcher by name: a scripted rule, ``random``, or the look-ahead (``lookahead[:key=value,...]``,
     :mod:`glasstwin.runs.lookahead`); a clear error naming the choices otherwise."""
-    from glasstwin.runs.lookahead import LookAhead, is_lookahead, parse_spec
-
     if is_lookahead(spec):
         return LookAhead(parse_spec(spec), seed or 0)
     return get_policy(spec, seed)
 
 
 def is_brain_spec(spec: str) -> bool:
-    from glasstwin.runs.lookahead import is_lookahead
-
     if spec in POLICY_NAMES or is_lookahead(spec):
         return False
     return spec.endswith((".onnx", ".json")) or Path(spec).is_dir()
