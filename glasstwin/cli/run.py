@@ -148,7 +148,7 @@ def eval_(
     b = compute_bound(scene, engine=engine)
     extra = tuple(also or ())
     for name in extra:
-        named_policy(name)  # an unknown name or a bad look-ahead spec fails here, before any run
+        named_policy(name, field="--also")  # an unknown name or a bad look-ahead spec fails here, before any run
     args = dict(seed=seed, seeds=seeds, baselines=baselines, engine=engine, bound=b, rrd=rrd, also=extra)
     n_runs = len(eval_policies(scene, str(policy), baselines, extra)) * seeds
     if workers > 1 and n_runs > 1:

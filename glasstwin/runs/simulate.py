@@ -60,11 +60,12 @@ def run_policy(
     return {"kpis": k, "events": cell.events[0], "cell": cell}
 
 
-def named_policy(spec: str, seed: int | None = None) -> Policy:
+def named_policy(spec: str, seed: int | None = None, field: str = "--policy") -> Policy:
     """A dispatcher by name: a scripted rule, ``random``, or the look-ahead (``lookahead[:key=value,...]``,
-    :mod:`glasstwin.runs.lookahead`); a clear error naming the choices otherwise."""
+    :mod:`glasstwin.runs.lookahead`); a clear error naming the choices (and ``field``, for a look-ahead spec)
+    otherwise."""
     if is_lookahead(spec):
-        return LookAhead(parse_spec(spec), seed or 0)
+        return LookAhead(parse_spec(spec, field), seed or 0)
     return get_policy(spec, seed)
 
 
