@@ -126,6 +126,9 @@ def test_run_names_the_lookahead_and_reports_its_cost(tmp_path):
     assert k["delivered"] > 0 and k["dispatch_ms_per_decision"] > 0
     bad = runner.invoke(app, [*args, "--policy", "lookahead:samples=x"])
     assert bad.exit_code == 2 and "samples" in bad.output
+    also = ["eval", str(ROOT / "layouts" / "basic.yaml"), "--policy", str(tmp_path / "brain.onnx"), "--also"]
+    bad = runner.invoke(app, [*also, "lookahead:depth=2"])
+    assert bad.exit_code == 2 and "--also" in bad.output and "depth" in bad.output
 
 
 def test_sweep_and_timetable_take_the_lookahead(tmp_path):

@@ -143,12 +143,12 @@ def eval_(
     from glasstwin.runs.evaluate import eval_policies, evaluate
     from glasstwin.runs.simulate import named_policy
 
-    scene = compile_scene(recipe)
-    engine = check_engine_option(engine, scene, json_out)
-    b = compute_bound(scene, engine=engine)
     extra = tuple(also or ())
     for name in extra:
         named_policy(name, field="--also")  # an unknown name or a bad look-ahead spec fails here, before any run
+    scene = compile_scene(recipe)
+    engine = check_engine_option(engine, scene, json_out)
+    b = compute_bound(scene, engine=engine)
     args = dict(seed=seed, seeds=seeds, baselines=baselines, engine=engine, bound=b, rrd=rrd, also=extra)
     n_runs = len(eval_policies(scene, str(policy), baselines, extra)) * seeds
     if workers > 1 and n_runs > 1:

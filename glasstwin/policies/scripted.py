@@ -281,7 +281,7 @@ def scripted_for(arms: int) -> list[str]:
     return [name for name in SCRIPTED if arms >= 2 or name not in TWO_HAND_ONLY]
 
 
-def get_policy(name: str, seed: int | None = None) -> Policy:
+def get_policy(name: str, seed: int | None = None, field: str = "--policy") -> Policy:
     """A scripted rule or ``random`` by name (the look-ahead sits above the engines: ``runs/simulate.py:
     named_policy`` resolves every name)."""
     if name == "random":
@@ -290,7 +290,7 @@ def get_policy(name: str, seed: int | None = None) -> Policy:
         from glasstwin.errors import GlasstwinError
 
         raise GlasstwinError(
-            f"--policy: unknown policy '{name}'; choose one of: {', '.join(POLICY_NAMES)}, "
+            f"{field}: unknown policy '{name}'; choose one of: {', '.join(POLICY_NAMES)}, "
             "lookahead:rules=R1+R2,actions=rules|all,samples=N,horizon_s=S, or a brain file (brain.onnx)"
         )
     return SCRIPTED[name]

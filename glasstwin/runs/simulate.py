@@ -66,7 +66,7 @@ def named_policy(spec: str, seed: int | None = None, field: str = "--policy") ->
     otherwise."""
     if is_lookahead(spec):
         return LookAhead(parse_spec(spec, field), seed or 0)
-    return get_policy(spec, seed)
+    return get_policy(spec, seed, field)
 
 
 def is_brain_spec(spec: str) -> bool:
