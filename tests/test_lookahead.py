@@ -93,7 +93,7 @@ def test_it_does_not_see_or_use_up_the_cells_future():
     looked = _run(_timed("faulty"), la, 0.2, seed=4)
     faults = [[e["t"] for e in c.events[0] if e["event"] == "fault"] for c in (ruled, looked)]
     n = min(len(f) for f in faults)
-    assert n >= 1 and faults[0][:n] == faults[1][:n]
+    assert n >= 1 and faults[0][:n] == faults[1][:n] and la.cost()["decisions"] > 0
     up = np.isfinite(looked.next_fault[0])
     copy_into(looked, 0, la._sim, np.arange(2))
     la._draw_futures(la._sim, np.arange(2), np.arange(2))
