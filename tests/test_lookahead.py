@@ -11,7 +11,7 @@ from glasstwin.cli import app
 from glasstwin.engines.calibration import Calibration
 from glasstwin.engines.timed import TimedCell
 from glasstwin.errors import GlasstwinError
-from glasstwin.runs.lookahead import LookAhead, copy_into, parse_spec
+from glasstwin.runs.lookahead import LookAhead, parse_spec
 from glasstwin.runs.simulate import named_policy
 from glasstwin.scene.compiler import compile_recipe
 from glasstwin.scene.loading import load_recipe, parse_recipe_text
@@ -76,7 +76,7 @@ def test_a_future_starts_where_the_cell_is():
     la = LookAhead(parse_spec("lookahead:rules=swap"))
     sim = la._prepare(cell)
     assert la.samples == 1  # nothing to draw: one future is exact
-    copy_into(cell, 0, sim, np.array([0]))
+    cell.copy_into(0, sim, np.array([0]))
     swap, t0, d0 = named_policy("swap"), float(cell.time[0]), int(cell.counters.delivered[0])
     while cell.time[0] < t0 + 600.0:
         cell.step([swap(cell, 0)])
@@ -95,7 +95,7 @@ def test_it_does_not_see_or_use_up_the_cells_future():
     n = min(len(f) for f in faults)
     assert n >= 1 and faults[0][:n] == faults[1][:n] and la.cost()["decisions"] > 0
     up = np.isfinite(looked.next_fault[0])
-    copy_into(looked, 0, la._sim, np.arange(2))
+    looked.copy_into(0, la._sim, np.arange(2))
     la._draw_futures(la._sim, np.arange(2), np.arange(2))
     assert not np.allclose(la._sim.next_fault[:2][:, up], looked.next_fault[0][up])
 

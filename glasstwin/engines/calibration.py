@@ -40,7 +40,7 @@ from glasstwin.twin import rules
 from glasstwin.twin.actions import GET, PUT, ROTATE, WAIT
 from glasstwin.twin.intervals import intervals
 from glasstwin.twin.model import CellModel
-from glasstwin.twin.variability import chamber_randomness
+from glasstwin.twin.variability import chamber_randomness, has_random_draws
 
 CALIBRATION_FORMAT = "glasstwin-calibration/2"  # 2: a rotate key names the front it ends with
 DEFAULT_HOURS_PER_RUN = 0.25
@@ -301,7 +301,7 @@ def measure_calibration(
     # scripted dispatcher runs in two cells there (each cell has its own streams), to cover more of them.
     var = chamber_randomness(scene.recipe)
     hours_per_run = calibration_hours() if hours_per_run is None else hours_per_run
-    random_cell = bool(var.varies or var.fails or scene.recipe.line.input_jitter_s > 0)
+    random_cell = has_random_draws(var, scene.recipe.line)
     replicas = 2 if random_cell else 1
     policies = []
     for name in calibration_dispatchers(random_seeds):  # the list the cache key names

@@ -36,15 +36,8 @@ Policy = Callable[[CellModel, int], int]
 
 
 def _free_targets(cell: CellModel, c: int, dest_step: int) -> list[int]:
-    """Stations of route step ``dest_step`` that can take a glass now (:func:`glasstwin.twin.rules.route_targets`)."""
-    memo = cell.memo  # kept while the state is frozen (rules.memoised)
-    key = ("route_targets", dest_step)
-    targets = None if memo is None else memo.get(key)
-    if targets is None:
-        targets = rules.route_targets(cell, np.full(cell.n, dest_step))
-        if memo is not None:
-            memo[key] = targets
-    return np.flatnonzero(targets[c]).tolist()
+    """Stations of route step ``dest_step`` that can take a glass now (:func:`glasstwin.twin.rules.step_targets`)."""
+    return np.flatnonzero(rules.step_targets(cell, dest_step)[c]).tolist()
 
 
 def _stations_of(cell: CellModel, step: int) -> list[int]:

@@ -40,9 +40,9 @@ from glasstwin.engines.timed import TimedCell
 from glasstwin.errors import GlasstwinError
 from glasstwin.metrics.bound import ceiling
 from glasstwin.policies.scripted import SCRIPTED, same_rule_as, scripted_for
-from glasstwin.twin.events import EXITS
+from glasstwin.twin.events import REWARD_TERMS
 from glasstwin.twin.model import CellModel
-from glasstwin.twin.variability import FAULT_STREAM, PROCESS_STREAM
+from glasstwin.twin.variability import FAULT_STREAM, PROCESS_STREAM, has_random_draws
 
 NAME = "lookahead"
 # Rewards are discounted in simulated time with a time constant of horizon_s / DISCOUNT_HORIZONS: a future in which
@@ -124,28 +124,6 @@ def parse_spec(spec: str, field: str = "--policy") -> LookAheadSettings:
     return settings
 
 
-def has_draws(cell: CellModel) -> bool:
-    """Whether the cell's future holds random draws (process-time variation, faults, input jitter)."""
-    return bool(cell.var.varies or cell.var.fails or cell.recipe.line.input_jitter_s > 0)
-
-
-def copy_into(src: CellModel, c: int, dst: CellModel, rows: np.ndarray) -> None:
-    """Rows ``rows`` of ``dst`` become cell ``c`` of ``src`` (another engine's cells of the same recipe).
-
-    Every state array both declare (:mod:`glasstwin.twin.state`: the cell model's and its behaviours') and the
-    counters; an engine's own arrays stay as they are (the timed engine's are bookkeeping). Random streams are
-    not copied: the caller draws the rows' futures.
-    """
-    names = {a.name for a in src.state_arrays}
-    for a in dst.state_arrays:
-        if a.name in names:
-            getattr(dst, a.name)[rows] = getattr(src, a.name)[c]
-    dst.time[rows] = src.time[c]
-    dst.process_scale[rows] = src.process_scale[c]
-    for name in vars(src.counters):
-        getattr(dst.counters, name)[rows] = getattr(src.counters, name)[c]
-
-
 class LookAhead:
     """``policy(cell, c) -> action``: the look-ahead over the timed engine (see the module docstring)."""
 
@@ -166,7 +144,7 @@ class LookAhead:
             self.rule_names = [r for r in named if same_rule_as(r, cell) not in named]
             self.rules = [SCRIPTED[r] for r in self.rule_names]
             calibration = getattr(cell, "calibration", None) or load_or_measure(cell.scene)
-            self.samples = self.settings.samples if has_draws(cell) else 1
+            self.samples = self.settings.samples if has_random_draws(cell.var, cell.recipe.line) else 1
             plans = len(self.rules) * (cell.actions.n if self.settings.actions == "all" else 1)
             self._sim = TimedCell(cell.scene, plans * self.samples, calibration, log_events=False)
             self._scene = cell.scene
@@ -194,7 +172,7 @@ class LookAhead:
         n = len(first) * S
         rows = np.arange(n)
         rule_of_row = np.repeat(follow, S)
-        copy_into(cell, c, sim, rows)
+        cell.copy_into(c, sim, rows)
         self._draw_futures(sim, rows, rows % S)
         t0 = float(cell.time[c])
         end_s = t0 + self.horizon_s
@@ -222,9 +200,8 @@ class LookAhead:
 
     @staticmethod
     def _earned(res, rows: np.ndarray) -> np.ndarray:
-        """Rewards of the exits (deliveries, losses) and invalid actions a step earned in ``rows``; no time penalty."""
-        terms = [e.reward for e in EXITS.values()] + ["invalid"]
-        return sum(res.terms[t][rows] for t in terms)
+        """Rewards a step earned in ``rows`` (the exits': deliveries, losses; invalid actions), the time penalty left out."""
+        return sum(res.terms[t][rows] for t in REWARD_TERMS if t != "time")
 
     def plans(self, cell: CellModel, c: int) -> tuple[np.ndarray, np.ndarray]:
         """(first action, rule followed) of each plan tried: each rule's own action, or every valid action per rule."""

@@ -97,6 +97,12 @@ class Counters:
         for name in COUNTERS:
             getattr(self, name)[ids] = 0
 
+    def copy(self, src: np.ndarray, dst: np.ndarray, into: Counters | None = None) -> None:
+        """Rows ``dst`` of ``into`` (default: these counters) take rows ``src`` of these."""
+        target = self if into is None else into
+        for name in COUNTERS:
+            getattr(target, name)[dst] = getattr(self, name)[src]
+
     def lost(self) -> np.ndarray:
         """Glass lost per cell (every exit marked ``lost``)."""
         return sum(getattr(self, EXITS[e].counter) for e in LOST_EVENTS)

@@ -103,9 +103,6 @@ class CellModel(GlassFlow):
         self.state_arrays = self._declared_state()
         state.allocate(self, self.state_arrays, n_cells, {"K": self.K, "H": self.H, "G": self.G})
         self._use_behaviours([B(self) for B in BEHAVIOURS if B.used_by(recipe)])
-        # Every process time of a cell is multiplied by its scale: 1 unless training randomises the recipe
-        # (BatchedCells' process_time_scale), so a brain learns a range of process times, not one.
-        self.process_scale = np.ones(n_cells)
         self.seed = 0
         self.counters = Counters(n_cells)
         self.events: list[list[dict]] = [[] for _ in range(n_cells)]
@@ -397,8 +394,7 @@ class CellModel(GlassFlow):
         """
         src, dst = np.asarray(src, dtype=np.int64), np.asarray(dst, dtype=np.int64)
         state.copy(self, self.state_arrays, src, dst)
-        for name in vars(self.counters):
-            getattr(self.counters, name)[dst] = getattr(self.counters, name)[src]
+        self.counters.copy(src, dst)
         for s, d in zip(src, dst, strict=True):
             self.events[d] = list(self.events[s])
             # Both rows share one snapshot of each stream; each makes its own generator when it draws.
@@ -407,6 +403,20 @@ class CellModel(GlassFlow):
                 if streams is not None:
                     streams[s] = [saved(r) for r in streams[s]]
                     streams[d] = list(streams[s])
+
+    def copy_into(self, c: int, other: CellModel, rows: np.ndarray) -> None:
+        """Make rows ``rows`` of ``other`` (cells of the same recipe, on any engine) copies of cell ``c``.
+
+        Every state array both declare (the cell model's, its behaviours') and the counters; an engine's own
+        arrays stay as they are, and the random streams are not copied: the look-ahead
+        (:mod:`glasstwin.runs.lookahead`) copies a physics cell into timed ones and draws their futures itself.
+        """
+        rows = np.asarray(rows, dtype=np.int64)
+        mine = {a.name for a in self.state_arrays}
+        shared = tuple(a for a in other.state_arrays if a.name in mine)
+        src = np.full(len(rows), c, dtype=np.int64)
+        state.copy(self, shared, src, rows, into=other)
+        self.counters.copy(src, rows, into=other.counters)
 
     # ------------------------------------------------------------------------------------------
     # Accounting

@@ -25,22 +25,24 @@ F = TypeVar("F", bound=Callable)
 
 
 def memoised(fn: F) -> F:
-    """``fn(m)`` kept in ``m.memo`` while that is a dict, computed at every call while it is None (the default).
+    """``fn(m, *args)`` kept in ``m.memo`` while that is a dict, computed at every call while it is None (the default).
 
     Why: the look-ahead (:mod:`glasstwin.runs.lookahead`) runs a scripted rule in each of many rows of one
     cell between two steps, and each rule asks these questions of all rows for the one row it decides; the state
     does not change between the rows' decisions, so each answer is worked out once. Whoever sets ``m.memo``
-    clears it (None) before the state changes. Calls with more arguments than the cell are never kept.
+    clears it (None) before the state changes. A call is kept by its arguments, which are ints (a route step);
+    a call with an array or a keyword argument is never kept.
     """
 
     @functools.wraps(fn)
     def wrapper(m, *args, **kwargs):
         memo = m.memo
-        if memo is None or args or kwargs:
+        if memo is None or kwargs or not all(isinstance(a, int) for a in args):
             return fn(m, *args, **kwargs)
-        out = memo.get(fn)
+        key = (fn, *args)
+        out = memo.get(key)
         if out is None:
-            out = memo[fn] = fn(m)
+            out = memo[key] = fn(m, *args)
         return out
 
     return wrapper  # type: ignore[return-value]
@@ -166,6 +168,12 @@ def get_strands(m: CellModel, station: np.ndarray | None = None) -> np.ndarray:
 def route_targets(m: CellModel, dest_step: np.ndarray) -> np.ndarray:
     """(N, K) stations of route step ``dest_step`` (one per cell) that can take a glass now."""
     return (m.step_of[None, :] == np.asarray(dest_step)[:, None]) & accepts(m)
+
+
+@memoised
+def step_targets(m: CellModel, step: int) -> np.ndarray:
+    """(N, K) stations of route step ``step`` (the same for every cell) that can take a glass now."""
+    return route_targets(m, np.full(m.n, step))
 
 
 def approach_hand(m: CellModel, ids: np.ndarray, stations: np.ndarray) -> np.ndarray:

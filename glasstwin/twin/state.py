@@ -60,10 +60,11 @@ def reset(owner, arrays: tuple[StateArray, ...], ids: np.ndarray) -> None:
             getattr(owner, a.name)[ids] = a.reset
 
 
-def copy(owner, arrays: tuple[StateArray, ...], src: np.ndarray, dst: np.ndarray) -> None:
+def copy(owner, arrays: tuple[StateArray, ...], src: np.ndarray, dst: np.ndarray, into=None) -> None:
+    """Rows ``dst`` of ``into`` (default: ``owner`` itself) take rows ``src`` of ``owner``, array by array."""
+    target = owner if into is None else into
     for a in arrays:
-        value = getattr(owner, a.name)
-        value[dst] = value[src]
+        getattr(target, a.name)[dst] = getattr(owner, a.name)[src]
 
 
 def check_unique(arrays: tuple[StateArray, ...]) -> None:
@@ -95,4 +96,7 @@ CORE: tuple[StateArray, ...] = (
     StateArray("picking", ("K",), bool, False, READ),
     StateArray("arrival_index", (), np.int64, 0, IGNORED, "the fixed schedule's slot: it sets next_arrival, which is read"),
     StateArray("fault", (), bool, False, IGNORED, "a diverged cell: the search drops it"),
+    # Every process time of a cell is multiplied by its scale: 1 unless training randomises the recipe
+    # (BatchedCells' process_time_scale draws it after each reset), so a brain learns a range of process times.
+    StateArray("process_scale", (), np.float64, 1.0, IGNORED, "1 outside training, and the search never trains"),
 )

@@ -105,6 +105,12 @@ def chamber_randomness(recipe: Recipe) -> ChamberRandomness:
     )
 
 
+def has_random_draws(var: ChamberRandomness, line) -> bool:
+    """Whether a cell with these chamber parameters and this ``line`` draws at random: process-time variation,
+    faults or input jitter (cleaning runs on a count, residency on a clock: neither draws)."""
+    return bool(var.varies or var.fails or line.input_jitter_s > 0)
+
+
 def stream(seed: int, cell: int, purpose: int, chamber: int) -> np.random.Generator:
     return np.random.default_rng((seed, cell, purpose, chamber))
 
