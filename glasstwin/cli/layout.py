@@ -113,15 +113,60 @@ SearchOpt = Annotated[
 ]
 
 
-def bound(recipe: RecipeArg, engine: EngineOpt = "physics", search_s: SearchOpt = 0.0, json_out: JsonOpt = False) -> None:
+HindsightOpt = Annotated[
+    bool,
+    typer.Option(
+        "--hindsight",
+        help="With --search-s on a cell with random draws (process-time variation, faults, input jitter): the best "
+        "schedule of each seed with its draws known in advance, which no dispatcher can beat on that seed, beside what "
+        "each rule delivers on it (timed engine; docs/bound.md).",
+    ),
+]
+SeedsOpt = Annotated[int, typer.Option("--seeds", help="With --hindsight: how many seeds (--seed, --seed + 1, ...).", min=1)]
+FirstSeedOpt = Annotated[int, typer.Option("--seed", help="With --hindsight: the first seed.", min=0)]
+AlsoOpt = Annotated[
+    list[str] | None,
+    typer.Option(
+        "--also",
+        help="With --hindsight: another policy to hold to the optimum beside the rules (repeat it): lookahead[:...] "
+        "or a brain (runs/NAME/brain.onnx).",
+    ),
+]
+
+
+def bound(
+    recipe: RecipeArg,
+    engine: EngineOpt = "physics",
+    search_s: SearchOpt = 0.0,
+    hindsight: HindsightOpt = False,
+    seeds: SeedsOpt = 1,
+    seed: FirstSeedOpt = 0,
+    also: AlsoOpt = None,
+    json_out: JsonOpt = False,
+) -> None:
     """The cyclic lower bound on cycle time and the throughput limit, with w, v and s measured on the twin.
 
     With --search-s, also the best schedule any dispatcher can run on a deterministic cell, found by
-    searching every schedule: how far the ceiling is from what can be reached.
+    searching every schedule: how far the ceiling is from what can be reached. With --hindsight as well,
+    the best schedule of each seed of a cell with random draws, its draws known in advance.
     """
     from glasstwin.metrics.bound import compute_bound
 
+    if hindsight and search_s <= 0:
+        raise GlasstwinError("--hindsight needs --search-s S: the simulated seconds to search each seed over", str(recipe))
+    if not hindsight and (also or seeds > 1):
+        raise GlasstwinError("--also and --seeds go with --hindsight", str(recipe))
+    extra = _check_also(also or [], str(recipe))
     scene = compile_scene(recipe)
+    if hindsight:
+        table = _hindsight(scene, search_s, list(range(seed, seed + seeds)), extra, json_out)
+        b = compute_bound(scene, engine=check_engine_option(engine, scene, json_out))
+        b["hindsight"] = table
+        if json_out:
+            emit_json(b)
+            return
+        _print_hindsight(b, table)
+        return
     # The search first: it refuses a cell with randomness before any motion is measured.
     best = _search_best(scene, recipe, search_s, json_out) if search_s > 0 else None
     b = compute_bound(scene, engine=check_engine_option(engine, scene, json_out))
@@ -186,6 +231,69 @@ def _search_best(scene, recipe: Path, horizon_s: float, json_out: bool) -> dict:
         "expanded",
     )  # fmt: skip
     return {**{k: r[k] for k in keep}, "engine": "timed", "warnings": []}
+
+
+def _check_also(names: list[str], source: str) -> tuple[str, ...]:
+    """Each --also name is a policy or a brain file, refused before anything runs."""
+    from glasstwin.runs.simulate import is_brain_spec, named_policy
+
+    for name in names:
+        if is_brain_spec(name):
+            if not Path(name).exists():
+                raise GlasstwinError(f"--also: no brain at {name}", source)
+        else:
+            named_policy(name, field="--also")
+    return tuple(names)
+
+
+def _hindsight(scene, horizon_s: float, seeds: list[int], also: tuple[str, ...], json_out: bool) -> dict:
+    """The hindsight table with a progress bar over every seed's search."""
+    from glasstwin.runs.hindsight import hindsight_table
+
+    with progress(json_out) as prog:
+        task = prog.add_task(f"{scene.recipe.name} / every schedule, {len(seeds)} seed(s)", total=horizon_s * len(seeds))
+        table = hindsight_table(
+            scene, horizon_s, seeds, also, progress=lambda i, t: prog.update(task, completed=i * horizon_s + t)
+        )
+        prog.update(task, completed=horizon_s * len(seeds))
+    return table
+
+
+def _print_hindsight(b: dict, table: dict) -> None:
+    out.print(
+        f"[bold]{b['recipe']}[/bold]: ceiling {b['cycle_time_s']:.2f} s per glass = {b['bound_per_h']:.2f} glass/h "
+        "(an expected value where the cell draws at random: one seed can beat it)"
+    )
+    h = table["horizon_s"]
+    out.print(
+        f"hindsight optimum per seed: every schedule searched on the timed engine over {h:.0f} s with the seed's draws "
+        "known in advance; no dispatcher delivers more on that seed"
+    )
+    names = list(table["policies"])
+    t = Table(show_header=True, header_style="bold")
+    for col in ["seed", "optimum", "exact until", "faults", *names]:
+        t.add_column(col, justify="right")
+    for r in table["seeds"]:
+        cells = [f"{p['delivered']} ({100 * p['pace']:.1f} %)" for p in r["policies"].values()]
+        t.add_row(str(r["seed"]), str(r["delivered"]), f"{r['exact_until_s']:.0f} s", str(r["faults"]), *cells)
+    s = table["policies"]
+    t.add_row(
+        "mean",
+        f"{table['delivered_mean']:.2f} ± {table['delivered_ci95']:.2f}",
+        "",
+        "",
+        *(f"{100 * s[n]['fraction']:.1f} % ± {100 * s[n]['fraction_ci95']:.1f}" for n in names),
+    )
+    out.print(t)
+    out.print(
+        "each policy: glasses delivered by the time the search is exact for (pace: the earliest any schedule delivers "
+        "as many, over the time it took); mean: its deliveries as a fraction of the optimum's"
+    )
+    if not table["exact"]:
+        warn(
+            "the search stopped at its state limit before the horizon on some seeds: the optimum there is exact up to "
+            "'exact until' only (search a shorter horizon for an exact one)"
+        )
 
 
 def _warn_short_search(scene, best: dict) -> None:

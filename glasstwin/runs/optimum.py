@@ -14,7 +14,16 @@ clock no later (each chamber's process end, cleaning end, the next arrival) and 
 earlier.
 A cell is deterministic and can always wait, so the earlier state can follow the later state's
 schedule step by step and reach each delivery no later. That needs a cell with no randomness:
-process-time variation, faults and input jitter are refused.
+process-time variation, faults and input jitter are refused, except in a hindsight search (``seed``).
+
+A hindsight search makes a random cell deterministic by knowing one seed's draws in advance
+(:mod:`glasstwin.runs.draws`): a state then also holds its place in each random stream, and states are
+compared only at the same places, so their futures draw the same process times and meet the same faults
+at the same calendar times. A held glass's remaining processing is a clock (:class:`Faults`' search
+terms), glass lost on the way is allowed (the loss counts leave the configuration: a lost glass bears on
+nothing the cell can still do), and one action no dispatcher has is added, a wait until the next fault:
+where a fault scraps, an earlier state may have to let it pass before it puts glass into that chamber, as
+the later state did. Extra actions only raise the optimum, so it stays a bound for every dispatcher.
 
 Used by ``glasstwin bound --search-s S``: the best schedule's cycle beside the ceiling and the scripted
 sequences, so a target above it is known to be out of any dispatcher's reach.
@@ -24,14 +33,15 @@ from __future__ import annotations
 
 import heapq
 from collections.abc import Callable
-from dataclasses import dataclass
 
 import numpy as np
 
 from glasstwin.engines.calibration import Calibration
 from glasstwin.engines.timed import TimedCell
 from glasstwin.errors import GlasstwinError
-from glasstwin.runs.search import replay_schedule
+from glasstwin.runs.draws import SeedDraws
+from glasstwin.runs.search import FAULT_WAIT, replay_schedule
+from glasstwin.runs.states import CellsBySize, Store, grow, time_of
 from glasstwin.scene.compiler import CompiledScene
 from glasstwin.twin.chambers import BEHAVIOURS
 from glasstwin.twin.events import COUNTERS
@@ -66,35 +76,6 @@ def deterministic_problems(scene: CompiledScene) -> list[str]:
     return problems
 
 
-@dataclass
-class _Store:
-    """Frozen states, one row each: the arrays of a cell's :data:`CELL_STATE` and its counters."""
-
-    arrays: dict[str, np.ndarray]
-
-    @classmethod
-    def like(cls, cell: TimedCell, rows: int) -> _Store:
-        arrays = {}
-        for a in cell.state_arrays:
-            value = getattr(cell, a.name)
-            arrays[a.name] = np.empty((rows, *value.shape[1:]), value.dtype)
-        for name in COUNTERS:
-            arrays["counters." + name] = np.empty(rows, dtype=np.int64)
-        return cls(arrays)
-
-    def save(self, cell: TimedCell, ids: np.ndarray, rows: np.ndarray) -> None:
-        for name, a in self.arrays.items():
-            a[rows] = _source(cell, name)[ids]
-
-    def load(self, rows: np.ndarray, cell: TimedCell, ids: np.ndarray) -> None:
-        for name, a in self.arrays.items():
-            _source(cell, name)[ids] = a[rows]
-
-
-def _source(cell: TimedCell, name: str) -> np.ndarray:
-    return getattr(cell.counters, name[9:]) if name.startswith("counters.") else getattr(cell, name)
-
-
 def _held_steps(cell: TimedCell, slots: np.ndarray, ids: np.ndarray) -> np.ndarray:
     """The route step of the glass in each slot (-1: nothing there)."""
     steps = np.take_along_axis(cell.glass_steps[ids], np.maximum(slots, 0), axis=1)
@@ -110,6 +91,10 @@ def state_keys(cell: TimedCell, ids: np.ndarray) -> tuple[np.ndarray, np.ndarray
     n = len(ids)
     t = cell.time[ids]
     c = cell.counters
+    # A hindsight search (its cells read their draws by position) seeks deliveries whatever is lost on the way,
+    # and a glass lost has no bearing on what the cell can still do: the loss counts are left out of its states.
+    positions = getattr(cell, "draw_positions", None)
+    counted = [] if positions is not None else [name for name in COUNTERS if name not in ("entered", "delivered")]
     key = np.concatenate(
         [
             cell.station[ids, None],
@@ -120,7 +105,8 @@ def state_keys(cell: TimedCell, ids: np.ndarray) -> tuple[np.ndarray, np.ndarray
             cell.settling[ids].astype(np.int64),
             cell.picking[ids].astype(np.int64),
             *(part for b in cell.behaviours for part in b.search_keys(ids)),
-            *(getattr(c, name)[ids, None] for name in COUNTERS if name not in ("entered", "delivered")),
+            *(getattr(c, name)[ids, None] for name in counted),
+            *([positions[ids]] if positions is not None else []),
         ],
         axis=1,
     )
@@ -162,11 +148,21 @@ def best_schedule(
     scene: CompiledScene,
     horizon_s: float,
     calibration: Calibration | None = None,
-    batch: int = 2048,
+    batch: int = 512,
     progress: Callable[[float], None] | None = None,
     max_states: int = 5_000_000,
+    seed: int | None = None,
 ) -> dict:
     """The earliest time of each delivery over every lossless schedule up to ``horizon_s``, and one schedule.
+
+    With ``seed``, the hindsight optimum of a cell with random draws: that seed's draws known in advance
+    (:mod:`glasstwin.runs.draws`), every schedule searched, losses allowed (a dispatcher may lose glass too),
+    and a wait until the next fault added to the actions, which only a dispatcher that sees it coming could
+    take (it keeps the pruning exact where a fault scraps: an earlier state can wait for a fault to pass
+    before it puts glass into that chamber, as the later state did). ``exact_until_s`` is the simulated time
+    up to which the result is exact: the horizon, or where the search stopped at ``max_states`` (no
+    dispatcher delivers more by then than ``delivery_s`` says; ``found_delivered``, what a schedule found
+    delivers by the horizon, is only what can be reached).
 
     Returns ``delivery_s`` (the d-th entry: the earliest any schedule delivers d + 1 glasses), the
     ``cycle_s`` of those times and the period it repeats in (:func:`steady_cycle_s`), ``actions``
@@ -175,20 +171,32 @@ def best_schedule(
     glasses: :func:`repeated_state`); where it does not, ``cycle_s`` is the pace of a transient within the
     horizon, not a rate the cell can keep.
     """
+    hindsight = seed is not None
     problems = deterministic_problems(scene)
-    if problems:
+    if problems and not hindsight:
         raise GlasstwinError(
-            "the best-schedule search needs a deterministic cell, and in this recipe " + "; ".join(problems), scene.recipe.name
+            "the best-schedule search needs a deterministic cell, and in this recipe "
+            + "; ".join(problems)
+            + " (bound --hindsight searches each seed with its draws known in advance)",
+            scene.recipe.name,
         )
     probe = TimedCell(scene, 1, calibration=calibration, log_events=False)
     unknown = unread_state(probe)
     if unknown:
         raise AssertionError(f"the best-schedule search does not know the cell state {unknown}: see _CORE_READ")
-    probe.reset(seed=0)
+    draws = SeedDraws(scene, seed) if hindsight else None
+    if draws is not None:
+        draws.install(probe)
+        probe.reset()  # its first draws (the first faults, the first arrival) through the cursors
+    else:
+        probe.reset(seed=0)
     cal = probe.calibration
-    cells = _CellsBySize(scene, cal)
+    cells = CellsBySize(scene, cal, draws)
+    wait = probe.actions.wait
+    fault_waits = hindsight and probe.behaviour("faults") is not None
+    exact_until_s = horizon_s
     capacity = 1 << 16
-    store = _Store.like(probe, capacity)
+    store = Store.like(probe, capacity)
     free = list(range(capacity - 1, -1, -1))
     # Nodes: one per state ever kept; parent and action rebuild the schedule.
     parent: list[int] = [-1]
@@ -217,14 +225,25 @@ def best_schedule(
         expanded += len(nodes)
         if progress is not None:
             progress(float(parents.time[ids].min()))
-        pi, act = np.nonzero(parents.valid_mask()[ids])
+        mask = parents.valid_mask()[ids]
+        pi, act = np.nonzero(mask)
+        if fault_waits:  # a wait until the next fault, where one falls before the plain wait ends
+            t = parents.time[ids]
+            early = (parents.next_fault[ids].min(axis=1) < t + parents.wait_s(ids) - SAME_CLOCK_S) & mask[:, wait]
+            pi = np.concatenate([pi, np.flatnonzero(early)])
+            act = np.concatenate([act, np.full(int(early.sum()), FAULT_WAIT)])
         free.extend(rows.tolist())
         work = cells.of_size(len(pi))
         kids = np.arange(len(pi))
         store.load(rows[pi], work, kids)
-        work.step(act, ids=kids)
+        marked = act == FAULT_WAIT
+        if fault_waits:
+            work.wake_at_fault[kids] = marked
+        work.step(np.where(marked, wait, act), ids=kids)
+        if fault_waits:
+            work.wake_at_fault[kids] = False
         lost = work.counters.entered[kids] - work.counters.delivered[kids] - work.inside_count()[kids]
-        keep = (work.time[kids] <= horizon_s) & (lost == 0) & ~work.fault[kids]
+        keep = (work.time[kids] <= horizon_s) & (hindsight | (lost == 0)) & ~work.fault[kids]
         key, vec = state_keys(work, kids)
         kept_ids, kept_nodes = [], []
         for i in np.flatnonzero(keep):
@@ -253,20 +272,27 @@ def best_schedule(
             t = float(work.time[kids[i]])
             if d > 0 and (d not in earliest or t < earliest[d][0]):
                 earliest[d] = (t, node)
-        if len(parent) > max_states:
+        if len(parent) > max_states and not hindsight:
             raise GlasstwinError(
                 f"the best-schedule search passed {max_states} states before {horizon_s:.0f} s; ask for a shorter horizon",
                 scene.recipe.name,
             )
         if kept_ids:
             if len(free) < len(kept_ids):
-                store = _grow(store, free, len(kept_ids))
+                store = grow(store, free, len(kept_ids))
             new_rows = np.array([free.pop() for _ in kept_ids])
             store.save(work, np.array(kept_ids), new_rows)
             row_of.extend([0] * (len(parent) - len(row_of)))
             for node, r in zip(kept_nodes, new_rows, strict=True):
                 row_of[node] = int(r)
-                heapq.heappush(heap, (_time_of(store, r), node))
+                heapq.heappush(heap, (time_of(store, r), node))
+        if len(parent) > max_states and heap:
+            # Every state earlier than the earliest left unexpanded has been expanded (a child is later than its
+            # parent), so the deliveries up to then are exact; a dominated entry is no earlier than its dominator.
+            exact_until_s = heap[0][0]
+            break
+    if hindsight:
+        return _hindsight_result(scene, cal, seed, horizon_s, exact_until_s, earliest, parent, action_of, expanded)
     last = max(earliest, default=0)
     if last < 2:  # a cycle needs two deliveries
         raise GlasstwinError(
@@ -308,6 +334,46 @@ def best_schedule(
     }
 
 
+def _hindsight_result(
+    scene: CompiledScene,
+    cal: Calibration,
+    seed: int,
+    horizon_s: float,
+    exact_until_s: float,
+    earliest: dict[int, tuple[float, int]],
+    parent: list[int],
+    action_of: list[int],
+    expanded: int,
+) -> dict:
+    """The hindsight search's figures; its best schedule replayed on the seed's own streams as a check that the
+    draws the search read are the run's."""
+    last = max(earliest, default=0)
+    delivery_s = np.minimum.accumulate([earliest.get(d, (np.inf, -1))[0] for d in range(last, 0, -1)])[::-1].tolist()
+    actions = []
+    node = earliest[last][1] if last else 0
+    while parent[node] >= 0:
+        actions.append(action_of[node])
+        node = parent[node]
+    actions.reverse()
+    run = replay_schedule(scene, actions, cal, horizon_s, seed=seed)
+    delivered_at = [e["t"] for e in run["events"] if e["event"] == "delivered"]
+    if last and (len(delivered_at) < last or abs(delivered_at[last - 1] - earliest[last][0]) > SAME_CLOCK_S):
+        raise AssertionError(f"seed {seed}: the hindsight schedule replayed on the seed's streams does not deliver as searched")
+    return {
+        "seed": seed,
+        "horizon_s": horizon_s,
+        "exact_until_s": exact_until_s,
+        "exact": exact_until_s >= horizon_s,
+        "delivered": sum(t <= exact_until_s + SAME_CLOCK_S for t in delivery_s),
+        "found_delivered": last,
+        "delivery_s": delivery_s,
+        "actions": actions,
+        "kpis": run["kpis"],
+        "states": len(parent),
+        "expanded": expanded,
+    }
+
+
 def steady_cycle_s(delivery_s: list[float], max_period: int = 8) -> tuple[float, int]:
     """The steady cycle (s per glass) of the earliest delivery times, and the period (glasses) it repeats in.
 
@@ -327,35 +393,3 @@ def steady_cycle_s(delivery_s: list[float], max_period: int = 8) -> tuple[float,
         if q75 - q25 < best[0] - 1e-9:
             best = (q75 - q25, float(np.median(per)), p)
     return best[1], best[2]
-
-
-class _CellsBySize:
-    """Timed cells of 16, 128, 1024 ... rows: a step and a mask cost as many rows as the cell has."""
-
-    def __init__(self, scene: CompiledScene, calibration: Calibration) -> None:
-        self.scene, self.calibration = scene, calibration
-        self.cells: dict[int, TimedCell] = {}
-
-    def of_size(self, n: int) -> TimedCell:
-        size = 16
-        while size < n:
-            size *= 8
-        if size not in self.cells:
-            self.cells[size] = TimedCell(self.scene, size, calibration=self.calibration, log_events=False)
-        return self.cells[size]
-
-
-def _time_of(store: _Store, row: int) -> float:
-    return float(store.arrays["time"][row])
-
-
-def _grow(store: _Store, free: list[int], need: int) -> _Store:
-    old = len(store.arrays["time"])
-    new = max(2 * old, old + need)
-    arrays = {}
-    for name, a in store.arrays.items():
-        b = np.empty((new, *a.shape[1:]), a.dtype)
-        b[:old] = a
-        arrays[name] = b
-    free.extend(range(new - 1, old - 1, -1))
-    return _Store(arrays)

@@ -88,6 +88,9 @@ def beam_search(
     return {"actions": beams[best], "kpis": run["kpis"], "events": run["events"], "width": width, "time_weight": time_weight}
 
 
+FAULT_WAIT = -2  # the hindsight search's wait until the next fault (glasstwin.runs.optimum), which no dispatcher has
+
+
 def replay_schedule(scene: CompiledScene, actions: list[int], calibration: Calibration, horizon_s: float, seed: int = 0) -> dict:
     """A searched schedule run again in one cell with the event log on, the glass counted at every step.
 
@@ -101,10 +104,16 @@ def replay_schedule(scene: CompiledScene, actions: list[int], calibration: Calib
     for a in actions:
         if cell.time[0] >= horizon_s:
             break
-        if cell.step([a]).invalid[0]:
-            raise AssertionError(f"the searched schedule is not valid at {cell.time[0]:.2f} s: {cell.action_names[a]}")
+        if a == FAULT_WAIT:
+            cell.wake_at_fault[0] = True
+        result = cell.step([cell.actions.wait if a == FAULT_WAIT else a])
+        name = "wait for the fault" if a == FAULT_WAIT else cell.action_names[a]
+        if a == FAULT_WAIT:
+            cell.wake_at_fault[0] = False
+        if result.invalid[0]:
+            raise AssertionError(f"the searched schedule is not valid at {cell.time[0]:.2f} s: {name}")
         cell.check_conservation()
-        steps.append((float(cell.time[0]), cell.action_names[a]))
+        steps.append((float(cell.time[0]), name))
     while cell.time[0] < horizon_s:
         cell.step([cell.actions.wait])
     k = kpis_from_events(cell.events[0], float(cell.time[0]), cell.chamber_names, cell.H)

@@ -39,9 +39,9 @@ from glasstwin.twin.flow import GlassFlow
 from glasstwin.twin.variability import (
     FAULT_STREAM,
     PROCESS_STREAM,
+    UnseededStream,
     chamber_randomness,
     saved,
-    stream,
     without_variation,
 )
 
@@ -144,11 +144,12 @@ class CellModel(GlassFlow):
     def _seed_streams(self, seed: int) -> None:
         """Arrival jitter keeps its (seed, cell) stream; process times and faults get one stream per chamber."""
         self.seed = seed
-        # Each entry a Generator or, after copy_cells, a SavedStream: draw through variability.drawable.
-        self.rngs: list = [np.random.default_rng((seed, c)) for c in range(self.n)]
+        # Each entry an UnseededStream until it first draws, then a Generator or, after copy_cells, a SavedStream:
+        # draw through variability.drawable. The seeds are variability.stream's.
+        self.rngs: list = [UnseededStream((seed, c)) for c in range(self.n)]
 
         def streams(purpose: int) -> list[list]:
-            return [[stream(seed, c, purpose, k) for k in range(self.K)] for c in range(self.n)]
+            return [[UnseededStream((seed, c, purpose, k)) for k in range(self.K)] for c in range(self.n)]
 
         self.process_rngs = streams(PROCESS_STREAM) if self.var.varies else None
         self.fault_rngs = streams(FAULT_STREAM) if self.var.fails else None

@@ -18,7 +18,6 @@ import numpy as np
 # How the schedule search treats an array (glasstwin.runs.optimum):
 READ = "read"  # the search reads it: the core state_keys, or the owning behaviour's search terms
 IGNORED = "ignored"  # does not bear on what a deterministic cell can still do (``why`` says why)
-REFUSED = "refused"  # only set on cells the search refuses (random ones): never compared
 
 
 @dataclass(frozen=True)
@@ -37,7 +36,7 @@ class StateArray:
     why: str = ""
 
     def __post_init__(self) -> None:
-        if self.search not in (READ, IGNORED, REFUSED):
+        if self.search not in (READ, IGNORED):
             raise ValueError(f"state array {self.name}: unknown search role {self.search!r}")
         if self.search != READ and not self.why:
             raise ValueError(f"state array {self.name}: say why the search does not read it")

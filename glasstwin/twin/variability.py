@@ -115,6 +115,20 @@ def stream(seed: int, cell: int, purpose: int, chamber: int) -> np.random.Genera
     return np.random.default_rng((seed, cell, purpose, chamber))
 
 
+class UnseededStream:
+    """A stream not yet drawn from: its seed only, made a generator when something first draws from it.
+
+    Why: seeding a numpy Generator costs about 15 µs, and a cell of 65,536 rows (the schedule search's) with
+    process-time variation and faults holds 2 K streams per row, most of which never draw. Immutable, so the
+    copies of a row share it.
+    """
+
+    __slots__ = ("key",)
+
+    def __init__(self, key: tuple[int, ...]) -> None:
+        self.key = key
+
+
 class SavedStream:
     """A random stream's state, made a generator again only when something draws from it.
 
@@ -129,15 +143,17 @@ class SavedStream:
         self.state = state
 
 
-def saved(r: np.random.Generator | SavedStream) -> SavedStream:
-    """The stream's snapshot (itself if it is one)."""
-    return r if isinstance(r, SavedStream) else SavedStream(r.bit_generator.state)
+def saved(r: np.random.Generator | SavedStream | UnseededStream) -> SavedStream | UnseededStream:
+    """The stream's snapshot (itself if it is one, or if it has not drawn yet)."""
+    return r if isinstance(r, SavedStream | UnseededStream) else SavedStream(r.bit_generator.state)
 
 
 def drawable(streams: list, i: int) -> np.random.Generator:
-    """``streams[i]`` as a generator, restoring it in place if it is a snapshot."""
+    """``streams[i]`` as a generator, seeding it or restoring it in place if it is not one yet."""
     r = streams[i]
-    if isinstance(r, SavedStream):
+    if isinstance(r, UnseededStream):
+        r = streams[i] = np.random.default_rng(r.key)
+    elif isinstance(r, SavedStream):
         bits = getattr(np.random, r.state["bit_generator"])(0)
         bits.state = r.state
         r = streams[i] = np.random.Generator(bits)

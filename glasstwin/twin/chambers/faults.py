@@ -11,20 +11,22 @@ import numpy as np
 
 from glasstwin.twin.chambers.base import ChamberBehaviour
 from glasstwin.twin.events import EventKind
-from glasstwin.twin.state import REFUSED, StateArray
+from glasstwin.twin.state import IGNORED, READ, StateArray
 from glasstwin.twin.variability import drawable
 
 EPS_S = 1e-6
-_RANDOM = "faults are random: the search refuses a cell that fails"
+NEVER_S = 1e12  # a clock of a chamber with nothing held, for the schedule search
 
 
 class Faults(ChamberBehaviour):
     name = "faults"
     recipe_fields = ("mtbf_h", "mttr_min", "on_fault")
     state = (
-        StateArray("proc_left", ("K",), np.float64, np.inf, REFUSED, _RANDOM),  # processing left while a fault holds it
-        StateArray("down_until", ("K",), np.float64, np.inf, REFUSED, _RANDOM),  # failed until then (repair)
-        StateArray("next_fault", ("K",), np.float64, np.inf, REFUSED, _RANDOM),
+        StateArray("proc_left", ("K",), np.float64, np.inf, READ),  # processing left while a fault holds it
+        StateArray("down_until", ("K",), np.float64, np.inf, READ),  # failed until then (repair)
+        StateArray("next_fault", ("K",), np.float64, np.inf, READ),
+        # The hindsight search's extra wait (glasstwin.runs.optimum): until the next fault, which it knows.
+        StateArray("wake_at_fault", (), bool, False, IGNORED, "set by the hindsight search for one wait, then cleared"),
     )
     events = (
         EventKind("fault", "{chamber} FAILED", ("repair_s",), opens="failed"),
@@ -137,4 +139,19 @@ class Faults(ChamberBehaviour):
         return np.where(np.isfinite(m.proc_left), m.proc_left + np.maximum(m.down_until - m.time[:, None], 0.0), np.inf)
 
     def wake_s(self, ids: np.ndarray) -> np.ndarray:
-        return self.cell.down_until[ids]
+        """A repair; and, in the one wait the hindsight search marks, the next fault (no dispatcher knows it)."""
+        m = self.cell
+        return np.where(m.wake_at_fault[ids, None], np.minimum(m.down_until[ids], m.next_fault[ids]), m.down_until[ids])
+
+    def search_keys(self, ids: np.ndarray) -> list[np.ndarray]:
+        """Which chambers are down and which hold a glass's processing: the hindsight search's configuration (a
+        random cell is searched only with its draws known, so the fault calendar is the same in states compared)."""
+        m = self.cell
+        return [np.isfinite(m.down_until[ids]).astype(np.int64), np.isfinite(m.proc_left[ids]).astype(np.int64)]
+
+    def search_clocks(self, ids: np.ndarray) -> list[np.ndarray]:
+        """The processing a fault holds (it resumes at the repair): smaller is better. The repair and the next fault
+        need no clock: states compared are at the same place in the fault stream (their ``draw_positions``), so
+        both fall at the same calendar time."""
+        m = self.cell
+        return [np.where(np.isfinite(m.proc_left[ids]), m.proc_left[ids], NEVER_S)]

@@ -1,0 +1,103 @@
+"""The hindsight optimum per seed, beside what each dispatcher delivers on that seed: ``bound --hindsight``.
+
+On a cell with random draws the ceiling is an expected value: one run can beat it (a seed with few
+faults), and nobody knows how much room a run left. With one seed's draws known in advance the cell is
+deterministic (:mod:`glasstwin.runs.draws`) and the schedule search finds the most any schedule delivers
+within the horizon on that seed. No dispatcher can do better on it, since none sees the draws ahead; each
+rule (and any ``also`` policy: the look-ahead, a brain) is run on the timed engine with the same
+calibration and seed and held to it, delivery for delivery:
+
+* ``fraction``: its deliveries within the time the search is exact for, over the optimum's;
+* ``pace``: the earliest any schedule delivers as many glasses as it did, over the time its last took (1: as
+  early as the best schedule; finer than the count over a short horizon; 0 where it delivered none).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+from glasstwin.engines.calibration import Calibration, load_or_measure
+from glasstwin.engines.timed import TimedCell
+from glasstwin.metrics.stats import mean_ci95
+from glasstwin.policies import scripted_for
+from glasstwin.runs.optimum import SAME_CLOCK_S, best_schedule
+from glasstwin.runs.simulate import resolve_policy, run_policy
+from glasstwin.scene.compiler import CompiledScene
+
+
+def delivered_by(events: list[dict], t_s: float) -> list[float]:
+    """The delivery times of a run's log up to ``t_s``."""
+    return [e["t"] for e in events if e["event"] == "delivered" and e["t"] <= t_s + SAME_CLOCK_S]
+
+
+def held_to(optimum: dict, events: list[dict]) -> dict:
+    """A run's deliveries against one seed's hindsight optimum over the time the optimum is exact for."""
+    until = optimum["exact_until_s"]
+    times = delivered_by(events, until)
+    best = optimum["delivered"]
+    d = len(times)
+    return {
+        "delivered": d,
+        "fraction": d / best if best else 1.0,  # none delivered by then: no schedule can
+        "pace": optimum["delivery_s"][d - 1] / times[-1] if d else 0.0,
+    }
+
+
+def hindsight_table(
+    scene: CompiledScene,
+    horizon_s: float,
+    seeds: list[int],
+    also: tuple[str, ...] = (),
+    calibration: Calibration | None = None,
+    max_states: int = 2_000_000,
+    progress: Callable[[int, float], None] | None = None,
+) -> dict:
+    """Per seed: the hindsight optimum within ``horizon_s`` and each policy held to it; their means over seeds.
+
+    ``progress(seed_index, simulated_s)`` follows the searches. A policy that delivers more than the optimum on
+    a seed would be a bug in the search (or in its draws): it raises.
+    """
+    cal = calibration if calibration is not None else load_or_measure(scene)
+    probe = TimedCell(scene, 1, calibration=cal, log_events=False)
+    names = [*scripted_for(probe.H), "random", *also]
+    rows = []
+    for i, seed in enumerate(seeds):
+        report = None if progress is None else (lambda t, i=i: progress(i, t))
+        opt = best_schedule(scene, horizon_s, calibration=cal, seed=seed, max_states=max_states, progress=report)
+        row = {k: opt[k] for k in ("seed", "exact_until_s", "exact", "delivered", "found_delivered", "states")}
+        row.update(lost=opt["kpis"]["lost"], faults=opt["kpis"].get("faults", 0), policies={})
+        for name in names:
+            policy, _ = resolve_policy(scene, name, seed)
+            cell = TimedCell(scene, 1, calibration=cal)
+            cell.reset(seed=seed)
+            res = run_policy(scene, policy, horizon_s / 3600.0, seed=seed, cell=cell)
+            held = held_to(opt, res["events"])
+            if held["delivered"] > opt["delivered"]:
+                raise AssertionError(
+                    f"seed {seed}: {name} delivers {held['delivered']} glasses by {opt['exact_until_s']:.1f} s, more than "
+                    f"the hindsight optimum's {opt['delivered']}"
+                )
+            row["policies"][name] = {**held, "lost": res["kpis"]["lost"]}
+        rows.append(row)
+    mean, ci = mean_ci95([r["delivered"] for r in rows])
+    summary = {}
+    for name in names:
+        f = [r["policies"][name]["fraction"] for r in rows]
+        p = [r["policies"][name]["pace"] for r in rows]
+        summary[name] = {
+            "fraction": mean_ci95(f)[0],
+            "fraction_ci95": mean_ci95(f)[1],
+            "pace": mean_ci95(p)[0],
+            "delivered": sum(r["policies"][name]["delivered"] for r in rows) / len(rows),
+            "lost": sum(r["policies"][name]["lost"] for r in rows),
+        }
+    return {
+        "recipe": scene.recipe.name,
+        "engine": "timed",
+        "horizon_s": horizon_s,
+        "seeds": rows,
+        "delivered_mean": mean,
+        "delivered_ci95": ci,
+        "exact": all(r["exact"] for r in rows),
+        "policies": summary,
+    }
