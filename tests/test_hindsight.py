@@ -130,3 +130,20 @@ def test_bound_hindsight_reports_each_seed_and_refuses_what_it_cannot_do():
     ]:
         res = runner.invoke(app, ["bound", faults, "--engine", "timed", *bad])
         assert res.exit_code == 2 and words in res.output and "Traceback" not in res.output, res.output
+
+
+def test_eval_holds_every_policy_to_each_seeds_hindsight_optimum():
+    runner = CliRunner()
+    faults = str(ROOT / "layouts/faults.yaml")
+    args = ["eval", faults, "--policy", "swap", "--engine", "timed", "--hours", "0.03", "--seeds", "2", "--json"]
+    res = runner.invoke(app, [*args, "--hindsight-s", "100"])
+    assert res.exit_code == 0, res.output
+    result = json.loads(res.stdout)
+    assert [o["seed"] for o in result["hindsight"]] == [0, 1]
+    for row in [result["brain"], *result["baselines"]]:
+        assert len(row["fraction_of_hindsight_per_seed"]) == 2
+        assert all(0 <= f <= 1 for f in row["fraction_of_hindsight_per_seed"]) and 0 <= row["pace_of_hindsight"] <= 1
+    assert max(row["fraction_of_hindsight"] for row in result["baselines"]) > 0
+    for bad, words in [(["--engine", "physics"], "--engine timed"), (["--hours", "0.01"], "--hours")]:
+        res = runner.invoke(app, [*args, "--hindsight-s", "100", *bad])
+        assert res.exit_code == 2 and words in res.output and "Traceback" not in res.output, res.output

@@ -28,6 +28,7 @@ from glasstwin.cli.common import (
     progress,
     warn_once,
 )
+from glasstwin.errors import GlasstwinError
 from glasstwin.metrics.registry import KPIS, kpis_for, pair_heading
 from glasstwin.twin.chambers import BEHAVIOURS
 
@@ -59,7 +60,15 @@ def run(
 
 
 def _with_progress(
-    scene, policy: str, hours: float, seed: int, rrd: Path | None, json_out: bool, bound: dict, engine: str
+    scene,
+    policy: str,
+    hours: float,
+    seed: int,
+    rrd: Path | None,
+    json_out: bool,
+    bound: dict,
+    engine: str,
+    hindsight: dict | None = None,
 ) -> dict:
     """One run of a policy or brain with a progress bar (:func:`~glasstwin.runs.simulate.policy_kpis`)."""
     from glasstwin.runs.simulate import policy_kpis
@@ -67,7 +76,7 @@ def _with_progress(
     horizon = hours * 3600.0
     with progress(json_out) as prog:
         task = prog.add_task(f"{scene.recipe.name} / {Path(policy).name}", total=horizon)
-        k = policy_kpis(scene, policy, hours, seed, bound, engine, lambda t: prog.update(task, completed=t), rrd)
+        k = policy_kpis(scene, policy, hours, seed, bound, engine, lambda t: prog.update(task, completed=t), rrd, hindsight)
         prog.update(task, completed=horizon)
     return k
 
@@ -128,6 +137,16 @@ def eval_(
     ] = 1,
     rrd: RrdOpt = None,
     engine: EngineOpt = "physics",
+    hindsight_s: Annotated[
+        float,
+        typer.Option(
+            "--hindsight-s",
+            min=0,
+            help="With --engine timed: search each seed's best schedule over its first S simulated seconds with the "
+            "seed's draws known in advance, and hold every policy to it (the column 'of hindsight'; docs/bound.md). "
+            "0: none.",
+        ),
+    ] = 0.0,
     workers: Annotated[
         int,
         typer.Option(
@@ -146,10 +165,24 @@ def eval_(
     extra = tuple(also or ())
     for name in extra:
         named_policy(name, field="--also")  # an unknown name or a bad look-ahead spec fails here, before any run
+    if hindsight_s > 0 and engine != "timed":
+        raise GlasstwinError("--hindsight-s needs --engine timed: the hindsight optimum is the timed engine's", str(recipe))
+    if hindsight_s > 0 and hindsight_s > hours * 3600.0 + 1e-9:
+        raise GlasstwinError(f"--hindsight-s {hindsight_s:g} is longer than the runs (--hours {hours:g})", str(recipe))
     scene = compile_scene(recipe)
     engine = check_engine_option(engine, scene, json_out)
     b = compute_bound(scene, engine=engine)
     args = dict(seed=seed, seeds=seeds, baselines=baselines, engine=engine, bound=b, rrd=rrd, also=extra)
+    if hindsight_s > 0:
+        from glasstwin.runs.evaluate import seed_optima
+
+        optima: dict[int, dict] = {}
+        with progress(json_out, "seeds") as prog:
+            task = prog.add_task(f"{scene.recipe.name}: each seed's hindsight optimum over {hindsight_s:g} s", total=seeds)
+            for i in range(seeds):
+                optima.update(seed_optima(scene, [seed + i], hindsight_s))
+                prog.advance(task)
+        args["optima"] = optima
     n_runs = len(eval_policies(scene, str(policy), baselines, extra)) * seeds
     if workers > 1 and n_runs > 1:
         if rrd is not None:
@@ -167,8 +200,8 @@ def eval_(
             result = evaluate(scene, str(policy), hours, **args, workers=workers, recipe_path=recipe, on_run=done)
     else:
 
-        def run_one(p: str, s: int, r: Path | None) -> dict:
-            return _with_progress(scene, p, hours, s, r, json_out, b, engine)
+        def run_one(p: str, s: int, r: Path | None, h: dict | None) -> dict:
+            return _with_progress(scene, p, hours, s, r, json_out, b, engine, h)
 
         result = evaluate(scene, str(policy), hours, **args, run_one=run_one, on_run=warn_once)
     if json_out:
@@ -203,5 +236,12 @@ def print_eval(result: dict, rrd: Path | None = None) -> None:
     )
     if realised is not None:
         out.print("own faults' bound: the ceiling with each chamber up as long as it was on that seed (docs/bound.md)")
+    optima = result.get("hindsight")
+    if optima:
+        spans = ", ".join(f"seed {o['seed']}: {o['delivered']} by {o['exact_until_s']:.0f} s" for o in optima)
+        out.print(
+            "of hindsight: deliveries over those of the seed's best schedule with its draws known in advance, which no "
+            f"dispatcher can beat ({spans}); pace: the earliest any schedule delivers as many, over the time it took"
+        )
     if rrd is not None:
         out.print(f"wrote {rrd} (open it with: rerun {rrd})")

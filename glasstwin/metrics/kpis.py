@@ -201,3 +201,26 @@ def against_bound(kpis: dict, bound: dict) -> dict:
         bound_cycle_time_s=bound["cycle_time_s"],
     )
     return kpis
+
+
+SAME_TIME_S = 1e-6  # two event times this close are one instant (sums of durations carry rounding)
+
+
+def against_hindsight(kpis: dict, optimum: dict, events: list[dict]) -> dict:
+    """A run held to its seed's hindsight optimum (``runs/optimum.py: best_schedule(seed=...)``), in place.
+
+    Over the time the optimum is exact for (``exact_until_s``): ``hindsight_delivered`` (the optimum's
+    deliveries), ``fraction_of_hindsight`` (the run's deliveries over them; 1 where no schedule delivers any
+    by then) and ``pace_of_hindsight`` (the earliest any schedule delivers as many glasses as the run did,
+    over the time its last took; 0 where it delivered none).
+    """
+    until = optimum["exact_until_s"]
+    times = [e["t"] for e in events if e["event"] == "delivered" and e["t"] <= until + SAME_TIME_S]
+    best, d = optimum["delivered"], len(times)
+    kpis.update(
+        hindsight_delivered=best,
+        hindsight_run_delivered=d,
+        fraction_of_hindsight=d / best if best else 1.0,
+        pace_of_hindsight=optimum["delivery_s"][d - 1] / times[-1] if d else 0.0,
+    )
+    return kpis

@@ -72,7 +72,8 @@ def run_chooser(
 
 
 Job = tuple[str, int]  # (policy, seed)
-RunOne = Callable[[str, int, Path | None], dict]  # (policy, seed, rrd) -> the run's KPIs (simulate.policy_kpis)
+# (policy, seed, rrd, the seed's hindsight optimum or None) -> the run's KPIs (simulate.policy_kpis)
+RunOne = Callable[[str, int, Path | None, dict | None], dict]
 
 
 def over_seeds(runs: list[dict]) -> dict:
@@ -128,6 +129,8 @@ def evaluate(
     run_one: RunOne | None = None,
     on_run: Callable[[dict], None] | None = None,
     also: tuple[str, ...] = (),
+    hindsight_s: float = 0.0,
+    optima: dict[int, dict] | None = None,
 ) -> dict:
     """What ``glasstwin eval --json`` prints: a brain beside the scripted heuristics and the bound, over seeds.
 
@@ -145,24 +148,34 @@ def evaluate(
     ``brain`` and ``baselines`` (rows of :func:`over_seeds`; the brain's policy reads ``brain (PATH)``),
     ``best_scripted_per_h`` (the best baseline that lost no glass), ``brain_vs_best_scripted``, and ``also``: the
     rows of the other named policies (``also``, for example ``lookahead``), which the best rule does not count.
+
+    With ``hindsight_s`` (the timed engine only), each seed's hindsight optimum over its first ``hindsight_s``
+    simulated seconds is searched first (``runs/optimum.py: best_schedule(seed=...)``, its figures in
+    ``hindsight``) and every run is held to its seed's (``fraction_of_hindsight``, ``pace_of_hindsight``);
+    ``optima`` gives them searched already (:func:`seed_optima`).
     """
     if bound is None:
         bound = compute_bound(scene, engine=engine)
+    if optima is None:
+        optima = seed_optima(scene, [seed + i for i in range(seeds)], hindsight_s) if hindsight_s > 0 else {}
     policies = eval_policies(scene, brain, baselines, also)
     jobs: list[Job] = [(p, seed + i) for p in policies for i in range(seeds)]
     if workers > 1 and len(jobs) > 1:
         if recipe_path is None:
             raise ValueError("evaluate with workers > 1 needs recipe_path: each worker compiles the recipe again")
-        calls = [(str(recipe_path), p, hours, s, bound, engine, rrd if i == 0 else None) for i, (p, s) in enumerate(jobs)]
+        calls = [
+            (str(recipe_path), p, hours, s, bound, engine, rrd if i == 0 else None, optima.get(s))
+            for i, (p, s) in enumerate(jobs)
+        ]
         done = run_in_processes(
             policy_kpis_in_worker, calls, workers, on_result=None if on_run is None else lambda i, k: on_run(k)
         )
     else:
         if run_one is None:
-            run_one = lambda p, s, r: policy_kpis(scene, p, hours, s, bound, engine, rrd=r)  # noqa: E731
+            run_one = lambda p, s, r, h: policy_kpis(scene, p, hours, s, bound, engine, rrd=r, hindsight=h)  # noqa: E731
         done = []
         for i, (p, s) in enumerate(jobs):
-            done.append(run_one(p, s, rrd if i == 0 else None))
+            done.append(run_one(p, s, rrd if i == 0 else None, optima.get(s)))
             if on_run is not None:
                 on_run(done[-1])
     runs = dict(zip(jobs, done, strict=True))
@@ -183,4 +196,14 @@ def evaluate(
         "also": others,
         "best_scripted_per_h": best_scripted,
         "brain_vs_best_scripted": rows[0]["throughput_per_h"] / best_scripted if best_scripted else None,
+        "hindsight": list(optima.values()) if optima else None,
     }
+
+
+def seed_optima(scene: CompiledScene, seeds: list[int], horizon_s: float) -> dict[int, dict]:
+    """Each seed's hindsight optimum over ``horizon_s`` (the timed engine's default calibration, which eval's timed
+    runs use), as much of it as holding a run to it needs."""
+    from glasstwin.runs.optimum import best_schedule
+
+    keep = ("seed", "horizon_s", "exact_until_s", "exact", "delivered", "delivery_s", "states")
+    return {s: {k: v for k, v in best_schedule(scene, horizon_s, seed=s).items() if k in keep} for s in seeds}

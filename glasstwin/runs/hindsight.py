@@ -10,6 +10,8 @@ calibration and seed and held to it, delivery for delivery:
 * ``fraction``: its deliveries within the time the search is exact for, over the optimum's;
 * ``pace``: the earliest any schedule delivers as many glasses as it did, over the time its last took (1: as
   early as the best schedule; finer than the count over a short horizon; 0 where it delivered none).
+
+Both are ``metrics/kpis.py: against_hindsight``, which ``eval --hindsight-s`` reports too.
 """
 
 from __future__ import annotations
@@ -18,29 +20,12 @@ from collections.abc import Callable
 
 from glasstwin.engines.calibration import Calibration, load_or_measure
 from glasstwin.engines.timed import TimedCell
+from glasstwin.metrics.kpis import against_hindsight
 from glasstwin.metrics.stats import mean_ci95
 from glasstwin.policies import scripted_for
-from glasstwin.runs.optimum import SAME_CLOCK_S, best_schedule
+from glasstwin.runs.optimum import best_schedule
 from glasstwin.runs.simulate import resolve_policy, run_policy
 from glasstwin.scene.compiler import CompiledScene
-
-
-def delivered_by(events: list[dict], t_s: float) -> list[float]:
-    """The delivery times of a run's log up to ``t_s``."""
-    return [e["t"] for e in events if e["event"] == "delivered" and e["t"] <= t_s + SAME_CLOCK_S]
-
-
-def held_to(optimum: dict, events: list[dict]) -> dict:
-    """A run's deliveries against one seed's hindsight optimum over the time the optimum is exact for."""
-    until = optimum["exact_until_s"]
-    times = delivered_by(events, until)
-    best = optimum["delivered"]
-    d = len(times)
-    return {
-        "delivered": d,
-        "fraction": d / best if best else 1.0,  # none delivered by then: no schedule can
-        "pace": optimum["delivery_s"][d - 1] / times[-1] if d else 0.0,
-    }
 
 
 def hindsight_table(
@@ -71,13 +56,18 @@ def hindsight_table(
             cell = TimedCell(scene, 1, calibration=cal)
             cell.reset(seed=seed)
             res = run_policy(scene, policy, horizon_s / 3600.0, seed=seed, cell=cell)
-            held = held_to(opt, res["events"])
-            if held["delivered"] > opt["delivered"]:
+            k = against_hindsight({}, opt, res["events"])
+            if k["hindsight_run_delivered"] > opt["delivered"]:
                 raise AssertionError(
-                    f"seed {seed}: {name} delivers {held['delivered']} glasses by {opt['exact_until_s']:.1f} s, more than "
-                    f"the hindsight optimum's {opt['delivered']}"
+                    f"seed {seed}: {name} delivers {k['hindsight_run_delivered']} glasses by {opt['exact_until_s']:.1f} s, "
+                    f"more than the hindsight optimum's {opt['delivered']}"
                 )
-            row["policies"][name] = {**held, "lost": res["kpis"]["lost"]}
+            row["policies"][name] = {
+                "delivered": k["hindsight_run_delivered"],
+                "fraction": k["fraction_of_hindsight"],
+                "pace": k["pace_of_hindsight"],
+                "lost": res["kpis"]["lost"],
+            }
         rows.append(row)
     mean, ci = mean_ci95([r["delivered"] for r in rows])
     summary = {}

@@ -17,7 +17,13 @@ import numpy as np
 from glasstwin.engines import make_cell
 from glasstwin.errors import GlasstwinError
 from glasstwin.metrics.bound import realised_ceiling
-from glasstwin.metrics.kpis import against_bound, fraction_of_bound, kpis_from_events, steady_availability
+from glasstwin.metrics.kpis import (
+    against_bound,
+    against_hindsight,
+    fraction_of_bound,
+    kpis_from_events,
+    steady_availability,
+)
 from glasstwin.policies import POLICY_NAMES, Policy, get_policy
 from glasstwin.runs.lookahead import LookAhead, is_lookahead, parse_spec
 from glasstwin.runs.rollout import StepHook, rollout, scripted
@@ -143,11 +149,13 @@ def policy_kpis(
     engine: str = "physics",
     progress: Callable[[float], None] | None = None,
     rrd: Path | None = None,
+    hindsight: dict | None = None,
 ) -> dict:
     """One run of a policy or brain and its KPIs against the bound: a row of ``glasstwin run`` and ``eval``.
 
     The KPIs carry ``policy``, ``recipe``, ``seed`` and ``warnings``; with ``rrd``, the run is recorded to that
-    Rerun file (and ``rrd`` is in the KPIs).
+    Rerun file (and ``rrd`` is in the KPIs); with ``hindsight`` (the seed's hindsight optimum), the run is held
+    to it too (``metrics/kpis.py: against_hindsight``).
     """
     recorder = None
     if rrd is not None:
@@ -163,6 +171,8 @@ def policy_kpis(
     k = against_realised_bound(against_bound(res["kpis"], bound), scene, bound, res["events"], float(res["cell"].time[0]))
     k.update(policy=spec, recipe=scene.recipe.name, seed=seed, warnings=res["warnings"])
     k["above_bound_why"] = above_bound_why(k, scene)
+    if hindsight is not None:
+        against_hindsight(k, hindsight, res["events"])
     if recorder is not None:
         from glasstwin.review.recorder import recording_summary
 
@@ -207,11 +217,18 @@ def above_bound_why(kpis: dict, scene: CompiledScene) -> str | None:
 
 
 def policy_kpis_in_worker(
-    recipe_path: str, spec: str, hours: float, seed: int, bound: dict, engine: str, rrd: Path | None = None
+    recipe_path: str,
+    spec: str,
+    hours: float,
+    seed: int,
+    bound: dict,
+    engine: str,
+    rrd: Path | None = None,
+    hindsight: dict | None = None,
 ) -> dict:
     """:func:`policy_kpis` in a worker process (``glasstwin eval --workers``): the recipe, already checked by the
     parent, is compiled again here; the bound is the parent's, so every row is measured against the same one."""
     from glasstwin.scene.compiler import compile_recipe
     from glasstwin.scene.loading import load_recipe
 
-    return policy_kpis(compile_recipe(load_recipe(recipe_path)), spec, hours, seed, bound, engine, rrd=rrd)
+    return policy_kpis(compile_recipe(load_recipe(recipe_path)), spec, hours, seed, bound, engine, rrd=rrd, hindsight=hindsight)
