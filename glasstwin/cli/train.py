@@ -28,6 +28,22 @@ def train(
             "Greedy evaluations run on runner.eval_engine (timed by default; evaluate the brain on physics with eval)."
         ),
     ] = None,
+    use_ray: Annotated[
+        bool,
+        typer.Option(
+            "--ray",
+            help="Train a population's members (runner.population > 1) as Ray actors, each a CPU of its own, all at once: "
+            "on a local Ray instance or the cluster of --ray-address (the members' folders must be on a disk the "
+            "driver shares; pip install 'glasstwin[ray]'; docs/scale.md).",
+        ),
+    ] = False,
+    ray_address: Annotated[
+        str | None,
+        typer.Option(
+            "--ray-address",
+            help="A Ray cluster's address (HOST:6379, or ray://HOST:10001 for Ray Client); implies --ray.",
+        ),
+    ] = None,
     json_out: JsonOpt = False,
 ) -> None:
     """Train the dispatching policy with PPO (rsl-rl) in the twin; write checkpoints, logs and the brain.
@@ -41,7 +57,17 @@ def train(
     out_path = out_dir or Path("runs") / r.name
     if engine is not None:
         check_engine_option(engine)
-    trainer = make_trainer(recipe, out_path, config, seed=seed, resume=resume, n_cells=cells, engine=engine)
+    trainer = make_trainer(
+        recipe,
+        out_path,
+        config,
+        seed=seed,
+        resume=resume,
+        n_cells=cells,
+        engine=engine,
+        use_ray=use_ray or ray_address is not None,
+        ray_address=ray_address,
+    )
     total = iterations if iterations is not None else trainer.cfg.runner.iterations
     if not json_out:
         start = f"resuming at iteration {trainer.iteration}" if resume else "starting"

@@ -61,6 +61,20 @@ class _Counters:
         return sum(m.env.sim_s_total for m in self.members)
 
 
+# How a member is made: (recipe, its run folder, its config file or None to resume, seed, resume, engine, the
+# evaluation seed every member is selected on). Plain values, so a Ray actor can be made from them elsewhere.
+MemberSpec = tuple[str, str, str | None, int, bool, str | None, int]
+
+
+def make_member(
+    recipe_path: str, out: str, config_path: str | None, seed: int, resume: bool, engine: str | None, eval_seed: int
+) -> Trainer:
+    """One member's :class:`Trainer`, evaluated on the population's evaluation seed."""
+    member = Trainer(recipe_path, Path(out), config_path, seed=seed, resume=resume, engine=engine)
+    member.eval_seed = eval_seed
+    return member
+
+
 class PopulationTrainer:
     """``runner.population`` members of :class:`Trainer` in one run folder; see the module docstring."""
 
@@ -109,24 +123,44 @@ class PopulationTrainer:
                 member_cfg = cfg.member_config(warm)
                 atomic_write_text(member_files[warm], yaml.safe_dump(member_cfg.model_dump(), sort_keys=False))
             atomic_write_text(self.out / "population.json", json.dumps({"seed": seed, "members": size}))
-        self.members = [
-            Trainer(
-                recipe_path,
-                self.out / "members" / f"m{i}",
-                None if resume else member_files[cfg.warm_member(i)],
-                seed=seed + i * MEMBER_SEED_STRIDE,
-                resume=resume,
-                engine=engine,
-            )
-            for i in range(size)
-        ]
-        for m in self.members:
-            m.eval_seed = selection_seed(seed)
+        self.members = self._make_members(
+            [
+                (
+                    str(recipe_path),
+                    str(self.out / "members" / f"m{i}"),
+                    None if resume else str(member_files[cfg.warm_member(i)]),
+                    seed + i * MEMBER_SEED_STRIDE,
+                    resume,
+                    engine,
+                    selection_seed(seed),
+                )
+                for i in range(size)
+            ]
+        )
         lead = self.members[0]
         self.recipe, self.scene, self.observation, self.bound = lead.recipe, lead.scene, lead.observation, lead.bound
         self.env = _Counters(self.members)
         if not resume:
             shutil.copyfile(lead.out / "recipe.yaml", self.out / "recipe.yaml")
+
+    # -- the members: in this process, one after another (ray_population.py: as Ray actors) ---------
+    def _make_members(self, specs: list[MemberSpec]) -> list:
+        return [make_member(*spec) for spec in specs]
+
+    def _warm_start(self, report: Callable[[dict], None] | None) -> None:
+        for m in self.members:
+            m.warm_start(report)
+
+    def _round(self, total: int) -> list[dict]:
+        """One iteration of every member still short of ``total``; their statistics."""
+        return [m.iterate(total) for m in self.members if m.iteration < total]
+
+    def _close(self) -> None:
+        for m in self.members:
+            m.close_run()
+
+    def _finish_members(self, stopped: str) -> list[dict]:
+        return [m.finish(stopped) for m in self.members]
 
     # -- what the command line reads -------------------------------------------------------------
     @property
@@ -164,18 +198,16 @@ class PopulationTrainer:
         total = iterations if iterations is not None else self.cfg.runner.iterations
         t0 = time.perf_counter()
         deadline = None if minutes is None else t0 + 60.0 * minutes
-        for m in self.members:
-            m.warm_start(report)
+        self._warm_start(report)
         stopped = "iterations"
         while self.iteration < total:
             if deadline is not None and time.perf_counter() >= deadline:
                 stopped = "minutes"
                 break
-            round_stats = [m.iterate(total) for m in self.members if m.iteration < total]
+            round_stats = self._round(total)
             if report is not None:
                 report(self._merged(round_stats, total))
-        for m in self.members:
-            m.close_run()
+        self._close()
         return self.finish(stopped)
 
     def _merged(self, stats: list[dict], total: int) -> dict:
@@ -201,7 +233,7 @@ class PopulationTrainer:
 
     def finish(self, stopped: str) -> dict:
         """Each member's brain, then the best member's as the run's, with the population in its sidecar."""
-        summaries = [m.finish(stopped) for m in self.members]
+        summaries = self._finish_members(stopped)
         chosen = self.best_member
         src = self.members[chosen].out
         for name in BRAIN_FILES:
@@ -274,8 +306,11 @@ def make_trainer(
     resume: bool = False,
     n_cells: int | None = None,
     engine: str | None = None,
+    use_ray: bool = False,
+    ray_address: str | None = None,
 ) -> Trainer | PopulationTrainer:
-    """A :class:`Trainer`, or a :class:`PopulationTrainer` when the configuration has ``runner.population`` > 1."""
+    """A :class:`Trainer`, or a :class:`PopulationTrainer` when the configuration has ``runner.population`` > 1;
+    with ``use_ray``, the population's members as Ray actors (:mod:`glasstwin.training.ray_population`)."""
     check_single_process()
     out = Path(out_dir)
     if resume and (out / "members").is_dir():
@@ -284,5 +319,16 @@ def make_trainer(
         population = False
     else:
         population = load_train_config(config_path).runner.population > 1
+    if use_ray:
+        if not population:
+            raise GlasstwinError(
+                "--ray runs a population's members as Ray actors, and this run has one learner (runner.population: 1); "
+                "set runner.population in the config, or train without --ray"
+            )
+        from glasstwin.training.ray_population import RayPopulationTrainer
+
+        return RayPopulationTrainer(
+            recipe_path, out, config_path, seed=seed, resume=resume, n_cells=n_cells, engine=engine, address=ray_address
+        )
     cls = PopulationTrainer if population else Trainer
     return cls(recipe_path, out, config_path, seed=seed, resume=resume, n_cells=n_cells, engine=engine)
