@@ -107,7 +107,8 @@ SearchOpt = Annotated[
         min=0,
         help="Also search every lossless schedule of the cell over this many simulated seconds (timed engine) for the "
         "best one: the most any dispatcher can deliver, reached, where the ceiling may be loose. Deterministic cells "
-        "only (no process-time variation, faults or input jitter); 1800 s takes seconds to minutes (docs/bound.md). "
+        "only (no process-time variation, faults or input jitter) unless --hindsight; 1800 s takes seconds to minutes "
+        "(docs/bound.md). "
         "0: no search.",
     ),
 ]
