@@ -134,6 +134,24 @@ def test_every_policy_meets_the_same_faults_and_none_beats_the_ceiling_of_its_ow
             assert own["swap"] < b["bound_per_h"] * 0.93
 
 
+def test_a_run_with_kind_process_times_beats_the_ceiling_but_not_the_ceiling_of_its_own_draws():
+    """The k-th process of a chamber takes the k-th draw of its stream whatever the schedule, so a run is held to the
+    ceiling with each chamber's process time at the mean of the draws it used. On ``extension_variable`` (cv 0.25)
+    fetch-ahead delivers 102.4 % and 103.9 % of the expected-value ceiling on seeds 1 and 2 over 2 h, and 99.3 % and
+    99.9 % of the ceiling of its own draws."""
+    scene = compile_recipe(load_recipe(ROOT / "layouts/extension_variable.yaml"))
+    b = compute_bound(scene)
+    cal = Calibration.from_planner(scene)
+    for seed in (1, 2):
+        cell = TimedCell(scene, 1, calibration=cal)
+        cell.reset(seed=seed)
+        res = run_policy(scene, get_policy("fetch-ahead"), 2.0, cell=cell)
+        k = against_realised_bound(dict(res["kpis"]), scene, b, res["events"], float(cell.time[0]))
+        assert k["throughput_per_h"] > b["bound_per_h"] * 1.01, (seed, k["throughput_per_h"], b["bound_per_h"])
+        assert k["throughput_per_h"] <= k["realised_bound_per_h"] * (1 + NOISE), (seed, k["realised_bound_per_h"])
+        assert k["realised_bound_per_h"] > b["bound_per_h"]  # kinder draws: a higher ceiling of its own
+
+
 EXACTLY_SEARCHED = ("basic", "inline", "residency", "extension")  # tests/test_optimum.py: SHIPPED
 
 

@@ -246,4 +246,4 @@ def test_a_fraction_of_the_ceiling_above_one_names_why():
     assert above_bound_why({"fraction_of_bound": 0.99}, basic) is None
     assert "a bug" in above_bound_why({"fraction_of_bound": 1.01}, basic)
     own = above_bound_why({"fraction_of_bound": 1.02, "fraction_of_realised_bound": 0.984}, faults)
-    assert "98.4 % of the ceiling of its own faults" in own
+    assert "98.4 % of the ceiling of its own faults and process times" in own

@@ -217,7 +217,7 @@ def print_eval(result: dict, rrd: Path | None = None) -> None:
     per = f"{result['hours']:g} simulated h x {seeds} seeds" if seeds > 1 else f"{result['hours']:g} simulated h"
     title = f"{result['recipe']}: {per} per policy on the {result['engine']} engine, bound {result['bound_per_h']:.2f} glass/h"
     if realised is not None:
-        title += f" (with the seeds' own faults {realised:.2f})"
+        title += f" (with the seeds' own draws {realised:.2f})"
     table = Table(title=title)
     shown = [kpi for kpi in kpis_for("eval") if kpi.name in rows[0]]
     table.add_column("policy", justify="left")
@@ -235,7 +235,10 @@ def print_eval(result: dict, rrd: Path | None = None) -> None:
         "only where the robot kept turning"
     )
     if realised is not None:
-        out.print("own faults' bound: the ceiling with each chamber up as long as it was on that seed (docs/bound.md)")
+        out.print(
+            "own draws' bound: the ceiling with each chamber up as long as it was on that seed and its process times at "
+            "the mean of those it drew (docs/bound.md)"
+        )
     optima = result.get("hindsight")
     if optima:
         spans = ", ".join(f"seed {o['seed']}: {o['delivered']} by {o['exact_until_s']:.0f} s" for o in optima)

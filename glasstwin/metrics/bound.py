@@ -141,7 +141,13 @@ def _step_time(times: list[float]) -> float:
 
 
 def _per_glass_s(
-    scene: CompiledScene, k: int, handling_s: float, availability: np.ndarray | None = None, *, overlap_s: float
+    scene: CompiledScene,
+    k: int,
+    handling_s: float,
+    availability: np.ndarray | None = None,
+    *,
+    overlap_s: float,
+    process_s: np.ndarray | None = None,
 ) -> float:
     """Chamber k's least expected time per glass, from its occupancy, cleanings and faults.
 
@@ -155,12 +161,14 @@ def _per_glass_s(
     cleanings may overlap a fault, so N (o + max(0, c - overlap) / n) <= T holds beside the first, and
     per glass it is the larger of the two. The shared note's A / (o + c / n) would assume cleanings never
     overlap a fault, which this model allows, so it is not used. With no variation, cleaning or faults
-    this is o. ``availability`` replaces A by each station's up fraction in one run (:func:`realised_ceiling`).
+    this is o. ``availability`` replaces A by each station's up fraction in one run, ``process_s`` E[process
+    time] by the mean of the run's own draws (:func:`realised_ceiling`).
     Every other chamber behaviour the recipe uses adds its own term (``ceiling_s_per_glass``) to o.
     """
     var = chamber_randomness(scene.recipe)
     extra = sum(B.ceiling_s_per_glass(scene.recipe, k) for B in BEHAVIOURS if B.used_by(scene.recipe))
-    occupancy = float(var.expected_process_s()[k]) + handling_s + extra
+    mean_s = var.expected_process_s() if process_s is None else process_s
+    occupancy = float(mean_s[k]) + handling_s + extra
     every = var.clean_every[k]
     clean = float(max(0.0, var.clean_time_s[k] - overlap_s) / every) if every > 0 else 0.0
     up = float((var.availability() if availability is None else availability)[k])
@@ -264,11 +272,17 @@ def motion_floor(scene: CompiledScene) -> dict:
     }
 
 
-def ceiling(scene: CompiledScene, floor: dict | None = None, availability: np.ndarray | None = None) -> dict:
+def ceiling(
+    scene: CompiledScene,
+    floor: dict | None = None,
+    availability: np.ndarray | None = None,
+    process_s: np.ndarray | None = None,
+) -> dict:
     """An upper bound on throughput that holds for every policy (see docs/bound.md for the proof).
 
     With ``availability`` (each station's up fraction, in recipe order) the faults' expected up time
-    ``MTBF / (MTBF + MTTR)`` is replaced by that one (:func:`realised_ceiling`).
+    ``MTBF / (MTBF + MTTR)`` is replaced by that one, with ``process_s`` (per station) the expected process
+    times by those (:func:`realised_ceiling`).
     """
     floor = floor or motion_floor(scene)
     r, geo = scene.recipe, scene.geometry
@@ -293,7 +307,8 @@ def ceiling(scene: CompiledScene, floor: dict | None = None, availability: np.nd
             # The cleaning runs from the get's end to the put's start: the part of the turn between them. With
             # two hands that counts a swap's hand switch as overlapping too, though the put that holds it waits
             # for the cleaning: looser, still valid.
-            per_glass.append(_per_glass_s(scene, j, turn, availability, overlap_s=turn - get_s[j] - put_s[j]))
+            overlap = turn - get_s[j] - put_s[j]
+            per_glass.append(_per_glass_s(scene, j, turn, availability, overlap_s=overlap, process_s=process_s))
         terms[f"step{i}_chamber"] = _step_time(per_glass)
     # The robot: one get and one put per route step, and the route's turning and travel shared by H hands.
     handling = sum(min(get_s[k] for k in by_step[i]) for i in range(n + 1))
@@ -311,8 +326,14 @@ def ceiling(scene: CompiledScene, floor: dict | None = None, availability: np.nd
     }
 
 
-def realised_ceiling(scene: CompiledScene, chamber_availability: dict[str, float], floor: dict | None = None) -> dict:
-    """The ceiling of one run: each failing chamber up for the fraction of the run it really was.
+def realised_ceiling(
+    scene: CompiledScene,
+    chamber_availability: dict[str, float],
+    floor: dict | None = None,
+    chamber_process_s: dict[str, float] | None = None,
+) -> dict:
+    """The ceiling of one run: each failing chamber up for the fraction of the run it really was, and each chamber
+    whose process times vary at the mean of the times it really drew.
 
     The ceiling counts a chamber that fails as up ``MTBF / (MTBF + MTTR)`` of the time, an expectation:
     a run with fewer faults than that may pass it (on ``faults`` swap delivered 103.9 % of it on one
@@ -321,15 +342,22 @@ def realised_ceiling(scene: CompiledScene, chamber_availability: dict[str, float
     same faults, and the proof of term 2 holds with the run's up fractions in place of the expectation
     (N glasses need N o <= U, the chamber's up time in the run). ``chamber_availability`` maps each
     chamber's name to its up fraction over the window the run's throughput counts
-    (``metrics/kpis.py: steady_availability``); process times stay their means. Without faults in the
-    recipe this is the ceiling.
+    (``metrics/kpis.py: steady_availability``). The process times are drawn the same way, the k-th process of
+    a chamber taking the k-th draw of its stream, and term 2's proof holds with the mean of the draws a chamber
+    used in place of their expectation (its N glasses occupy it for N times that mean plus the handling):
+    ``chamber_process_s`` maps a chamber's name to that mean over the same window
+    (``metrics/kpis.py: steady_process_s``); a chamber that is not there, or whose times do not vary, keeps
+    its mean. Without faults or varying process times in the recipe this is the ceiling.
     """
     var = chamber_randomness(scene.recipe)
     names = [c.name for c in scene.recipe.chambers]
     fails = np.isfinite(var.mtbf_s)
     expected = var.availability()
     up = np.array([float(chamber_availability.get(n, a)) if f else a for n, a, f in zip(names, expected, fails, strict=True)])
-    return ceiling(scene, floor, up)
+    drawn = chamber_process_s or {}
+    means = var.expected_process_s()
+    process_s = np.array([float(drawn.get(n, m)) if cv > 0 else m for n, m, cv in zip(names, means, var.cv, strict=True)])
+    return ceiling(scene, floor, up, process_s)
 
 
 def _leave_and_return_s(floor: dict, j: int) -> float:

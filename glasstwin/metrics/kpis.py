@@ -49,6 +49,21 @@ def steady_availability(events: Sequence[dict], sim_s: float, chamber_names: Seq
     return {name: 1.0 - down.get(name, 0.0) / span if span > 0 else 1.0 for name in chamber_names}
 
 
+def steady_process_s(events: Sequence[dict], sim_s: float) -> dict[str, float]:
+    """Each chamber's mean drawn process time over the processes started in the window :func:`steady_availability`
+    counts (a chamber that started none there is left out).
+
+    A chamber's k-th process takes the k-th draw of its own stream whatever the schedule (``twin/variability.py``),
+    so these are the draws every policy on the seed meets, as many as it started.
+    """
+    t0 = steady_window_start_s([e["t"] for e in events if e["event"] == "delivered"], sim_s) or 0.0
+    drawn: dict[str, list[float]] = {}
+    for e in events:
+        if e["event"] == "process_start" and e["t"] >= t0 and "process_s" in e:
+            drawn.setdefault(e["chamber"], []).append(float(e["process_s"]))
+    return {name: sum(p) / len(p) for name, p in drawn.items()}
+
+
 TRANSFER_EVENTS = ("get_end", "put_end")  # a glass changed place: the robot made progress
 
 

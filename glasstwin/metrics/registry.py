@@ -115,7 +115,7 @@ _ALL = (
         column="of bound",
         column_fmt=".1f",
     ),
-    _kpi("realised_bound_per_h", "bound with this run's faults", "glass/h", "mean", ".2f", "run", per_seed=True),
+    _kpi("realised_bound_per_h", "bound with this run's own draws", "glass/h", "mean", ".2f", "run", per_seed=True),
     _kpi(
         "fraction_of_realised_bound",
         "fraction of it",
@@ -124,7 +124,7 @@ _ALL = (
         ".2f",
         "run eval",
         interval=True,
-        column="of own faults' bound",
+        column="of own draws' bound",
         column_fmt=".1f",
     ),
     _kpi(

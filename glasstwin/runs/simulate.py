@@ -23,6 +23,7 @@ from glasstwin.metrics.kpis import (
     fraction_of_bound,
     kpis_from_events,
     steady_availability,
+    steady_process_s,
 )
 from glasstwin.policies import POLICY_NAMES, Policy, get_policy
 from glasstwin.runs.lookahead import LookAhead, is_lookahead, parse_spec
@@ -182,16 +183,18 @@ def policy_kpis(
 
 
 def against_realised_bound(kpis: dict, scene: CompiledScene, bound: dict, events: list[dict], sim_s: float) -> dict:
-    """Where chambers fail: the run's own ceiling (its faults' real up time) and the fraction of it.
+    """Where chambers fail or their process times vary: the run's own ceiling (its faults' real up time, the mean
+    of its process times' real draws) and the fraction of it.
 
     ``realised_bound_per_h`` and ``fraction_of_realised_bound`` (``metrics/bound.py: realised_ceiling``,
-    with the up time in the window the throughput counts); absent on a recipe without faults, where
-    they would equal the ceiling. In place; also returned.
+    over the window the throughput counts); absent on a recipe without either, where they would equal the
+    ceiling. In place; also returned.
     """
-    if not chamber_randomness(scene.recipe).fails:
+    var = chamber_randomness(scene.recipe)
+    if not (var.fails or var.varies):
         return kpis
     up = steady_availability(events, sim_s, [c.name for c in scene.recipe.chambers])
-    top = realised_ceiling(scene, up, bound.get("motion_floor"))
+    top = realised_ceiling(scene, up, bound.get("motion_floor"), steady_process_s(events, sim_s))
     kpis.update(
         realised_bound_per_h=top["per_h"], fraction_of_realised_bound=fraction_of_bound(kpis["throughput_per_h"], top["per_h"])
     )
@@ -207,8 +210,8 @@ def above_bound_why(kpis: dict, scene: CompiledScene) -> str | None:
     own = kpis.get("fraction_of_realised_bound")
     if own is not None and own <= 1.0 + 1e-9:
         return (
-            "the ceiling counts each chamber's expected up time; this run's faults left more of it: "
-            f"{100 * own:.1f} % of the ceiling of its own faults"
+            "the ceiling counts each chamber's expected up time and process times; this run's draws were kinder: "
+            f"{100 * own:.1f} % of the ceiling of its own faults and process times"
         )
     var, r = chamber_randomness(scene.recipe), scene.recipe
     if var.varies or var.cleans or var.fails or r.line.input_jitter_s > 0:
