@@ -147,3 +147,33 @@ def test_eval_holds_every_policy_to_each_seeds_hindsight_optimum():
     for bad, words in [(["--engine", "physics"], "--engine timed"), (["--hours", "0.01"], "--hours")]:
         res = runner.invoke(app, [*args, "--hindsight-s", "100", *bad])
         assert res.exit_code == 2 and words in res.output and "Traceback" not in res.output, res.output
+
+
+@pytest.mark.slow  # about 40 s: a training run and a search of 300 s on the measured durations
+def test_a_learned_brain_does_not_beat_it_either(tmp_path):
+    """A brain trained by the project's trainer (cloned from swap, then a PPO iteration), run through
+    onnxruntime as eval runs it, on a seed of ``faults`` whose first fault falls at 193 s."""
+    import yaml
+
+    from glasstwin.runs.simulate import resolve_policy
+    from glasstwin.scene.loading import load_recipe
+    from glasstwin.training.population import make_trainer
+    from tests.test_training import SMALL
+
+    cfg = dict(SMALL, env={"n_cells": 8, "episode_hours": 0.1, "engine": "timed"})
+    cfg["imitation"] = {"teacher": "swap", "decisions": 512, "epochs": 30, "dagger_rounds": 0}
+    cfg["runner"] = dict(SMALL["runner"], population=1, eval_hours=0.05, eval_interval=1)
+    (tmp_path / "cfg.yaml").write_text(yaml.safe_dump(cfg))
+    recipe = ROOT / "layouts/faults.yaml"
+    summary = make_trainer(recipe, tmp_path / "run", tmp_path / "cfg.yaml", seed=1).train(iterations=1)
+    scene = compile_recipe(load_recipe(recipe))
+    seed, horizon_s = 5, 300.0
+    best = best_schedule(scene, horizon_s, seed=seed)  # the timed engine's calibration, as the brain's runs below
+    assert best["exact"] and best["kpis"]["faults"] >= 1
+    policy, _ = resolve_policy(scene, summary["brain"])
+    cell = TimedCell(scene, 1)
+    cell.reset(seed=seed)
+    res = run_policy(scene, policy, horizon_s / 3600.0, seed=seed, cell=cell)
+    times = np.array([e["t"] for e in res["events"] if e["event"] == "delivered" and e["t"] <= horizon_s + 1e-6])
+    assert 0 < len(times) <= best["delivered"]
+    assert (times >= np.array(best["delivery_s"][: len(times)]) - 1e-6).all(), (times, best["delivery_s"])
