@@ -6,8 +6,8 @@ in a pool of ``--workers`` processes. Prints per layout the ceiling (``glasstwin
 throughput as the mean over seeds ± the half-width of its 95 % interval (Student's t), its fraction of the
 ceiling, the glass lost (summed over seeds), the dispatcher's wall time per decision, and for each look-ahead its
 throughput over the best rule's (the best rule that lost the fewest glass, then delivered the most) and whether it
-reaches 1.03 x the best rule with no more glass lost. The hindsight optimum of the issue's target is not built
-(docs/lookahead.md), so that half of the target is not checked here.
+reaches 1.03 x the best rule with no more glass lost. The other half of the issue's target, 0.98 x each seed's
+hindsight optimum, is ``bench/bench_hindsight.py``'s (over the minutes the hindsight search covers).
 
 Usage: python bench/bench_lookahead.py [--engine physics] [--hours 2] [--seeds 5] [--workers 2]
        [--layouts faults fab_mix ...] [--lookahead lookahead lookahead:actions=all] [--json]

@@ -2,8 +2,8 @@
 
 The fast test stands a stand-in for Ray in (actors that are objects of this process, called in the order the
 process version calls its members), so the two runs must agree figure for figure: the actors' plumbing
-(members made from plain specs, snapshots, rounds, the finish, resume) is what differs. The slow test runs
-two members on a real Ray head on 127.0.0.1.
+(members made from plain specs, snapshots, rounds, the finish, resume) is what differs. The other runs two
+members on a real Ray head on 127.0.0.1.
 """
 
 from __future__ import annotations
@@ -86,8 +86,7 @@ def test_ray_members_train_as_the_process_population_does_and_resume(tmp_path, m
         make_trainer(recipe, tmp_path / "one", single, use_ray=True)
 
 
-@pytest.mark.slow  # starts a Ray instance (about 2 min on 2 cores)
-@pytest.mark.xdist_group("ray")
+@pytest.mark.xdist_group("ray")  # starts a Ray head (about 40 s in all on 2 cores)
 def test_train_ray_runs_two_members_on_a_ray_head(local_ray, tmp_path):  # noqa: F811
     address, env = local_ray
     config = tmp_path / "population.yaml"
