@@ -79,6 +79,20 @@ def compile_scene(recipe: Path):
         raise GlasstwinError(f"MuJoCo could not compile the scene: {exc}", str(recipe)) from None
 
 
+def check_also(names: list[str] | None, source: str = "") -> tuple[str, ...]:
+    """Each --also name is a named policy (a rule, random, a look-ahead spec) or a brain file, refused before
+    anything runs (exit code 2)."""
+    from glasstwin.runs.simulate import is_brain_spec, named_policy
+
+    for name in names or ():
+        if is_brain_spec(name):
+            if not Path(name).exists():
+                raise GlasstwinError(f"--also: no brain at {name}", source)
+        else:
+            named_policy(name, field="--also")  # an unknown name or a bad look-ahead spec is named here
+    return tuple(names or ())
+
+
 def check_engine_option(engine: str, scene=None, json_out: bool = False) -> str:
     """Check the engine name; for the timed engine, calibrate the recipe now (with a message) if not cached; for
     warp, check that MuJoCo Warp is installed and say which device it runs on."""

@@ -15,6 +15,7 @@ from glasstwin.cli.common import (
     EngineOpt,
     JsonOpt,
     RecipeArg,
+    check_also,
     check_engine_option,
     compile_scene,
     emit_json,
@@ -157,7 +158,7 @@ def bound(
         raise GlasstwinError("--hindsight needs --search-s S: the simulated seconds to search each seed over", str(recipe))
     if not hindsight and (also or seeds > 1):
         raise GlasstwinError("--also and --seeds go with --hindsight", str(recipe))
-    extra = _check_also(also or [], str(recipe))
+    extra = check_also(also, str(recipe))
     scene = compile_scene(recipe)
     if hindsight:
         table = _hindsight(scene, search_s, list(range(seed, seed + seeds)), extra, json_out)
@@ -232,19 +233,6 @@ def _search_best(scene, recipe: Path, horizon_s: float, json_out: bool) -> dict:
         "expanded",
     )  # fmt: skip
     return {**{k: r[k] for k in keep}, "engine": "timed", "warnings": []}
-
-
-def _check_also(names: list[str], source: str) -> tuple[str, ...]:
-    """Each --also name is a policy or a brain file, refused before anything runs."""
-    from glasstwin.runs.simulate import is_brain_spec, named_policy
-
-    for name in names:
-        if is_brain_spec(name):
-            if not Path(name).exists():
-                raise GlasstwinError(f"--also: no brain at {name}", source)
-        else:
-            named_policy(name, field="--also")
-    return tuple(names)
 
 
 def _hindsight(scene, horizon_s: float, seeds: list[int], also: tuple[str, ...], json_out: bool) -> dict:

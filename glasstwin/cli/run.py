@@ -20,6 +20,7 @@ from glasstwin.cli.common import (
     RecipeArg,
     RrdOpt,
     SeedOpt,
+    check_also,
     check_engine_option,
     compile_scene,
     emit_json,
@@ -122,8 +123,8 @@ def eval_(
         list[str] | None,
         typer.Option(
             "--also",
-            help="Another named policy to run beside them (repeat it): lookahead, or "
-            "lookahead:rules=best,actions=rules,samples=4,horizon_s=1200 (docs/lookahead.md).",
+            help="Another policy to run beside them (repeat it): lookahead, "
+            "lookahead:rules=best,actions=rules,samples=4,horizon_s=1200 (docs/lookahead.md), or another brain.",
         ),
     ] = None,
     seed: SeedOpt = 0,
@@ -160,11 +161,8 @@ def eval_(
     """Run a trained brain in the twin (onnxruntime, no torch) beside the scripted heuristics and the bound."""
     from glasstwin.metrics.bound import compute_bound
     from glasstwin.runs.evaluate import eval_policies, evaluate
-    from glasstwin.runs.simulate import named_policy
 
-    extra = tuple(also or ())
-    for name in extra:
-        named_policy(name, field="--also")  # an unknown name or a bad look-ahead spec fails here, before any run
+    extra = check_also(also, str(recipe))
     if hindsight_s > 0 and engine != "timed":
         raise GlasstwinError("--hindsight-s needs --engine timed: the hindsight optimum is the timed engine's", str(recipe))
     if hindsight_s > 0 and hindsight_s > hours * 3600.0 + 1e-9:
@@ -176,13 +174,10 @@ def eval_(
     if hindsight_s > 0:
         from glasstwin.runs.evaluate import seed_optima
 
-        optima: dict[int, dict] = {}
         with progress(json_out, "seeds") as prog:
             task = prog.add_task(f"{scene.recipe.name}: each seed's hindsight optimum over {hindsight_s:g} s", total=seeds)
-            for i in range(seeds):
-                optima.update(seed_optima(scene, [seed + i], hindsight_s))
-                prog.advance(task)
-        args["optima"] = optima
+            seeds_run = [seed + i for i in range(seeds)]
+            args["optima"] = seed_optima(scene, seeds_run, hindsight_s, lambda s: prog.advance(task))
     n_runs = len(eval_policies(scene, str(policy), baselines, extra)) * seeds
     if workers > 1 and n_runs > 1:
         if rrd is not None:

@@ -73,7 +73,7 @@ class SeedDraws:
         self.seed = seed
         var = chamber_randomness(scene.recipe)
         self.K = len(scene.recipe.chambers)
-        self.arrival = DrawLog(np.random.default_rng((seed, 0)))
+        self.arrival = DrawLog(stream(seed, 0))
         self.process = [DrawLog(stream(seed, 0, PROCESS_STREAM, k)) for k in range(self.K)] if var.varies else None
         self.fault = [DrawLog(stream(seed, 0, FAULT_STREAM, k)) for k in range(self.K)] if var.fails else None
 

@@ -129,7 +129,6 @@ def evaluate(
     run_one: RunOne | None = None,
     on_run: Callable[[dict], None] | None = None,
     also: tuple[str, ...] = (),
-    hindsight_s: float = 0.0,
     optima: dict[int, dict] | None = None,
 ) -> dict:
     """What ``glasstwin eval --json`` prints: a brain beside the scripted heuristics and the bound, over seeds.
@@ -149,15 +148,12 @@ def evaluate(
     ``best_scripted_per_h`` (the best baseline that lost no glass), ``brain_vs_best_scripted``, and ``also``: the
     rows of the other named policies (``also``, for example ``lookahead``), which the best rule does not count.
 
-    With ``hindsight_s`` (the timed engine only), each seed's hindsight optimum over its first ``hindsight_s``
-    simulated seconds is searched first (``runs/optimum.py: best_schedule(seed=...)``, its figures in
-    ``hindsight``) and every run is held to its seed's (``fraction_of_hindsight``, ``pace_of_hindsight``);
-    ``optima`` gives them searched already (:func:`seed_optima`).
+    With ``optima`` (the timed engine only: each seed's hindsight optimum, :func:`seed_optima`) every run is held
+    to its seed's (``fraction_of_hindsight``, ``pace_of_hindsight``) and the optima's figures are in ``hindsight``.
     """
     if bound is None:
         bound = compute_bound(scene, engine=engine)
-    if optima is None:
-        optima = seed_optima(scene, [seed + i for i in range(seeds)], hindsight_s) if hindsight_s > 0 else {}
+    optima = optima or {}
     policies = eval_policies(scene, brain, baselines, also)
     jobs: list[Job] = [(p, seed + i) for p in policies for i in range(seeds)]
     if workers > 1 and len(jobs) > 1:
@@ -200,10 +196,17 @@ def evaluate(
     }
 
 
-def seed_optima(scene: CompiledScene, seeds: list[int], horizon_s: float) -> dict[int, dict]:
+def seed_optima(
+    scene: CompiledScene, seeds: list[int], horizon_s: float, on_seed: Callable[[int], None] | None = None
+) -> dict[int, dict]:
     """Each seed's hindsight optimum over ``horizon_s`` (the timed engine's default calibration, which eval's timed
-    runs use), as much of it as holding a run to it needs."""
+    runs use), as much of it as holding a run to it needs; ``on_seed(seed)`` as each is found."""
     from glasstwin.runs.optimum import best_schedule
 
     keep = ("seed", "horizon_s", "exact_until_s", "exact", "delivered", "delivery_s", "states")
-    return {s: {k: v for k, v in best_schedule(scene, horizon_s, seed=s).items() if k in keep} for s in seeds}
+    optima = {}
+    for s in seeds:
+        optima[s] = {k: v for k, v in best_schedule(scene, horizon_s, seed=s).items() if k in keep}
+        if on_seed is not None:
+            on_seed(s)
+    return optima

@@ -72,12 +72,11 @@ def hindsight_table(
     mean, ci = mean_ci95([r["delivered"] for r in rows])
     summary = {}
     for name in names:
-        f = [r["policies"][name]["fraction"] for r in rows]
-        p = [r["policies"][name]["pace"] for r in rows]
+        fraction, fraction_ci95 = mean_ci95([r["policies"][name]["fraction"] for r in rows])
         summary[name] = {
-            "fraction": mean_ci95(f)[0],
-            "fraction_ci95": mean_ci95(f)[1],
-            "pace": mean_ci95(p)[0],
+            "fraction": fraction,
+            "fraction_ci95": fraction_ci95,
+            "pace": sum(r["policies"][name]["pace"] for r in rows) / len(rows),
             "delivered": sum(r["policies"][name]["delivered"] for r in rows) / len(rows),
             "lost": sum(r["policies"][name]["lost"] for r in rows),
         }

@@ -39,8 +39,9 @@ import numpy as np
 from glasstwin.engines.calibration import Calibration
 from glasstwin.engines.timed import TimedCell
 from glasstwin.errors import GlasstwinError
+from glasstwin.metrics.kpis import SAME_TIME_S
 from glasstwin.runs.draws import SeedDraws
-from glasstwin.runs.search import FAULT_WAIT, replay_schedule
+from glasstwin.runs.search import FAULT_WAIT, replay_schedule, step_searched
 from glasstwin.runs.states import CellsBySize, Store, grow, time_of
 from glasstwin.scene.compiler import CompiledScene
 from glasstwin.twin.chambers import BEHAVIOURS
@@ -117,7 +118,7 @@ def state_keys(cell: TimedCell, ids: np.ndarray) -> tuple[np.ndarray, np.ndarray
 
 
 NEVER_S = 1e11  # a clock this far ahead is a behaviour's "not running" (an idle chamber's process end)
-SAME_CLOCK_S = 1e-6  # two clocks this close are the same (the sums of durations carry rounding)
+SAME_CLOCK_S = SAME_TIME_S  # two clocks this close are the same (the sums of durations carry rounding)
 
 
 def repeated_state(scene: CompiledScene, actions: list[int], calibration: Calibration, horizon_s: float) -> dict | None:
@@ -236,12 +237,7 @@ def best_schedule(
         work = cells.of_size(len(pi))
         kids = np.arange(len(pi))
         store.load(rows[pi], work, kids)
-        marked = act == FAULT_WAIT
-        if fault_waits:
-            work.wake_at_fault[kids] = marked
-        work.step(np.where(marked, wait, act), ids=kids)
-        if fault_waits:
-            work.wake_at_fault[kids] = False
+        step_searched(work, act, kids)
         lost = work.counters.entered[kids] - work.counters.delivered[kids] - work.inside_count()[kids]
         keep = (work.time[kids] <= horizon_s) & (hindsight | (lost == 0)) & ~work.fault[kids]
         key, vec = state_keys(work, kids)
@@ -299,15 +295,8 @@ def best_schedule(
             f"no schedule delivers more than {last} glass within {horizon_s:.0f} s: search a longer horizon for a cycle",
             scene.recipe.name,
         )
-    # Delivering d' >= d glasses by t delivers d by t: the earliest time of the d-th is the least over d' >= d.
-    delivery_s = np.minimum.accumulate([earliest.get(d, (np.inf, -1))[0] for d in range(last, 0, -1)])[::-1].tolist()
+    delivery_s, actions = _earliest_deliveries(earliest, parent, action_of)
     cycle_s, period = steady_cycle_s(delivery_s)
-    actions = []
-    node = earliest[last][1]
-    while parent[node] >= 0:
-        actions.append(action_of[node])
-        node = parent[node]
-    actions.reverse()
     repeat = repeated_state(scene, actions, cal, horizon_s)
     if repeat is not None:  # a true period: its rate is the steady one
         cycle_s, period = repeat["cycle_s"], repeat["glasses"]
@@ -334,6 +323,22 @@ def best_schedule(
     }
 
 
+def _earliest_deliveries(
+    earliest: dict[int, tuple[float, int]], parent: list[int], action_of: list[int]
+) -> tuple[list[float], list[int]]:
+    """The earliest time of each delivery (the d-th entry: of d + 1 glasses) and the actions of a schedule that
+    reaches the last one earliest (none where nothing was delivered)."""
+    last = max(earliest, default=0)
+    # Delivering d' >= d glasses by t delivers d by t: the earliest time of the d-th is the least over d' >= d.
+    delivery_s = np.minimum.accumulate([earliest.get(d, (np.inf, -1))[0] for d in range(last, 0, -1)])[::-1].tolist()
+    actions = []
+    node = earliest[last][1] if last else 0
+    while parent[node] >= 0:
+        actions.append(action_of[node])
+        node = parent[node]
+    return delivery_s, actions[::-1]
+
+
 def _hindsight_result(
     scene: CompiledScene,
     cal: Calibration,
@@ -348,13 +353,7 @@ def _hindsight_result(
     """The hindsight search's figures; its best schedule replayed on the seed's own streams as a check that the
     draws the search read are the run's."""
     last = max(earliest, default=0)
-    delivery_s = np.minimum.accumulate([earliest.get(d, (np.inf, -1))[0] for d in range(last, 0, -1)])[::-1].tolist()
-    actions = []
-    node = earliest[last][1] if last else 0
-    while parent[node] >= 0:
-        actions.append(action_of[node])
-        node = parent[node]
-    actions.reverse()
+    delivery_s, actions = _earliest_deliveries(earliest, parent, action_of)
     run = replay_schedule(scene, actions, cal, horizon_s, seed=seed)
     delivered_at = [e["t"] for e in run["events"] if e["event"] == "delivered"]
     if last and (len(delivered_at) < last or abs(delivered_at[last - 1] - earliest[last][0]) > SAME_CLOCK_S):

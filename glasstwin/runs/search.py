@@ -91,6 +91,18 @@ def beam_search(
 FAULT_WAIT = -2  # the hindsight search's wait until the next fault (glasstwin.runs.optimum), which no dispatcher has
 
 
+def step_searched(cell: TimedCell, actions: np.ndarray, ids: np.ndarray):
+    """Step cells ``ids`` by a search's actions, each an action of the cell's or :data:`FAULT_WAIT` (a wait that also
+    ends at the next fault: the Faults behaviour's ``wake_at_fault``); the cell's step result."""
+    marked = np.asarray(actions) == FAULT_WAIT
+    if not marked.any():
+        return cell.step(actions, ids=ids)
+    cell.wake_at_fault[ids] = marked
+    result = cell.step(np.where(marked, cell.actions.wait, actions), ids=ids)
+    cell.wake_at_fault[ids] = False
+    return result
+
+
 def replay_schedule(scene: CompiledScene, actions: list[int], calibration: Calibration, horizon_s: float, seed: int = 0) -> dict:
     """A searched schedule run again in one cell with the event log on, the glass counted at every step.
 
@@ -104,12 +116,8 @@ def replay_schedule(scene: CompiledScene, actions: list[int], calibration: Calib
     for a in actions:
         if cell.time[0] >= horizon_s:
             break
-        if a == FAULT_WAIT:
-            cell.wake_at_fault[0] = True
-        result = cell.step([cell.actions.wait if a == FAULT_WAIT else a])
+        result = step_searched(cell, np.array([a]), np.array([0]))
         name = "wait for the fault" if a == FAULT_WAIT else cell.action_names[a]
-        if a == FAULT_WAIT:
-            cell.wake_at_fault[0] = False
         if result.invalid[0]:
             raise AssertionError(f"the searched schedule is not valid at {cell.time[0]:.2f} s: {name}")
         cell.check_conservation()

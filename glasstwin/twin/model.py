@@ -42,6 +42,7 @@ from glasstwin.twin.variability import (
     UnseededStream,
     chamber_randomness,
     saved,
+    stream_key,
     without_variation,
 )
 
@@ -145,11 +146,11 @@ class CellModel(GlassFlow):
         """Arrival jitter keeps its (seed, cell) stream; process times and faults get one stream per chamber."""
         self.seed = seed
         # Each entry an UnseededStream until it first draws, then a Generator or, after copy_cells, a SavedStream:
-        # draw through variability.drawable. The seeds are variability.stream's.
-        self.rngs: list = [UnseededStream((seed, c)) for c in range(self.n)]
+        # draw through variability.drawable.
+        self.rngs: list = [UnseededStream(stream_key(seed, c)) for c in range(self.n)]
 
         def streams(purpose: int) -> list[list]:
-            return [[UnseededStream((seed, c, purpose, k)) for k in range(self.K)] for c in range(self.n)]
+            return [[UnseededStream(stream_key(seed, c, purpose, k)) for k in range(self.K)] for c in range(self.n)]
 
         self.process_rngs = streams(PROCESS_STREAM) if self.var.varies else None
         self.fault_rngs = streams(FAULT_STREAM) if self.var.fails else None

@@ -111,8 +111,14 @@ def has_random_draws(var: ChamberRandomness, line) -> bool:
     return bool(var.varies or var.fails or line.input_jitter_s > 0)
 
 
-def stream(seed: int, cell: int, purpose: int, chamber: int) -> np.random.Generator:
-    return np.random.default_rng((seed, cell, purpose, chamber))
+def stream_key(seed: int, cell: int, purpose: int | None = None, chamber: int | None = None) -> tuple[int, ...]:
+    """The seed of a cell's stream: (seed, cell) for its arrivals, (seed, cell, purpose, chamber) for a chamber's."""
+    return (seed, cell) if purpose is None else (seed, cell, purpose, chamber)
+
+
+def stream(seed: int, cell: int, purpose: int | None = None, chamber: int | None = None) -> np.random.Generator:
+    """A cell's stream, seeded (:func:`stream_key`)."""
+    return np.random.default_rng(stream_key(seed, cell, purpose, chamber))
 
 
 class UnseededStream:
