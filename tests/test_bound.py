@@ -195,3 +195,27 @@ def test_ceiling_is_computed_without_physics_and_is_stable():
     a, b = compute_bound(scene), compute_bound(scene)
     assert a["bound_per_h"] == b["bound_per_h"] and np.isfinite(a["bound_per_h"])
     assert set(a["sequences"]) == {"backward", "swap"}
+
+
+def _visits_cell(arms: int, hands: str = "stacked") -> str:
+    """Three fast chambers on two steps fed every 5 s: the robot's visits to the stations bound the cell."""
+    hand_line = f"  hands: {hands}\n" if arms == 2 else ""
+    return (
+        f"name: visits_{arms}_{hands}\nline: {{input_interval_s: 5}}\n"
+        f"robot:\n  arms: {arms}\n{hand_line}  rotation_speed_dps: 120\n"
+        "chambers:\n  - {name: LD, role: loader}\n  - {name: P1, role: process, step: 1, process_time_s: 8, count: 2}\n"
+        "  - {name: P2, role: process, step: 2, process_time_s: 8}\n  - {name: ULD, role: unloader}\n"
+    )
+
+
+@pytest.mark.parametrize(("arms", "hands"), [(2, "stacked"), (2, "opposed"), (1, "stacked")])
+def test_the_robot_visits_term_holds_against_every_schedule_where_it_binds(arms, hands):
+    """Term 4 (docs/bound.md) counts what the robot's visits to the stations cost: where it is the bottleneck, the best
+    schedule the exact search finds (every schedule of the timed engine, tests/test_optimum.py) is no faster."""
+    from glasstwin.runs.optimum import best_schedule
+
+    scene = compile_recipe(parse_recipe_text(_visits_cell(arms, hands))[0])
+    b = compute_bound(scene)
+    assert b["bottleneck"] == "robot_visits" and b["terms_s"]["robot_visits"] > b["terms_s"]["robot"]
+    best = best_schedule(scene, 500.0, calibration=Calibration.from_planner(scene))
+    assert best["steady"] and best["cycle_s"] >= b["cycle_time_s"] * (1 - 1e-9), (best["cycle_s"], b["cycle_time_s"])

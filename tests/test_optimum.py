@@ -19,7 +19,8 @@ from glasstwin.engines.timed import TimedCell
 from glasstwin.errors import GlasstwinError
 from glasstwin.metrics.bound import compute_bound
 from glasstwin.policies import get_policy, scripted_for
-from glasstwin.runs.optimum import best_schedule
+from glasstwin.runs.optimum import best_schedule, most_deliveries
+from glasstwin.runs.reach import DeliveryBound
 from glasstwin.runs.simulate import run_policy
 from glasstwin.scene.compiler import compile_recipe
 from glasstwin.scene.loading import load_recipe, parse_recipe_text
@@ -38,9 +39,20 @@ def _delivery_times(scene, calibration, policy, horizon_s: float) -> np.ndarray:
     return np.array([e["t"] for e in res["events"] if e["event"] == "delivered"])
 
 
+_SEARCHED: dict[tuple[str, float], tuple] = {}
+
+
+def _searched_scene(scene, horizon_s: float) -> tuple:
+    """The planner calibration of a cell and its full search, once per cell and horizon (several tests read them)."""
+    key = (scene.recipe.name, horizon_s)
+    if key not in _SEARCHED:
+        cal = Calibration.from_planner(scene)
+        _SEARCHED[key] = (cal, best_schedule(scene, horizon_s, calibration=cal))
+    return _SEARCHED[key]
+
+
 def _check(scene, horizon_s: float) -> dict:
-    cal = Calibration.from_planner(scene)
-    best = best_schedule(scene, horizon_s, calibration=cal)
+    cal, best = _searched_scene(scene, horizon_s)
     earliest = np.array(best["delivery_s"])
     assert best["delivered"] == len(earliest) >= 3, scene.recipe.name
     assert (np.diff(earliest) >= 0).all()
@@ -177,3 +189,82 @@ def test_a_steady_cycle_is_a_state_that_repeats_and_a_short_window_is_a_transien
     two = compile_recipe(parse_recipe_text(text)[0])
     short = best_schedule(two, 90.0, calibration=Calibration.from_planner(two))
     assert not short["steady"] and short["repeat"] is None
+
+
+# The most-deliveries search (``most_deliveries``, ``bound --most``): a bound drops every state that cannot beat the
+# best count known, so it must find the full search's count, never prune the optimum away, and bracket it when
+# stopped early.
+
+# A fixed arrival schedule (a slot every 15 s) that the cell falls behind: a late cell takes glass after glass.
+SCHEDULED = GENERATED[6].replace("gen_1_2_2_60", "gen_scheduled").replace("input_interval_s: 15", "arrivals_per_h: 240")
+MOST_CASES = [(GENERATED[2], 400.0), (GENERATED[5], 400.0), (GENERATED[6], 220.0), (CLEANED, 400.0), (SCHEDULED, 220.0)]
+
+
+def _searched(text: str, horizon_s: float) -> tuple:
+    scene = compile_recipe(parse_recipe_text(text)[0])
+    return scene, *_searched_scene(scene, horizon_s)
+
+
+@pytest.mark.parametrize(("text", "horizon_s"), MOST_CASES, ids=[t.split("\n")[0][6:] for t, _ in MOST_CASES])
+def test_the_most_deliveries_search_finds_the_full_searchs_count(text, horizon_s):
+    scene, cal, best = _searched(text, horizon_s)
+    most = most_deliveries(scene, horizon_s, calibration=cal)
+    assert most["exact"] and most["delivered"] == most["upper_delivered"] == best["delivered"], (most, best["delivered"])
+    assert most["states"] <= best["states"]
+    assert max(most["rules_delivered"].values()) <= most["delivered"] <= most["ceiling_delivered"]
+    assert most["kpis"]["delivered"] >= most["delivered"] and most["kpis"]["lost"] == 0
+    # Stopped early, it brackets the optimum.
+    if most["states"] > 2000:
+        short = most_deliveries(scene, horizon_s, calibration=cal, max_states=1000)
+        assert short["delivered"] <= best["delivered"] <= short["upper_delivered"]
+        assert short["gap"] == short["upper_delivered"] - short["delivered"] and short["exact"] == (short["gap"] == 0)
+
+
+def _bounds_along(scene, cal, policy_actions, horizon_s: float) -> tuple[list[int], int]:
+    """The delivery bound at every decision of a run (a policy, or a list of actions), and what it delivered by
+    the horizon."""
+    cell = TimedCell(scene, 1, calibration=cal, log_events=False)
+    cell.reset(seed=0)
+    bound = DeliveryBound(scene, cell, horizon_s)
+    seen, delivered, i = [], 0, 0
+    while cell.time[0] < horizon_s:
+        if isinstance(policy_actions, list):
+            if i == len(policy_actions):
+                break
+            a = policy_actions[i]
+        else:
+            a = policy_actions(cell, 0)
+        seen.append(int(bound(cell, np.array([0]))[0]))
+        cell.step([a])
+        i += 1
+        if cell.time[0] <= horizon_s + 1e-6:
+            delivered = int(cell.counters.delivered[0])
+    return seen, delivered
+
+
+@pytest.mark.parametrize("case", [0, 1, 2, 4], ids=["one-hand", "opposed", "two-hand-parallel", "scheduled"])
+def test_the_delivery_bound_holds_at_every_state_of_every_schedule(case):
+    """From each state a run passes through, the bound is no less than what that run goes on to deliver; along the
+    best schedule, no less than the optimum."""
+    text, horizon_s = MOST_CASES[case]
+    scene, cal, best = _searched(text, horizon_s)
+    seen, delivered = _bounds_along(scene, cal, best["actions"], horizon_s)
+    assert delivered == best["delivered"] and min(seen) >= best["delivered"], (min(seen), best["delivered"])
+    policies = [get_policy(n) for n in scripted_for(scene.recipe.robot.arms)] + [get_policy("random", seed=s) for s in (1, 2)]
+    for policy in policies:
+        seen, delivered = _bounds_along(scene, cal, policy, horizon_s)
+        assert min(seen) >= delivered
+
+
+def test_bound_most_reports_a_proven_count_and_refuses_what_it_cannot_do_with_exit_2():
+    runner = CliRunner()
+    args = ["bound", str(ROOT / "layouts/extension.yaml"), "--engine", "timed", "--search-s", "600", "--most", "--json"]
+    res = runner.invoke(app, args)
+    assert res.exit_code == 0, res.output
+    most = json.loads(res.stdout)["most_deliveries"]
+    assert most["exact"] and most["gap"] == 0 and most["schedule_from"] == "fetch-ahead"  # the best schedule there
+    assert most["delivered"] == most["rules_delivered"]["fetch-ahead"] and most["states"] < 1000
+    for bad, field in ((["--most"], "--search-s"), (["--search-s", "60", "--most"], "process_time_cv")):
+        layout = "extension.yaml" if field == "--search-s" else "extension_variable.yaml"
+        res = runner.invoke(app, ["bound", str(ROOT / "layouts" / layout), "--engine", "timed", *bad])
+        assert res.exit_code == 2 and field in res.output and "Traceback" not in res.output, res.output

@@ -124,6 +124,19 @@ HindsightOpt = Annotated[
         "each rule delivers on it (timed engine; docs/bound.md).",
     ),
 ]
+MostOpt = Annotated[
+    bool,
+    typer.Option(
+        "--most",
+        help="With --search-s on a deterministic cell: search only for the most glasses any lossless schedule "
+        "delivers within the horizon, proven with a bound that drops every state unable to beat the best rule or "
+        "schedule found. Scales to cells whose every schedule is too many to search (two_step_cluster over 1800 s: "
+        "seconds); where it stops at --max-states it reports the gap it proved (docs/bound.md).",
+    ),
+]
+MaxStatesOpt = Annotated[
+    int, typer.Option("--max-states", help="With --most: stop after this many states and report the gap.", min=1000)
+]
 SeedsOpt = Annotated[int, typer.Option("--seeds", help="With --hindsight: how many seeds (--seed, --seed + 1, ...).", min=1)]
 FirstSeedOpt = Annotated[int, typer.Option("--seed", help="With --hindsight: the first seed.", min=0)]
 AlsoOpt = Annotated[
@@ -140,6 +153,8 @@ def bound(
     recipe: RecipeArg,
     engine: EngineOpt = "physics",
     search_s: SearchOpt = 0.0,
+    most: MostOpt = False,
+    max_states: MaxStatesOpt = 2_000_000,
     hindsight: HindsightOpt = False,
     seeds: SeedsOpt = 1,
     seed: FirstSeedOpt = 0,
@@ -158,6 +173,8 @@ def bound(
         raise GlasstwinError("--hindsight needs --search-s S: the simulated seconds to search each seed over", str(recipe))
     if not hindsight and (also or seeds > 1):
         raise GlasstwinError("--also and --seeds go with --hindsight", str(recipe))
+    if most and (search_s <= 0 or hindsight):
+        raise GlasstwinError("--most needs --search-s S (and no --hindsight): the simulated seconds to search over", str(recipe))
     extra = check_also(also, str(recipe))
     scene = compile_scene(recipe)
     if hindsight:
@@ -169,6 +186,17 @@ def bound(
             return
         _print_hindsight(b, table)
         return
+    if most:
+        found = _search_most(scene, recipe, search_s, max_states, json_out)
+        b = compute_bound(scene, engine=check_engine_option(engine, scene, json_out))
+        found["fraction_of_ceiling"] = found["per_h"] / b["bound_per_h"]
+        b["most_deliveries"] = found
+        if json_out:
+            emit_json(b)
+            return
+        _print_ceiling(b)
+        _print_most(found)
+        return
     # The search first: it refuses a cell with randomness before any motion is measured.
     best = _search_best(scene, recipe, search_s, json_out) if search_s > 0 else None
     b = compute_bound(scene, engine=check_engine_option(engine, scene, json_out))
@@ -179,6 +207,14 @@ def bound(
     if json_out:
         emit_json(b)
         return
+    _print_ceiling(b)
+    best = b.get("best_schedule")
+    if best is not None:
+        _print_best(best)
+
+
+def _print_ceiling(b: dict) -> None:
+    """The ceiling, its terms and the scripted sequences' cycles."""
     m = b["motion"]
     out.print(
         f"[bold]{b['recipe']}[/bold]: ceiling {b['cycle_time_s']:.2f} s per glass = "
@@ -193,28 +229,30 @@ def bound(
         )
     swap_s = f", s (hand switch) {m['s_s']:.2f} s" if m.get("s_s") is not None else ""
     out.print(f"  measured on the {b['engine']} engine: get {m['w_get_s']:.2f} s, put {m['w_put_s']:.2f} s{swap_s}")
-    best = b.get("best_schedule")
-    if best is not None:
-        searched = (
-            f"every lossless schedule searched on the timed engine over {best['horizon_s']:.0f} s ({best['states']:,} "
-            f"states); none delivers any of its {best['delivered']} glasses sooner"
-        )
-        rep = best["repeat"]
-        if rep is None:  # no state repeats: the pace of a transient, never a cycle the cell can keep
-            out.print(
-                f"  [bold]best schedule[/bold] within {best['horizon_s']:.0f} s: {best['delivered']} glasses, "
-                f"{best['cycle_s']:.2f} s per glass over the second half ({100 * best['fraction_of_ceiling']:.1f} % of "
-                f"the ceiling's pace): a transient, not a steady cycle (no state of it repeats; search longer); {searched}"
-            )
-            return
+
+
+def _print_best(best: dict) -> None:
+    """The best schedule's figures (``bound --search-s``)."""
+    searched = (
+        f"every lossless schedule searched on the timed engine over {best['horizon_s']:.0f} s ({best['states']:,} "
+        f"states); none delivers any of its {best['delivered']} glasses sooner"
+    )
+    rep = best["repeat"]
+    if rep is None:  # no state repeats: the pace of a transient, never a cycle the cell can keep
         out.print(
-            f"  [bold]best schedule[/bold]: {rep['cycle_s']:.2f} s per glass = [bold]{best['per_h']:.2f} glass/h[/bold] "
-            f"({100 * best['fraction_of_ceiling']:.1f} % of the ceiling), a steady cycle: its state at "
-            f"{rep['from_s']:.1f} s repeats {rep['length_s']:.2f} s and {rep['glasses']} glass(es) later; {searched}"
+            f"  [bold]best schedule[/bold] within {best['horizon_s']:.0f} s: {best['delivered']} glasses, "
+            f"{best['cycle_s']:.2f} s per glass over the second half ({100 * best['fraction_of_ceiling']:.1f} % of "
+            f"the ceiling's pace): a transient, not a steady cycle (no state of it repeats; search longer); {searched}"
         )
-        period = best["period_glasses"]
-        what = "one cycle of it" if period == 1 else f"one period of it ({period} glasses)"
-        out.print(f"    {what}: {', '.join(best['one_cycle'])}")
+        return
+    out.print(
+        f"  [bold]best schedule[/bold]: {rep['cycle_s']:.2f} s per glass = [bold]{best['per_h']:.2f} glass/h[/bold] "
+        f"({100 * best['fraction_of_ceiling']:.1f} % of the ceiling), a steady cycle: its state at "
+        f"{rep['from_s']:.1f} s repeats {rep['length_s']:.2f} s and {rep['glasses']} glass(es) later; {searched}"
+    )
+    period = best["period_glasses"]
+    what = "one cycle of it" if period == 1 else f"one period of it ({period} glasses)"
+    out.print(f"    {what}: {', '.join(best['one_cycle'])}")
 
 
 def _search_best(scene, recipe: Path, horizon_s: float, json_out: bool) -> dict:
@@ -233,6 +271,55 @@ def _search_best(scene, recipe: Path, horizon_s: float, json_out: bool) -> dict:
         "expanded",
     )  # fmt: skip
     return {**{k: r[k] for k in keep}, "engine": "timed", "warnings": []}
+
+
+def _search_most(scene, recipe: Path, horizon_s: float, max_states: int, json_out: bool) -> dict:
+    """The most-deliveries search with a progress bar; its figures for ``bound --most``."""
+    from glasstwin.runs.optimum import most_deliveries
+
+    with progress(json_out) as prog:
+        task = prog.add_task(f"{scene.recipe.name} / the most deliveries", total=horizon_s)
+        try:
+            r = most_deliveries(scene, horizon_s, max_states=max_states, progress=lambda t: prog.update(task, completed=t))
+        except GlasstwinError as exc:
+            raise GlasstwinError(exc.problems, str(recipe)) from None
+        prog.update(task, completed=horizon_s)
+    keep = (
+        "horizon_s", "delivered", "upper_delivered", "gap", "exact", "exact_until_s", "schedule_from", "rules_delivered",
+        "rules_lost", "ceiling_delivered", "cycle_s", "period_glasses", "per_h", "steady", "repeat", "one_cycle", "states",
+        "expanded",
+    )  # fmt: skip
+    return {**{k: r[k] for k in keep}, "engine": "timed"}
+
+
+def _print_most(found: dict) -> None:
+    """The most-deliveries search's figures (``bound --most``)."""
+    h, d = found["horizon_s"], found["delivered"]
+    src = "a schedule the search found" if found["schedule_from"] == "search" else f"{found['schedule_from']}'s schedule"
+    lost = found["rules_lost"]
+    rules = ", ".join(f"{k} {v}" + (f" (lost {lost[k]})" if k in lost else "") for k, v in found["rules_delivered"].items())
+    size = f"{found['states']:,} states"
+    if found["exact"]:
+        out.print(
+            f"  [bold]most deliveries within {h:.0f} s: {d}[/bold], proven: no lossless schedule delivers more ({src} "
+            f"delivers them; the rules: {rules}; the ceiling's terms allow {found['ceiling_delivered']}; {size})"
+        )
+    else:
+        out.print(
+            f"  [bold]most deliveries within {h:.0f} s: between {d} and {found['upper_delivered']}[/bold] (gap "
+            f"{found['gap']}; {src} delivers {d}, and no schedule can deliver more than {found['upper_delivered']}: the "
+            f"search stopped at {size}, exact up to {found['exact_until_s']:.0f} s; the rules: {rules}; the ceiling's "
+            f"terms allow {found['ceiling_delivered']}; --max-states searches further)"
+        )
+    rep = found["repeat"]
+    if rep is None:
+        out.print(f"    that schedule: {found['cycle_s']:.2f} s per glass over its second half, a transient (no state repeats)")
+    else:
+        out.print(
+            f"    that schedule: {rep['cycle_s']:.2f} s per glass = {found['per_h']:.2f} glass/h "
+            f"({100 * found['fraction_of_ceiling']:.1f} % of the ceiling), a steady cycle: its state at {rep['from_s']:.1f} s "
+            f"repeats {rep['length_s']:.2f} s and {rep['glasses']} glass(es) later"
+        )
 
 
 def _hindsight(scene, horizon_s: float, seeds: list[int], also: tuple[str, ...], json_out: bool) -> dict:

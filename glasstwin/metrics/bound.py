@@ -219,16 +219,22 @@ def sequence_cycles(scene: CompiledScene, motion: dict) -> dict:
     return out
 
 
-def motion_floor(scene: CompiledScene) -> dict:
+def motion_floor(scene: CompiledScene, durations_s: np.ndarray | None = None, put_extra_s: np.ndarray | None = None) -> dict:
     """The shortest time each kind of motion can take, from the physics engine's planner (no physics).
 
     Per station: the shortest get and put (over hands, the hand in front and where the lifts stand);
     with two hands the shortest put by one hand right after a get by the other at the same station
-    (the swap, lift move or turn included); per pair of stations the shortest move.
+    (the swap, lift move or turn included); per pair of stations the shortest move. ``durations_s`` (one
+    per motion key) replaces the planner's by a timed cell's own, and ``put_extra_s`` (per station) adds what
+    that cell adds to each put (its settling), so the floor holds for that cell's every action.
     """
     cell = CellModel(scene, 1, log_events=False)
     space = motion_key_space(cell)
-    planned = planned_durations(scene)
+    planned = planned_durations(scene) if durations_s is None else np.asarray(durations_s, dtype=float).copy()
+    if put_extra_s is not None:
+        for k in range(cell.K):
+            for h, f, lc in itertools.product(range(cell.H), range(cell.H), range(space.n_lift)):
+                planned[space.hand(True, k, h, f, lc)] += float(put_extra_s[k])
     K, H, L = cell.K, cell.H, space.L
     fronts, hands, lifts = range(H), range(H), range(space.n_lift)
 
@@ -287,23 +293,13 @@ def ceiling(
     floor = floor or motion_floor(scene)
     r, geo = scene.recipe, scene.geometry
     n, H = r.n_steps, r.robot.arms
-    get_s, put_s, swap_put_s = floor["get_s"], floor["put_s"], floor["swap_put_s"]
-    v = np.array(floor["move_s"])
-    by_step: dict[int, list[int]] = {}
-    for k, st in enumerate(geo.stations):
-        by_step.setdefault(st.step, []).append(k)
-    unloader = r.unloader_index
+    get_s, put_s = floor["get_s"], floor["put_s"]
+    by_step = stations_by_step(scene)
     terms: dict[str, float] = {"input_interval": r.line.period_s}
     for i in range(1, n + 1):
         per_glass = []
         for j in by_step[i]:
-            # Between a glass's process end and the next glass's process start in chamber j.
-            if H == 1:
-                downs = sorted(set(by_step[i + 1]) | {unloader})
-                away = min(v[j, d] + put_s[d] + v[d, u] + get_s[u] + v[u, j] for d in downs for u in by_step[i - 1])
-                turn = get_s[j] + away + put_s[j]
-            else:
-                turn = get_s[j] + min(swap_put_s[j], _leave_and_return_s(floor, j))
+            turn = chamber_turn_s(scene, floor, j)
             # The cleaning runs from the get's end to the put's start: the part of the turn between them. With
             # two hands that counts a swap's hand switch as overlapping too, though the put that holds it waits
             # for the cleaning: looser, still valid.
@@ -317,6 +313,10 @@ def ceiling(
     rb = r.robot
     move_floor = max(turn_rad / math.radians(rb.rotation_speed_dps), travel_m / (rb.travel_speed_mm_s * 1e-3)) / H
     terms["robot"] = float(handling + move_floor)
+    var = chamber_randomness(r)
+    shortest_process_s = np.where(var.cv > 0, var.min_s, var.mean_s)  # a varying process may be as short as its clip
+    at_chamber, at_end, _ = visit_cost_s(scene, floor, shortest_process_s)
+    terms["robot_visits"] = float(handling + 2 * n * at_chamber + 2 * at_end)
     cycle = max(terms.values())
     return {
         "cycle_time_s": cycle,
@@ -358,6 +358,57 @@ def realised_ceiling(
     means = var.expected_process_s()
     process_s = np.array([float(drawn.get(n, m)) if cv > 0 else m for n, m, cv in zip(names, means, var.cv, strict=True)])
     return ceiling(scene, floor, up, process_s)
+
+
+def stations_by_step(scene: CompiledScene) -> dict[int, list[int]]:
+    """The stations of each route step, in recipe order (0: the loader, n + 1: the unloader)."""
+    by_step: dict[int, list[int]] = {}
+    for k, st in enumerate(scene.geometry.stations):
+        by_step.setdefault(st.step, []).append(k)
+    return by_step
+
+
+def chamber_turn_s(scene: CompiledScene, floor: dict, j: int) -> float:
+    """The least time between a glass's process end in chamber j and the next glass's process start there.
+
+    The finished glass must be got and the next one put. With one hand the robot takes the finished glass
+    to a station of the next step (or the unloader), puts it, fetches the next glass from the step before
+    and comes back; with two hands the other hand puts straight after the get (a swap), or the robot leaves
+    and returns (:func:`_leave_and_return_s`).
+    """
+    get_s, put_s = floor["get_s"], floor["put_s"]
+    if scene.recipe.robot.arms == 1:
+        by_step, v = stations_by_step(scene), np.array(floor["move_s"])
+        i = scene.geometry.stations[j].step
+        downs = sorted(set(by_step[i + 1]) | {scene.recipe.unloader_index})
+        away = min(v[j, d] + put_s[d] + v[d, u] + get_s[u] + v[u, j] for d in downs for u in by_step[i - 1])
+        return float(get_s[j] + away + put_s[j])
+    return float(get_s[j] + min(floor["swap_put_s"][j], _leave_and_return_s(floor, j)))
+
+
+def visit_cost_s(scene: CompiledScene, floor: dict, process_s: np.ndarray) -> tuple[float, float, float]:
+    """What the robot's visits to stations add to each get or put: at a process chamber, at the loader or unloader,
+    and the least cost of one visit (c below).
+
+    A visit is the robot's stay at one station between two moves. A process chamber holds one glass, so its gets
+    and puts alternate, and a get after a put waits for the process: a visit does at most one get and one put
+    there (by the other hand, right after the get: a switch of ``swap_put - put`` at the least) unless it waits at
+    least the shortest process. With two hands a visit does at most two gets at the loader (gets only) and two
+    puts at the unloader; with one hand one get or put anywhere (the hand is full after a get, empty after a
+    put). Each visit after the first costs a move, or a wait no shorter than c = min(shortest move, shortest
+    process). So with two hands a get or put at a chamber costs at least (c + min(switch, c)) / 2 more, one at
+    the loader or unloader c / 2; with one hand every get or put costs c more. ``process_s`` per station.
+    """
+    moves = np.array(floor["move_s"], dtype=float)
+    off = ~np.eye(len(moves), dtype=bool)
+    chambers = [k for k, st in enumerate(scene.geometry.stations) if 1 <= st.step <= scene.recipe.n_steps]
+    c = float(min(moves[off].min(initial=np.inf), min((float(process_s[k]) for k in chambers), default=np.inf)))
+    if not np.isfinite(c):
+        c = 0.0
+    if scene.recipe.robot.arms == 1:
+        return c, c, c
+    switch = min((floor["swap_put_s"][k] - floor["put_s"][k] for k in chambers), default=0.0)
+    return (c + min(max(float(switch), 0.0), c)) / 2, c / 2, c
 
 
 def _leave_and_return_s(floor: dict, j: int) -> float:

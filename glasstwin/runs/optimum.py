@@ -33,14 +33,17 @@ from __future__ import annotations
 
 import heapq
 from collections.abc import Callable
+from dataclasses import dataclass
 
 import numpy as np
 
-from glasstwin.engines.calibration import Calibration
+from glasstwin.engines.calibration import Calibration, load_or_measure
 from glasstwin.engines.timed import TimedCell
 from glasstwin.errors import GlasstwinError
 from glasstwin.metrics.kpis import SAME_TIME_S
+from glasstwin.policies import get_policy, scripted_for
 from glasstwin.runs.draws import SeedDraws
+from glasstwin.runs.reach import DeliveryBound
 from glasstwin.runs.search import FAULT_WAIT, replay_schedule, step_searched
 from glasstwin.runs.states import CellsBySize, Store, grow, time_of
 from glasstwin.scene.compiler import CompiledScene
@@ -145,6 +148,160 @@ def repeated_state(scene: CompiledScene, actions: list[int], calibration: Calibr
     return None
 
 
+@dataclass
+class _Searched:
+    """What one search kept: its nodes (parent and action rebuild a schedule), the earliest state found at each
+    count of deliveries, and how far it is exact."""
+
+    earliest: dict[int, tuple[float, int]]  # deliveries -> (time, node)
+    parent: list[int]
+    action_of: list[int]
+    expanded: int
+    exact_until_s: float
+    upper_delivered: int | None  # with a bound: the most any schedule delivers by the horizon (proven)
+    first_reach: int | None  # with a bound: its value at the empty cell (the ceiling's terms over the horizon)
+    calibration: Calibration
+
+
+def _search(
+    scene: CompiledScene,
+    horizon_s: float,
+    calibration: Calibration | None,
+    batch: int,
+    progress: Callable[[float], None] | None,
+    max_states: int,
+    seed: int | None,
+    to_beat: int | None = None,
+) -> _Searched:
+    """Dijkstra's over the cell's states (module docstring). With ``to_beat`` (deliveries by the horizon that a
+    known schedule makes), a state is also dropped where :class:`~glasstwin.runs.reach.DeliveryBound` says no
+    schedule from it delivers more by the horizon than the best known, which raises as the search finds more; at
+    ``max_states`` it then stops and reports the most any state left open could deliver."""
+    hindsight = seed is not None
+    probe = TimedCell(scene, 1, calibration=calibration, log_events=False)
+    unknown = unread_state(probe)
+    if unknown:
+        raise AssertionError(f"the best-schedule search does not know the cell state {unknown}: see _CORE_READ")
+    draws = SeedDraws(scene, seed) if hindsight else None
+    if draws is not None:
+        draws.install(probe)
+        probe.reset()  # its first draws (the first faults, the first arrival) through the cursors
+    else:
+        probe.reset(seed=0)
+    cal = probe.calibration
+    cells = CellsBySize(scene, cal, draws)
+    reach = DeliveryBound(scene, probe, horizon_s) if to_beat is not None else None
+    best_known = to_beat or 0
+    wait = probe.actions.wait
+    fault_waits = hindsight and probe.behaviour("faults") is not None
+    exact_until_s = horizon_s
+    capacity = 1 << 16
+    store = Store.like(probe, capacity)
+    free = list(range(capacity - 1, -1, -1))
+    # Nodes: one per state ever kept; parent and action rebuild the schedule.
+    parent: list[int] = [-1]
+    action_of: list[int] = [-1]
+    alive: list[bool] = [True]
+    row_of: list[int] = [free.pop()]
+    reach_of: list[int] = [int(reach(probe, np.array([0]))[0]) if reach is not None else 0]
+    store.save(probe, np.array([0]), np.array([row_of[0]]))
+    heap: list[tuple[float, int]] = [(0.0, 0)]
+    archive: dict[bytes, tuple[np.ndarray, list[int]]] = {}
+    earliest: dict[int, tuple[float, int]] = {}  # deliveries -> (time, node)
+    expanded = 0
+    upper = None
+    while heap:
+        nodes = []
+        while heap and len(nodes) < batch:
+            _, node = heapq.heappop(heap)
+            if alive[node] and (reach is None or reach_of[node] > best_known):
+                nodes.append(node)
+            else:
+                free.append(row_of[node])
+        if not nodes:
+            break
+        rows = np.array([row_of[n] for n in nodes])
+        parents = cells.of_size(len(nodes))
+        ids = np.arange(len(nodes))
+        store.load(rows, parents, ids)
+        expanded += len(nodes)
+        if progress is not None:
+            progress(float(parents.time[ids].min()))
+        mask = parents.valid_mask()[ids]
+        pi, act = np.nonzero(mask)
+        if fault_waits:  # a wait until the next fault, where one falls before the plain wait ends
+            t = parents.time[ids]
+            early = (parents.next_fault[ids].min(axis=1) < t + parents.wait_s(ids) - SAME_CLOCK_S) & mask[:, wait]
+            pi = np.concatenate([pi, np.flatnonzero(early)])
+            act = np.concatenate([act, np.full(int(early.sum()), FAULT_WAIT)])
+        free.extend(rows.tolist())
+        work = cells.of_size(len(pi))
+        kids = np.arange(len(pi))
+        store.load(rows[pi], work, kids)
+        step_searched(work, act, kids)
+        lost = work.counters.entered[kids] - work.counters.delivered[kids] - work.inside_count()[kids]
+        keep = (work.time[kids] <= horizon_s) & (hindsight | (lost == 0)) & ~work.fault[kids]
+        if reach is not None:  # a child delivering more than the best known has a bound above it: it and its schedule stay
+            most = reach(work, kids)
+            keep &= most > best_known
+        key, vec = state_keys(work, kids)
+        kept_ids, kept_nodes = [], []
+        for i in np.flatnonzero(keep):
+            k = key[i].tobytes()
+            v = vec[i]
+            entry = archive.get(k)
+            if entry is not None:
+                vecs, owners = entry
+                if (vecs <= v).all(axis=1).any():
+                    continue
+                beaten = (v <= vecs).all(axis=1)
+                for o in np.flatnonzero(beaten):
+                    alive[owners[o]] = False  # a kept state this one dominates: not expanded
+                vecs = vecs[~beaten]
+                owners = [o for o, b in zip(owners, beaten, strict=True) if not b]
+            else:
+                vecs, owners = np.empty((0, len(v))), []
+            node = len(parent)
+            parent.append(nodes[int(pi[i])])
+            action_of.append(int(act[i]))
+            alive.append(True)
+            reach_of.append(int(most[i]) if reach is not None else 0)
+            archive[k] = (np.vstack([vecs, v]), [*owners, node])
+            kept_ids.append(int(kids[i]))
+            kept_nodes.append(node)
+            d = int(work.counters.delivered[kids[i]])
+            t = float(work.time[kids[i]])
+            if d > 0 and (d not in earliest or t < earliest[d][0]):
+                earliest[d] = (t, node)
+        best_known = max(best_known, max(earliest, default=0))
+        if len(parent) > max_states and not hindsight and reach is None:
+            raise GlasstwinError(
+                f"the best-schedule search passed {max_states} states before {horizon_s:.0f} s; ask for a shorter horizon, or "
+                "for the most deliveries alone (bound --most), which a bound prunes",
+                scene.recipe.name,
+            )
+        if kept_ids:
+            if len(free) < len(kept_ids):
+                store = grow(store, free, len(kept_ids))
+            new_rows = np.array([free.pop() for _ in kept_ids])
+            store.save(work, np.array(kept_ids), new_rows)
+            row_of.extend([0] * (len(parent) - len(row_of)))
+            for node, r in zip(kept_nodes, new_rows, strict=True):
+                row_of[node] = int(r)
+                heapq.heappush(heap, (time_of(store, r), node))
+        if len(parent) > max_states and heap:
+            # Every state earlier than the earliest left unexpanded has been expanded (a child is later than its
+            # parent), so the deliveries up to then are exact; a dominated entry is no earlier than its dominator.
+            exact_until_s = heap[0][0]
+            if reach is not None:  # the most any open state could still deliver; a dropped one could not beat the best
+                upper = max([best_known] + [reach_of[n] for _, n in heap if alive[n]])
+            break
+    if reach is not None and upper is None:
+        upper = best_known  # every state expanded or shown unable to beat the best known
+    first = reach_of[0] if reach is not None else None
+    return _Searched(earliest, parent, action_of, expanded, exact_until_s, upper, first, cal)
+
+
 def best_schedule(
     scene: CompiledScene,
     horizon_s: float,
@@ -181,114 +338,10 @@ def best_schedule(
             + " (bound --hindsight searches each seed with its draws known in advance)",
             scene.recipe.name,
         )
-    probe = TimedCell(scene, 1, calibration=calibration, log_events=False)
-    unknown = unread_state(probe)
-    if unknown:
-        raise AssertionError(f"the best-schedule search does not know the cell state {unknown}: see _CORE_READ")
-    draws = SeedDraws(scene, seed) if hindsight else None
-    if draws is not None:
-        draws.install(probe)
-        probe.reset()  # its first draws (the first faults, the first arrival) through the cursors
-    else:
-        probe.reset(seed=0)
-    cal = probe.calibration
-    cells = CellsBySize(scene, cal, draws)
-    wait = probe.actions.wait
-    fault_waits = hindsight and probe.behaviour("faults") is not None
-    exact_until_s = horizon_s
-    capacity = 1 << 16
-    store = Store.like(probe, capacity)
-    free = list(range(capacity - 1, -1, -1))
-    # Nodes: one per state ever kept; parent and action rebuild the schedule.
-    parent: list[int] = [-1]
-    action_of: list[int] = [-1]
-    alive: list[bool] = [True]
-    row_of: list[int] = [free.pop()]
-    store.save(probe, np.array([0]), np.array([row_of[0]]))
-    heap: list[tuple[float, int]] = [(0.0, 0)]
-    archive: dict[bytes, tuple[np.ndarray, list[int]]] = {}
-    earliest: dict[int, tuple[float, int]] = {}  # deliveries -> (time, node)
-    expanded = 0
-    while heap:
-        nodes = []
-        while heap and len(nodes) < batch:
-            _, node = heapq.heappop(heap)
-            if alive[node]:
-                nodes.append(node)
-            else:
-                free.append(row_of[node])
-        if not nodes:
-            break
-        rows = np.array([row_of[n] for n in nodes])
-        parents = cells.of_size(len(nodes))
-        ids = np.arange(len(nodes))
-        store.load(rows, parents, ids)
-        expanded += len(nodes)
-        if progress is not None:
-            progress(float(parents.time[ids].min()))
-        mask = parents.valid_mask()[ids]
-        pi, act = np.nonzero(mask)
-        if fault_waits:  # a wait until the next fault, where one falls before the plain wait ends
-            t = parents.time[ids]
-            early = (parents.next_fault[ids].min(axis=1) < t + parents.wait_s(ids) - SAME_CLOCK_S) & mask[:, wait]
-            pi = np.concatenate([pi, np.flatnonzero(early)])
-            act = np.concatenate([act, np.full(int(early.sum()), FAULT_WAIT)])
-        free.extend(rows.tolist())
-        work = cells.of_size(len(pi))
-        kids = np.arange(len(pi))
-        store.load(rows[pi], work, kids)
-        step_searched(work, act, kids)
-        lost = work.counters.entered[kids] - work.counters.delivered[kids] - work.inside_count()[kids]
-        keep = (work.time[kids] <= horizon_s) & (hindsight | (lost == 0)) & ~work.fault[kids]
-        key, vec = state_keys(work, kids)
-        kept_ids, kept_nodes = [], []
-        for i in np.flatnonzero(keep):
-            k = key[i].tobytes()
-            v = vec[i]
-            entry = archive.get(k)
-            if entry is not None:
-                vecs, owners = entry
-                if (vecs <= v).all(axis=1).any():
-                    continue
-                beaten = (v <= vecs).all(axis=1)
-                for o in np.flatnonzero(beaten):
-                    alive[owners[o]] = False  # a kept state this one dominates: not expanded
-                vecs = vecs[~beaten]
-                owners = [o for o, b in zip(owners, beaten, strict=True) if not b]
-            else:
-                vecs, owners = np.empty((0, len(v))), []
-            node = len(parent)
-            parent.append(nodes[int(pi[i])])
-            action_of.append(int(act[i]))
-            alive.append(True)
-            archive[k] = (np.vstack([vecs, v]), [*owners, node])
-            kept_ids.append(int(kids[i]))
-            kept_nodes.append(node)
-            d = int(work.counters.delivered[kids[i]])
-            t = float(work.time[kids[i]])
-            if d > 0 and (d not in earliest or t < earliest[d][0]):
-                earliest[d] = (t, node)
-        if len(parent) > max_states and not hindsight:
-            raise GlasstwinError(
-                f"the best-schedule search passed {max_states} states before {horizon_s:.0f} s; ask for a shorter horizon",
-                scene.recipe.name,
-            )
-        if kept_ids:
-            if len(free) < len(kept_ids):
-                store = grow(store, free, len(kept_ids))
-            new_rows = np.array([free.pop() for _ in kept_ids])
-            store.save(work, np.array(kept_ids), new_rows)
-            row_of.extend([0] * (len(parent) - len(row_of)))
-            for node, r in zip(kept_nodes, new_rows, strict=True):
-                row_of[node] = int(r)
-                heapq.heappush(heap, (time_of(store, r), node))
-        if len(parent) > max_states and heap:
-            # Every state earlier than the earliest left unexpanded has been expanded (a child is later than its
-            # parent), so the deliveries up to then are exact; a dominated entry is no earlier than its dominator.
-            exact_until_s = heap[0][0]
-            break
+    found = _search(scene, horizon_s, calibration, batch, progress, max_states, seed)
+    earliest, parent, action_of, expanded, cal = found.earliest, found.parent, found.action_of, found.expanded, found.calibration
     if hindsight:
-        return _hindsight_result(scene, cal, seed, horizon_s, exact_until_s, earliest, parent, action_of, expanded)
+        return _hindsight_result(scene, cal, seed, horizon_s, found.exact_until_s, earliest, parent, action_of, expanded)
     last = max(earliest, default=0)
     if last < 2:  # a cycle needs two deliveries
         raise GlasstwinError(
@@ -296,20 +349,32 @@ def best_schedule(
             scene.recipe.name,
         )
     delivery_s, actions = _earliest_deliveries(earliest, parent, action_of)
-    cycle_s, period = steady_cycle_s(delivery_s)
-    repeat = repeated_state(scene, actions, cal, horizon_s)
-    if repeat is not None:  # a true period: its rate is the steady one
-        cycle_s, period = repeat["cycle_s"], repeat["glasses"]
-    run = replay_schedule(scene, actions, cal, horizon_s)
-    steps = run["steps"]
-    delivered_at = [e["t"] for e in run["events"] if e["event"] == "delivered"]
-    # One period of the schedule from its middle (its last ones may empty the cell, as no glass follows).
-    mid = len(delivered_at) // 2
-    gap = (delivered_at[mid - period], delivered_at[mid]) if mid >= period >= 1 else (0.0, delivered_at[mid])
     return {
         "horizon_s": horizon_s,
         "delivery_s": delivery_s,
         "delivered": last,
+        **_schedule_figures(scene, actions, cal, horizon_s, delivery_s),
+        "states": len(parent),
+        "expanded": expanded,
+    }
+
+
+def _schedule_figures(
+    scene: CompiledScene, actions: list[int], cal: Calibration, horizon_s: float, delivery_s: list[float] | None = None
+) -> dict:
+    """A schedule's cycle (a true period where a state repeats, else the pace of ``delivery_s``, by default its own
+    deliveries), one period of it as action names, and its KPIs on the timed engine."""
+    run = replay_schedule(scene, actions, cal, horizon_s)
+    steps = run["steps"]
+    delivered_at = [e["t"] for e in run["events"] if e["event"] == "delivered"]
+    cycle_s, period = steady_cycle_s(delivered_at if delivery_s is None else delivery_s)
+    repeat = repeated_state(scene, actions, cal, horizon_s)
+    if repeat is not None:  # a true period: its rate is the steady one
+        cycle_s, period = repeat["cycle_s"], repeat["glasses"]
+    # One period of the schedule from its middle (its last ones may empty the cell, as no glass follows).
+    mid = len(delivered_at) // 2
+    gap = (delivered_at[mid - period], delivered_at[mid]) if mid >= period >= 1 else (0.0, delivered_at[mid])
+    return {
         "cycle_s": cycle_s,
         "period_glasses": period,
         "per_h": 3600.0 / cycle_s,
@@ -318,8 +383,77 @@ def best_schedule(
         "actions": actions,
         "one_cycle": [name for end, name in steps if gap[0] + 1e-9 < end <= gap[1] + 1e-9],
         "kpis": run["kpis"],
-        "states": len(parent),
-        "expanded": expanded,
+    }
+
+
+def rule_schedule(scene: CompiledScene, name: str, cal: Calibration, horizon_s: float) -> tuple[list[int], int, int]:
+    """A scripted rule's actions on the timed cell up to the horizon, the glasses it delivers by then and those it
+    loses by then."""
+    policy = get_policy(name)
+    cell = TimedCell(scene, 1, calibration=cal, log_events=False)
+    cell.reset(seed=0)
+    actions, delivered, lost = [], 0, 0
+    while cell.time[0] < horizon_s:
+        a = int(policy(cell, 0))
+        cell.step([a])
+        actions.append(a)
+        if cell.time[0] <= horizon_s + SAME_CLOCK_S:
+            delivered, lost = int(cell.counters.delivered[0]), int(cell.lost()[0])
+    return actions, delivered, lost
+
+
+def most_deliveries(
+    scene: CompiledScene,
+    horizon_s: float,
+    calibration: Calibration | None = None,
+    batch: int = 512,
+    progress: Callable[[float], None] | None = None,
+    max_states: int = 2_000_000,
+) -> dict:
+    """The most glasses any lossless schedule delivers by ``horizon_s`` on a deterministic cell, proven, for cells
+    whose every schedule is too many to search (:func:`best_schedule` finds each delivery's earliest time).
+
+    The best count of a scripted rule that loses no glass is the one to beat; the search drops every state from
+    which no schedule can deliver more than the best known by the horizon
+    (:class:`~glasstwin.runs.reach.DeliveryBound`), which rises as it finds more. Where it stops at ``max_states``,
+    ``upper_delivered`` is the most any state left open could still deliver: the optimum lies between
+    ``delivered`` and it (``gap``). ``schedule_from`` names what delivers
+    ``delivered``: "search" or the rule. The earliest time of each delivery is not searched (a state dropped here
+    may make an early delivery sooner), so there is no ``delivery_s``.
+    """
+    problems = deterministic_problems(scene)
+    if problems:
+        raise GlasstwinError(
+            "the most-deliveries search needs a deterministic cell, and in this recipe " + "; ".join(problems),
+            scene.recipe.name,
+        )
+    cal = calibration if calibration is not None else load_or_measure(scene)
+    rules = {name: rule_schedule(scene, name, cal, horizon_s) for name in scripted_for(scene.recipe.robot.arms)}
+    lossless = [n for n in rules if rules[n][2] == 0]  # the search's schedules lose nothing: so must the one to beat
+    best_rule = max(lossless, key=lambda n: rules[n][1]) if lossless else None
+    to_beat = rules[best_rule][1] if best_rule else 0
+    found = _search(scene, horizon_s, cal, batch, progress, max_states, None, to_beat=to_beat)
+    last = max(found.earliest, default=0)
+    if last > to_beat or best_rule is None:
+        _, actions = _earliest_deliveries(found.earliest, found.parent, found.action_of)
+        source, delivered = "search", last
+    else:
+        actions, source, delivered = rules[best_rule][0], best_rule, to_beat
+    upper = max(found.upper_delivered, delivered)
+    return {
+        "horizon_s": horizon_s,
+        "delivered": delivered,
+        "upper_delivered": upper,
+        "exact_until_s": found.exact_until_s,
+        "ceiling_delivered": found.first_reach,
+        "gap": upper - delivered,
+        "exact": upper == delivered,
+        "schedule_from": source,
+        "rules_delivered": {name: d for name, (_, d, _) in rules.items()},
+        "rules_lost": {name: lost for name, (_, _, lost) in rules.items() if lost},
+        **_schedule_figures(scene, actions, cal, horizon_s),
+        "states": len(found.parent),
+        "expanded": found.expanded,
     }
 
 

@@ -36,6 +36,7 @@ STUDY_FORMAT = "glasstwin-study/1"
 WHY = {
     "input_interval": "glass arrives no faster than the input interval",
     "robot": "the robot's gets, puts and moves take the whole cycle",
+    "robot_visits": "the robot's gets and puts, and its visits to the stations they need, take the whole cycle",
 }
 
 
