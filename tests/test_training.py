@@ -358,3 +358,30 @@ def test_from_scratch_config_learns_to_deliver_on_basic(tmp_path):
     again = make_trainer(ROOT / "layouts/basic.yaml", tmp_path / "run", resume=True)
     assert [m.iteration for m in again.members] == [20, 20] and again.seed == 1
     assert again.train(iterations=21)["iterations"] == 21
+
+
+def test_the_reward_rate_baseline_charges_each_step_the_recent_rate_and_a_resume_keeps_it(tmp_path):
+    """algorithm.reward_rate_baseline: the stored reward of a step is its reward less the recent reward per second
+    times its duration; after a rollout the rate is that rollout's (the first) or moves towards it, and a resumed
+    run charges the rate it stopped at."""
+    from glasstwin.training.population import make_trainer
+    from glasstwin.training.trainer import Trainer
+
+    cfg = dict(SMALL, algorithm=dict(SMALL["algorithm"], gamma=0.999, discount_unit_s=1.0, reward_rate_baseline=True))
+    p = tmp_path / "rate.yaml"
+    p.write_text(yaml.safe_dump(cfg))
+    tr = Trainer(ROOT / "layouts/basic.yaml", tmp_path / "run", p)
+    alg = tr.alg
+    alg.reward_rate = 0.25
+    obs = tr.env.get_observations()
+    with torch.inference_mode():
+        obs, rew, dones, extras = tr.env.step(alg.act(obs))
+        alg.process_env_step(obs, rew, dones, extras)
+    dt = extras["duration_s"].float().reshape(rew.shape)
+    torch.testing.assert_close(alg.storage.rewards[0].reshape(rew.shape), rew - 0.25 * dt)
+    alg.storage.clear()
+    tr.train(iterations=2)
+    assert alg.reward_rate > 0 and alg._rollouts == 2  # basic delivers a glass every 20 s: 4 / 20 less the time penalty
+    rate = alg.reward_rate
+    again = make_trainer(ROOT / "layouts/basic.yaml", tmp_path / "run", resume=True)
+    assert again.alg.reward_rate == pytest.approx(rate) and again.alg._rollouts == 2

@@ -1,10 +1,15 @@
 # PPO from random weights: no teacher, no demonstrations. Most samples on the timed engine.
-# Two settings differ from a textbook PPO, each measured on extension (docs/training.md):
+# Three settings differ from a textbook PPO, each measured on extension (docs/training.md):
+#   - reward_rate_baseline with gamma 0.999 per simulated second: each step is charged the recent reward per
+#     second times its duration (an average-reward return), so schedules rank by their throughput. At 0.99 per
+#     second the return ranks fetch-ahead's schedule (99.4 % of the ceiling) 3.4 % below swap's (94.4 %), since it
+#     delivers each glass later in its cycle (bench/bench_discount.py), and every learner settled at 95.6 %;
+#     0.998 without the baseline settled there too.
 #   - entropy_coef 0.2: advantages are normalised to unit spread, so 0.01-0.05 is too little to matter; with it
 #     a learner settled for good in the backward schedule (75 % of the ceiling) within 20 iterations on some
 #     seeds. With 0.2 every learner tried left it and found a schedule ahead of the swap sequence.
 #   - eval_hours 1.0: a quarter hour cannot tell the swap-like schedule (94.5 %) from the better one (95.6 %).
-description: From scratch - masked PPO from random weights on the timed engine, discount per simulated second.
+description: From scratch - masked PPO from random weights on the timed engine, an average-reward return per simulated second.
 env:
   n_cells: 768          # three learners of 256 cells (runner.population)
   episode_hours: 0.25
@@ -17,7 +22,8 @@ algorithm:
   num_learning_epochs: 4
   num_mini_batches: 4
   clip_param: 0.2
-  gamma: 0.99
+  gamma: 0.999
+  reward_rate_baseline: true  # docs/training.md: the learners reach the best schedule, not swap's
   discount_unit_s: 1.0
   lam: 0.95
   value_loss_coef: 1.0

@@ -1,5 +1,6 @@
 # The defaults we recommend (also what `glasstwin train` uses without --config; a test keeps the two equal).
-# train/from_scratch.yaml with a warm start: the same masked PPO on the timed engine, after a clone of the
+# train/from_scratch.yaml with a warm start and the plain discount (0.99 per second, no reward-rate baseline, as
+# its figures were measured): the same masked PPO on the timed engine, after a clone of the
 # best scripted dispatcher on the recipe (imitation.teacher: best; fetch-ahead on stacked hands, swap on most
 # opposed ones, backward on one hand). What differs from the paper, and why
 # (each measured; see docs/benchmarks.md and docs/training.md):
@@ -15,7 +16,7 @@
 #     decisions still drifted into states the teacher never visits, 60 % of the ceiling on faults), for one learner of three.
 #     The best rule depends on the robot: fetch-ahead on stacked hands (99.0 % of the ceiling on extension against
 #     swap's 94.4 %), swap on opposed ones, where a rotate brings the acting hand (99.2 % on two_step_cluster
-#     against fetch-ahead's 96.4 %); no learner from random weights finds either rule's visit order.
+#     against fetch-ahead's 96.4 %); at this discount no learner from random weights finds either rule's visit order.
 #     PPO then explores from there with the from-scratch step size and entropy. The other two learn from
 #     random weights (imitation.warm_members): a clone held its learner at swap's schedule where learners from
 #     random weights found better ones (extension_variable, cleaning). Report warm-started results apart

@@ -76,6 +76,11 @@ class AlgorithmConfig(_Strict):
     discount_unit_s: float | None = Field(
         1.0, gt=0, description="Semi-Markov discount: gamma ** (step duration / this). Null: per decision."
     )
+    reward_rate_baseline: bool = Field(
+        False,
+        description="Charge each step the reward per simulated second seen so far times its duration (an "
+        "average-reward return): schedules rank by their rate whatever gamma (docs/training.md).",
+    )
     lam: float = Field(0.95, ge=0, le=1, description="GAE lambda.")
     value_loss_coef: float = Field(1.0, ge=0, description="Weight of the value loss.")
     entropy_coef: float = Field(
