@@ -19,7 +19,8 @@ from glasstwin.engines.timed import TimedCell
 from glasstwin.errors import GlasstwinError
 from glasstwin.metrics.bound import compute_bound
 from glasstwin.policies import get_policy, scripted_for
-from glasstwin.runs.optimum import best_schedule, most_deliveries
+from glasstwin.runs.most import most_deliveries
+from glasstwin.runs.optimum import best_schedule
 from glasstwin.runs.reach import DeliveryBound
 from glasstwin.runs.simulate import run_policy
 from glasstwin.scene.compiler import compile_recipe

@@ -1,6 +1,6 @@
 """The ``glasstwin`` command line: parsing and printing only, over the library.
 
-One module per group of commands: :mod:`.layout` (validate, schema, build-layout, bound), :mod:`.run`
+One module per group of commands: :mod:`.layout` (validate, schema, build-layout, sag), :mod:`.bound`, :mod:`.run`
 (run, eval), :mod:`.review` (review, timetable), :mod:`.train` (train, export-brain), :mod:`.sweep`.
 Every command that reports figures has ``--json``. Errors are handled here, once: a
 :class:`~glasstwin.errors.GlasstwinError` from any command is printed as one line per problem and
@@ -14,7 +14,7 @@ import os
 import typer
 from typer.core import TyperGroup
 
-from glasstwin.cli import layout, review, run, sweep, train
+from glasstwin.cli import bound, layout, review, run, sweep, train
 from glasstwin.cli.common import print_error
 from glasstwin.errors import GlasstwinError
 
@@ -43,7 +43,7 @@ app = typer.Typer(
 app.command()(layout.validate)
 app.command()(layout.schema)
 app.command("build-layout")(layout.build_layout)
-app.command()(layout.bound)
+app.command()(bound.bound)
 app.command()(layout.sag)
 app.command("run")(run.run)
 app.command("eval")(run.eval_)

@@ -37,11 +37,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from glasstwin.engines.calibration import Calibration, load_or_measure
+from glasstwin.engines.calibration import Calibration
 from glasstwin.engines.timed import TimedCell
 from glasstwin.errors import GlasstwinError
 from glasstwin.metrics.kpis import SAME_TIME_S
-from glasstwin.policies import get_policy, scripted_for
+from glasstwin.runs.cycles import steady_cycle_s
 from glasstwin.runs.draws import SeedDraws
 from glasstwin.runs.reach import DeliveryBound
 from glasstwin.runs.search import FAULT_WAIT, replay_schedule, step_searched
@@ -163,7 +163,7 @@ class _Searched:
     calibration: Calibration
 
 
-def _search(
+def search_states(
     scene: CompiledScene,
     horizon_s: float,
     calibration: Calibration | None,
@@ -338,7 +338,7 @@ def best_schedule(
             + " (bound --hindsight searches each seed with its draws known in advance)",
             scene.recipe.name,
         )
-    found = _search(scene, horizon_s, calibration, batch, progress, max_states, seed)
+    found = search_states(scene, horizon_s, calibration, batch, progress, max_states, seed)
     earliest, parent, action_of, expanded, cal = found.earliest, found.parent, found.action_of, found.expanded, found.calibration
     if hindsight:
         return _hindsight_result(scene, cal, seed, horizon_s, found.exact_until_s, earliest, parent, action_of, expanded)
@@ -348,18 +348,18 @@ def best_schedule(
             f"no schedule delivers more than {last} glass within {horizon_s:.0f} s: search a longer horizon for a cycle",
             scene.recipe.name,
         )
-    delivery_s, actions = _earliest_deliveries(earliest, parent, action_of)
+    delivery_s, actions = earliest_deliveries(earliest, parent, action_of)
     return {
         "horizon_s": horizon_s,
         "delivery_s": delivery_s,
         "delivered": last,
-        **_schedule_figures(scene, actions, cal, horizon_s, delivery_s),
+        **schedule_figures(scene, actions, cal, horizon_s, delivery_s),
         "states": len(parent),
         "expanded": expanded,
     }
 
 
-def _schedule_figures(
+def schedule_figures(
     scene: CompiledScene, actions: list[int], cal: Calibration, horizon_s: float, delivery_s: list[float] | None = None
 ) -> dict:
     """A schedule's cycle (a true period where a state repeats, else the pace of ``delivery_s``, by default its own
@@ -386,78 +386,7 @@ def _schedule_figures(
     }
 
 
-def rule_schedule(scene: CompiledScene, name: str, cal: Calibration, horizon_s: float) -> tuple[list[int], int, int]:
-    """A scripted rule's actions on the timed cell up to the horizon, the glasses it delivers by then and those it
-    loses by then."""
-    policy = get_policy(name)
-    cell = TimedCell(scene, 1, calibration=cal, log_events=False)
-    cell.reset(seed=0)
-    actions, delivered, lost = [], 0, 0
-    while cell.time[0] < horizon_s:
-        a = int(policy(cell, 0))
-        cell.step([a])
-        actions.append(a)
-        if cell.time[0] <= horizon_s + SAME_CLOCK_S:
-            delivered, lost = int(cell.counters.delivered[0]), int(cell.lost()[0])
-    return actions, delivered, lost
-
-
-def most_deliveries(
-    scene: CompiledScene,
-    horizon_s: float,
-    calibration: Calibration | None = None,
-    batch: int = 512,
-    progress: Callable[[float], None] | None = None,
-    max_states: int = 2_000_000,
-) -> dict:
-    """The most glasses any lossless schedule delivers by ``horizon_s`` on a deterministic cell, proven, for cells
-    whose every schedule is too many to search (:func:`best_schedule` finds each delivery's earliest time).
-
-    The best count of a scripted rule that loses no glass is the one to beat; the search drops every state from
-    which no schedule can deliver more than the best known by the horizon
-    (:class:`~glasstwin.runs.reach.DeliveryBound`), which rises as it finds more. Where it stops at ``max_states``,
-    ``upper_delivered`` is the most any state left open could still deliver: the optimum lies between
-    ``delivered`` and it (``gap``). ``schedule_from`` names what delivers
-    ``delivered``: "search" or the rule. The earliest time of each delivery is not searched (a state dropped here
-    may make an early delivery sooner), so there is no ``delivery_s``.
-    """
-    problems = deterministic_problems(scene)
-    if problems:
-        raise GlasstwinError(
-            "the most-deliveries search needs a deterministic cell, and in this recipe " + "; ".join(problems),
-            scene.recipe.name,
-        )
-    cal = calibration if calibration is not None else load_or_measure(scene)
-    rules = {name: rule_schedule(scene, name, cal, horizon_s) for name in scripted_for(scene.recipe.robot.arms)}
-    lossless = [n for n in rules if rules[n][2] == 0]  # the search's schedules lose nothing: so must the one to beat
-    best_rule = max(lossless, key=lambda n: rules[n][1]) if lossless else None
-    to_beat = rules[best_rule][1] if best_rule else 0
-    found = _search(scene, horizon_s, cal, batch, progress, max_states, None, to_beat=to_beat)
-    last = max(found.earliest, default=0)
-    if last > to_beat or best_rule is None:
-        _, actions = _earliest_deliveries(found.earliest, found.parent, found.action_of)
-        source, delivered = "search", last
-    else:
-        actions, source, delivered = rules[best_rule][0], best_rule, to_beat
-    upper = max(found.upper_delivered, delivered)
-    return {
-        "horizon_s": horizon_s,
-        "delivered": delivered,
-        "upper_delivered": upper,
-        "exact_until_s": found.exact_until_s,
-        "ceiling_delivered": found.first_reach,
-        "gap": upper - delivered,
-        "exact": upper == delivered,
-        "schedule_from": source,
-        "rules_delivered": {name: d for name, (_, d, _) in rules.items()},
-        "rules_lost": {name: lost for name, (_, _, lost) in rules.items() if lost},
-        **_schedule_figures(scene, actions, cal, horizon_s),
-        "states": len(found.parent),
-        "expanded": found.expanded,
-    }
-
-
-def _earliest_deliveries(
+def earliest_deliveries(
     earliest: dict[int, tuple[float, int]], parent: list[int], action_of: list[int]
 ) -> tuple[list[float], list[int]]:
     """The earliest time of each delivery (the d-th entry: of d + 1 glasses) and the actions of a schedule that
@@ -487,7 +416,7 @@ def _hindsight_result(
     """The hindsight search's figures; its best schedule replayed on the seed's own streams as a check that the
     draws the search read are the run's."""
     last = max(earliest, default=0)
-    delivery_s, actions = _earliest_deliveries(earliest, parent, action_of)
+    delivery_s, actions = earliest_deliveries(earliest, parent, action_of)
     run = replay_schedule(scene, actions, cal, horizon_s, seed=seed)
     delivered_at = [e["t"] for e in run["events"] if e["event"] == "delivered"]
     if last and (len(delivered_at) < last or abs(delivered_at[last - 1] - earliest[last][0]) > SAME_CLOCK_S):
@@ -505,24 +434,3 @@ def _hindsight_result(
         "states": len(parent),
         "expanded": expanded,
     }
-
-
-def steady_cycle_s(delivery_s: list[float], max_period: int = 8) -> tuple[float, int]:
-    """The steady cycle (s per glass) of the earliest delivery times, and the period (glasses) it repeats in.
-
-    Over the second half of the deliveries, the gap T(d + p) - T(d) is taken for each period p up to
-    ``max_period`` and the p whose gaps vary least is kept; the cycle is their median over p. A cell that
-    cleans every few glasses repeats only over several (on ``cleaning``, 4 glasses in 249.03 s), and the
-    mean gap of a window that is not a whole number of periods would read fast or slow by part of one.
-    """
-    t = np.asarray(delivery_s, dtype=float)
-    if len(t) < 2:
-        return float("nan"), 0
-    half = t[len(t) // 2 - 1 :] if len(t) >= 4 else t
-    best = (np.inf, float((t[-1] - t[0]) / (len(t) - 1)), 1)
-    for p in range(1, min(max_period, len(half) - 1) + 1):
-        per = (half[p:] - half[:-p]) / p
-        q75, q25 = np.percentile(per, [75, 25])
-        if q75 - q25 < best[0] - 1e-9:
-            best = (q75 - q25, float(np.median(per)), p)
-    return best[1], best[2]

@@ -4,7 +4,7 @@ The best-schedule search (:mod:`glasstwin.runs.optimum`) drops a state whose bou
 deliveries a schedule already found makes by the horizon: nothing after it can do better, so the search
 stays exact for the count while it expands far fewer states. The bound is the least of three counts. Each
 holds for every schedule from the state, because every time in it is a floor of the cell's own action
-durations (:func:`glasstwin.metrics.bound.motion_floor` on the timed cell's table, settling included) and the
+durations (:func:`glasstwin.metrics.floors.motion_floor` on the timed cell's table, settling included) and the
 process times are the recipe's (a deterministic cell: the bound is never used on one with random draws):
 
 * **the glass**: each glass inside counts if its shortest way to the unloader ends by the horizon (each get,
@@ -12,11 +12,11 @@ process times are the recipe's (a deterministic cell: the bound is never used on
   input period after the one before at the earliest (on a fixed schedule, at its slot) and has that way too;
 * **each route step**: the glasses past it, and what its chambers can still finish in time for the rest of
   the route: a chamber's next process starts no sooner than its current glass is out and the next is in (the
-  ceiling's turn, :func:`glasstwin.metrics.bound.chamber_turn_s`), and each later one a process and a turn
+  ceiling's turn, :func:`glasstwin.metrics.floors.chamber_turn_s`), and each later one a process and a turn
   after the one before;
 * **the robot**: every get and put a counted glass still needs, at the shortest get and put anywhere, and the
   visits to stations they need, fit between now and the horizon (the cheapest glasses first;
-  :func:`glasstwin.metrics.bound.visit_cost_s`).
+  :func:`glasstwin.metrics.floors.visit_cost_s`).
 
 Behaviours that hold glass longer (cleaning, pre-heat, residency limits) are left out, which only loosens it.
 It is the ceiling's terms (docs/bound.md) over a finite window from any state rather than per glass in
@@ -28,7 +28,7 @@ from __future__ import annotations
 import numpy as np
 
 from glasstwin.engines.timed import TimedCell
-from glasstwin.metrics.bound import chamber_turn_s, motion_floor, stations_by_step, visit_cost_s
+from glasstwin.metrics.floors import chamber_turn_s, motion_floor, stations_by_step, visit_cost_s
 from glasstwin.scene.compiler import CompiledScene
 
 SLACK_S = 1e-6  # durations are sums of floats: a glass exactly on the horizon still counts

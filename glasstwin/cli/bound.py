@@ -1,0 +1,308 @@
+"""``glasstwin bound``: the ceiling, and with ``--search-s`` the best schedule, the most deliveries (``--most``) or
+each seed's hindsight optimum (``--hindsight``), all on one recipe."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated
+
+import typer
+from rich.table import Table
+
+from glasstwin.cli.common import (
+    EngineOpt,
+    JsonOpt,
+    RecipeArg,
+    check_also,
+    check_engine_option,
+    compile_scene,
+    emit_json,
+    out,
+    progress,
+    warn,
+)
+from glasstwin.errors import GlasstwinError
+
+SearchOpt = Annotated[
+    float,
+    typer.Option(
+        "--search-s",
+        min=0,
+        help="Also search every lossless schedule of the cell over this many simulated seconds (timed engine) for the "
+        "best one: the most any dispatcher can deliver, reached, where the ceiling may be loose. Deterministic cells "
+        "only (no process-time variation, faults or input jitter) unless --hindsight; 1800 s takes seconds to minutes "
+        "(docs/bound.md). "
+        "0: no search.",
+    ),
+]
+
+
+HindsightOpt = Annotated[
+    bool,
+    typer.Option(
+        "--hindsight",
+        help="With --search-s on a cell with random draws (process-time variation, faults, input jitter): the best "
+        "schedule of each seed with its draws known in advance, which no dispatcher can beat on that seed, beside what "
+        "each rule delivers on it (timed engine; docs/bound.md).",
+    ),
+]
+MostOpt = Annotated[
+    bool,
+    typer.Option(
+        "--most",
+        help="With --search-s on a deterministic cell: search only for the most glasses any lossless schedule "
+        "delivers within the horizon, proven with a bound that drops every state unable to beat the best rule or "
+        "schedule found. Scales to cells whose every schedule is too many to search (two_step_cluster over 1800 s: "
+        "seconds); where it stops at --max-states it reports the gap it proved (docs/bound.md).",
+    ),
+]
+MaxStatesOpt = Annotated[
+    int, typer.Option("--max-states", help="With --most: stop after this many states and report the gap.", min=1000)
+]
+SeedsOpt = Annotated[int, typer.Option("--seeds", help="With --hindsight: how many seeds (--seed, --seed + 1, ...).", min=1)]
+FirstSeedOpt = Annotated[int, typer.Option("--seed", help="With --hindsight: the first seed.", min=0)]
+AlsoOpt = Annotated[
+    list[str] | None,
+    typer.Option(
+        "--also",
+        help="With --hindsight: another policy to hold to the optimum beside the rules (repeat it): lookahead[:...] "
+        "or a brain (runs/NAME/brain.onnx).",
+    ),
+]
+
+
+def bound(
+    recipe: RecipeArg,
+    engine: EngineOpt = "physics",
+    search_s: SearchOpt = 0.0,
+    most: MostOpt = False,
+    max_states: MaxStatesOpt = 2_000_000,
+    hindsight: HindsightOpt = False,
+    seeds: SeedsOpt = 1,
+    seed: FirstSeedOpt = 0,
+    also: AlsoOpt = None,
+    json_out: JsonOpt = False,
+) -> None:
+    """The cyclic lower bound on cycle time and the throughput limit, with w, v and s measured on the twin.
+
+    With --search-s, also the best schedule any dispatcher can run on a deterministic cell, found by
+    searching every schedule: how far the ceiling is from what can be reached. With --hindsight as well,
+    the best schedule of each seed of a cell with random draws, its draws known in advance.
+    """
+    from glasstwin.metrics.bound import compute_bound
+
+    if hindsight and search_s <= 0:
+        raise GlasstwinError("--hindsight needs --search-s S: the simulated seconds to search each seed over", str(recipe))
+    if not hindsight and (also or seeds > 1):
+        raise GlasstwinError("--also and --seeds go with --hindsight", str(recipe))
+    if most and (search_s <= 0 or hindsight):
+        raise GlasstwinError("--most needs --search-s S (and no --hindsight): the simulated seconds to search over", str(recipe))
+    extra = check_also(also, str(recipe))
+    scene = compile_scene(recipe)
+    if hindsight:
+        table = _hindsight(scene, search_s, list(range(seed, seed + seeds)), extra, json_out)
+        b = compute_bound(scene, engine=check_engine_option(engine, scene, json_out))
+        b["hindsight"] = table
+        if json_out:
+            emit_json(b)
+            return
+        _print_hindsight(b, table)
+        return
+    if most:
+        found = _search_most(scene, recipe, search_s, max_states, json_out)
+        b = compute_bound(scene, engine=check_engine_option(engine, scene, json_out))
+        found["fraction_of_ceiling"] = found["per_h"] / b["bound_per_h"]
+        b["most_deliveries"] = found
+        if json_out:
+            emit_json(b)
+            return
+        _print_ceiling(b)
+        _print_most(found)
+        return
+    # The search first: it refuses a cell with randomness before any motion is measured.
+    best = _search_best(scene, recipe, search_s, json_out) if search_s > 0 else None
+    b = compute_bound(scene, engine=check_engine_option(engine, scene, json_out))
+    if best is not None:
+        best["fraction_of_ceiling"] = best["per_h"] / b["bound_per_h"]
+        _warn_short_search(scene, best)
+        b["best_schedule"] = best
+    if json_out:
+        emit_json(b)
+        return
+    _print_ceiling(b)
+    best = b.get("best_schedule")
+    if best is not None:
+        _print_best(best)
+
+
+def _print_ceiling(b: dict) -> None:
+    """The ceiling, its terms and the scripted sequences' cycles."""
+    m = b["motion"]
+    out.print(
+        f"[bold]{b['recipe']}[/bold]: ceiling {b['cycle_time_s']:.2f} s per glass = "
+        f"[bold]{b['bound_per_h']:.2f} glass/h[/bold] (no policy can do better; bottleneck: {b['bottleneck']})"
+    )
+    for k, v in b["terms_s"].items():
+        out.print(f"  {k:>16}: {v:8.2f} s")
+    for name, seq in b["sequences"].items():
+        out.print(
+            f"  {name} sequence: {seq['cycle_time_s']:.2f} s per glass = {seq['per_h']:.2f} glass/h "
+            f"({100 * seq['per_h'] / b['bound_per_h']:.1f} % of the ceiling; bottleneck {seq['bottleneck']})"
+        )
+    swap_s = f", s (hand switch) {m['s_s']:.2f} s" if m.get("s_s") is not None else ""
+    out.print(f"  measured on the {b['engine']} engine: get {m['w_get_s']:.2f} s, put {m['w_put_s']:.2f} s{swap_s}")
+
+
+def _print_best(best: dict) -> None:
+    """The best schedule's figures (``bound --search-s``)."""
+    searched = (
+        f"every lossless schedule searched on the timed engine over {best['horizon_s']:.0f} s ({best['states']:,} "
+        f"states); none delivers any of its {best['delivered']} glasses sooner"
+    )
+    rep = best["repeat"]
+    if rep is None:  # no state repeats: the pace of a transient, never a cycle the cell can keep
+        out.print(
+            f"  [bold]best schedule[/bold] within {best['horizon_s']:.0f} s: {best['delivered']} glasses, "
+            f"{best['cycle_s']:.2f} s per glass over the second half ({100 * best['fraction_of_ceiling']:.1f} % of "
+            f"the ceiling's pace): a transient, not a steady cycle (no state of it repeats; search longer); {searched}"
+        )
+        return
+    out.print(
+        f"  [bold]best schedule[/bold]: {rep['cycle_s']:.2f} s per glass = [bold]{best['per_h']:.2f} glass/h[/bold] "
+        f"({100 * best['fraction_of_ceiling']:.1f} % of the ceiling), a steady cycle: its state at "
+        f"{rep['from_s']:.1f} s repeats {rep['length_s']:.2f} s and {rep['glasses']} glass(es) later; {searched}"
+    )
+    period = best["period_glasses"]
+    what = "one cycle of it" if period == 1 else f"one period of it ({period} glasses)"
+    out.print(f"    {what}: {', '.join(best['one_cycle'])}")
+
+
+def _search_best(scene, recipe: Path, horizon_s: float, json_out: bool) -> dict:
+    """The best-schedule search with a progress bar; its figures for ``bound``'s report."""
+    from glasstwin.runs.optimum import best_schedule
+
+    with progress(json_out) as prog:
+        task = prog.add_task(f"{scene.recipe.name} / every schedule", total=horizon_s)
+        try:
+            r = best_schedule(scene, horizon_s, progress=lambda t: prog.update(task, completed=t))
+        except GlasstwinError as exc:
+            raise GlasstwinError(exc.problems, str(recipe)) from None
+        prog.update(task, completed=horizon_s)
+    keep = (
+        "horizon_s", "delivered", "cycle_s", "period_glasses", "per_h", "steady", "repeat", "delivery_s", "one_cycle", "states",
+        "expanded",
+    )  # fmt: skip
+    return {**{k: r[k] for k in keep}, "engine": "timed", "warnings": []}
+
+
+def _search_most(scene, recipe: Path, horizon_s: float, max_states: int, json_out: bool) -> dict:
+    """The most-deliveries search with a progress bar; its figures for ``bound --most``."""
+    from glasstwin.runs.most import most_deliveries
+
+    with progress(json_out) as prog:
+        task = prog.add_task(f"{scene.recipe.name} / the most deliveries", total=horizon_s)
+        try:
+            r = most_deliveries(scene, horizon_s, max_states=max_states, progress=lambda t: prog.update(task, completed=t))
+        except GlasstwinError as exc:
+            raise GlasstwinError(exc.problems, str(recipe)) from None
+        prog.update(task, completed=horizon_s)
+    keep = (
+        "horizon_s", "delivered", "upper_delivered", "gap", "exact", "exact_until_s", "schedule_from", "rules_delivered",
+        "rules_lost", "ceiling_delivered", "cycle_s", "period_glasses", "per_h", "steady", "repeat", "one_cycle", "states",
+        "expanded",
+    )  # fmt: skip
+    return {**{k: r[k] for k in keep}, "engine": "timed"}
+
+
+def _print_most(found: dict) -> None:
+    """The most-deliveries search's figures (``bound --most``)."""
+    h, d = found["horizon_s"], found["delivered"]
+    src = "a schedule the search found" if found["schedule_from"] == "search" else f"{found['schedule_from']}'s schedule"
+    lost = found["rules_lost"]
+    rules = ", ".join(f"{k} {v}" + (f" (lost {lost[k]})" if k in lost else "") for k, v in found["rules_delivered"].items())
+    size = f"{found['states']:,} states"
+    if found["exact"]:
+        out.print(
+            f"  [bold]most deliveries within {h:.0f} s: {d}[/bold], proven: no lossless schedule delivers more ({src} "
+            f"delivers them; the rules: {rules}; the ceiling's terms allow {found['ceiling_delivered']}; {size})"
+        )
+    else:
+        out.print(
+            f"  [bold]most deliveries within {h:.0f} s: between {d} and {found['upper_delivered']}[/bold] (gap "
+            f"{found['gap']}; {src} delivers {d}, and no schedule can deliver more than {found['upper_delivered']}: the "
+            f"search stopped at {size}, exact up to {found['exact_until_s']:.0f} s; the rules: {rules}; the ceiling's "
+            f"terms allow {found['ceiling_delivered']}; --max-states searches further)"
+        )
+    rep = found["repeat"]
+    if rep is None:
+        out.print(f"    that schedule: {found['cycle_s']:.2f} s per glass over its second half, a transient (no state repeats)")
+    else:
+        out.print(
+            f"    that schedule: {rep['cycle_s']:.2f} s per glass = {found['per_h']:.2f} glass/h "
+            f"({100 * found['fraction_of_ceiling']:.1f} % of the ceiling), a steady cycle: its state at {rep['from_s']:.1f} s "
+            f"repeats {rep['length_s']:.2f} s and {rep['glasses']} glass(es) later"
+        )
+
+
+def _hindsight(scene, horizon_s: float, seeds: list[int], also: tuple[str, ...], json_out: bool) -> dict:
+    """The hindsight table with a progress bar over every seed's search."""
+    from glasstwin.runs.hindsight import hindsight_table
+
+    with progress(json_out) as prog:
+        task = prog.add_task(f"{scene.recipe.name} / every schedule, {len(seeds)} seed(s)", total=horizon_s * len(seeds))
+        table = hindsight_table(
+            scene, horizon_s, seeds, also, progress=lambda i, t: prog.update(task, completed=i * horizon_s + t)
+        )
+        prog.update(task, completed=horizon_s * len(seeds))
+    return table
+
+
+def _print_hindsight(b: dict, table: dict) -> None:
+    out.print(
+        f"[bold]{b['recipe']}[/bold]: ceiling {b['cycle_time_s']:.2f} s per glass = {b['bound_per_h']:.2f} glass/h "
+        "(an expected value where the cell draws at random: one seed can beat it)"
+    )
+    h = table["horizon_s"]
+    out.print(
+        f"hindsight optimum per seed: every schedule searched on the timed engine over {h:.0f} s with the seed's draws "
+        "known in advance; no dispatcher delivers more on that seed"
+    )
+    names = list(table["policies"])
+    t = Table(show_header=True, header_style="bold")
+    for col in ["seed", "optimum", "exact until", "faults", *names]:
+        t.add_column(col, justify="right")
+    for r in table["seeds"]:
+        cells = [f"{p['delivered']} ({100 * p['pace']:.1f} %)" for p in r["policies"].values()]
+        t.add_row(str(r["seed"]), str(r["delivered"]), f"{r['exact_until_s']:.0f} s", str(r["faults"]), *cells)
+    s = table["policies"]
+    t.add_row(
+        "mean",
+        f"{table['delivered_mean']:.2f} ± {table['delivered_ci95']:.2f}",
+        "",
+        "",
+        *(f"{100 * s[n]['fraction']:.1f} % ± {100 * s[n]['fraction_ci95']:.1f}" for n in names),
+    )
+    out.print(t)
+    out.print(
+        "each policy: glasses delivered by the time the search is exact for (pace: the earliest any schedule delivers "
+        "as many, over the time it took); mean: its deliveries as a fraction of the optimum's"
+    )
+    if not table["exact"]:
+        warn(
+            "the search stopped at its state limit before the horizon on some seeds: the optimum there is exact up to "
+            "'exact until' only (search a shorter horizon for an exact one)"
+        )
+
+
+def _warn_short_search(scene, best: dict) -> None:
+    """The ceiling is a long-run rate; on a cell that cleans, a horizon that ends before a cleaning can run faster."""
+    from glasstwin.twin.variability import chamber_randomness
+
+    if chamber_randomness(scene.recipe).cleans:
+        best["warnings"].append(
+            f"the cell cleans its chambers: the cycle over the second half of {best['horizon_s']:.0f} s is a long-run "
+            "figure only if the horizon spans many cleanings"
+            + (" (here it is shorter than the ceiling's: search longer)" if best["fraction_of_ceiling"] > 1 else "")
+        )
+    for w in best["warnings"]:
+        warn(w)
