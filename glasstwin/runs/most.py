@@ -50,8 +50,8 @@ def most_deliveries(
     which no schedule can deliver more than the best known by the horizon
     (:class:`~glasstwin.runs.reach.DeliveryBound`), which rises as it finds more. Where it stops at ``max_states``,
     ``upper_delivered`` is the most any state left open could still deliver: the optimum lies between
-    ``delivered`` and it (``gap``). ``schedule_from`` names what delivers
-    ``delivered``: "search" or the rule. The earliest time of each delivery is not searched (a state dropped here
+    ``delivered`` and it (``gap``). ``schedule_from`` names what delivers ``delivered``: "search" or the rule.
+    The earliest time of each delivery is not searched (a state dropped here
     may make an early delivery sooner), so there is no ``delivery_s``.
     """
     problems = deterministic_problems(scene)

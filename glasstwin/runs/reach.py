@@ -35,7 +35,7 @@ SLACK_S = 1e-6  # durations are sums of floats: a glass exactly on the horizon s
 
 
 class DeliveryBound:
-    """``bound(cell, ids)``: for each state, the most glasses any schedule has delivered by ``horizon_s``."""
+    """``bound(cell, ids)``: for each state, the most glasses any schedule from it can have delivered by ``horizon_s``."""
 
     def __init__(self, scene: CompiledScene, cell: TimedCell, horizon_s: float):
         floor = motion_floor(scene, cell._duration_s, cell._settle_s)

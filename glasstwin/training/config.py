@@ -78,8 +78,8 @@ class AlgorithmConfig(_Strict):
     )
     reward_rate_baseline: bool = Field(
         False,
-        description="Charge each step the reward per simulated second seen so far times its duration (an "
-        "average-reward return): schedules rank by their rate whatever gamma (docs/training.md).",
+        description="Charge each step the reward per simulated second of the recent rollouts (a moving average) "
+        "times its duration, an average-reward return: schedules rank by their rate whatever gamma (docs/training.md).",
     )
     lam: float = Field(0.95, ge=0, le=1, description="GAE lambda.")
     value_loss_coef: float = Field(1.0, ge=0, description="Weight of the value loss.")
