@@ -32,26 +32,20 @@ def main() -> None:
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args()
 
-    from glasstwin.engines.calibration import load_or_measure
-    from glasstwin.engines.timed import TimedCell
     from glasstwin.policies import get_policy
+    from glasstwin.runs.simulate import run_policy
     from glasstwin.scene.compiler import compile_recipe
     from glasstwin.scene.loading import load_recipe
 
     path = Path(args.layout)
     path = path if path.suffix in (".yaml", ".yml") else ROOT / "layouts" / f"{args.layout}.yaml"
     scene = compile_recipe(load_recipe(path))
-    cal = load_or_measure(scene)
     rw = scene.recipe.rewards
     horizon_s = args.hours * 3600.0
     runs = {}
     for name in args.rules:
-        cell = TimedCell(scene, 1, calibration=cal)
-        cell.reset(seed=0)
-        policy = get_policy(name)
-        while cell.time[0] < horizon_s:
-            cell.step([int(policy(cell, 0))])
-        runs[name] = np.array([e["t"] for e in cell.events[0] if e["event"] == "delivered"])
+        events = run_policy(scene, get_policy(name), args.hours, engine="timed")["events"]
+        runs[name] = np.array([e["t"] for e in events if e["event"] == "delivered"])
     out = {"layout": scene.recipe.name, "hours": args.hours, "rules": {}, "preferred": {}}
     for name, t in runs.items():
         out["rules"][name] = {"delivered": len(t), "steady_cycle_s": float(np.diff(t)[len(t) // 2 :].mean())}

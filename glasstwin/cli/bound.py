@@ -169,49 +169,71 @@ def _print_best(best: dict) -> None:
         return
     out.print(
         f"  [bold]best schedule[/bold]: {rep['cycle_s']:.2f} s per glass = [bold]{best['per_h']:.2f} glass/h[/bold] "
-        f"({100 * best['fraction_of_ceiling']:.1f} % of the ceiling), a steady cycle: its state at "
-        f"{rep['from_s']:.1f} s repeats {rep['length_s']:.2f} s and {rep['glasses']} glass(es) later; {searched}"
+        f"({100 * best['fraction_of_ceiling']:.1f} % of the ceiling), {_repeats(rep)}; {searched}"
     )
     period = best["period_glasses"]
     what = "one cycle of it" if period == 1 else f"one period of it ({period} glasses)"
     out.print(f"    {what}: {', '.join(best['one_cycle'])}")
 
 
-def _search_best(scene, recipe: Path, horizon_s: float, json_out: bool) -> dict:
-    """The best-schedule search with a progress bar; its figures for ``bound``'s report."""
-    from glasstwin.runs.optimum import best_schedule
-
+def _searched(scene, recipe: Path, horizon_s: float, json_out: bool, what: str, search, keep: tuple[str, ...]) -> dict:
+    """A search over ``horizon_s`` simulated seconds with a progress bar, its refusals named by the recipe's file,
+    and the figures ``bound`` reports of it."""
     with progress(json_out) as prog:
-        task = prog.add_task(f"{scene.recipe.name} / every schedule", total=horizon_s)
+        task = prog.add_task(f"{scene.recipe.name} / {what}", total=horizon_s)
         try:
-            r = best_schedule(scene, horizon_s, progress=lambda t: prog.update(task, completed=t))
+            r = search(lambda t: prog.update(task, completed=t))
         except GlasstwinError as exc:
             raise GlasstwinError(exc.problems, str(recipe)) from None
         prog.update(task, completed=horizon_s)
+    return {**{k: r[k] for k in keep}, "engine": "timed"}
+
+
+def _search_best(scene, recipe: Path, horizon_s: float, json_out: bool) -> dict:
+    """The best-schedule search's figures for ``bound``'s report."""
+    from glasstwin.runs.optimum import best_schedule
+
     keep = (
         "horizon_s", "delivered", "cycle_s", "period_glasses", "per_h", "steady", "repeat", "delivery_s", "one_cycle", "states",
         "expanded",
     )  # fmt: skip
-    return {**{k: r[k] for k in keep}, "engine": "timed", "warnings": []}
+    found = _searched(
+        scene,
+        recipe,
+        horizon_s,
+        json_out,
+        "every schedule",
+        lambda report: best_schedule(scene, horizon_s, progress=report),
+        keep,
+    )
+    return {**found, "warnings": []}
 
 
 def _search_most(scene, recipe: Path, horizon_s: float, max_states: int, json_out: bool) -> dict:
-    """The most-deliveries search with a progress bar; its figures for ``bound --most``."""
+    """The most-deliveries search's figures for ``bound --most``."""
     from glasstwin.runs.most import most_deliveries
 
-    with progress(json_out) as prog:
-        task = prog.add_task(f"{scene.recipe.name} / the most deliveries", total=horizon_s)
-        try:
-            r = most_deliveries(scene, horizon_s, max_states=max_states, progress=lambda t: prog.update(task, completed=t))
-        except GlasstwinError as exc:
-            raise GlasstwinError(exc.problems, str(recipe)) from None
-        prog.update(task, completed=horizon_s)
     keep = (
         "horizon_s", "delivered", "upper_delivered", "gap", "exact", "exact_until_s", "schedule_from", "rules_delivered",
         "rules_lost", "ceiling_delivered", "cycle_s", "period_glasses", "per_h", "steady", "repeat", "one_cycle", "states",
         "expanded",
     )  # fmt: skip
-    return {**{k: r[k] for k in keep}, "engine": "timed"}
+    return _searched(
+        scene,
+        recipe,
+        horizon_s,
+        json_out,
+        "the most deliveries",
+        lambda report: most_deliveries(scene, horizon_s, max_states=max_states, progress=report),
+        keep,
+    )
+
+
+def _repeats(rep: dict) -> str:
+    """A steady cycle's words: where its state repeats."""
+    return (
+        f"a steady cycle: its state at {rep['from_s']:.1f} s repeats {rep['length_s']:.2f} s and {rep['glasses']} glass(es) later"
+    )
 
 
 def _print_most(found: dict) -> None:
@@ -239,8 +261,7 @@ def _print_most(found: dict) -> None:
     else:
         out.print(
             f"    that schedule: {rep['cycle_s']:.2f} s per glass = {found['per_h']:.2f} glass/h "
-            f"({100 * found['fraction_of_ceiling']:.1f} % of the ceiling), a steady cycle: its state at {rep['from_s']:.1f} s "
-            f"repeats {rep['length_s']:.2f} s and {rep['glasses']} glass(es) later"
+            f"({100 * found['fraction_of_ceiling']:.1f} % of the ceiling), {_repeats(rep)}"
         )
 
 

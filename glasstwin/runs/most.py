@@ -13,9 +13,9 @@ from collections.abc import Callable
 
 from glasstwin.engines.calibration import Calibration, load_or_measure
 from glasstwin.engines.timed import TimedCell
-from glasstwin.errors import GlasstwinError
 from glasstwin.policies import get_policy, scripted_for
-from glasstwin.runs.optimum import SAME_CLOCK_S, deterministic_problems, earliest_deliveries, schedule_figures, search_states
+from glasstwin.runs.optimum import SAME_CLOCK_S, earliest_deliveries, refuse_randomness, schedule_figures, search_states
+from glasstwin.runs.rollout import rollout, scripted
 from glasstwin.scene.compiler import CompiledScene
 
 
@@ -25,14 +25,19 @@ def rule_schedule(scene: CompiledScene, name: str, cal: Calibration, horizon_s: 
     policy = get_policy(name)
     cell = TimedCell(scene, 1, calibration=cal, log_events=False)
     cell.reset(seed=0)
-    actions, delivered, lost = [], 0, 0
-    while cell.time[0] < horizon_s:
-        a = int(policy(cell, 0))
-        cell.step([a])
-        actions.append(a)
+    actions: list[int] = []
+    counts = [0, 0]  # delivered and lost by the horizon
+
+    def recorded(cell: TimedCell, c: int) -> int:
+        actions.append(int(policy(cell, c)))
+        return actions[-1]
+
+    def count(cell: TimedCell, _result) -> None:
         if cell.time[0] <= horizon_s + SAME_CLOCK_S:
-            delivered, lost = int(cell.counters.delivered[0]), int(cell.lost()[0])
-    return actions, delivered, lost
+            counts[:] = [int(cell.counters.delivered[0]), int(cell.lost()[0])]
+
+    rollout(cell, scripted(recorded), horizon_s / 3600.0, on_step=count)
+    return actions, counts[0], counts[1]
 
 
 def most_deliveries(
@@ -54,12 +59,7 @@ def most_deliveries(
     The earliest time of each delivery is not searched (a state dropped here
     may make an early delivery sooner), so there is no ``delivery_s``.
     """
-    problems = deterministic_problems(scene)
-    if problems:
-        raise GlasstwinError(
-            "the most-deliveries search needs a deterministic cell, and in this recipe " + "; ".join(problems),
-            scene.recipe.name,
-        )
+    refuse_randomness(scene, "the most-deliveries search")
     cal = calibration if calibration is not None else load_or_measure(scene)
     rules = {name: rule_schedule(scene, name, cal, horizon_s) for name in scripted_for(scene.recipe.robot.arms)}
     lossless = [n for n in rules if rules[n][2] == 0]  # the search's schedules lose nothing: so must the one to beat

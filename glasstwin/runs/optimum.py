@@ -80,6 +80,15 @@ def deterministic_problems(scene: CompiledScene) -> list[str]:
     return problems
 
 
+def refuse_randomness(scene: CompiledScene, search: str, hint: str = "") -> None:
+    """Stop a search that needs a deterministic cell, naming each random part of the recipe (exit code 2)."""
+    problems = deterministic_problems(scene)
+    if problems:
+        raise GlasstwinError(
+            f"{search} needs a deterministic cell, and in this recipe " + "; ".join(problems) + hint, scene.recipe.name
+        )
+
+
 def _held_steps(cell: TimedCell, slots: np.ndarray, ids: np.ndarray) -> np.ndarray:
     """The route step of the glass in each slot (-1: nothing there)."""
     steps = np.take_along_axis(cell.glass_steps[ids], np.maximum(slots, 0), axis=1)
@@ -330,13 +339,9 @@ def best_schedule(
     horizon, not a rate the cell can keep.
     """
     hindsight = seed is not None
-    problems = deterministic_problems(scene)
-    if problems and not hindsight:
-        raise GlasstwinError(
-            "the best-schedule search needs a deterministic cell, and in this recipe "
-            + "; ".join(problems)
-            + " (bound --hindsight searches each seed with its draws known in advance)",
-            scene.recipe.name,
+    if not hindsight:
+        refuse_randomness(
+            scene, "the best-schedule search", " (bound --hindsight searches each seed with its draws known in advance)"
         )
     found = search_states(scene, horizon_s, calibration, batch, progress, max_states, seed)
     earliest, parent, action_of, expanded, cal = found.earliest, found.parent, found.action_of, found.expanded, found.calibration

@@ -45,18 +45,19 @@ class SemiMarkovPPO(PPO):
             self._rollouts = int(loaded_dict.get("reward_rate_rollouts", 0))
         return super().load(loaded_dict, load_cfg, strict)
 
-    def _discount(self, extras: dict) -> torch.Tensor:
-        if self.discount_unit_s is None or "duration_s" not in extras:
+    def _discount(self, dt: torch.Tensor | None) -> torch.Tensor:
+        """Each cell's discount of this step, from its duration (s, one per cell) where the cell reports it."""
+        if self.discount_unit_s is None or dt is None:
             return torch.full((self.storage.num_envs, 1), self.gamma, device=self.device)
-        dt = extras["duration_s"].to(self.device).float().reshape(-1, 1)
-        return torch.pow(torch.tensor(self.gamma, device=self.device), dt / self.discount_unit_s)
+        return torch.pow(torch.tensor(self.gamma, device=self.device), dt.reshape(-1, 1) / self.discount_unit_s)
 
     def process_env_step(self, obs, rewards, dones, extras) -> None:
-        discount = self._discount(extras)
+        dt = extras["duration_s"].to(self.device).float() if "duration_s" in extras else None
+        discount = self._discount(dt)
         self.step_discount[self.storage.step] = discount
         self.transition.rewards = rewards.clone()
-        if self.reward_rate_baseline and "duration_s" in extras:
-            dt = extras["duration_s"].to(self.device).float().reshape(rewards.shape)
+        if self.reward_rate_baseline and dt is not None:
+            dt = dt.reshape(rewards.shape)
             self._reward_sum += float(rewards.sum())
             self._time_sum += float(dt.sum())
             self.transition.rewards -= self.reward_rate * dt
