@@ -39,14 +39,15 @@ from dataclasses import asdict, dataclass, replace
 import numpy as np
 from scipy.interpolate import RegularGridInterpolator
 
-from glasstwin.bending.on_supports import grid_for, sheet_of, supports_of
+from glasstwin.bending.contact import local_stress_pa_per_n
+from glasstwin.bending.on_supports import contact_radius_m, grid_for, sheet_of, supports_of
 from glasstwin.bending.plate import PlateGrid
 from glasstwin.errors import GlasstwinError
 from glasstwin.io import cache_root, load_or_make
 from glasstwin.recipe import Recipe
 
 MODES = 6
-MODEL_VERSION = 3  # part of the cache key: raise it when what the model computes changes
+MODEL_VERSION = 4  # part of the cache key: raise it when what the model computes changes
 
 
 @dataclass
@@ -67,6 +68,10 @@ class SupportModes:
     freq_hz: list[float]  # (k,)
     mode_w: list[list[list[float]]]  # (k, nx, ny) each mode's deflection per unit coordinate (unit modal mass)
     mode_stress_pa: list[list[list[float]]]  # (k, nx, ny) bending stress per unit modal coordinate
+    support_ij: list[list[int]]  # (s, 2) the grid nodes of the supports the rest lies on
+    rest_reaction_n: list[float]  # (s,) each support's force on the sheet at rest (up positive)
+    mode_reaction_n: list[list[float]]  # (k, s) and per unit modal coordinate
+    local_pa_per_n: list[float]  # (s,) the contact stress per newton beyond the grid's (glasstwin.bending.contact)
 
     def __post_init__(self) -> None:
         self._mass = np.asarray(self.mass_kg)
@@ -78,6 +83,10 @@ class SupportModes:
         self.omega = 2 * np.pi * np.asarray(self.freq_hz)
         self.peak = np.abs(self._mode_w).max(axis=(1, 2))
         self.gamma = (self._mass * self._mode_w).sum(axis=(1, 2))
+        self._support = np.asarray(self.support_ij, dtype=int).reshape(-1, 2)
+        self._rest_r = np.asarray(self.rest_reaction_n)
+        self._mode_r = np.abs(np.asarray(self.mode_reaction_n)).reshape(len(self.freq_hz), -1)
+        self._local = np.asarray(self.local_pa_per_n)
 
     @property
     def rest_stress_max_pa(self) -> float:
@@ -100,6 +109,24 @@ class SupportModes:
         field = self.stress_field_pa(q)
         i, j = np.unravel_index(int(np.argmax(field)), field.shape)
         return float(field[i, j]), (self.x_m[i], self.y_m[j])
+
+    def support_forces_n(self, q: np.ndarray) -> np.ndarray:
+        """(s,) each support's largest push on the sheet at modal coordinates ``q`` (an upper bound: the rest's plus
+        ``|q_i|`` times each mode's ``|reaction|``)."""
+        return self._rest_r + np.abs(q) @ self._mode_r
+
+    def contact_stress(self, q: np.ndarray) -> tuple[float, tuple[float, float], float]:
+        """The largest contact stress over the supports at modal coordinates ``q`` (Pa), where it is ((across, along)
+        m from the centre) and that support's force (N): the stress field's at the node plus the point load's below
+        the grid's reach (:mod:`glasstwin.bending.contact`)."""
+        if not len(self._support):
+            return 0.0, (0.0, 0.0), 0.0
+        force = np.maximum(self.support_forces_n(q), 0.0)
+        field = self.stress_field_pa(q)[self._support[:, 0], self._support[:, 1]]
+        stress = field + self._local * force
+        s = int(np.argmax(stress))
+        i, j = self._support[s]
+        return float(stress[s]), (self.x_m[i], self.y_m[j]), float(force[s])
 
 
 @dataclass
@@ -201,9 +228,10 @@ class ModalOscillator:
         return math.log(amp / below_m) / float(self.decay_per_s.min())
 
 
-def _support_modes(name: str, grid: PlateGrid, places: list[tuple[float, float]]) -> SupportModes:
+def _support_modes(name: str, grid: PlateGrid, places: list[tuple[float, float]], contact_radius_m: float) -> SupportModes:
     rest = grid.static(resting=grid.points(places))
-    freqs, shapes = grid.modes(rest, k=MODES)
+    freqs, shapes, reactions = grid.modes_and_reactions(rest, k=MODES)
+    nodes = np.argwhere(rest.supported)
     n = grid.nx * grid.ny
     stress = []
     for phi in shapes:
@@ -220,6 +248,10 @@ def _support_modes(name: str, grid: PlateGrid, places: list[tuple[float, float]]
         freq_hz=[float(f) for f in freqs],
         mode_w=shapes.tolist(),
         mode_stress_pa=stress,
+        support_ij=nodes.tolist(),
+        rest_reaction_n=[float(rest.reaction_n[i, j]) for i, j in nodes],
+        mode_reaction_n=[[float(r[i, j]) for i, j in nodes] for r in reactions],
+        local_pa_per_n=[local_stress_pa_per_n(grid, int(i), int(j), contact_radius_m) for i, j in nodes],
     )
 
 
@@ -246,7 +278,7 @@ def build_bending_model(recipe: Recipe) -> BendingModel:
     built = {}
     for name, p in places.items():
         try:
-            built[name] = _support_modes(name, grid_for(sheet, p), p)
+            built[name] = _support_modes(name, grid_for(sheet, p), p, contact_radius_m(name))
         except ArithmeticError:
             w, length = recipe.glass.size_mm
             raise GlasstwinError(

@@ -20,10 +20,11 @@ from collections.abc import Callable
 
 import numpy as np
 
+from glasstwin.bending.contact import rest_contact_stress_pa
 from glasstwin.bending.plate import PlateGrid, Sheet, Static
 from glasstwin.bending.reference import run_flex
 from glasstwin.recipe import Recipe
-from glasstwin.scene.geometry import LIFT_CLEARANCE_M, fork_pads_xy_m, fork_tines_y_m, stage_pins_xy_m
+from glasstwin.scene.geometry import LIFT_CLEARANCE_M, PAD_RADIUS_M, PIN_RADIUS_M, fork_pads_xy_m, fork_tines_y_m, stage_pins_xy_m
 
 MM = 1e-3
 MAX_NODES = 61
@@ -89,14 +90,17 @@ def supports_of(recipe: Recipe) -> dict[str, list[tuple[float, float]]]:
     return out
 
 
-def _figures(grid: PlateGrid, rest: Static, linear: Static, strength_mpa: float, modes: int) -> dict:
+def _figures(grid: PlateGrid, rest: Static, linear: Static, strength_mpa: float, modes: int, contact_radius_m: float) -> dict:
     freqs, _ = grid.modes(rest, k=modes)
+    contact_pa = rest_contact_stress_pa(grid, rest.stress_pa, rest.supported, rest.reaction_n, contact_radius_m)
     return {
         "max_sag_mm": 1e3 * rest.max_sag_m,
         "linear_sag_mm": 1e3 * linear.max_sag_m,
         "max_stress_mpa": 1e-6 * rest.max_stress_pa,
         "strength_mpa": strength_mpa,
         "stress_of_strength": 1e-6 * rest.max_stress_pa / strength_mpa,
+        "contact_stress_mpa": 1e-6 * contact_pa,
+        "contact_of_strength": 1e-6 * contact_pa / strength_mpa,
         "modes_hz": [float(f) for f in freqs],
         "max_support_force_n": float(rest.reaction_n.max()),
     }
@@ -127,6 +131,11 @@ def reference_check(sheet: Sheet, places: list[tuple[float, float]], nx: int, ny
         "cpu_s": flex.cpu_s,
         "solver_warnings": flex.solver_warnings,
     }
+
+
+def contact_radius_m(support: str) -> float:
+    """The flat contact radius of a support layout's points: a fork's pads or a stage's pins (docs/physics.md)."""
+    return PAD_RADIUS_M if support == "fork" else PIN_RADIUS_M
 
 
 def clearance_m(recipe: Recipe, grid: PlateGrid, rest: Static, on_fork: bool) -> float:
@@ -165,7 +174,9 @@ def sag_report(
             "grid": [grid.nx, grid.ny],
             "spacing_mm": [1e3 * s for s in grid.spacing_m],
             "lifted_off": int((mask & ~rest.supported).sum()),
-            **_figures(grid, rest, grid.static(resting=mask, membrane=False), recipe.glass.strength_mpa, modes),
+            **_figures(
+                grid, rest, grid.static(resting=mask, membrane=False), recipe.glass.strength_mpa, modes, contact_radius_m(name)
+            ),
             "clearance_mm": 1e3 * clearance_m(recipe, grid, rest, name == "fork"),
         }
         if reference:

@@ -212,6 +212,7 @@ class PlateGrid:
         accel_m_s2: float = G_M_S2,
         membrane: bool = True,
         held: np.ndarray | None = None,
+        load_n: np.ndarray | None = None,
     ) -> Static:
         """The sheet at rest under ``accel_m_s2`` of downward acceleration (its weight: g).
 
@@ -219,7 +220,7 @@ class PlateGrid:
         plane (pins, pads); ``clamped``: edges held level and in place (:meth:`edge` names them); ``held``: an
         (nx, ny) mask of nodes held in place (a band of them two deep clamps any outline), for the checks against
         theory. ``membrane``: with the mid-plane's stretching (:mod:`glasstwin.bending.membrane`), else linear
-        plate theory.
+        plate theory. ``load_n``: (nx, ny) forces on the nodes beyond the weight (N, up positive): a point load.
         """
         shape, n = (self.nx, self.ny), self.nx * self.ny
         rest = (np.zeros(shape, dtype=bool) if resting is None else resting).ravel().copy()
@@ -229,6 +230,8 @@ class PlateGrid:
         hold = hold.ravel()
         kb = (self.K + self._clamp_stiffness(clamped)).tocsr()
         f = -self.sheet.mass_per_area_kg_m2 * accel_m_s2 * self.area_m2.ravel()
+        if load_n is not None:
+            f = f + np.asarray(load_n, dtype=float).ravel()
         scale = np.abs(f).sum()
         q = np.zeros(3 * n)
         while True:
@@ -421,9 +424,15 @@ class PlateGrid:
         return around(padded) / np.maximum(around(count), 1.0)
 
     def modes(self, rest: Static, k: int = 3) -> tuple[np.ndarray, np.ndarray]:
-        """The ``k`` lowest natural frequencies (Hz) of the sheet ringing about its rest ``rest`` on the supports that
-        carry it there (held both ways: a sheet that rings about its rest shape stays on them), and their deflection
-        shapes (k, nx, ny), each scaled to unit modal mass. About a sagged rest, the membrane forces stiffen it."""
+        """The ``k`` lowest natural frequencies (Hz) of the sheet ringing about its rest on the supports that carry it
+        there (held both ways), and their shapes (k, nx, ny) at unit modal mass (about a sag, stretching stiffens)."""
+        freqs, shapes, _ = self.modes_and_reactions(rest, k)
+        return freqs, shapes
+
+    def modes_and_reactions(self, rest: Static, k: int = 3) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """:meth:`modes`, and (k, nx, ny) each support's force on the sheet per unit modal coordinate (N, up
+        positive; 0 off the supports): the mode's internal force on the held nodes. Per mode they add up to
+        ``-omega^2 sum of m phi``, the inertia the supports bear."""
         n = self.nx * self.ny
         kb = (self.K + self._clamp_stiffness(rest.clamped)).tocsr()
         h = self._tangent(kb, rest.q, rest.membrane)
@@ -437,4 +446,6 @@ class PlateGrid:
         order = np.argsort(vals)
         shapes = np.zeros((k, 3 * n))
         shapes[:, free] = vecs[:, order].T
-        return np.sqrt(np.maximum(vals[order], 0.0)) / (2 * np.pi), shapes[:, 2 * n :].reshape(k, self.nx, self.ny)
+        reactions = np.where(fixed & ~hold, (h @ shapes.T).T[:, 2 * n :], 0.0)
+        freqs = np.sqrt(np.maximum(vals[order], 0.0)) / (2 * np.pi)
+        return freqs, shapes[:, 2 * n :].reshape(k, self.nx, self.ny), reactions.reshape(k, self.nx, self.ny)

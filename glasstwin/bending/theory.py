@@ -10,6 +10,7 @@ from __future__ import annotations
 import math
 
 G_M_S2 = 9.81
+THICK_PLATE_RATIO = 1.724  # under this many thicknesses a contact's radius takes Timoshenko's correction
 CANTILEVER_ROOT = 1.875104068711961  # first root of cos(x) cosh(x) = -1
 
 
@@ -56,3 +57,26 @@ def simple_span_sag_m(q_pa: float, span_m: float, d_nm: float) -> float:
 def flaw_strength_pa(toughness_pa_sqrt_m: float, flaw_m: float, geometry_factor: float = 1.12) -> float:
     """The stress at which a surface flaw of depth a grows: K_IC / (Y sqrt(pi a)) (linear elastic fracture mechanics)."""
     return toughness_pa_sqrt_m / (geometry_factor * math.sqrt(math.pi * flaw_m))
+
+
+def equivalent_radius_m(contact_radius_m: float, thickness_m: float) -> float:
+    """The radius the point-load stress is taken at: ``sqrt(1.6 c^2 + t^2) - 0.675 t`` for ``c < 1.724 t``
+    (Timoshenko's thick-plate correction), else ``c``."""
+    c, t = contact_radius_m, thickness_m
+    if c >= THICK_PLATE_RATIO * t:
+        return c
+    return math.sqrt(1.6 * c * c + t * t) - 0.675 * t
+
+
+def point_load_coefficient_pa_per_n(thickness_m: float, poisson: float) -> float:
+    """``3 (1 + nu) / (2 pi t^2)``: the point-load field's stress per newton per unit of ``ln(r1 / r2)``."""
+    return 3.0 * (1.0 + poisson) / (2.0 * math.pi * thickness_m**2)
+
+
+def clamped_disc_centre_stress_pa(
+    force_n: float, radius_m: float, contact_radius_m: float, thickness_m: float, poisson: float
+) -> float:
+    """Theory: the stress under a central load on a clamped circular plate, ``3 F (1 + nu) / (2 pi t^2) ln(a / r0)``
+    (Timoshenko and Woinowsky-Krieger, section 19): the check of :data:`glasstwin.bending.contact.GRID_REACH`."""
+    r0 = equivalent_radius_m(contact_radius_m, thickness_m)
+    return force_n * point_load_coefficient_pa_per_n(thickness_m, poisson) * math.log(radius_m / r0)

@@ -143,7 +143,18 @@ def sag(recipe: RecipeArg, spacing_mm: SpacingOpt = None, reference: ReferenceOp
         return
     w, length, t = rep["glass_mm"]
     table = Table(title=f"{r.name}: {w:g} x {length:g} x {t:g} mm glass (glasstwin.bending, docs/physics.md)")
-    columns = ("support", "points", "grid", "sag mm", "linear mm", "stress MPa", "of strength", "modes Hz", "lifted off")
+    columns = (
+        "support",
+        "points",
+        "grid",
+        "sag mm",
+        "linear mm",
+        "stress MPa",
+        "contact MPa",
+        "of strength",
+        "modes Hz",
+        "lifted off",
+    )
     for column in (*columns, "clearance mm"):
         table.add_column(column, justify="left" if column == "support" else "right")
     if reference:
@@ -156,7 +167,8 @@ def sag(recipe: RecipeArg, spacing_mm: SpacingOpt = None, reference: ReferenceOp
             f"{row['max_sag_mm']:.2f}",
             f"{row['linear_sag_mm']:.2f}",
             f"{row['max_stress_mpa']:.1f}",
-            f"{100 * row['stress_of_strength']:.0f} %",
+            f"{row['contact_stress_mpa']:.1f}",
+            f"{100 * max(row['stress_of_strength'], row['contact_of_strength']):.0f} %",
             ", ".join(f"{f:.1f}" for f in row["modes_hz"]),
             str(row["lifted_off"]),
             f"{row['clearance_mm']:.1f}" if row["clearance_mm"] >= 0 else f"[red]{row['clearance_mm']:.1f}[/red]",

@@ -13,8 +13,10 @@ contact physics carries each sheet; on top of it every sheet on a fork carries t
   a put sets the sheet down: the motion holds its pose until then (a ``ringing`` interval in the log, so the
   timed engine's calibration measures it as part of the motion);
 * breaks the sheet (``broken``, cause ``bending``) where the rest's stress and the modes' stress together pass
-  ``glass.strength_mpa``, or (cause ``slot_valve``) where its sag and ringing reach past half of a station's
-  ``slot_mm`` while the hand moves through it.
+  ``glass.strength_mpa``, (cause ``support``) where the contact stress at a pad or pin it lies on does (its
+  force there from the rest's and the modes' reactions, :mod:`glasstwin.bending.contact`), or (cause
+  ``slot_valve``) where its sag and ringing reach past half of a station's ``slot_mm`` while the hand moves
+  through it.
 
 A sheet on a stage carries no coordinates: nothing drives it there, so the ringing a put leaves is known at
 the put (the stage's rest plus that ringing is the largest sag and stress it has there).
@@ -46,6 +48,7 @@ class Ringing:
         self.ring_hand = np.full((self.n, self.G), -1)  # the hand a sheet rings on (-1: none)
         self.ring_peak_m = np.zeros((self.n, self.G))  # largest deflection beyond the fork's rest since the get
         self.ring_stress_pa = np.zeros((self.n, self.G))  # largest stress since the get (the put's stage included)
+        self.ring_contact_pa = np.zeros((self.n, self.G))  # largest contact stress at a pad or pin, likewise
         self.ring_stage_sag_m = np.zeros((self.n, self.G))  # the sag on the stage the put left it on
         self.lift_v = np.zeros((self.n, self.H))  # each lift's velocity at the last substep read
         self.slot_half_m = np.array([(c.slot_mm or math.inf) * 5e-4 for c in scene.recipe.chambers])
@@ -55,7 +58,7 @@ class Ringing:
             return
         self.ring[ids] = 0.0
         self.ring_hand[ids] = -1
-        self.ring_peak_m[ids] = self.ring_stress_pa[ids] = self.ring_stage_sag_m[ids] = 0.0
+        self.ring_peak_m[ids] = self.ring_stress_pa[ids] = self.ring_contact_pa[ids] = self.ring_stage_sag_m[ids] = 0.0
         self.lift_v[ids] = 0.0
 
     # -- marks of a get and a put ---------------------------------------------------------------------
@@ -94,7 +97,7 @@ class Ringing:
             self.ring[c, g, :, 0], self.ring[c, g, :, 1] = q, 0.0
             self.ring_hand[c, g] = h
             self.ring_peak_m[c, g] = self.bending.fork.deflection_m(q)
-            self.ring_stress_pa[c, g] = 0.0
+            self.ring_stress_pa[c, g] = self.ring_contact_pa[c, g] = 0.0
             self._check_stress(c, g, self.bending.fork, np.abs(q), terms)
             return 0
         if what == "ring_put":
@@ -162,14 +165,19 @@ class Ringing:
                     self.ring_hand[c, g] = -1
 
     def _check_stress(self, c: int, g: int, modes, qmax: np.ndarray, terms: dict) -> bool:
-        """Break glass g where its stress passes its strength; keep its largest stress. True: broken."""
-        stress, (x, y) = modes.stress(qmax)
-        self.ring_stress_pa[c, g] = max(self.ring_stress_pa[c, g], stress)
-        if stress <= self.bending.strength_pa:
+        """Break glass g where its bending stress, or the contact stress at a pad or pin it lies on, passes its
+        strength (the larger names the cause); keep the largest of each. True: broken."""
+        bending, (x, y) = modes.stress(qmax)
+        contact, (cx, cy), force = modes.contact_stress(qmax)
+        self.ring_stress_pa[c, g] = max(self.ring_stress_pa[c, g], bending)
+        self.ring_contact_pa[c, g] = max(self.ring_contact_pa[c, g], contact)
+        if max(bending, contact) <= self.bending.strength_pa:
             return False
-        self._exit(
-            c, g, "broken", terms, cause="bending", stress_mpa=round(1e-6 * stress, 2), where_mm=[round(1e3 * x), round(1e3 * y)]
-        )
+        if contact > bending:
+            where, extra = (cx, cy), {"cause": "support", "stress_mpa": round(1e-6 * contact, 2), "force_n": round(force, 2)}
+        else:
+            where, extra = (x, y), {"cause": "bending", "stress_mpa": round(1e-6 * bending, 2)}
+        self._exit(c, g, "broken", terms, **extra, where_mm=[round(1e3 * where[0]), round(1e3 * where[1])])
         self.ring_hand[c, g] = -1
         return True
 
@@ -188,6 +196,7 @@ class Ringing:
             "max_sag_mm": round(1e3 * float(self.bending.fork.sag_m + self.ring_peak_m[c, g]), 3),
             "stage_sag_mm": round(1e3 * float(self.ring_stage_sag_m[c, g]), 3),
             "max_stress_mpa": round(1e-6 * float(self.ring_stress_pa[c, g]), 3),
+            "contact_stress_mpa": round(1e-6 * float(self.ring_contact_pa[c, g]), 3),
         }
 
     def sheet_shape(self, c: int, g: int) -> tuple[np.ndarray, np.ndarray, SupportModes] | None:

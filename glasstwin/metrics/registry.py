@@ -150,6 +150,16 @@ _ALL = (
     _kpi("unprocessed_at_unloader", "unprocessed at unloader", "", "sum", "d", "run"),
     _kpi("broken", "broken", "", "sum", "d", "run sweep review"),
     _kpi("broken_contact", "broken by a contact force", "", "sum", "d", "run", hide_zero=True),
+    _kpi(
+        "broken_support",
+        "broken by contact stress at a pad or pin",
+        "",
+        "sum",
+        "d",
+        "run sweep",
+        hide_zero=True,
+        column="broken: support",
+    ),
     _kpi("broken_bending", "broken by bending stress", "", "sum", "d", "run sweep", hide_zero=True, column="broken: bending"),
     _kpi("broken_slot_valve", "broken on a slot valve", "", "sum", "d", "run sweep", hide_zero=True, column="broken: slot"),
     _kpi("dropped", "dropped", "", "sum", "d", "run sweep review"),
@@ -194,6 +204,16 @@ _ALL = (
     ),
     _kpi(
         "max_stress_mpa", "largest bending stress", "MPa", "max", ".1f", "run sweep review", hide_zero=True, column="stress MPa"
+    ),
+    _kpi(
+        "max_contact_stress_mpa",
+        "largest contact stress at a pad or pin",
+        "MPa",
+        "max",
+        ".1f",
+        "run sweep review",
+        hide_zero=True,
+        column="contact MPa",
     ),
     _kpi("settle_s_get", "ringing hold per get", "s", "mean", ".2f", "run sweep review", hide_zero=True, column="settle get s"),
     _kpi("settle_s_put", "ringing hold per put", "s", "mean", ".2f", "run sweep review", hide_zero=True, column="settle put s"),

@@ -30,7 +30,7 @@ EXITS: dict[str, Exit] = {
 }
 # A broken glass's cause: a contact force above glass.break_force_n, its bending stress above glass.strength_mpa
 # (the bending model, with where on the sheet), or its sag meeting a station's slot valve (the bending model).
-BREAK_CAUSES: tuple[str, ...] = ("contact", "bending", "slot_valve")
+BREAK_CAUSES: tuple[str, ...] = ("contact", "bending", "support", "slot_valve")
 SCRAPPED_EVENTS: tuple[str, ...] = ("overdue", "fault_scrapped")  # the losses that are scrap, not breakage
 LOST_EVENTS: tuple[str, ...] = tuple(name for name, e in EXITS.items() if e.lost)
 COUNTERS: tuple[str, ...] = ("entered", *(e.counter for e in EXITS.values()), "slipped")
@@ -67,7 +67,9 @@ CORE_EVENTS: tuple[EventKind, ...] = (
     # A put's glass, with how far it moved on the hand since its get (physics; None on timed) and, with the bending
     # model, its largest sag on the fork and on the stage it was put on and its largest stress (docs/physics.md).
     EventKind(
-        "carried", "glass {glass} carried on hand {hand}", ("max_offset_mm", "max_sag_mm", "stage_sag_mm", "max_stress_mpa")
+        "carried",
+        "glass {glass} carried on hand {hand}",
+        ("max_offset_mm", "max_sag_mm", "stage_sag_mm", "max_stress_mpa", "contact_stress_mpa"),
     ),
     # A get or a put holds its pose until the sheet's ringing is below glass.settle_mm (the bending model).
     EventKind("ringing", "glass {glass} rings on hand {hand}", ("motion", "amplitude_mm"), opens="ringing"),
