@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from glasstwin.bending import theory as th
+from glasstwin.bending.about_rest import modes
 from glasstwin.bending.plate import PlateGrid, Sheet
 from glasstwin.bending.reference import run_flex
 
@@ -43,7 +44,7 @@ def test_an_overhang_on_the_model_sags_rings_and_is_stressed_as_theory_says():
     """A 1 m wide sheet clamped along one edge with 300 mm free: its middle is a strip in cylindrical bending."""
     grid = PlateGrid(_sheet(1.0, 0.3), 21, 25)
     rest = grid.static(clamped=("y0",))
-    f1, _ = grid.modes(rest, k=1)
+    f1, _ = modes(grid, rest, k=1)
     sag, stress, freq = _strip_theory(0.3)
     mid = grid.nx // 2
     assert -rest.w_m[mid, -1] == pytest.approx(sag, rel=0.10)

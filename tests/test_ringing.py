@@ -1,5 +1,5 @@
-"""The bending model in a run (glass.model: bending): its modes and oscillators, hand-overs, settling, breakage
-and the slot valve, and the KPIs and events that report them."""
+"""The bending model in a run (glass.model: bending): its modes and oscillators, hand-overs, settling and breakage,
+and the KPIs and events that report them (the slot valve: tests/test_valve.py)."""
 
 import math
 
@@ -126,19 +126,6 @@ def test_a_sheet_weaker_than_its_ringing_breaks_by_bending_and_the_event_says_wh
     w, length = 730, 920
     assert abs(first["where_mm"][0]) <= w / 2 and abs(first["where_mm"][1]) <= length / 2
     assert k["broken_bending"] == k["broken"] >= 1 and accounted(k)
-
-
-def test_a_slot_valve_the_sag_does_not_fit_is_warned_about_and_touched(model):
-    """validate warns (exit 0) where the sag alone passes half the opening; the run breaks the sheet on the valve."""
-    slot_mm = round(2 * 1e3 * model.fork.sag_m * 0.9, 1)
-    r = bend(pc1=f", slot_mm: {slot_mm}")
-    from glasstwin.runs.warnings import recipe_warnings
-
-    (line,) = recipe_warnings(r, compile_recipe(r).geometry)
-    assert "chambers.PC1.slot_mm" in line
-    k = run(r, hours=0.006)["kpis"]  # the first put into PC1 comes within 20 s
-    assert k["broken_slot_valve"] >= 1 and accounted(k)
-    assert recipe_warnings(bend(pc1=", slot_mm: 400"), compile_recipe(r).geometry) == []
 
 
 @pytest.mark.slow  # Newton's method takes 9 s to give up on this sheet

@@ -39,15 +39,17 @@ from dataclasses import asdict, dataclass, replace
 import numpy as np
 from scipy.interpolate import RegularGridInterpolator
 
+from glasstwin.bending.about_rest import modes_and_reactions
 from glasstwin.bending.contact import local_stress_pa_per_n
 from glasstwin.bending.on_supports import contact_radius_m, grid_for, sheet_of, supports_of
-from glasstwin.bending.plate import PlateGrid
+from glasstwin.bending.plate import PlateGrid, Static
+from glasstwin.bending.valve import LipResponse, lip_response
 from glasstwin.errors import GlasstwinError
 from glasstwin.io import cache_root, load_or_make
 from glasstwin.recipe import Recipe
 
 MODES = 6
-MODEL_VERSION = 4  # part of the cache key: raise it when what the model computes changes
+MODEL_VERSION = 5  # part of the cache key: raise it when what the model computes changes
 
 
 @dataclass
@@ -147,6 +149,7 @@ class BendingModel:
     station_stage: list[str]  # each station's pin layout
     get: list[HandOver]  # per station: from its pins onto the fork
     put: list[HandOver]  # per station: from the fork onto its pins
+    lip: LipResponse  # the sheet on its fork against a slot valve's lip (glasstwin.bending.valve)
     damping_ratio: float
     settle_m: float
     strength_pa: float
@@ -168,6 +171,7 @@ class BendingModel:
             station_stage=d["station_stage"],
             get=[HandOver(**h) for h in d["get"]],
             put=[HandOver(**h) for h in d["put"]],
+            lip=LipResponse(**d["lip"]),
             damping_ratio=d["damping_ratio"],
             settle_m=d["settle_m"],
             strength_pa=d["strength_pa"],
@@ -228,9 +232,8 @@ class ModalOscillator:
         return math.log(amp / below_m) / float(self.decay_per_s.min())
 
 
-def _support_modes(name: str, grid: PlateGrid, places: list[tuple[float, float]], contact_radius_m: float) -> SupportModes:
-    rest = grid.static(resting=grid.points(places))
-    freqs, shapes, reactions = grid.modes_and_reactions(rest, k=MODES)
+def _support_modes(name: str, grid: PlateGrid, rest: Static, contact_radius_m: float) -> SupportModes:
+    freqs, shapes, reactions = modes_and_reactions(grid, rest, k=MODES)
     nodes = np.argwhere(rest.supported)
     n = grid.nx * grid.ny
     stress = []
@@ -278,7 +281,11 @@ def build_bending_model(recipe: Recipe) -> BendingModel:
     built = {}
     for name, p in places.items():
         try:
-            built[name] = _support_modes(name, grid_for(sheet, p), p, contact_radius_m(name))
+            grid = grid_for(sheet, p)
+            rest = grid.static(resting=grid.points(p))
+            built[name] = _support_modes(name, grid, rest, contact_radius_m(name))
+            if name == "fork":
+                lip = lip_response(grid, rest)
         except ArithmeticError:
             w, length = recipe.glass.size_mm
             raise GlasstwinError(
@@ -303,6 +310,7 @@ def build_bending_model(recipe: Recipe) -> BendingModel:
         station_stage=station_stage,
         get=get,
         put=put,
+        lip=lip,
         damping_ratio=g.damping_ratio,
         settle_m=g.settle_mm * 1e-3,
         strength_pa=g.strength_mpa * 1e6,

@@ -20,6 +20,7 @@ from collections.abc import Callable
 
 import numpy as np
 
+from glasstwin.bending import about_rest
 from glasstwin.bending.contact import rest_contact_stress_pa
 from glasstwin.bending.plate import PlateGrid, Sheet, Static
 from glasstwin.bending.reference import run_flex
@@ -91,7 +92,7 @@ def supports_of(recipe: Recipe) -> dict[str, list[tuple[float, float]]]:
 
 
 def _figures(grid: PlateGrid, rest: Static, linear: Static, strength_mpa: float, modes: int, contact_radius_m: float) -> dict:
-    freqs, _ = grid.modes(rest, k=modes)
+    freqs, _ = about_rest.modes(grid, rest, k=modes)
     contact_pa = rest_contact_stress_pa(grid, rest.stress_pa, rest.supported, rest.reaction_n, contact_radius_m)
     return {
         "max_sag_mm": 1e3 * rest.max_sag_m,

@@ -423,29 +423,14 @@ class PlateGrid:
         around = lambda a: a[:-1, :-1] + a[1:, :-1] + a[:-1, 1:] + a[1:, 1:]  # noqa: E731
         return around(padded) / np.maximum(around(count), 1.0)
 
-    def modes(self, rest: Static, k: int = 3) -> tuple[np.ndarray, np.ndarray]:
-        """The ``k`` lowest natural frequencies (Hz) of the sheet ringing about its rest on the supports that carry it
-        there (held both ways), and their shapes (k, nx, ny) at unit modal mass (about a sag, stretching stiffens)."""
-        freqs, shapes, _ = self.modes_and_reactions(rest, k)
-        return freqs, shapes
-
-    def modes_and_reactions(self, rest: Static, k: int = 3) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """:meth:`modes`, and (k, nx, ny) each support's force on the sheet per unit modal coordinate (N, up
-        positive; 0 off the supports): the mode's internal force on the held nodes. Per mode they add up to
-        ``-omega^2 sum of m phi``, the inertia the supports bear."""
+    def linearised(self, rest: Static) -> tuple[sp.csr_matrix, np.ndarray, np.ndarray]:
+        """The sheet about its rest: the tangent stiffness (3 N x 3 N: u, v, w), the unknowns free to move there
+        (3 N,) and the supports that carry it (N,), held both ways (a sheet that rings about its rest stays on them).
+        :mod:`glasstwin.bending.about_rest` finds its modes and its response to a point load from these."""
         n = self.nx * self.ny
         kb = (self.K + self._clamp_stiffness(rest.clamped)).tocsr()
         h = self._tangent(kb, rest.q, rest.membrane)
         fixed = rest.supported.ravel()
         hold = np.zeros(n, dtype=bool) if rest.held is None else rest.held.ravel()
         plane = ~self._in_plane_held(fixed, hold) if rest.membrane else np.zeros(2 * n, dtype=bool)
-        free = np.concatenate([plane, ~fixed])
-        mass = np.tile(self.mass_kg, 3)[free]
-        k = min(k, int(free.sum()) - 1)
-        vals, vecs = spla.eigsh(h[free][:, free].tocsc(), k=k, M=sp.diags(mass).tocsc(), sigma=0.0, which="LM")
-        order = np.argsort(vals)
-        shapes = np.zeros((k, 3 * n))
-        shapes[:, free] = vecs[:, order].T
-        reactions = np.where(fixed & ~hold, (h @ shapes.T).T[:, 2 * n :], 0.0)
-        freqs = np.sqrt(np.maximum(vals[order], 0.0)) / (2 * np.pi)
-        return freqs, shapes[:, 2 * n :].reshape(k, self.nx, self.ny), reactions.reshape(k, self.nx, self.ny)
+        return h, np.concatenate([plane, ~fixed]), fixed & ~hold

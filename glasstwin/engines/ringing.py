@@ -15,8 +15,8 @@ contact physics carries each sheet; on top of it every sheet on a fork carries t
 * breaks the sheet (``broken``, cause ``bending``) where the rest's stress and the modes' stress together pass
   ``glass.strength_mpa``, (cause ``support``) where the contact stress at a pad or pin it lies on does (its
   force there from the rest's and the modes' reactions, :mod:`glasstwin.bending.contact`), or (cause
-  ``slot_valve``) where its sag and ringing reach past half of a station's ``slot_mm`` while the hand moves
-  through it.
+  ``slot_valve``) where, carried through a station's valve, an edge meets a lip head-on or the lip it rides
+  over pushes its stress past the strength (:mod:`glasstwin.bending.valve`; below it, a ``slot_touch``).
 
 A sheet on a stage carries no coordinates: nothing drives it there, so the ringing a put leaves is known at
 the put (the stage's rest plus that ringing is the largest sag and stress it has there).
@@ -29,6 +29,7 @@ import math
 import numpy as np
 
 from glasstwin.bending.modal import MODES, ModalOscillator, SupportModes, bending_model
+from glasstwin.bending.valve import touch
 from glasstwin.scene.compiler import CompiledScene
 from glasstwin.twin.actions import GET, PUT
 
@@ -49,6 +50,7 @@ class Ringing:
         self.ring_peak_m = np.zeros((self.n, self.G))  # largest deflection beyond the fork's rest since the get
         self.ring_stress_pa = np.zeros((self.n, self.G))  # largest stress since the get (the put's stage included)
         self.ring_contact_pa = np.zeros((self.n, self.G))  # largest contact stress at a pad or pin, likewise
+        self.ring_touching = np.zeros((self.n, self.G), dtype=bool)  # scraping a valve's lip now
         self.ring_stage_sag_m = np.zeros((self.n, self.G))  # the sag on the stage the put left it on
         self.lift_v = np.zeros((self.n, self.H))  # each lift's velocity at the last substep read
         self.slot_half_m = np.array([(c.slot_mm or math.inf) * 5e-4 for c in scene.recipe.chambers])
@@ -59,6 +61,7 @@ class Ringing:
         self.ring[ids] = 0.0
         self.ring_hand[ids] = -1
         self.ring_peak_m[ids] = self.ring_stress_pa[ids] = self.ring_contact_pa[ids] = self.ring_stage_sag_m[ids] = 0.0
+        self.ring_touching[ids] = False
         self.lift_v[ids] = 0.0
 
     # -- marks of a get and a put ---------------------------------------------------------------------
@@ -155,14 +158,33 @@ class Ringing:
                 self.ring_peak_m[c, g] = max(self.ring_peak_m[c, g], peak)
                 if self._check_stress(c, g, self.bending.fork, qmax, terms):
                     continue
-                k = int(self.station[c])
-                through = np.abs(qvel[i][:, self.v_ext[h]]) > MOVING_M_S
-                sag = self.bending.fork.sag_m + peak
-                if through.any() and sag > self.slot_half_m[k]:
-                    steps = qpos.shape[1]
-                    t = float(self.time[c]) - (steps - 1 - int(np.flatnonzero(through)[0])) * self.dt
-                    self._exit(c, g, "broken", terms, t=t, cause="slot_valve", sag_mm=round(1e3 * sag, 2))
-                    self.ring_hand[c, g] = -1
+                self._through_valve(c, g, h, int(self.station[c]), qmax, np.abs(qvel[i][:, self.v_ext[h]]), terms)
+
+    def _through_valve(self, c: int, g: int, h: int, k: int, qmax: np.ndarray, speed: np.ndarray, terms: dict) -> None:
+        """Glass g carried by hand h at ``speed`` (m/s per substep of the chunk) through station k's slot valve:
+        head-on at an edge it chips, riding over the lip it breaks above its strength and scrapes below
+        (:mod:`glasstwin.bending.valve`; one ``slot_touch`` event per scrape)."""
+        through = speed > MOVING_M_S
+        hit = None
+        if through.any() and math.isfinite(self.slot_half_m[k]):
+            hit = touch(self.bending.fork, self.bending.lip, qmax, float(self.slot_half_m[k]), float(speed.max()))
+        if hit is None:
+            self.ring_touching[c, g] = False
+            return
+        t = float(self.time[c]) - (len(speed) - 1 - int(np.flatnonzero(through)[0])) * self.dt
+        sag_mm, where = round(1e3 * hit.sag_m, 2), [round(1e3 * hit.where_m[0]), round(1e3 * hit.where_m[1])]
+        if hit.edge:
+            self._exit(c, g, "broken", terms, t=t, cause="slot_valve", sag_mm=sag_mm, edge=True)
+            self.ring_hand[c, g] = -1
+            return
+        self.ring_stress_pa[c, g] = max(self.ring_stress_pa[c, g], hit.stress_pa)
+        figures = {"force_n": round(hit.force_n, 2), "stress_mpa": round(1e-6 * hit.stress_pa, 2), "sag_mm": sag_mm}
+        if hit.stress_pa > self.bending.strength_pa:
+            self._exit(c, g, "broken", terms, t=t, cause="slot_valve", where_mm=where, **figures)
+            self.ring_hand[c, g] = -1
+        elif not self.ring_touching[c, g]:
+            self._log(c, "slot_touch", g, chamber=k, hand=h, t=t, **figures)
+            self.ring_touching[c, g] = True
 
     def _check_stress(self, c: int, g: int, modes, qmax: np.ndarray, terms: dict) -> bool:
         """Break glass g where its bending stress, or the contact stress at a pad or pin it lies on, passes its

@@ -1,0 +1,51 @@
+"""A sheet about its rest on its supports: its lowest modes, the supports' share of each, and its response to a
+point load (the linear algebra on :meth:`glasstwin.bending.plate.PlateGrid.linearised`).
+
+About a sagged rest the stretching stiffens the sheet (the tangent includes it), so a sheet that sags many
+thicknesses rings faster and gives less under a push than linear plate theory says.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+
+from glasstwin.bending.plate import PlateGrid, Static
+
+
+def modes(grid: PlateGrid, rest: Static, k: int = 3) -> tuple[np.ndarray, np.ndarray]:
+    """The ``k`` lowest natural frequencies (Hz) of the sheet ringing about ``rest`` and their deflection shapes
+    (k, nx, ny), each scaled to unit modal mass."""
+    freqs, shapes, _ = modes_and_reactions(grid, rest, k)
+    return freqs, shapes
+
+
+def modes_and_reactions(grid: PlateGrid, rest: Static, k: int = 3) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`modes`, and (k, nx, ny) each support's force on the sheet per unit modal coordinate (N, up positive;
+    0 off the supports): the mode's internal force on the held nodes. Per mode they add up to
+    ``-omega^2 sum of m phi``, the inertia the supports bear."""
+    n = grid.nx * grid.ny
+    h, free, supports = grid.linearised(rest)
+    mass = np.tile(grid.mass_kg, 3)[free]
+    k = min(k, int(free.sum()) - 1)
+    vals, vecs = spla.eigsh(h[free][:, free].tocsc(), k=k, M=sp.diags(mass).tocsc(), sigma=0.0, which="LM")
+    order = np.argsort(vals)
+    shapes = np.zeros((k, 3 * n))
+    shapes[:, free] = vecs[:, order].T
+    reactions = np.where(supports, (h @ shapes.T).T[:, 2 * n :], 0.0)
+    freqs = np.sqrt(np.maximum(vals[order], 0.0)) / (2 * np.pi)
+    return freqs, shapes[:, 2 * n :].reshape(k, grid.nx, grid.ny), reactions.reshape(k, grid.nx, grid.ny)
+
+
+def point_response(grid: PlateGrid, rest: Static, i: int, j: int) -> tuple[np.ndarray, np.ndarray]:
+    """A newton pushing node (i, j) up, about ``rest``: the deflection it adds (nx, ny; m per N) and the bending
+    stress it adds (nx, ny; Pa per N, the grid's: the point load's own below the grid's reach is
+    :func:`glasstwin.bending.contact.local_stress_pa_per_n`)."""
+    n = grid.nx * grid.ny
+    h, free, _ = grid.linearised(rest)
+    load = np.zeros(3 * n)
+    load[2 * n + i * grid.ny + j] = 1.0
+    x = np.zeros(3 * n)
+    x[free] = spla.spsolve(h[free][:, free].tocsc(), load[free])
+    return x[2 * n :].reshape(grid.nx, grid.ny), grid.surface_stress_pa(x, rest.clamped, membrane=False)
