@@ -156,3 +156,19 @@ def test_timetable_draws_cleanings_faults_and_holds():
     kinds = {(a, b, k) for a, b, k in timetable_rows(events, ["P"], 1, 200.0)["P"]}
     assert {(5.0, 65.0, "failed"), (5.0, 65.0, "held (fault)"), (100.0, 130.0, "cleaning")} <= kinds
     assert (0.0, 5.0, "processing") in kinds and (65.0, 90.0, "processing") in kinds
+
+
+def test_a_point_without_a_figure_is_drawn_without_a_mark(tmp_path):
+    """A bending figure none of a point's sheets gave (every one broke before its put) is None in its row; the
+    plot leaves that point out of its panel rather than failing."""
+    from glasstwin.runs.sweep_report import aggregate, plot_sweep
+
+    p = tmp_path / "ext.yaml"
+    p.write_text("chambers: [{name: LD, role: loader}, {name: PC1, role: process}, {name: ULD, role: unloader}]\n")
+    plan = plan_sweep(p, ["chambers.PC1.process_time_s=20,40"], "swap", 0.01, 1)
+    kpis = {"throughput_per_h": 50.0, "lost": 0, "bound_per_h": 60.0, "max_contact_stress_mpa": 20.0}
+    records = [[kpis], [{**kpis, "max_contact_stress_mpa": None}]]
+    rows = aggregate(plan, records)
+    assert rows[1]["max_contact_stress_mpa_mean"] is None
+    (path,) = plot_sweep(plan, rows, tmp_path)
+    assert (tmp_path / "plots").is_dir() and path.endswith(".png")

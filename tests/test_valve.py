@@ -74,6 +74,7 @@ def test_a_lip_that_pushes_a_weak_sheet_past_its_strength_breaks_it():
     res = run(valve(36, glass=", strength_mpa: 20"), hours=0.02)
     (first, *_) = [e for e in res["events"] if e["event"] == "broken"]
     assert first["cause"] == "slot_valve" and first["stress_mpa"] > 20 and first["force_n"] > 0 and "edge" not in first
+    assert first["valve"] == "PC1" and first["sag_mm"] > 18
     assert res["kpis"]["broken_slot_valve"] >= 1 and accounted(res["kpis"])
 
 
@@ -81,5 +82,5 @@ def test_an_edge_below_or_above_a_lip_meets_it_head_on_and_breaks(model):
     slot_mm = round(2e3 * model.lip.edge_high_m * 0.9, 1)  # the curled edges stand above the upper lip
     res = run(valve(slot_mm), hours=0.01)
     (first, *_) = [e for e in res["events"] if e["event"] == "broken"]
-    assert first["cause"] == "slot_valve" and first["edge"] is True
+    assert first["cause"] == "slot_valve" and first["edge"] is True and first["valve"] == "PC1"
     assert res["kpis"]["broken_slot_valve"] >= 1 and accounted(res["kpis"])

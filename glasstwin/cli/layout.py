@@ -120,8 +120,9 @@ def sag(recipe: RecipeArg, spacing_mm: SpacingOpt = None, reference: ReferenceOp
 
     The sheet is a thin plate with stretching (docs/physics.md) resting on the supports, which push only and
     let it slide. Per support layout: the largest sag (and what linear plate theory would say), the largest
-    stress beside the glass's strength (glass.strength_mpa, from its flaw), the first natural frequencies
-    about the rest, the supports it lifts off and the largest support force. Clearance: how far the sheet on the
+    stress beside the glass's strength (glass.strength_mpa, from its flaw), the contact stress where the pads or
+    pins push it (their force's point-load stress added to the grid's), the first natural frequencies about the
+    rest, the supports it lifts off and the largest support force. Clearance: how far the sheet on the
     fork clears the pins as a put brings it in, and the sheet on the pins clears the tines as a get slides them
     under it (the lift's 20 mm margin less the sag; negative: they touch).
     """

@@ -173,14 +173,15 @@ class Ringing:
             return
         t = float(self.time[c]) - (len(speed) - 1 - int(np.flatnonzero(through)[0])) * self.dt
         sag_mm, where = round(1e3 * hit.sag_m, 2), [round(1e3 * hit.where_m[0]), round(1e3 * hit.where_m[1])]
+        valve = self.chamber_names[k]
         if hit.edge:
-            self._exit(c, g, "broken", terms, t=t, cause="slot_valve", sag_mm=sag_mm, edge=True)
+            self._exit(c, g, "broken", terms, t=t, cause="slot_valve", valve=valve, sag_mm=sag_mm, edge=True)
             self.ring_hand[c, g] = -1
             return
         self.ring_stress_pa[c, g] = max(self.ring_stress_pa[c, g], hit.stress_pa)
         figures = {"force_n": round(hit.force_n, 2), "stress_mpa": round(1e-6 * hit.stress_pa, 2), "sag_mm": sag_mm}
         if hit.stress_pa > self.bending.strength_pa:
-            self._exit(c, g, "broken", terms, t=t, cause="slot_valve", where_mm=where, **figures)
+            self._exit(c, g, "broken", terms, t=t, cause="slot_valve", valve=valve, where_mm=where, **figures)
             self.ring_hand[c, g] = -1
         elif not self.ring_touching[c, g]:
             self._log(c, "slot_touch", g, chamber=k, hand=h, t=t, **figures)

@@ -106,9 +106,10 @@ class Chamber(Strict):
     slot_mm: PositiveFloat | None = Field(
         None,
         description="Height in mm of the slot valve's opening that a hand passes through into this station, centred on "
-        "the plane the sheet is carried in (None: an open stage). With the bending model a sheet whose sag and ringing "
-        "reach past half of it while the hand moves through touches the valve and is broken (cause 'slot_valve'); "
-        "validate warns where its sag alone does not fit.",
+        "the plane the sheet is carried in (None: an open stage). With the bending model, while the hand moves through: "
+        "an edge of the sheet outside it meets a lip head-on and chips (broken, cause 'slot_valve'); a sag past half "
+        "of it rides over the lower lip, whose push breaks the sheet above glass.strength_mpa and scrapes it below "
+        "(a slot_touch event). validate warns where the sag alone does not fit.",
     )
 
     @model_validator(mode="after")

@@ -61,7 +61,8 @@ class Glass(Strict):
     )
     strength_mpa: PositiveFloat | None = Field(
         None,
-        description="Stress in MPa at which the sheet breaks. Default: from the flaw, K_IC / (1.12 sqrt(pi a)).",
+        description="Stress in MPa at which the sheet breaks (the bending model: by bending, by contact stress at a pad "
+        "or pin, or on a slot valve's lip). Default: from the flaw, K_IC / (1.12 sqrt(pi a)).",
     )
     mass_kg: PositiveFloat | None = Field(
         None,
@@ -74,7 +75,8 @@ class Glass(Strict):
     )
     break_force_n: PositiveFloat = Field(
         60.0,
-        description="Contact force in N on the glass from any single contact above which it breaks.",
+        description="Contact force in N on the glass from any single contact of the rigid plate above which it breaks "
+        "(both models: with the bending model, the stress at the pads and pins decides too).",
     )
 
     model: Literal["rigid", "bending"] | None = Field(

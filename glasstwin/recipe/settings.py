@@ -19,7 +19,10 @@ class Rewards(Strict):
     delivered: float = Field(4.0, description="Processed glass arrives at the unloader.")
     time_penalty_per_s: float = Field(-0.01, description="Charged per simulated second, so that the return measures throughput.")
     dropped: float = Field(-1.0, description="Glass dropped (it left the hand and the pins and fell).")
-    broken: float = Field(-1.0, description="Glass broken (a contact force above glass.break_force_n).")
+    broken: float = Field(
+        -1.0,
+        description="Glass broken (by any cause: a contact force, or with the bending model a stress above glass.strength_mpa).",
+    )
     unprocessed: float = Field(-1.0, description="Glass arrives at the unloader without all its process steps.")
     overdue: float = Field(-1.0, description="A processed glass scrapped for waiting past its chamber's max_wait_s.")
     fault_scrapped: float = Field(

@@ -253,9 +253,10 @@ def plot_sweep(plan: SweepPlan, rows: list[dict], out: Path) -> list[str]:
                 rs = sorted(rs, key=lambda r: plan.axes[fields.index(f)].values.index(r[f]))
                 xs = [str(r[f]) if xs_label else r[f] for r in rs]
                 label = ", ".join(f"{g}={v}" for g, v in zip(others, key, strict=False)) or None
+                nan = lambda v: np.nan if v is None else v  # noqa: E731  a point without the figure (no sheet carried) has no mark
                 ax.errorbar(
-                    xs, [r[f"{k}_mean"] for r in rs], yerr=[r[f"{k}_std"] for r in rs], marker="o", capsize=3, label=label,
-                    ls="-" if plan.search == "grid" else "none",
+                    xs, [nan(r[f"{k}_mean"]) for r in rs], yerr=[nan(r[f"{k}_std"]) for r in rs], marker="o", capsize=3,
+                    label=label, ls="-" if plan.search == "grid" else "none",
                 )  # fmt: skip
             ax.set_title(kpi.heading, fontsize=9)
             ax.set_xlabel(f, fontsize=8)

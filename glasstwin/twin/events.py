@@ -79,7 +79,7 @@ CORE_EVENTS: tuple[EventKind, ...] = (
     EventKind("delivered", "glass {glass} delivered at {chamber}", closes=("settle",)),
     EventKind("unprocessed", "glass {glass} reached {chamber} unprocessed", closes=("settle",)),
     # cause: one of BREAK_CAUSES.
-    EventKind("broken", "glass {glass} BROKEN", ("cause", "force_n", "stress_mpa", "where_mm", "sag_mm", "edge")),
+    EventKind("broken", "glass {glass} BROKEN", ("cause", "force_n", "stress_mpa", "where_mm", "sag_mm", "valve", "edge")),
     # A sagging sheet riding over a slot valve's lip below its strength (glasstwin.bending.valve): it goes on.
     EventKind("slot_touch", "glass {glass} scrapes the slot valve of {chamber}", ("force_n", "stress_mpa", "sag_mm")),
     EventKind("dropped", "glass {glass} DROPPED"),
