@@ -106,9 +106,10 @@ class SupportModes:
         """(nx, ny) the sheet's deflection at modal coordinates ``q``: the rest plus the modes."""
         return self._rest_w + np.tensordot(q, self._mode_w, axes=1)
 
-    def stress(self, q: np.ndarray) -> tuple[float, tuple[float, float]]:
-        """The largest stress (Pa) at modal coordinates ``q`` and where it is ((across, along) m from the centre)."""
-        field = self.stress_field_pa(q)
+    def stress(self, q: np.ndarray, field: np.ndarray | None = None) -> tuple[float, tuple[float, float]]:
+        """The largest stress (Pa) at modal coordinates ``q`` and where it is ((across, along) m from the centre);
+        ``field``: :meth:`stress_field_pa` at ``q``, if computed already."""
+        field = self.stress_field_pa(q) if field is None else field
         i, j = np.unravel_index(int(np.argmax(field)), field.shape)
         return float(field[i, j]), (self.x_m[i], self.y_m[j])
 
@@ -117,15 +118,15 @@ class SupportModes:
         ``|q_i|`` times each mode's ``|reaction|``)."""
         return self._rest_r + np.abs(q) @ self._mode_r
 
-    def contact_stress(self, q: np.ndarray) -> tuple[float, tuple[float, float], float]:
+    def contact_stress(self, q: np.ndarray, field: np.ndarray | None = None) -> tuple[float, tuple[float, float], float]:
         """The largest contact stress over the supports at modal coordinates ``q`` (Pa), where it is ((across, along)
-        m from the centre) and that support's force (N): the stress field's at the node plus the point load's below
-        the grid's reach (:mod:`glasstwin.bending.contact`)."""
+        m from the centre) and that support's force (N): the stress field's at the node (``field``, if computed
+        already) plus the point load's below the grid's reach (:mod:`glasstwin.bending.contact`)."""
         if not len(self._support):
             return 0.0, (0.0, 0.0), 0.0
         force = np.maximum(self.support_forces_n(q), 0.0)
-        field = self.stress_field_pa(q)[self._support[:, 0], self._support[:, 1]]
-        stress = field + self._local * force
+        field = self.stress_field_pa(q) if field is None else field
+        stress = field[self._support[:, 0], self._support[:, 1]] + self._local * force
         s = int(np.argmax(stress))
         i, j = self._support[s]
         return float(stress[s]), (self.x_m[i], self.y_m[j]), float(force[s])

@@ -190,8 +190,9 @@ class Ringing:
     def _check_stress(self, c: int, g: int, modes, qmax: np.ndarray, terms: dict) -> bool:
         """Break glass g where its bending stress, or the contact stress at a pad or pin it lies on, passes its
         strength (the larger names the cause); keep the largest of each. True: broken."""
-        bending, (x, y) = modes.stress(qmax)
-        contact, (cx, cy), force = modes.contact_stress(qmax)
+        field = modes.stress_field_pa(qmax)
+        bending, (x, y) = modes.stress(qmax, field)
+        contact, (cx, cy), force = modes.contact_stress(qmax, field)
         self.ring_stress_pa[c, g] = max(self.ring_stress_pa[c, g], bending)
         self.ring_contact_pa[c, g] = max(self.ring_contact_pa[c, g], contact)
         if max(bending, contact) <= self.bending.strength_pa:
