@@ -16,7 +16,9 @@ contact physics carries each sheet; on top of it every sheet on a fork carries t
   ``glass.strength_mpa``, (cause ``support``) where the contact stress at a pad or pin it lies on does (its
   force there from the rest's and the modes' reactions, :mod:`glasstwin.bending.contact`), or (cause
   ``slot_valve``) where, carried through a station's valve, an edge meets a lip head-on or the lip it rides
-  over pushes its stress past the strength (:mod:`glasstwin.bending.valve`; below it, a ``slot_touch``).
+  over pushes its stress past the strength (:mod:`glasstwin.bending.valve`; below it, a ``slot_touch``);
+* touches a neighbour in a cassette where its ringing passes the gap (a ``cassette_touch``,
+  :mod:`glasstwin.bending.cassette`).
 
 A sheet on a stage carries no coordinates: nothing drives it there, so the ringing a put leaves is known at
 the put (the stage's rest plus that ringing is the largest sag and stress it has there).
@@ -28,6 +30,7 @@ import math
 
 import numpy as np
 
+from glasstwin.bending.cassette import station_gaps
 from glasstwin.bending.modal import MODES, ModalOscillator, SupportModes, bending_model
 from glasstwin.bending.valve import touch
 from glasstwin.scene.compiler import CompiledScene
@@ -51,6 +54,8 @@ class Ringing:
         self.ring_stress_pa = np.zeros((self.n, self.G))  # largest stress since the get (the put's stage included)
         self.ring_contact_pa = np.zeros((self.n, self.G))  # largest contact stress at a pad or pin, likewise
         self.ring_touching = np.zeros((self.n, self.G), dtype=bool)  # scraping a valve's lip now
+        self.ring_in_cassette = np.zeros((self.n, self.G), dtype=bool)  # touching a cassette's neighbour now
+        self.cassette = station_gaps(scene.recipe, self.bending)  # by station: the gaps to a cassette's neighbours
         self.ring_stage_sag_m = np.zeros((self.n, self.G))  # the sag on the stage the put left it on
         self.lift_v = np.zeros((self.n, self.H))  # each lift's velocity at the last substep read
         self.slot_half_m = np.array([(c.slot_mm or math.inf) * 5e-4 for c in scene.recipe.chambers])
@@ -61,7 +66,7 @@ class Ringing:
         self.ring[ids] = 0.0
         self.ring_hand[ids] = -1
         self.ring_peak_m[ids] = self.ring_stress_pa[ids] = self.ring_contact_pa[ids] = self.ring_stage_sag_m[ids] = 0.0
-        self.ring_touching[ids] = False
+        self.ring_touching[ids] = self.ring_in_cassette[ids] = False
         self.lift_v[ids] = 0.0
 
     # -- marks of a get and a put ---------------------------------------------------------------------
@@ -158,34 +163,65 @@ class Ringing:
                 self.ring_peak_m[c, g] = max(self.ring_peak_m[c, g], peak)
                 if self._check_stress(c, g, self.bending.fork, qmax, terms):
                     continue
-                self._through_valve(c, g, h, int(self.station[c]), qmax, np.abs(qvel[i][:, self.v_ext[h]]), terms)
+                k, speed = int(self.station[c]), np.abs(qvel[i][:, self.v_ext[h]])
+                if self._through_valve(c, g, h, k, qmax, speed, terms):
+                    continue
+                if k in self.cassette:
+                    self._through_cassette(c, g, h, k, qmax, speed)
 
-    def _through_valve(self, c: int, g: int, h: int, k: int, qmax: np.ndarray, speed: np.ndarray, terms: dict) -> None:
+    def _through_valve(self, c: int, g: int, h: int, k: int, qmax: np.ndarray, speed: np.ndarray, terms: dict) -> bool:
         """Glass g carried by hand h at ``speed`` (m/s per substep of the chunk) through station k's slot valve:
         head-on at an edge it chips, riding over the lip it breaks above its strength and scrapes below
-        (:mod:`glasstwin.bending.valve`; one ``slot_touch`` event per scrape)."""
+        (:mod:`glasstwin.bending.valve`; one ``slot_touch`` event per scrape). True: broken."""
         through = speed > MOVING_M_S
         hit = None
         if through.any() and math.isfinite(self.slot_half_m[k]):
             hit = touch(self.bending.fork, self.bending.lip, qmax, float(self.slot_half_m[k]), float(speed.max()))
         if hit is None:
             self.ring_touching[c, g] = False
-            return
+            return False
         t = float(self.time[c]) - (len(speed) - 1 - int(np.flatnonzero(through)[0])) * self.dt
         sag_mm, where = round(1e3 * hit.sag_m, 2), [round(1e3 * hit.where_m[0]), round(1e3 * hit.where_m[1])]
         valve = self.chamber_names[k]
         if hit.edge:
             self._exit(c, g, "broken", terms, t=t, cause="slot_valve", valve=valve, sag_mm=sag_mm, edge=True)
             self.ring_hand[c, g] = -1
-            return
+            return True
         self.ring_stress_pa[c, g] = max(self.ring_stress_pa[c, g], hit.stress_pa)
         figures = {"force_n": round(hit.force_n, 2), "stress_mpa": round(1e-6 * hit.stress_pa, 2), "sag_mm": sag_mm}
         if hit.stress_pa > self.bending.strength_pa:
             self._exit(c, g, "broken", terms, t=t, cause="slot_valve", valve=valve, where_mm=where, **figures)
             self.ring_hand[c, g] = -1
-        elif not self.ring_touching[c, g]:
+            return True
+        if not self.ring_touching[c, g]:
             self._log(c, "slot_touch", g, chamber=k, hand=h, t=t, **figures)
             self.ring_touching[c, g] = True
+        return False
+
+    def _through_cassette(self, c: int, g: int, h: int, k: int, qmax: np.ndarray, speed: np.ndarray) -> None:
+        """Glass g carried by hand h through station k's cassette: where its ringing's bound passes the gap to a
+        neighbour, it touches it (one ``cassette_touch`` event per touch; :mod:`glasstwin.bending.cassette`)."""
+        through = speed > MOVING_M_S
+        gaps, ringing_m = self.cassette[k], self.bending.fork.deflection_m(qmax)
+        side = next((s for s, gap in (("above", gaps.above_m), ("below", gaps.below_m)) if ringing_m >= gap), None)
+        if not through.any() or side is None:
+            self.ring_in_cassette[c, g] = False
+            return
+        if not self.ring_in_cassette[c, g]:
+            t = float(self.time[c]) - (len(speed) - 1 - int(np.flatnonzero(through)[0])) * self.dt
+            gap_mm = 1e3 * (gaps.above_m if side == "above" else gaps.below_m)
+            self._log(
+                c,
+                "cassette_touch",
+                g,
+                chamber=k,
+                hand=h,
+                t=t,
+                side=side,
+                gap_mm=round(gap_mm, 2),
+                ringing_mm=round(1e3 * ringing_m, 2),
+            )
+            self.ring_in_cassette[c, g] = True
 
     def _check_stress(self, c: int, g: int, modes, qmax: np.ndarray, terms: dict) -> bool:
         """Break glass g where its bending stress, or the contact stress at a pad or pin it lies on, passes its

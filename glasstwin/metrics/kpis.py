@@ -117,15 +117,17 @@ def longest_stall_s(events: Sequence[dict], sim_s: float) -> float:
 def bending_kpis(events: Sequence[dict], ivs: Sequence) -> dict:
     """The bending model's figures (physics; None without it): the largest sag on a fork and on a stage, the
     largest bending stress (a valve's lip included) and contact stress (at a pad or pin), the scrapes on slot
-    valves, and each get's and put's mean hold for its sheet's ringing to settle (s per motion)."""
+    valves and the touches of a cassette's neighbours, and each get's and put's mean hold for its sheet's ringing
+    to settle (s per motion)."""
     carried = [e for e in events if e["event"] == "carried" and e.get("max_sag_mm") is not None]
     broken = [e for e in events if e["event"] == "broken" and e.get("stress_mpa") is not None]
     names = ("max_sag_mm_hand", "max_sag_mm_stage", "max_stress_mpa", "max_contact_stress_mpa", "settle_s_get", "settle_s_put")
-    out: dict = dict.fromkeys((*names, "slot_touches"))
+    out: dict = dict.fromkeys((*names, "slot_touches", "cassette_touches"))
     touches = [e for e in events if e["event"] == "slot_touch"]
-    if not carried and not broken and not touches:
+    neighbours = sum(1 for e in events if e["event"] == "cassette_touch")
+    if not carried and not broken and not touches and not neighbours:
         return out
-    out["slot_touches"] = len(touches)
+    out["slot_touches"], out["cassette_touches"] = len(touches), neighbours
     out["max_sag_mm_hand"] = max((e["max_sag_mm"] for e in carried), default=None)
     out["max_sag_mm_stage"] = max((e["stage_sag_mm"] for e in carried), default=None)
     by_cause = {cause: [e["stress_mpa"] for e in broken if e["cause"] == cause] for cause in ("bending", "support", "slot_valve")}

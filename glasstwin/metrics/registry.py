@@ -216,6 +216,9 @@ _ALL = (
         column="contact MPa",
     ),
     _kpi("slot_touches", "scrapes on a slot valve", "", "sum", "d", "run sweep", hide_zero=True, column="scrapes"),
+    _kpi(
+        "cassette_touches", "touches of a cassette's neighbours", "", "sum", "d", "run sweep", hide_zero=True, column="cassette"
+    ),
     _kpi("settle_s_get", "ringing hold per get", "s", "mean", ".2f", "run sweep review", hide_zero=True, column="settle get s"),
     _kpi("settle_s_put", "ringing hold per put", "s", "mean", ".2f", "run sweep review", hide_zero=True, column="settle put s"),
     _kpi("sim_hours", "simulated time", "h", "mean", ".2f"),

@@ -112,8 +112,19 @@ class Chamber(Strict):
         "(a slot_touch event). validate warns where the sag alone does not fit.",
     )
 
+    cassette_pitch_mm: PositiveFloat | None = Field(
+        None,
+        description="A loader or unloader only: the station is a cassette whose slots lie this far apart, each sheet "
+        "on the station's pins, and the robot serves the slot at the stage's height with the slots above and below "
+        "it full (None: a single stage). validate warns where the sheet on the fork (its sag and curl), or the empty "
+        "fork's tines, do not fit between the neighbours; with the bending model a carried sheet whose ringing "
+        "reaches a neighbour touches it (a cassette_touch event).",
+    )
+
     @model_validator(mode="after")
     def _process_fields(self) -> Chamber:
+        if self.cassette_pitch_mm is not None and self.role not in (Role.loader, Role.unloader):
+            raise ValueError(f"cassette_pitch_mm is only for a loader or an unloader, not a {self.role.value}")
         if self.role is Role.process:
             if self.process_time_s is None:
                 self.process_time_s = 30.0

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from glasstwin.bending.cassette import cassette_warnings
 from glasstwin.bending.modal import slot_warnings
 from glasstwin.motion import cruise_warnings
 from glasstwin.recipe import Recipe
@@ -10,5 +11,7 @@ from glasstwin.scene.geometry import CellGeometry
 
 
 def recipe_warnings(recipe: Recipe, geometry: CellGeometry) -> list[str]:
-    """A glass mass far from what its sheet weighs, a cruise speed no move reaches, a slot valve its sag does not fit."""
-    return glass_warnings(recipe.glass) + cruise_warnings(recipe.robot, geometry) + slot_warnings(recipe)
+    """A glass mass far from what its sheet weighs, a cruise speed no move reaches, a slot valve or a cassette its
+    sag does not fit."""
+    warnings = glass_warnings(recipe.glass) + cruise_warnings(recipe.robot, geometry)
+    return warnings + slot_warnings(recipe) + cassette_warnings(recipe)

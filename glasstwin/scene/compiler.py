@@ -40,6 +40,7 @@ from glasstwin.scene.geometry import (
     GUIDE_PIN_RADIUS_M,
     PAD_RADIUS_M,
     PIN_RADIUS_M,
+    TINE_HALF_THICKNESS_M,
     CellGeometry,
     StationGeometry,
     compute_geometry,
@@ -191,7 +192,7 @@ def _fit_robot(spec: mujoco.MjSpec, recipe: Recipe, geo: CellGeometry) -> None:
         tine_z = -2 * PAD_RADIUS_M
         for s, y in enumerate(tines_y):  # the model's two tines, and copies of the first for more
             tine = spec.geom(f"{p}_tine{s}") or _copy_geom(spec.geom(f"{p}_tine0"), f"{p}_tine{s}")
-            tine.size = [tine_l / 2, tine.size[1], tine.size[2]]
+            tine.size = [tine_l / 2, tine.size[1], TINE_HALF_THICKNESS_M]
             tine.pos = [0.0, y, tine_z]
             shell = spec.geom(f"{p}_tine{s}_shell")  # the tine's visual mesh, if any
             if shell is None and s >= 2 and (first := spec.geom(f"{p}_tine0_shell")) is not None:

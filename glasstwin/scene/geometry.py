@@ -21,6 +21,7 @@ HAND_MARGIN_M = 0.05  # between turret and the retracted glass
 SWEEP_CLEARANCE_M = 0.12  # between the swept circle of the robot and the nearest stage edge
 LIFT_CLEARANCE_M = 0.02  # pads this far below (get) or glass this far above (put) the support pins
 PAD_RADIUS_M = 0.008
+TINE_HALF_THICKNESS_M = 0.005  # a tine is a box this thick on each side of its centre, 2 pad radii under the pad tops
 PIN_RADIUS_M = 0.01
 GUIDE_PIN_RADIUS_M = 0.006
 GUIDE_PIN_HEIGHT_M = 0.006  # above the pad tops

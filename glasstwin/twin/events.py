@@ -82,6 +82,8 @@ CORE_EVENTS: tuple[EventKind, ...] = (
     EventKind("broken", "glass {glass} BROKEN", ("cause", "force_n", "stress_mpa", "where_mm", "sag_mm", "valve", "edge")),
     # A sagging sheet riding over a slot valve's lip below its strength (glasstwin.bending.valve): it goes on.
     EventKind("slot_touch", "glass {glass} scrapes the slot valve of {chamber}", ("force_n", "stress_mpa", "sag_mm")),
+    # A carried sheet whose ringing reaches the sheet above or below in a cassette (glasstwin.bending.cassette).
+    EventKind("cassette_touch", "glass {glass} touches the sheet {side} it in {chamber}", ("side", "gap_mm", "ringing_mm")),
     EventKind("dropped", "glass {glass} DROPPED"),
     EventKind("slipped", "glass {glass} slipped on hand {hand}", ("cause", "speed_m_s")),
     EventKind("invalid_action", "invalid action", ("action",)),

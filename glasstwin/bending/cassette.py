@@ -1,0 +1,106 @@
+"""A cassette's neighbours: the sheets above and below the slot the robot serves, and the fork between them.
+
+A loader or unloader with ``cassette_pitch_mm`` is a cassette: its slots lie that far apart, each sheet resting
+on the station's pins (the same layout at every slot), and the robot serves the slot at the stage's height with
+the slots above and below it full, the tightest a cassette gets. Heights are from the pin tops of the slot
+served; each sheet's shape is its rest on its support (:mod:`glasstwin.bending.modal`), 0 at the supports, up
+positive. The hand passes between the neighbours in two ways:
+
+* **carrying a sheet** (a put reaching in, a get drawing out) on its pads ``LIFT_CLEARANCE_M`` above the pin
+  tops: its top must clear the underside of the sheet above, ``above = pitch - lift - t + min(w_stage -
+  w_fork)``, and its underside the top of the sheet below, ``below = lift + pitch - t + min(w_fork - w_stage)``;
+* **empty** (a get reaching in under the slot's sheet, a put drawing out) with its pads ``LIFT_CLEARANCE_M`` under
+  the pin tops: the tines' undersides, two pad radii and a tine's thickness under the pads, must clear the sheet
+  below along the tines' lines, ``tines = pitch - lift - depth - t - max(w_stage along the tines)``.
+
+``validate``, ``run`` and ``sweep`` warn where a gap is not positive. In a run with the bending model a carried
+sheet rings: where its ringing's bound passes ``above`` or ``below`` while the hand moves through the cassette,
+it touches that neighbour, a ``cassette_touch`` event (glass on glass: a scratch on both, which a fab counts).
+The empty fork's tines are checked at rest only: a run does not collide them with the sheet below.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.interpolate import RegularGridInterpolator
+
+from glasstwin.recipe import Recipe
+from glasstwin.scene.geometry import LIFT_CLEARANCE_M, PAD_RADIUS_M, TINE_HALF_THICKNESS_M, fork_tines_y_m
+
+TINE_DEPTH_M = 2 * PAD_RADIUS_M + TINE_HALF_THICKNESS_M  # from the pad tops to a tine's underside
+
+
+@dataclass(frozen=True)
+class CassetteGaps:
+    """The three clearances of :mod:`this module <glasstwin.bending.cassette>` at rest (m; not positive: a touch)."""
+
+    above_m: float  # the carried sheet's top to the underside of the sheet above
+    below_m: float  # the carried sheet's underside to the top of the sheet below
+    tines_m: float  # the empty fork's tines to the top of the sheet below
+
+    def tightest(self) -> tuple[str, float]:
+        """The smallest gap and its name ('above', 'below' or 'tines')."""
+        return min((("above", self.above_m), ("below", self.below_m), ("tines", self.tines_m)), key=lambda kv: kv[1])
+
+
+def cassette_gaps(fork, stage, pitch_m: float, thickness_m: float, tines_x_m: list[float]) -> CassetteGaps:
+    """The gaps for the sheet on ``fork`` between neighbours on ``stage`` (each a
+    :class:`~glasstwin.bending.modal.SupportModes`), slots ``pitch_m`` apart."""
+    on_stage = RegularGridInterpolator(
+        (np.asarray(stage.x_m), np.asarray(stage.y_m)), np.asarray(stage.rest_w_m), bounds_error=False, fill_value=None
+    )
+    xx, yy = np.meshgrid(fork.x_m, fork.y_m, indexing="ij")
+    w_stage = on_stage(np.stack([xx.ravel(), yy.ravel()], axis=1)).reshape(xx.shape)
+    w_fork = np.asarray(fork.rest_w_m)
+    y = np.asarray(stage.y_m)
+    along_tines = on_stage(np.stack([np.repeat(tines_x_m, len(y)), np.tile(y, len(tines_x_m))], axis=1))
+    lift = LIFT_CLEARANCE_M
+    return CassetteGaps(
+        above_m=pitch_m - lift - thickness_m + float((w_stage - w_fork).min()),
+        below_m=lift + pitch_m - thickness_m + float((w_fork - w_stage).min()),
+        tines_m=pitch_m - lift - TINE_DEPTH_M - thickness_m - float(along_tines.max()),
+    )
+
+
+def station_gaps(recipe: Recipe, model) -> dict[int, CassetteGaps]:
+    """Each cassette station's gaps (by station index) for the recipe's :class:`~glasstwin.bending.modal.BendingModel`."""
+    tines = fork_tines_y_m(recipe)
+    t = recipe.glass.thickness_mm * 1e-3
+    return {
+        k: cassette_gaps(model.fork, model.stage(k), c.cassette_pitch_mm * 1e-3, t, tines)
+        for k, c in enumerate(recipe.chambers)
+        if c.cassette_pitch_mm is not None
+    }
+
+
+GAP_PHRASES = {
+    "above": "the sheet carried through it would touch the sheet above (its sag on its pins against the carried sheet's curl)",
+    "below": "the sheet carried through it would touch the sheet below",
+    "tines": "the empty fork's tines would touch the sheet below as they slide under the slot's sheet",
+}
+
+
+def cassette_warnings(recipe: Recipe) -> list[str]:
+    """One line per cassette station whose pitch leaves a gap that is not positive (whatever ``glass.model``: the
+    sheets sag whether or not a run follows it)."""
+    if not any(c.cassette_pitch_mm is not None for c in recipe.chambers):
+        return []
+    from glasstwin.bending.modal import cached_bending_model
+    from glasstwin.errors import GlasstwinError
+
+    try:
+        gaps = station_gaps(recipe, cached_bending_model(recipe))
+    except GlasstwinError as exc:
+        return [f"{exc}; so its fit in the cassettes cannot be checked"]
+    lines = []
+    for k, g in gaps.items():
+        name, gap = g.tightest()
+        if gap <= 0.0:
+            c = recipe.chambers[k]
+            lines.append(
+                f"chambers.{c.name}.cassette_pitch_mm = {c.cassette_pitch_mm:g}: {GAP_PHRASES[name]} "
+                f"({1e3 * gap:.1f} mm; glasstwin sag gives the sags)"
+            )
+    return lines
