@@ -176,3 +176,15 @@ def test_the_recording_shows_each_sheet_bent_and_coloured_by_its_stress(tmp_path
     ]
     lowest_m = min(p[2] for mesh in meshes if mesh for p in mesh)
     assert lowest_m < -0.02  # the Gen 4.5 sheet on four pads hangs tens of mm
+
+
+def test_seeds_of_a_rigid_sheet_sum_no_bending_counts():
+    """eval's row over seeds: a count the bending model keeps (scrapes) is None on each seed of a rigid sheet,
+    and stays None in the row, where the counts every run has add up."""
+    from glasstwin.runs.evaluate import over_seeds
+
+    seeds = [{"fault": False, "seed": s, "delivered": 3, "slot_touches": None, "cassette_touches": None} for s in (0, 1)]
+    row = over_seeds(seeds)
+    assert row["delivered"] == 6 and row["slot_touches"] is None and row["cassette_touches"] is None
+    bent = over_seeds([{**seeds[0], "slot_touches": 2}, {**seeds[1], "slot_touches": 1}])
+    assert bent["slot_touches"] == 3

@@ -180,7 +180,7 @@ class Ringing:
         if hit is None:
             self.ring_touching[c, g] = False
             return False
-        t = float(self.time[c]) - (len(speed) - 1 - int(np.flatnonzero(through)[0])) * self.dt
+        t = self._entered_s(c, through)
         sag_mm, where = round(1e3 * hit.sag_m, 2), [round(1e3 * hit.where_m[0]), round(1e3 * hit.where_m[1])]
         valve = self.chamber_names[k]
         if hit.edge:
@@ -208,7 +208,7 @@ class Ringing:
             self.ring_in_cassette[c, g] = False
             return
         if not self.ring_in_cassette[c, g]:
-            t = float(self.time[c]) - (len(speed) - 1 - int(np.flatnonzero(through)[0])) * self.dt
+            t = self._entered_s(c, through)
             gap_mm = 1e3 * (gaps.above_m if side == "above" else gaps.below_m)
             self._log(
                 c,
@@ -222,6 +222,10 @@ class Ringing:
                 ringing_mm=round(1e3 * ringing_m, 2),
             )
             self.ring_in_cassette[c, g] = True
+
+    def _entered_s(self, c: int, through: np.ndarray) -> float:
+        """The time of the chunk's first substep that moved the hand through an opening (``through``: per substep)."""
+        return float(self.time[c]) - (len(through) - 1 - int(np.flatnonzero(through)[0])) * self.dt
 
     def _check_stress(self, c: int, g: int, modes, qmax: np.ndarray, terms: dict) -> bool:
         """Break glass g where its bending stress, or the contact stress at a pad or pin it lies on, passes its

@@ -91,8 +91,9 @@ def over_seeds(runs: list[dict]) -> dict:
     for key, value in runs[0].items():
         kpi = KPIS.get(key)
         aggregate = kpi.aggregate if kpi is not None else "mean" if isinstance(value, float) else None
-        if aggregate == "sum":
-            k[key] = sum(r[key] for r in runs)
+        if aggregate == "sum":  # None where no seed has the figure (the bending model's counts on a rigid sheet)
+            counted = [r[key] for r in runs if r[key] is not None]
+            k[key] = sum(counted) if counted else None
         elif aggregate == "max":
             k[key] = max((r[key] for r in runs if r[key] is not None), default=None)
         elif aggregate == "mean" and all(isinstance(r.get(key), float) for r in runs):
