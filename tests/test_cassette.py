@@ -82,3 +82,15 @@ def test_a_carried_sheet_that_rings_into_the_sheet_above_touches_it():
     assert touches and all(e["side"] == "above" and e["chamber"] == "LD" for e in touches)
     assert touches[0]["gap_mm"] == pytest.approx(0.5, abs=0.01) and touches[0]["ringing_mm"] >= 0.5
     assert res["kpis"]["cassette_touches"] == len(touches) and res["kpis"]["lost"] == 0 and accounted(res["kpis"])
+
+
+def test_glasstwin_sag_gives_the_least_pitch_the_fork_fits(gen85):
+    """At the least pitch `glasstwin sag` names, the tightest gap is nil."""
+    from glasstwin.bending.on_supports import sag_report
+
+    r, model = gen85
+    (stage_row,) = [row for row in sag_report(r)["supports"] if row["support"] != "fork"]
+    pitch_m = 1e-3 * stage_row["min_cassette_pitch_mm"]
+    gaps = cassette_gaps(model.fork, model.stage(0), pitch_m, r.glass.thickness_mm * 1e-3, fork_tines_y_m(r))
+    assert gaps.tightest()[1] == pytest.approx(0.0, abs=1e-9)
+    assert stage_row["min_cassette_pitch_mm"] == pytest.approx(44.1, abs=0.1)

@@ -90,6 +90,11 @@ def test_sag_reports_each_support_layout_in_json():
         assert row["modes_hz"] == sorted(row["modes_hz"]) and row["modes_hz"][0] > 0
         assert row["clearance_mm"] == pytest.approx(20.0 - row["max_sag_mm"], abs=1e-6) if row["support"] == "fork" else True
         assert row["clearance_mm"] < 0
+        assert 0 < row["contact_stress_mpa"] < row["strength_mpa"]
+    assert rows["fork"]["min_slot_mm"] >= 2 * rows["fork"]["max_sag_mm"] - 1e-9
+    assert rows["stage LD, ULD"]["min_cassette_pitch_mm"] > 0
+    table = CliRunner().invoke(app, ["sag", str(ROOT / "layouts/basic.yaml")])
+    assert table.exit_code == 0 and "slot valve of" in table.output and "cassette's pitch" in table.output
 
 
 def test_sag_refuses_a_spacing_that_is_not_positive():

@@ -84,3 +84,15 @@ def test_an_edge_below_or_above_a_lip_meets_it_head_on_and_breaks(model):
     (first, *_) = [e for e in res["events"] if e["event"] == "broken"]
     assert first["cause"] == "slot_valve" and first["edge"] is True and first["valve"] == "PC1"
     assert res["kpis"]["broken_slot_valve"] >= 1 and accounted(res["kpis"])
+
+
+def test_glasstwin_sag_gives_the_least_opening_that_clears(model):
+    """The least slot valve `glasstwin sag` names for the fork: a still sheet clears it, and touches one 0.2 mm
+    narrower."""
+    from glasstwin.bending.on_supports import sag_report
+
+    (fork_row,) = [row for row in sag_report(valve(400))["supports"] if row["support"] == "fork"]
+    least_m = 1e-3 * fork_row["min_slot_mm"]
+    still = np.zeros(6)
+    assert touch(model.fork, model.lip, still, half_opening_m=least_m / 2 + 1e-4, speed_m_s=1.0) is None
+    assert touch(model.fork, model.lip, still, half_opening_m=least_m / 2 - 1e-4, speed_m_s=1.0) is not None

@@ -47,7 +47,9 @@ class CassetteGaps:
 
 def cassette_gaps(fork, stage, pitch_m: float, thickness_m: float, tines_x_m: list[float]) -> CassetteGaps:
     """The gaps for the sheet on ``fork`` between neighbours on ``stage`` (each a
-    :class:`~glasstwin.bending.modal.SupportModes`), slots ``pitch_m`` apart."""
+    :class:`~glasstwin.bending.modal.SupportModes`, or anything with its ``x_m``, ``y_m`` and ``rest_w_m``), slots
+    ``pitch_m`` apart. Each gap grows one for one with the pitch, so ``-tightest()`` at a pitch of 0 is the least
+    pitch at which the fork fits."""
     on_stage = RegularGridInterpolator(
         (np.asarray(stage.x_m), np.asarray(stage.y_m)), np.asarray(stage.rest_w_m), bounds_error=False, fill_value=None
     )

@@ -3,8 +3,10 @@
 :func:`sag_report` gives, for the fork and for every different pin layout of the stations, the sheet at rest
 (:class:`~glasstwin.bending.plate.PlateGrid` with stretching): its largest sag, what linear plate theory would
 say, its largest stress beside the glass's strength, its first natural frequencies about that rest, the
-supports it lifts off, the largest support force, and whether it clears the pins on a put and the tines on a
-get (:func:`clearance_m`). With ``reference`` the model and the stretching MuJoCo flex of the same
+supports it lifts off, the largest support force and its contact stress, whether it clears the pins on a put and
+the tines on a get (:func:`clearance_m`), the least slot valve it passes on the fork without a touch and the
+least cassette pitch the fork fits in on each pin layout (:mod:`glasstwin.bending.valve`,
+:mod:`glasstwin.bending.cassette`). With ``reference`` the model and the stretching MuJoCo flex of the same
 sheet (:mod:`glasstwin.bending.reference`) run on one even grid, the supports on its nearest nodes, and the ratio
 of their sags is given (:func:`reference_check`; docs/physics.md says where the two agree and where not).
 
@@ -17,13 +19,16 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
+from types import SimpleNamespace
 
 import numpy as np
 
 from glasstwin.bending import about_rest
+from glasstwin.bending.cassette import cassette_gaps
 from glasstwin.bending.contact import rest_contact_stress_pa
 from glasstwin.bending.plate import PlateGrid, Sheet, Static
 from glasstwin.bending.reference import run_flex
+from glasstwin.bending.valve import min_opening_m
 from glasstwin.recipe import Recipe
 from glasstwin.scene.geometry import LIFT_CLEARANCE_M, PAD_RADIUS_M, PIN_RADIUS_M, fork_pads_xy_m, fork_tines_y_m, stage_pins_xy_m
 
@@ -180,6 +185,13 @@ def sag_report(
             ),
             "clearance_mm": 1e3 * clearance_m(recipe, grid, rest, name == "fork"),
         }
+        shape = SimpleNamespace(x_m=grid.x_m, y_m=grid.y_m, rest_w_m=rest.w_m)
+        if name == "fork":
+            fork = shape
+            row["min_slot_mm"] = 1e3 * min_opening_m(rest.w_m)
+        else:
+            gaps = cassette_gaps(fork, shape, 0.0, sheet.thickness_m, fork_tines_y_m(recipe))
+            row["min_cassette_pitch_mm"] = -1e3 * gaps.tightest()[1]
         if reference:
             if progress is not None:
                 progress(f"{name}: the stretching flex ({STRETCH_REFERENCE_SECONDS:g} s of a {grid.nx} x {grid.ny} sheet)")

@@ -69,11 +69,23 @@ class Touch:
     where_m: tuple[float, float] = (0.0, 0.0)  # (across, along) from the sheet's centre
 
 
+def leading_edges(rest_w_m: np.ndarray) -> np.ndarray:
+    """(nx, 2) the rest's deflection along the two edges across the hand, which lead through an opening."""
+    return np.asarray(rest_w_m)[:, [0, -1]]
+
+
+def min_opening_m(rest_w_m: np.ndarray) -> float:
+    """The smallest valve opening a sheet of this rest on its fork passes without a touch, still (its ringing
+    needs more): twice the farthest its lowest point or a leading edge reaches from the plane it is carried in."""
+    w, edges = np.asarray(rest_w_m), leading_edges(rest_w_m)
+    return 2.0 * max(-float(w.min()), float(edges.max()), -float(edges.min()))
+
+
 def lip_response(grid: PlateGrid, rest: Static) -> LipResponse:
     """The push at the rest's lowest node and the edges' reach (a few solves of the fork's grid)."""
     i, j = (int(v) for v in np.unravel_index(int(np.argmin(rest.w_m)), rest.w_m.shape))
     w, stress = point_response(grid, rest, i, j)
-    edges = rest.w_m[:, [0, -1]]
+    edges = leading_edges(rest.w_m)
     return LipResponse(
         node_ij=[i, j],
         compliance_m_per_n=float(w[i, j]),

@@ -124,7 +124,9 @@ def sag(recipe: RecipeArg, spacing_mm: SpacingOpt = None, reference: ReferenceOp
     pins push it (their force's point-load stress added to the grid's), the first natural frequencies about the
     rest, the supports it lifts off and the largest support force. Clearance: how far the sheet on the
     fork clears the pins as a put brings it in, and the sheet on the pins clears the tines as a get slides them
-    under it (the lift's 20 mm margin less the sag; negative: they touch).
+    under it (the lift's 20 mm margin less the sag; negative: they touch). Below the table: the least slot valve
+    opening the sheet on its fork passes without a touch, and the least cassette pitch the fork fits in on each
+    pin layout (chambers[].slot_mm, chambers[].cassette_pitch_mm).
     """
     from glasstwin.bending.on_supports import sag_report, supports_of
 
@@ -179,3 +181,9 @@ def sag(recipe: RecipeArg, spacing_mm: SpacingOpt = None, reference: ReferenceOp
             cells.append(f"{ref['max_sag_mm']:.2f} ({ref['model_over_reference']:.2f} x)")
         table.add_row(*cells)
     out.print(table)
+    fork, *stages = rep["supports"]
+    pitches = [f"the pins of {r['support'].removeprefix('stage ')} at {r['min_cassette_pitch_mm']:.1f} mm" for r in stages]
+    out.print(
+        f"At rest the sheet on its fork passes a slot valve of {fork['min_slot_mm']:.1f} mm or more without a touch (its "
+        f"ringing needs more), and the fork fits a cassette's pitch from {'; '.join(pitches)} (docs/physics.md)."
+    )
