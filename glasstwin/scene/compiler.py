@@ -38,6 +38,7 @@ from glasstwin.scene.assets import chamber_model_path, default_robot, load_model
 from glasstwin.scene.geometry import (
     GUIDE_PIN_HEIGHT_M,
     GUIDE_PIN_RADIUS_M,
+    HOUSING_MARGIN_M,
     PAD_RADIUS_M,
     PIN_RADIUS_M,
     TINE_HALF_THICKNESS_M,
@@ -51,7 +52,6 @@ from glasstwin.scene.geometry import (
 
 PARK_HEIGHT_M = 3.0
 PIN_LENGTH_M = 0.12  # stage support pins: from the pedestal top to the stage height
-HOUSING_MARGIN_M = 0.15  # a chamber housing or cassette frame is this much larger than its stage on each side
 HOUSING_ABOVE_STAGE_M = 0.4
 HARD_CONTYPE, HARD_CONAFFINITY, GLASS_CONTYPE = 2, 1, 1
 SOLREF = (0.01, 1.0)

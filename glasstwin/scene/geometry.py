@@ -26,6 +26,7 @@ PIN_RADIUS_M = 0.01
 GUIDE_PIN_RADIUS_M = 0.006
 GUIDE_PIN_HEIGHT_M = 0.006  # above the pad tops
 STAGE_MARGIN_M = 0.1  # default stage size: the glass plus this on every side
+HOUSING_MARGIN_M = 0.15  # a chamber housing or cassette frame is this much larger than its stage on each side
 INLINE_PITCH_MARGIN_M = 0.3
 
 
@@ -102,6 +103,24 @@ def _stage_size(recipe: Recipe, i: int) -> tuple[float, float]:
 def _spread(n: int, span_m: float) -> list[float]:
     """``n`` positions evenly over ``span_m``, centred on 0."""
     return [span_m * (k / (n - 1) - 0.5) for k in range(n)]
+
+
+def wall_warnings(recipe: Recipe, geometry: CellGeometry) -> list[str]:
+    """One line per station whose walls (its housing or cassette frame, drawn, not contacts) a sheet could reach
+    on the hand: the guide pins let it slide ``robot.guide_pin_clearance_mm`` before they stop it, and the walls
+    stand ``HOUSING_MARGIN_M`` outside the stage. Within that, no sheet on a hand meets a wall."""
+    g_w, g_l = geometry.glass_w_m, geometry.glass_l_m
+    slide_m = recipe.robot.guide_pin_clearance_mm * MM
+    lines = []
+    for st in geometry.stations:
+        wall_m = HOUSING_MARGIN_M + min(st.stage_w_m - g_w, st.stage_l_m - g_l) / 2
+        if slide_m >= wall_m:
+            lines.append(
+                f"robot.guide_pin_clearance_mm = {recipe.robot.guide_pin_clearance_mm:g} lets the sheet slide to "
+                f"{st.name}'s walls ({1e3 * wall_m:.0f} mm from a centred sheet), which the twin draws but does not "
+                "collide with: keep the guide pins closer"
+            )
+    return lines
 
 
 def fork_tines_y_m(recipe: Recipe) -> list[float]:

@@ -1,5 +1,6 @@
-"""A cassette's neighbours (glasstwin.bending.cassette): the three gaps, the warning that names the field, the
-field's place, and a carried sheet that rings into the sheet above."""
+"""Clearances around a moving sheet beyond the slot valve (tests/test_valve.py): a cassette's neighbours
+(glasstwin.bending.cassette: the three gaps, the warning that names the field, the field's place, a carried sheet
+that rings into the sheet above) and a chamber's walls."""
 
 from dataclasses import replace
 
@@ -94,3 +95,16 @@ def test_glasstwin_sag_gives_the_least_pitch_the_fork_fits(gen85):
     gaps = cassette_gaps(model.fork, model.stage(0), pitch_m, r.glass.thickness_mm * 1e-3, fork_tines_y_m(r))
     assert gaps.tightest()[1] == pytest.approx(0.0, abs=1e-9)
     assert stage_row["min_cassette_pitch_mm"] == pytest.approx(44.1, abs=0.1)
+
+
+def test_guide_pins_that_let_a_sheet_reach_a_chambers_walls_are_warned_about():
+    """The walls (a housing, drawn) stand 150 mm outside a stage and a default stage 100 mm outside the glass: the
+    default 8 mm guide pins keep a sheet far off them; 300 mm pins would let it reach them, and validate says so."""
+    from glasstwin.runs.warnings import recipe_warnings
+    from glasstwin.scene.geometry import compute_geometry
+
+    caged = recipe_text("name: a\n")
+    assert recipe_warnings(caged, compute_geometry(caged)) == []
+    loose = recipe_text("name: a\nrobot: {guide_pin_clearance_mm: 300}\n")
+    lines = recipe_warnings(loose, compute_geometry(loose))
+    assert lines and all("robot.guide_pin_clearance_mm = 300" in line and "250 mm" in line for line in lines)
