@@ -81,7 +81,9 @@ def test_a_carried_sheet_that_rings_into_the_sheet_above_touches_it():
     res = run(recipe_text(text), hours=0.02)
     touches = [e for e in res["events"] if e["event"] == "cassette_touch"]
     assert touches and all(e["side"] == "above" and e["chamber"] == "LD" for e in touches)
-    assert touches[0]["gap_mm"] == pytest.approx(0.5, abs=0.01) and touches[0]["ringing_mm"] >= 0.5
+    first = touches[0]
+    assert first["gap_mm"] == pytest.approx(0.5, abs=0.01) and first["ringing_mm"] >= 0.5
+    assert 0 < first["force_n"] < 1 and 0 < first["stress_mpa"] < 80 and 0 < first["neighbour_stress_mpa"] < 80
     assert res["kpis"]["cassette_touches"] == len(touches) and res["kpis"]["lost"] == 0 and accounted(res["kpis"])
 
 
@@ -108,3 +110,21 @@ def test_guide_pins_that_let_a_sheet_reach_a_chambers_walls_are_warned_about():
     loose = recipe_text("name: a\nrobot: {guide_pin_clearance_mm: 300}\n")
     lines = recipe_warnings(loose, compute_geometry(loose))
     assert lines and all("robot.guide_pin_clearance_mm = 300" in line and "250 mm" in line for line in lines)
+
+
+def test_a_sheet_pressed_on_a_neighbour_past_its_strength_breaks():
+    """The loader's cassette 30 mm too tight above (warned): each sheet drawn out presses on the sheet above by the
+    overlap over the two sheets' gives (0.8 N, 28 MPa); a 20 MPa sheet breaks there (cause cassette), with the
+    force and both stresses, before any other stress of its carry (at most 17.9 MPa) reaches its strength."""
+    plain = BEND.format(glass=", strength_mpa: 20", pc1="", robot="").replace(", lift_accel_mm_s2: 3000", "")
+    cassette = lambda pitch_mm: plain.replace(
+        "{name: LD, role: loader}", f"{{name: LD, role: loader, cassette_pitch_mm: {pitch_mm:.4f}}}"
+    )  # noqa: E731
+    probe = recipe_text(cassette(50.0))
+    (gaps,) = station_gaps(probe, cached_bending_model(probe)).values()
+    res = run(recipe_text(cassette(50.0 - 1e3 * gaps.above_m - 30.0)), hours=0.01)
+    (first, *_) = [e for e in res["events"] if e["event"] == "broken"]
+    assert first["cause"] == "cassette" and first["cassette"] == "LD" and first["side"] == "above"
+    assert first["stress_mpa"] > 20 and first["force_n"] > 0 and first["neighbour_stress_mpa"] > 0
+    assert first["gap_mm"] == pytest.approx(-30.0, abs=0.01)
+    assert res["kpis"]["broken_cassette"] >= 1 and accounted(res["kpis"])

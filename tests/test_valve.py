@@ -33,12 +33,12 @@ def test_the_lips_push_is_the_sheets_own_response_about_its_rest(model):
     sheet, places = sheet_of(r), supports_of(r)["fork"]
     grid = grid_for(sheet, places)
     rest = grid.static(resting=grid.points(places))
-    i, j = model.lip.node_ij
+    i, j = model.lip.push.node_ij
     push = np.zeros((grid.nx, grid.ny))
     push[i, j] = 0.05
     pushed = grid.static(resting=grid.points(places), load_n=push)
     lift_m = pushed.w_m[i, j] - rest.w_m[i, j]
-    assert lift_m == pytest.approx(0.05 * model.lip.compliance_m_per_n, rel=0.02)
+    assert lift_m == pytest.approx(0.05 * model.lip.push.compliance_m_per_n, rel=0.02)
     assert -rest.w_m[i, j] == pytest.approx(model.fork.sag_m)
 
 
@@ -48,7 +48,7 @@ def test_the_lip_clears_pushes_or_meets_an_edge_by_the_opening(model):
     assert touch(fork, lip, still, half_opening_m=lip.edge_high_m * 0.9, speed_m_s=1.0).edge
     wide, narrow = (touch(fork, lip, still, half_opening_m=h, speed_m_s=0.01) for h in (0.022, 0.018))
     assert not wide.edge and 0 < wide.force_n < narrow.force_n and wide.stress_pa < narrow.stress_pa
-    static_n = (fork.sag_m - 0.022) / lip.compliance_m_per_n  # a 3.9 mm push, quasi-static at 1 cm/s
+    static_n = (fork.sag_m - 0.022) / lip.push.compliance_m_per_n  # a 3.9 mm push, quasi-static at 1 cm/s
     assert wide.force_n == pytest.approx(static_n, rel=0.05)
     fast = touch(fork, lip, still, half_opening_m=0.022, speed_m_s=100.0)
     assert fast.force_n == pytest.approx(2 * static_n, rel=0.01)  # a push at once overshoots to twice

@@ -14,9 +14,13 @@ positive. The hand passes between the neighbours in two ways:
   below along the tines' lines, ``tines = pitch - lift - depth - t - max(w_stage along the tines)``.
 
 ``validate``, ``run`` and ``sweep`` warn where a gap is not positive. In a run with the bending model a carried
-sheet rings: where its ringing's bound passes ``above`` or ``below`` while the hand moves through the cassette,
-it touches that neighbour, a ``cassette_touch`` event (glass on glass: a scratch on both, which a fab counts).
-The empty fork's tines are checked at rest only: a run does not collide them with the sheet below.
+sheet rings: where its ringing's bound passes ``above`` or ``below`` by ``delta`` while the hand moves through
+the cassette, the two sheets press on each other where that gap is least, by ``F = delta / (c_1 + c_2)`` (each
+sheet's give there about its rest, :class:`NeighbourPushes`), which adds to each sheet's stress as a valve's lip
+does (:class:`~glasstwin.bending.contact.PointPush`). Above its strength the carried sheet breaks (cause
+``cassette``); below, a ``cassette_touch`` event (glass on glass: a scratch on both, which a fab counts). The
+neighbour is the cassette's, not a glass of the cell: its stress is reported, not booked. The empty fork's tines
+are checked at rest only: a run does not collide them with the sheet below.
 """
 
 from __future__ import annotations
@@ -26,6 +30,9 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.interpolate import RegularGridInterpolator
 
+from glasstwin.bending.contact import PointPush, point_push
+from glasstwin.bending.plate import PlateGrid, Static
+from glasstwin.bending.valve import LIP_RADIUS_M
 from glasstwin.recipe import Recipe
 from glasstwin.scene.geometry import LIFT_CLEARANCE_M, PAD_RADIUS_M, TINE_HALF_THICKNESS_M, fork_tines_y_m
 
@@ -64,6 +71,39 @@ def cassette_gaps(fork, stage, pitch_m: float, thickness_m: float, tines_x_m: li
         below_m=lift + pitch_m - thickness_m + float((w_fork - w_stage).min()),
         tines_m=pitch_m - lift - TINE_DEPTH_M - thickness_m - float(along_tines.max()),
     )
+
+
+@dataclass
+class NeighbourPushes:
+    """Where a sheet on its fork meets a cassette's neighbour on a pin layout first, above and below (the nodes of
+    the tightest gap on the fork's grid and the nearest on the neighbour's), and each sheet's give there."""
+
+    above_fork: PointPush
+    above_stage: PointPush
+    below_fork: PointPush
+    below_stage: PointPush
+
+    def __post_init__(self) -> None:
+        for name in ("above_fork", "above_stage", "below_fork", "below_stage"):
+            if isinstance(getattr(self, name), dict):  # read back from the cache's JSON
+                setattr(self, name, PointPush(**getattr(self, name)))
+
+    def pair(self, side: str) -> tuple[PointPush, PointPush]:
+        """The carried sheet's push and the neighbour's on ``side`` ('above' or 'below')."""
+        return (self.above_fork, self.above_stage) if side == "above" else (self.below_fork, self.below_stage)
+
+
+def neighbour_pushes(fork_grid: PlateGrid, fork_rest: Static, stage_grid: PlateGrid, stage_rest: Static) -> NeighbourPushes:
+    """:class:`NeighbourPushes` for a sheet on ``fork_rest`` between neighbours on ``stage_rest`` (four solves)."""
+    on_stage = RegularGridInterpolator((stage_grid.x_m, stage_grid.y_m), stage_rest.w_m, bounds_error=False, fill_value=None)
+    xx, yy = np.meshgrid(fork_grid.x_m, fork_grid.y_m, indexing="ij")
+    w_stage = on_stage(np.stack([xx.ravel(), yy.ravel()], axis=1)).reshape(xx.shape)
+    pushes = []
+    for gap in (w_stage - fork_rest.w_m, fork_rest.w_m - w_stage):  # above, below: where each is least
+        i, j = (int(v) for v in np.unravel_index(int(np.argmin(gap)), gap.shape))
+        k, m = stage_grid.nearest(float(fork_grid.x_m[i]), float(fork_grid.y_m[j]))
+        pushes += [point_push(fork_grid, fork_rest, i, j, LIP_RADIUS_M), point_push(stage_grid, stage_rest, k, m, LIP_RADIUS_M)]
+    return NeighbourPushes(*pushes)
 
 
 def station_gaps(recipe: Recipe, model) -> dict[int, CassetteGaps]:

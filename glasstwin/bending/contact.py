@@ -21,10 +21,12 @@ the contact (its stretching is a far-field effect); the stress of the far field 
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 
-from glasstwin.bending.plate import PlateGrid
+from glasstwin.bending.about_rest import point_response
+from glasstwin.bending.plate import PlateGrid, Static
 from glasstwin.bending.theory import equivalent_radius_m, point_load_coefficient_pa_per_n
 
 GRID_REACH = 0.31  # the radius, in node spacings, at which a grid's nodal stress meets a point load's (measured)
@@ -59,3 +61,32 @@ def rest_contact_stress_pa(
         for i, j in np.argwhere(supported)
     ]
     return max(stresses, default=0.0)
+
+
+@dataclass
+class PointPush:
+    """A sheet pushed at one node about its rest (SI units): how far it gives there per newton and the stress a
+    newton adds (the grid's field, and the point load's own under the contact, :func:`local_stress_pa_per_n`)."""
+
+    node_ij: list[int]  # (across, along)
+    compliance_m_per_n: float
+    stress_pa_per_n: list[list[float]]  # (nx, ny)
+    local_pa_per_n: float
+
+    def __post_init__(self) -> None:
+        self._field = np.asarray(self.stress_pa_per_n)
+
+    def stress(self, base_pa: np.ndarray, force_n: float) -> tuple[float, tuple[int, int]]:
+        """The largest stress of the field ``base_pa`` (nx, ny) with ``force_n`` pushing here (the fields added: an
+        upper bound), and its node."""
+        field = base_pa + force_n * self._field
+        i, j = self.node_ij
+        under = float(field[i, j]) + self.local_pa_per_n * force_n
+        a, b = (int(v) for v in np.unravel_index(int(np.argmax(field)), field.shape))
+        return (under, (i, j)) if under >= field[a, b] else (float(field[a, b]), (a, b))
+
+
+def point_push(grid: PlateGrid, rest: Static, i: int, j: int, contact_radius_m: float) -> PointPush:
+    """:class:`PointPush` at node (i, j) of ``rest`` (one solve of the tangent stiffness)."""
+    w, stress = point_response(grid, rest, i, j)
+    return PointPush([i, j], float(w[i, j]), stress.tolist(), local_stress_pa_per_n(grid, i, j, contact_radius_m))

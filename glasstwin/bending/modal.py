@@ -40,6 +40,7 @@ import numpy as np
 from scipy.interpolate import RegularGridInterpolator
 
 from glasstwin.bending.about_rest import modes_and_reactions
+from glasstwin.bending.cassette import NeighbourPushes, neighbour_pushes
 from glasstwin.bending.contact import local_stress_pa_per_n
 from glasstwin.bending.on_supports import contact_radius_m, grid_for, sheet_of, supports_of
 from glasstwin.bending.plate import PlateGrid, Static
@@ -49,7 +50,7 @@ from glasstwin.io import cache_root, load_or_make
 from glasstwin.recipe import Recipe
 
 MODES = 6
-MODEL_VERSION = 5  # part of the cache key: raise it when what the model computes changes
+MODEL_VERSION = 6  # part of the cache key: raise it when what the model computes changes
 
 
 @dataclass
@@ -151,6 +152,7 @@ class BendingModel:
     get: list[HandOver]  # per station: from its pins onto the fork
     put: list[HandOver]  # per station: from the fork onto its pins
     lip: LipResponse  # the sheet on its fork against a slot valve's lip (glasstwin.bending.valve)
+    neighbours: dict[str, NeighbourPushes]  # by pin layout: against a cassette's neighbours (glasstwin.bending.cassette)
     damping_ratio: float
     settle_m: float
     strength_pa: float
@@ -173,6 +175,7 @@ class BendingModel:
             get=[HandOver(**h) for h in d["get"]],
             put=[HandOver(**h) for h in d["put"]],
             lip=LipResponse(**d["lip"]),
+            neighbours={k: NeighbourPushes(**v) for k, v in d["neighbours"].items()},
             damping_ratio=d["damping_ratio"],
             settle_m=d["settle_m"],
             strength_pa=d["strength_pa"],
@@ -279,14 +282,12 @@ def build_bending_model(recipe: Recipe) -> BendingModel:
     sheet = sheet_of(recipe)
     places = supports_of(recipe)
     lift_speed = recipe.robot.lift_speed_mm_s * 1e-3
-    built = {}
+    built, solved = {}, {}
     for name, p in places.items():
         try:
             grid = grid_for(sheet, p)
             rest = grid.static(resting=grid.points(p))
-            built[name] = _support_modes(name, grid, rest, contact_radius_m(name))
-            if name == "fork":
-                lip = lip_response(grid, rest)
+            built[name], solved[name] = _support_modes(name, grid, rest, contact_radius_m(name)), (grid, rest)
         except ArithmeticError:
             w, length = recipe.glass.size_mm
             raise GlasstwinError(
@@ -295,6 +296,8 @@ def build_bending_model(recipe: Recipe) -> BendingModel:
                 "(robot.tines, robot.pads_per_tine) or pins (chambers[].pins), or glass.model: rigid"
             ) from None
     fork = built.pop("fork")
+    lip = lip_response(*solved["fork"])
+    neighbours = {name: neighbour_pushes(*solved["fork"], *solved[name]) for name in built}
     names = [c.name for c in recipe.chambers]
     station_stage = []
     for c in names:
@@ -312,6 +315,7 @@ def build_bending_model(recipe: Recipe) -> BendingModel:
         get=get,
         put=put,
         lip=lip,
+        neighbours=neighbours,
         damping_ratio=g.damping_ratio,
         settle_m=g.settle_mm * 1e-3,
         strength_pa=g.strength_mpa * 1e6,

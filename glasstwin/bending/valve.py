@@ -8,7 +8,7 @@ half of it away. While the hand carries a sheet through the opening:
   edge impact, which chips the edge (cause ``slot_valve``, ``edge: true``). This model gives no stress for it.
 * **Riding over.** Where the edges clear but the sheet's lowest point hangs ``delta`` below the lower lip, the
   sheet rides onto the lip, which pushes that point up by ``delta``. About its rest the sheet gives
-  ``compliance`` m per newton there (:func:`~glasstwin.bending.about_rest.point_response`), so the lip bears
+  ``compliance`` m per newton there (:class:`~glasstwin.bending.contact.PointPush`), so the lip bears
   ``F = k_dyn delta / compliance``, and the sheet's stress is the rest's and the ringing's plus ``F`` times the
   push's field, with the point load's own stress under the lip (:mod:`glasstwin.bending.contact`, a lip of
   :data:`LIP_RADIUS_M`). ``k_dyn = 1 + min(1, 2 / (omega_1 T))`` is the most a push that grows over ``T`` can
@@ -27,8 +27,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from glasstwin.bending.about_rest import point_response
-from glasstwin.bending.contact import local_stress_pa_per_n
+from glasstwin.bending.contact import PointPush, point_push
 from glasstwin.bending.plate import PlateGrid, Static
 
 LIP_RADIUS_M = 0.005  # the rounded lip of a valve's opening, as a flat contact of this radius
@@ -38,20 +37,21 @@ LIP_RADIUS_M = 0.005  # the rounded lip of a valve's opening, as a flat contact 
 class LipResponse:
     """The sheet on its fork against a valve's lip (SI units): what :func:`touch` needs beyond the fork's modes."""
 
-    node_ij: list[int]  # the rest's lowest node (across, along)
-    compliance_m_per_n: float  # its rise per newton pushing it up
-    stress_pa_per_n: list[list[float]]  # (nx, ny) the push's bending stress per newton
-    local_pa_per_n: float  # the point load's own stress under the lip per newton
+    push: PointPush  # at the rest's lowest node, under a lip of LIP_RADIUS_M
     edge_low_m: float  # the lowest point of the two edges that lead through an opening (up positive)
     edge_high_m: float  # and their highest
     column_y_m: list[float]  # the nodes along the hand through the lowest point
     column_sag_m: list[float]  # and the rest's sag there (down positive)
 
+    def __post_init__(self) -> None:
+        if isinstance(self.push, dict):  # read back from the cache's JSON
+            self.push = PointPush(**self.push)
+
     def rise_m(self, half_opening_m: float) -> float:
         """How far the hand carries the sheet from where its sag first passes the lip to its lowest point (the
         shorter way: the sheet may go either way through the opening)."""
         y, sag = np.asarray(self.column_y_m), np.asarray(self.column_sag_m)
-        j = self.node_ij[1]
+        j = self.push.node_ij[1]
         before, after = np.flatnonzero(sag[: j + 1] < half_opening_m), np.flatnonzero(sag[j:] < half_opening_m)
         ways = [y[j] - y[before[-1]]] if len(before) else []
         ways += [y[j + after[0]] - y[j]] if len(after) else []
@@ -84,13 +84,9 @@ def min_opening_m(rest_w_m: np.ndarray) -> float:
 def lip_response(grid: PlateGrid, rest: Static) -> LipResponse:
     """The push at the rest's lowest node and the edges' reach (a few solves of the fork's grid)."""
     i, j = (int(v) for v in np.unravel_index(int(np.argmin(rest.w_m)), rest.w_m.shape))
-    w, stress = point_response(grid, rest, i, j)
     edges = leading_edges(rest.w_m)
     return LipResponse(
-        node_ij=[i, j],
-        compliance_m_per_n=float(w[i, j]),
-        stress_pa_per_n=stress.tolist(),
-        local_pa_per_n=local_stress_pa_per_n(grid, i, j, LIP_RADIUS_M),
+        push=point_push(grid, rest, i, j, LIP_RADIUS_M),
         edge_low_m=float(edges.min()),
         edge_high_m=float(edges.max()),
         column_y_m=grid.y_m.tolist(),
@@ -111,12 +107,6 @@ def touch(fork, lip: LipResponse, q: np.ndarray, half_opening_m: float, speed_m_
         return None
     rise_s = lip.rise_m(half_opening_m) / max(speed_m_s, 1e-6)
     dynamic = 1.0 + min(1.0, 2.0 / (float(fork.omega[0]) * rise_s)) if rise_s > 0 else 2.0
-    force_n = dynamic * overlap_m / lip.compliance_m_per_n
-    field = fork.stress_field_pa(q) + force_n * np.asarray(lip.stress_pa_per_n)
-    i, j = lip.node_ij
-    under = field[i, j] + lip.local_pa_per_n * force_n
-    a, b = np.unravel_index(int(np.argmax(field)), field.shape)
-    if under >= field[a, b]:
-        a, b = i, j
-    stress = max(float(field[a, b]), float(under))
+    force_n = dynamic * overlap_m / lip.push.compliance_m_per_n
+    stress, (a, b) = lip.push.stress(fork.stress_field_pa(q), force_n)
     return Touch(edge=False, sag_m=sag_m, force_n=force_n, stress_pa=stress, where_m=(fork.x_m[a], fork.y_m[b]))

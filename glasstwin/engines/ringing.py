@@ -17,8 +17,8 @@ contact physics carries each sheet; on top of it every sheet on a fork carries t
   force there from the rest's and the modes' reactions, :mod:`glasstwin.bending.contact`), or (cause
   ``slot_valve``) where, carried through a station's valve, an edge meets a lip head-on or the lip it rides
   over pushes its stress past the strength (:mod:`glasstwin.bending.valve`; below it, a ``slot_touch``);
-* touches a neighbour in a cassette where its ringing passes the gap (a ``cassette_touch``,
-  :mod:`glasstwin.bending.cassette`).
+* presses on a neighbour in a cassette where its ringing passes the gap, and breaks (cause ``cassette``) where
+  that passes its strength, else touches it (a ``cassette_touch``; :mod:`glasstwin.bending.cassette`).
 
 A sheet on a stage carries no coordinates: nothing drives it there, so the ringing a put leaves is known at
 the put (the stage's rest plus that ringing is the largest sag and stress it has there).
@@ -167,7 +167,7 @@ class Ringing:
                 if self._through_valve(c, g, h, k, qmax, speed, terms):
                     continue
                 if k in self.cassette:
-                    self._through_cassette(c, g, h, k, qmax, speed)
+                    self._through_cassette(c, g, h, k, qmax, speed, terms)
 
     def _through_valve(self, c: int, g: int, h: int, k: int, qmax: np.ndarray, speed: np.ndarray, terms: dict) -> bool:
         """Glass g carried by hand h at ``speed`` (m/s per substep of the chunk) through station k's slot valve:
@@ -198,29 +198,39 @@ class Ringing:
             self.ring_touching[c, g] = True
         return False
 
-    def _through_cassette(self, c: int, g: int, h: int, k: int, qmax: np.ndarray, speed: np.ndarray) -> None:
+    def _through_cassette(self, c: int, g: int, h: int, k: int, qmax: np.ndarray, speed: np.ndarray, terms: dict) -> None:
         """Glass g carried by hand h through station k's cassette: where its ringing's bound passes the gap to a
-        neighbour, it touches it (one ``cassette_touch`` event per touch; :mod:`glasstwin.bending.cassette`)."""
+        neighbour, the two sheets press on each other by the overlap over their gives in series; above its strength
+        the carried sheet breaks (cause ``cassette``), below it touches (one ``cassette_touch`` per touch). The
+        neighbour is the cassette's, not a glass of the cell: its stress is reported, not booked
+        (:mod:`glasstwin.bending.cassette`)."""
         through = speed > MOVING_M_S
         gaps, ringing_m = self.cassette[k], self.bending.fork.deflection_m(qmax)
         side = next((s for s, gap in (("above", gaps.above_m), ("below", gaps.below_m)) if ringing_m >= gap), None)
         if not through.any() or side is None:
             self.ring_in_cassette[c, g] = False
             return
-        if not self.ring_in_cassette[c, g]:
-            t = self._entered_s(c, through)
-            gap_mm = 1e3 * (gaps.above_m if side == "above" else gaps.below_m)
-            self._log(
-                c,
-                "cassette_touch",
-                g,
-                chamber=k,
-                hand=h,
-                t=t,
-                side=side,
-                gap_mm=round(gap_mm, 2),
-                ringing_mm=round(1e3 * ringing_m, 2),
-            )
+        gap_m = gaps.above_m if side == "above" else gaps.below_m
+        carried, neighbour = self.bending.neighbours[self.bending.station_stage[k]].pair(side)
+        force_n = (ringing_m - gap_m) / (carried.compliance_m_per_n + neighbour.compliance_m_per_n)
+        stress_pa, (i, j) = carried.stress(self.bending.fork.stress_field_pa(qmax), force_n)
+        theirs_pa, _ = neighbour.stress(self.bending.stage(k).stress_field_pa(np.zeros(MODES)), force_n)
+        self.ring_stress_pa[c, g] = max(self.ring_stress_pa[c, g], stress_pa)
+        t = self._entered_s(c, through)
+        figures = {
+            "side": side,
+            "gap_mm": round(1e3 * gap_m, 2),
+            "force_n": round(force_n, 2),
+            "stress_mpa": round(1e-6 * stress_pa, 2),
+            "neighbour_stress_mpa": round(1e-6 * theirs_pa, 2),
+        }
+        if stress_pa > self.bending.strength_pa:
+            fork = self.bending.fork
+            where = [round(1e3 * fork.x_m[i]), round(1e3 * fork.y_m[j])]
+            self._exit(c, g, "broken", terms, t=t, cause="cassette", cassette=self.chamber_names[k], where_mm=where, **figures)
+            self.ring_hand[c, g] = -1
+        elif not self.ring_in_cassette[c, g]:
+            self._log(c, "cassette_touch", g, chamber=k, hand=h, t=t, ringing_mm=round(1e3 * ringing_m, 2), **figures)
             self.ring_in_cassette[c, g] = True
 
     def _entered_s(self, c: int, through: np.ndarray) -> float:

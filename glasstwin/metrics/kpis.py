@@ -124,14 +124,16 @@ def bending_kpis(events: Sequence[dict], ivs: Sequence) -> dict:
     names = ("max_sag_mm_hand", "max_sag_mm_stage", "max_stress_mpa", "max_contact_stress_mpa", "settle_s_get", "settle_s_put")
     out: dict = dict.fromkeys((*names, "slot_touches", "cassette_touches"))
     touches = [e for e in events if e["event"] == "slot_touch"]
-    neighbours = sum(1 for e in events if e["event"] == "cassette_touch")
-    if not carried and not broken and not touches and not neighbours:
+    pressed = [e for e in events if e["event"] == "cassette_touch"]
+    if not carried and not broken and not touches and not pressed:
         return out
-    out["slot_touches"], out["cassette_touches"] = len(touches), neighbours
+    out["slot_touches"], out["cassette_touches"] = len(touches), len(pressed)
     out["max_sag_mm_hand"] = max((e["max_sag_mm"] for e in carried), default=None)
     out["max_sag_mm_stage"] = max((e["stage_sag_mm"] for e in carried), default=None)
-    by_cause = {cause: [e["stress_mpa"] for e in broken if e["cause"] == cause] for cause in ("bending", "support", "slot_valve")}
-    lips = by_cause["slot_valve"] + [e["stress_mpa"] for e in touches]  # a lip's push is bending too
+    causes = ("bending", "support", "slot_valve", "cassette")
+    by_cause = {cause: [e["stress_mpa"] for e in broken if e["cause"] == cause] for cause in causes}
+    pushed = [e["stress_mpa"] for e in touches + pressed]  # a lip's or a neighbour's push is bending too
+    lips = by_cause["slot_valve"] + by_cause["cassette"] + pushed
     out["max_stress_mpa"] = max([e["max_stress_mpa"] for e in carried] + by_cause["bending"] + lips, default=None)
     out["max_contact_stress_mpa"] = max([e["contact_stress_mpa"] for e in carried] + by_cause["support"], default=None)
     # Each ringing hold belongs to the get or the put it happened in (the robot interval around its start).

@@ -30,7 +30,7 @@ EXITS: dict[str, Exit] = {
 }
 # A broken glass's cause: a contact force above glass.break_force_n, its bending stress above glass.strength_mpa
 # (the bending model, with where on the sheet), or its sag meeting a station's slot valve (the bending model).
-BREAK_CAUSES: tuple[str, ...] = ("contact", "bending", "support", "slot_valve")
+BREAK_CAUSES: tuple[str, ...] = ("contact", "bending", "support", "slot_valve", "cassette")
 SCRAPPED_EVENTS: tuple[str, ...] = ("overdue", "fault_scrapped")  # the losses that are scrap, not breakage
 LOST_EVENTS: tuple[str, ...] = tuple(name for name, e in EXITS.items() if e.lost)
 COUNTERS: tuple[str, ...] = ("entered", *(e.counter for e in EXITS.values()), "slipped")
@@ -79,11 +79,31 @@ CORE_EVENTS: tuple[EventKind, ...] = (
     EventKind("delivered", "glass {glass} delivered at {chamber}", closes=("settle",)),
     EventKind("unprocessed", "glass {glass} reached {chamber} unprocessed", closes=("settle",)),
     # cause: one of BREAK_CAUSES.
-    EventKind("broken", "glass {glass} BROKEN", ("cause", "force_n", "stress_mpa", "where_mm", "sag_mm", "valve", "edge")),
+    EventKind(
+        "broken",
+        "glass {glass} BROKEN",
+        (
+            "cause",
+            "force_n",
+            "stress_mpa",
+            "where_mm",
+            "sag_mm",
+            "valve",
+            "edge",
+            "cassette",
+            "side",
+            "gap_mm",
+            "neighbour_stress_mpa",
+        ),
+    ),
     # A sagging sheet riding over a slot valve's lip below its strength (glasstwin.bending.valve): it goes on.
     EventKind("slot_touch", "glass {glass} scrapes the slot valve of {chamber}", ("force_n", "stress_mpa", "sag_mm")),
     # A carried sheet whose ringing reaches the sheet above or below in a cassette (glasstwin.bending.cassette).
-    EventKind("cassette_touch", "glass {glass} touches the sheet {side} it in {chamber}", ("side", "gap_mm", "ringing_mm")),
+    EventKind(
+        "cassette_touch",
+        "glass {glass} touches the sheet {side} it in {chamber}",
+        ("side", "gap_mm", "ringing_mm", "force_n", "stress_mpa", "neighbour_stress_mpa"),
+    ),
     EventKind("dropped", "glass {glass} DROPPED"),
     EventKind("slipped", "glass {glass} slipped on hand {hand}", ("cause", "speed_m_s")),
     EventKind("invalid_action", "invalid action", ("action",)),
