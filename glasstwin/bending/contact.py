@@ -10,9 +10,14 @@ between that radius and the contact's is added here:
 
     contact stress = the grid's stress at the node + 3 F (1 + nu) / (2 pi t^2) ln(GRID_REACH h / r0)
 
-with ``r0`` the contact's equivalent radius (:func:`equivalent_radius_m`: the contact radius, or the thick-plate
-correction of Timoshenko's section 19 where it is under 1.724 thicknesses). The sum does not grow as the grid
-is refined, where the grid's own stress at a support does (docs/physics.md, "Contact stress").
+with ``r0`` the contact's equivalent radius (:func:`~glasstwin.bending.theory.equivalent_radius_m`: the contact
+radius, or the thick-plate correction of Timoshenko's section 19 where it is under 1.724 thicknesses). The sum
+does not grow as the grid is refined, where the grid's own stress at a support does (docs/physics.md, "Contact
+stress").
+
+A support's force comes from its reaction (:class:`~glasstwin.bending.modal.SupportModes`); a push that is not a
+support (a valve's lip, a cassette's neighbour) moves the sheet, so :class:`PointPush` also holds how far the
+sheet gives there per newton.
 
 Assumptions: a flat contact of the pad's or pin's radius (a rounded tip concentrates more); linear bending near
 the contact (its stretching is a far-field effect); the stress of the far field and the local one add.
