@@ -124,9 +124,11 @@ def test_timetable_marks_handling_incidents(tmp_path):
         {"t": 1.0, "event": "get_start", "glass": 0, "chamber": "LD", "hand": 0},
         {"t": 2.0, "event": "slipped", "glass": 0, "chamber": None, "hand": 0},
         {"t": 3.0, "event": "broken", "glass": 0, "chamber": None, "hand": 0},
+        {"t": 4.0, "event": "slot_touch", "glass": 1, "chamber": "ULD", "hand": 0},
+        {"t": 5.0, "event": "cassette_touch", "glass": 1, "chamber": "LD", "hand": 0},
     ]
     info = plot_timetable(events, ["LD", "ULD"], 1, tmp_path / "t.png", 0.0, 10.0)
-    assert info["incidents"] == 2 and (tmp_path / "t.png").exists()
+    assert info["incidents"] == 4 and (tmp_path / "t.png").exists()
 
 
 def test_a_sweep_over_a_new_chamber_field_reports_an_interval_over_seeds(tmp_path):

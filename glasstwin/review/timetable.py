@@ -37,9 +37,12 @@ _LABELS = {
     "ringing": "ringing",
 } | {kind: label for B in BEHAVIOURS for kind, (label, _) in B.shown.items()}
 
-# Handling incidents drawn as markers (matplotlib line styles): slips are defects, breaks and drops losses.
+# Handling incidents drawn as markers (matplotlib line styles): slips and scrapes (a slot valve's lip, a cassette's
+# neighbour) are defects, breaks and drops losses.
 INCIDENT_MARKERS = {
     "slipped": {"marker": "^", "color": "#e6a400", "markersize": 9},
+    "slot_touch": {"marker": "<", "color": "#e67e22", "markersize": 8},
+    "cassette_touch": {"marker": ">", "color": "#d35400", "markersize": 8},
     "broken": {"marker": "X", "color": "#c0392b", "markersize": 10},
     "dropped": {"marker": "v", "color": "#7b241c", "markersize": 10},
     "overdue": {"marker": "D", "color": "#8e44ad", "markersize": 8},
@@ -103,7 +106,7 @@ def plot_timetable(
                 continue
             h = 0.5 if kind == "holding" else 0.8
             ax.broken_barh([(a, b - a)], (y - h / 2, h), facecolors=KIND_COLORS[kind], edgecolor="none")
-    # Handling incidents as markers on the row where they happened: slips, breaks and drops.
+    # Handling incidents as markers on the row where they happened: slips, scrapes, breaks and drops.
     incidents = 0
     for e in events:
         style = INCIDENT_MARKERS.get(e["event"])
