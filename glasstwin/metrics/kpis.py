@@ -132,9 +132,9 @@ def bending_kpis(events: Sequence[dict], ivs: Sequence) -> dict:
     out["max_sag_mm_stage"] = max((e["stage_sag_mm"] for e in carried), default=None)
     causes = ("bending", "support", "slot_valve", "cassette")
     by_cause = {cause: [e["stress_mpa"] for e in broken if e["cause"] == cause] for cause in causes}
-    pushed = [e["stress_mpa"] for e in touches + pressed]  # a lip's or a neighbour's push is bending too
-    lips = by_cause["slot_valve"] + by_cause["cassette"] + pushed
-    out["max_stress_mpa"] = max([e["max_stress_mpa"] for e in carried] + by_cause["bending"] + lips, default=None)
+    # A valve lip's or a cassette neighbour's push is bending too.
+    pushes = by_cause["slot_valve"] + by_cause["cassette"] + [e["stress_mpa"] for e in touches + pressed]
+    out["max_stress_mpa"] = max([e["max_stress_mpa"] for e in carried] + by_cause["bending"] + pushes, default=None)
     out["max_contact_stress_mpa"] = max([e["contact_stress_mpa"] for e in carried] + by_cause["support"], default=None)
     # Each ringing hold belongs to the get or the put it happened in (the robot interval around its start).
     robot = sorted((iv for iv in ivs if iv.kind in ("get", "put")), key=lambda iv: iv.start_s)
