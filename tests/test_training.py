@@ -362,8 +362,8 @@ def test_from_scratch_config_learns_to_deliver_on_basic(tmp_path):
 
 def test_the_reward_rate_baseline_charges_each_step_the_recent_rate_and_a_resume_keeps_it(tmp_path):
     """algorithm.reward_rate_baseline: the stored reward of a step is its reward less the recent reward per second
-    times its duration; after a rollout the rate is that rollout's (the first) or moves towards it, and a resumed
-    run charges the rate it stopped at."""
+    times its duration (a rate below zero, before anything is delivered, is not charged); after a rollout the rate
+    is that rollout's (the first) or moves towards it, and a resumed run charges the rate it stopped at."""
     from glasstwin.training.population import make_trainer
     from glasstwin.training.trainer import Trainer
 
@@ -379,6 +379,12 @@ def test_the_reward_rate_baseline_charges_each_step_the_recent_rate_and_a_resume
         alg.process_env_step(obs, rew, dones, extras)
     dt = extras["duration_s"].float().reshape(rew.shape)
     torch.testing.assert_close(alg.storage.rewards[0].reshape(rew.shape), rew - 0.25 * dt)
+    alg.storage.clear()
+    alg.reward_rate = -0.1  # only time penalties so far (nothing delivered): not charged, so they keep their urgency
+    with torch.inference_mode():
+        obs, rew, dones, extras = tr.env.step(alg.act(obs))
+        alg.process_env_step(obs, rew, dones, extras)
+    torch.testing.assert_close(alg.storage.rewards[0].reshape(rew.shape), rew)
     alg.storage.clear()
     tr.train(iterations=2)
     assert alg.reward_rate > 0 and alg._rollouts == 2  # basic delivers a glass every 20 s: 4 / 20 less the time penalty

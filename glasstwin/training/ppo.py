@@ -14,7 +14,9 @@ simulated second of the recent rollouts (a moving average; an average-reward, or
 throughput objective ranks schedules by their long-run rate, which a discount ranks only when it is long: at 0.99
 per second the return prefers a schedule that delivers each glass sooner in a slower cycle to one that delivers
 later in a faster one (``bench/bench_discount.py``). Charged for its time at the going rate, a step's return
-measures how much it beats that rate, which stays bounded as ``gamma`` goes to 1.
+measures how much it beats that rate, which stays bounded as ``gamma`` goes to 1. A rate below zero is not
+charged: before anything is delivered the rate is the time penalty's, and charging it would cancel the penalty,
+so a learner on a cell where the first delivery is far off (three steps) would feel no hurry to find it.
 """
 
 from __future__ import annotations
@@ -60,7 +62,7 @@ class SemiMarkovPPO(PPO):
             dt = dt.reshape(rewards.shape)
             self._reward_sum += float(rewards.sum())
             self._time_sum += float(dt.sum())
-            self.transition.rewards -= self.reward_rate * dt
+            self.transition.rewards -= max(self.reward_rate, 0.0) * dt
         self.transition.dones = dones
         if "time_outs" in extras:
             # Bootstrap a truncated episode with the value of the state it was cut in.
