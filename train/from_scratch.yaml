@@ -4,9 +4,9 @@
 #     second times its duration (an average-reward return), so schedules rank by their throughput. At 0.99 per
 #     second the return ranks fetch-ahead's schedule (99.4 % of the ceiling) 3.4 % below swap's (94.4 %), since it
 #     delivers each glass later in its cycle (bench/bench_discount.py), and every learner settled at 95.6 %;
-#     0.998 without the baseline settled there too. Measured on extension and basic only: on a three-step cell
-#     (layouts/examples/three_step.yaml) no learner with it delivered a glass in 5 minutes, where the plain
-#     0.99 did (docs/training.md).
+#     0.998 without the baseline settled there too. A rate below zero (nothing delivered yet) is not charged,
+#     so the time penalty keeps its urgency: on a three-step cell (layouts/examples/three_step.yaml) that is the
+#     difference between no delivery in 5 minutes and 82 % of the ceiling (docs/training.md).
 #   - entropy_coef 0.2: advantages are normalised to unit spread, so 0.01-0.05 is too little to matter; with it
 #     a learner settled for good in the backward schedule (75 % of the ceiling) within 20 iterations on some
 #     seeds. With 0.2 every learner tried left it and found a schedule ahead of the swap sequence.
