@@ -2,8 +2,6 @@
 (glasstwin.bending.cassette: the three gaps, the warning that names the field, the field's place, a carried sheet
 that rings into the sheet above) and a chamber's walls."""
 
-from dataclasses import replace
-
 import pytest
 from typer.testing import CliRunner
 
@@ -35,7 +33,7 @@ def test_sheets_of_one_shape_leave_the_pitch_less_the_lift_and_the_thickness(gen
     above is the pitch less the lift and a thickness, the gap below the pitch plus the lift less a thickness."""
     r, model = gen85
     t, pitch = 0.5e-3, 0.05
-    same = cassette_gaps(model.fork, replace(model.fork), pitch, t, fork_tines_y_m(r))
+    same = cassette_gaps(model.fork.shape, model.fork.shape, pitch, t, fork_tines_y_m(r))
     assert same.above_m == pytest.approx(pitch - LIFT_CLEARANCE_M - t)
     assert same.below_m == pytest.approx(pitch + LIFT_CLEARANCE_M - t)
     assert same.tines_m < pitch - LIFT_CLEARANCE_M - TINE_DEPTH_M  # the sheet below is no lower than its pins
@@ -43,7 +41,7 @@ def test_sheets_of_one_shape_leave_the_pitch_less_the_lift_and_the_thickness(gen
 
 def test_each_gap_grows_with_the_pitch_one_for_one(gen85):
     r, model = gen85
-    a, b = (cassette_gaps(model.fork, model.stage(0), p, 0.5e-3, fork_tines_y_m(r)) for p in (0.03, 0.05))
+    a, b = (cassette_gaps(model.fork.shape, model.stage(0).shape, p, 0.5e-3, fork_tines_y_m(r)) for p in (0.03, 0.05))
     for name in ("above_m", "below_m", "tines_m"):
         assert getattr(b, name) - getattr(a, name) == pytest.approx(0.02)
     assert a.tightest()[0] == "tines"  # the empty fork's tines hang 21 mm under its pads
@@ -94,7 +92,7 @@ def test_glasstwin_sag_gives_the_least_pitch_the_fork_fits(gen85):
     r, model = gen85
     (stage_row,) = [row for row in sag_report(r)["supports"] if row["support"] != "fork"]
     pitch_m = 1e-3 * stage_row["min_cassette_pitch_mm"]
-    gaps = cassette_gaps(model.fork, model.stage(0), pitch_m, r.glass.thickness_mm * 1e-3, fork_tines_y_m(r))
+    gaps = cassette_gaps(model.fork.shape, model.stage(0).shape, pitch_m, r.glass.thickness_mm * 1e-3, fork_tines_y_m(r))
     assert gaps.tightest()[1] == pytest.approx(0.0, abs=1e-9)
     assert stage_row["min_cassette_pitch_mm"] == pytest.approx(44.1, abs=0.1)
 

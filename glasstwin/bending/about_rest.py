@@ -7,11 +7,34 @@ thicknesses rings faster and gives less under a push than linear plate theory sa
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
+from scipy.interpolate import RegularGridInterpolator
 
 from glasstwin.bending.plate import PlateGrid, Static
+
+
+class RestShape(NamedTuple):
+    """A rest's deflection on its grid (m, up positive), read elsewhere: on another support's grid (a hand-over, a
+    cassette's neighbour) or along a line (a fork's tines)."""
+
+    x_m: np.ndarray  # the grid's nodes across
+    y_m: np.ndarray  # and along
+    w_m: np.ndarray  # (nx, ny)
+
+    def at(self, xs, ys) -> np.ndarray:
+        """The deflection at ``xs``, ``ys`` (broadcast together): linear between nodes, extended past the edges."""
+        xs, ys = np.broadcast_arrays(np.asarray(xs, dtype=float), np.asarray(ys, dtype=float))
+        axes = (np.asarray(self.x_m), np.asarray(self.y_m))
+        read = RegularGridInterpolator(axes, np.asarray(self.w_m), bounds_error=False, fill_value=None)
+        return read(np.stack([xs.ravel(), ys.ravel()], axis=1)).reshape(xs.shape)
+
+    def on(self, other: RestShape) -> np.ndarray:
+        """(other's nx, ny) this deflection at the nodes of ``other``'s grid."""
+        return self.at(np.asarray(other.x_m)[:, None], np.asarray(other.y_m)[None, :])
 
 
 def modes(grid: PlateGrid, rest: Static, k: int = 3) -> tuple[np.ndarray, np.ndarray]:

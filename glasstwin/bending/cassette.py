@@ -28,8 +28,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.interpolate import RegularGridInterpolator
 
+from glasstwin.bending.about_rest import RestShape
 from glasstwin.bending.contact import PointPush, point_push
 from glasstwin.bending.plate import PlateGrid, Static
 from glasstwin.bending.valve import LIP_RADIUS_M
@@ -52,19 +52,12 @@ class CassetteGaps:
         return min((("above", self.above_m), ("below", self.below_m), ("tines", self.tines_m)), key=lambda kv: kv[1])
 
 
-def cassette_gaps(fork, stage, pitch_m: float, thickness_m: float, tines_x_m: list[float]) -> CassetteGaps:
-    """The gaps for the sheet on ``fork`` between neighbours on ``stage`` (each a
-    :class:`~glasstwin.bending.modal.SupportModes`, or anything with its ``x_m``, ``y_m`` and ``rest_w_m``), slots
-    ``pitch_m`` apart. Each gap grows one for one with the pitch, so ``-tightest()`` at a pitch of 0 is the least
-    pitch at which the fork fits."""
-    on_stage = RegularGridInterpolator(
-        (np.asarray(stage.x_m), np.asarray(stage.y_m)), np.asarray(stage.rest_w_m), bounds_error=False, fill_value=None
-    )
-    xx, yy = np.meshgrid(fork.x_m, fork.y_m, indexing="ij")
-    w_stage = on_stage(np.stack([xx.ravel(), yy.ravel()], axis=1)).reshape(xx.shape)
-    w_fork = np.asarray(fork.rest_w_m)
-    y = np.asarray(stage.y_m)
-    along_tines = on_stage(np.stack([np.repeat(tines_x_m, len(y)), np.tile(y, len(tines_x_m))], axis=1))
+def cassette_gaps(fork: RestShape, stage: RestShape, pitch_m: float, thickness_m: float, tines_x_m: list[float]) -> CassetteGaps:
+    """The gaps for the sheet at rest on its fork (``fork``) between neighbours at rest on their pins (``stage``),
+    slots ``pitch_m`` apart. Each gap grows one for one with the pitch, so ``-tightest()`` at a pitch of 0 is the
+    least pitch at which the fork fits."""
+    w_stage, w_fork = stage.on(fork), np.asarray(fork.w_m)
+    along_tines = stage.at(np.asarray(tines_x_m, dtype=float)[:, None], np.asarray(stage.y_m)[None, :])
     lift = LIFT_CLEARANCE_M
     return CassetteGaps(
         above_m=pitch_m - lift - thickness_m + float((w_stage - w_fork).min()),
@@ -95,9 +88,7 @@ class NeighbourPushes:
 
 def neighbour_pushes(fork_grid: PlateGrid, fork_rest: Static, stage_grid: PlateGrid, stage_rest: Static) -> NeighbourPushes:
     """:class:`NeighbourPushes` for a sheet on ``fork_rest`` between neighbours on ``stage_rest`` (four solves)."""
-    on_stage = RegularGridInterpolator((stage_grid.x_m, stage_grid.y_m), stage_rest.w_m, bounds_error=False, fill_value=None)
-    xx, yy = np.meshgrid(fork_grid.x_m, fork_grid.y_m, indexing="ij")
-    w_stage = on_stage(np.stack([xx.ravel(), yy.ravel()], axis=1)).reshape(xx.shape)
+    w_stage = RestShape(stage_grid.x_m, stage_grid.y_m, stage_rest.w_m).on(RestShape(fork_grid.x_m, fork_grid.y_m, fork_rest.w_m))
     pushes = []
     for gap in (w_stage - fork_rest.w_m, fork_rest.w_m - w_stage):  # above, below: where each is least
         i, j = (int(v) for v in np.unravel_index(int(np.argmin(gap)), gap.shape))
@@ -111,7 +102,7 @@ def station_gaps(recipe: Recipe, model) -> dict[int, CassetteGaps]:
     tines = fork_tines_y_m(recipe)
     t = recipe.glass.thickness_mm * 1e-3
     return {
-        k: cassette_gaps(model.fork, model.stage(k), c.cassette_pitch_mm * 1e-3, t, tines)
+        k: cassette_gaps(model.fork.shape, model.stage(k).shape, c.cassette_pitch_mm * 1e-3, t, tines)
         for k, c in enumerate(recipe.chambers)
         if c.cassette_pitch_mm is not None
     }

@@ -56,16 +56,21 @@ def local_stress_pa_per_n(grid: PlateGrid, i: int, j: int, contact_radius_m: flo
     return point_load_coefficient_pa_per_n(grid.sheet.thickness_m, grid.sheet.poisson) * math.log(reach / r0)
 
 
+def contact_stresses_pa(node_stress_pa: np.ndarray, local_pa_per_n: np.ndarray, force_n: np.ndarray) -> np.ndarray:
+    """Each support's contact stress: its node's stress plus its push's local stress (a support only pushes, so a
+    force below zero adds none). The one rule for ``glasstwin sag`` and a run."""
+    return np.asarray(node_stress_pa) + np.asarray(local_pa_per_n) * np.maximum(np.asarray(force_n), 0.0)
+
+
 def rest_contact_stress_pa(
     grid: PlateGrid, stress_pa: np.ndarray, supported: np.ndarray, reaction_n: np.ndarray, contact_radius_m: float
 ) -> float:
-    """The largest contact stress over the supports of a rest: each support node's stress plus its force's local
-    stress (:func:`local_stress_pa_per_n`); 0 where nothing is supported."""
-    stresses = [
-        float(stress_pa[i, j]) + local_stress_pa_per_n(grid, int(i), int(j), contact_radius_m) * max(0.0, float(reaction_n[i, j]))
-        for i, j in np.argwhere(supported)
-    ]
-    return max(stresses, default=0.0)
+    """The largest contact stress over the supports of a rest (:func:`contact_stresses_pa`); 0 where nothing is
+    supported."""
+    nodes = np.argwhere(supported)
+    local = [local_stress_pa_per_n(grid, int(i), int(j), contact_radius_m) for i, j in nodes]
+    stresses = contact_stresses_pa(stress_pa[supported], local, reaction_n[supported])
+    return float(stresses.max(initial=0.0))
 
 
 @dataclass

@@ -37,11 +37,10 @@ import math
 from dataclasses import asdict, dataclass, replace
 
 import numpy as np
-from scipy.interpolate import RegularGridInterpolator
 
-from glasstwin.bending.about_rest import modes_and_reactions
+from glasstwin.bending.about_rest import RestShape, modes_and_reactions
 from glasstwin.bending.cassette import NeighbourPushes, neighbour_pushes
-from glasstwin.bending.contact import local_stress_pa_per_n
+from glasstwin.bending.contact import contact_stresses_pa, local_stress_pa_per_n
 from glasstwin.bending.on_supports import contact_radius_m, grid_for, sheet_of, supports_of
 from glasstwin.bending.plate import PlateGrid, Static
 from glasstwin.bending.valve import LipResponse, lip_response
@@ -83,6 +82,7 @@ class SupportModes:
         self._rest_w = np.asarray(self.rest_w_m)
         self._mode_w = np.asarray(self.mode_w)
         self.sag_m = max(0.0, -float(self._rest_w.min()))
+        self.shape = RestShape(np.asarray(self.x_m), np.asarray(self.y_m), self._rest_w)
         self.omega = 2 * np.pi * np.asarray(self.freq_hz)
         self.peak = np.abs(self._mode_w).max(axis=(1, 2))
         self.gamma = (self._mass * self._mode_w).sum(axis=(1, 2))
@@ -127,7 +127,7 @@ class SupportModes:
             return 0.0, (0.0, 0.0), 0.0
         force = np.maximum(self.support_forces_n(q), 0.0)
         field = self.stress_field_pa(q) if field is None else field
-        stress = field[self._support[:, 0], self._support[:, 1]] + self._local * force
+        stress = contact_stresses_pa(field[self._support[:, 0], self._support[:, 1]], self._local, force)
         s = int(np.argmax(stress))
         i, j = self._support[s]
         return float(stress[s]), (self.x_m[i], self.y_m[j]), float(force[s])
@@ -264,10 +264,9 @@ def _support_modes(name: str, grid: PlateGrid, rest: Static, contact_radius_m: f
 
 def _hand_over(old: SupportModes, new: SupportModes, new_places, lift_speed_m_s: float) -> HandOver:
     """The ringing a hand-over from ``old`` onto ``new`` leaves (module docstring)."""
-    at = RegularGridInterpolator((np.asarray(old.x_m), np.asarray(old.y_m)), old._rest_w, bounds_error=False, fill_value=None)
-    xx, yy = np.meshgrid(new.x_m, new.y_m, indexing="ij")
-    carried = at(np.stack([xx.ravel(), yy.ravel()], axis=1)).reshape(xx.shape)
-    level = float(np.mean(at(np.asarray(new_places))))  # the old rest where the new supports meet it
+    carried = old.shape.on(new.shape)
+    places = np.asarray(new_places)
+    level = float(np.mean(old.shape.at(places[:, 0], places[:, 1])))  # the old rest where the new supports meet it
     d = carried - level - new._rest_w
     diff = float(np.abs(d).max())
     ramp_s = diff / lift_speed_m_s

@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from types import SimpleNamespace
 
 import numpy as np
 
@@ -185,7 +184,7 @@ def sag_report(
             ),
             "clearance_mm": 1e3 * clearance_m(recipe, grid, rest, name == "fork"),
         }
-        shape = SimpleNamespace(x_m=grid.x_m, y_m=grid.y_m, rest_w_m=rest.w_m)
+        shape = about_rest.RestShape(grid.x_m, grid.y_m, rest.w_m)
         if name == "fork":
             fork = shape
             row["min_slot_mm"] = 1e3 * min_opening_m(rest.w_m)
