@@ -1,0 +1,232 @@
+"""Every dispatcher of a layout in one table: the rules, the look-ahead and a brain, held to the ceiling and to
+each seed's hindsight optimum, with issue 38's targets.
+
+Per layout of ``--layouts``:
+
+* **Runs.** Every scripted rule that fits the robot, each look-ahead of ``--lookahead`` and the layout's brain
+  (``--brains``, a path pattern with ``{layout}``; a layout without one gets no brain column) run ``--hours``
+  simulated hours on ``--engine`` for ``--seeds`` seeds (0..S-1; one seed where the cell draws nothing at random,
+  as every seed is alike there). Throughput is the mean over seeds with its 95 % half-width, lost glass the sum.
+* **Hindsight.** On the same seeds, the hindsight optimum over the first ``--window-s`` seconds (every schedule of
+  the timed engine searched with the seed's draws known in advance, ``glasstwin bound --hindsight``; docs/bound.md)
+  and each policy's deliveries by then on the timed engine, summed over the seeds, with the mean pace (the
+  earliest any schedule delivers as many, over the time the policy took). The search cannot cover hours, hence a
+  window; where it passes ``--max-states`` it is exact to an earlier time, and every policy is held to that time.
+* **Targets** (issue 38). The look-ahead at least min(1.03 x the best rule, 0.98 x the hindsight optimum) with no
+  more glass lost than the best rule: met where its throughput is 1.03 x the best rule's (the rule that lost the
+  fewest, then delivered the most) or its deliveries in the window are 0.98 x the optimum's (x >= min(a, b) is
+  x >= a or x >= b; each half in its own units). The brain at least 0.98 x the look-ahead's throughput, with no
+  more glass lost.
+
+Every run of a seed is one process of a pool of ``--workers``, and so is each seed's hindsight search (up to
+``--max-states`` states each; about 1 GB of memory per 2 million).
+
+Usage: python bench/bench_dispatchers.py [--layouts faults fab_mix ...] [--brains 'out/brains/{layout}/brain.onnx']
+       [--lookahead lookahead] [--engine timed] [--hours 2] [--seeds 5] [--window-s 600] [--workers 2] [--json]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from concurrent.futures import ProcessPoolExecutor
+from multiprocessing import get_context
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+LAYOUTS = ["faults", "fab_mix", "cleaning", "extension_variable", "residency", "two_step_cluster"]
+KEYS = ("throughput_per_h", "lost", "dispatch_ms_per_decision")
+
+
+def _path(layout: str) -> Path:
+    """A shipped layout by name, or a recipe file."""
+    p = Path(layout)
+    return p if p.suffix in (".yaml", ".yml") else ROOT / "layouts" / f"{layout}.yaml"
+
+
+def _scene(layout: str):
+    from glasstwin.scene.compiler import compile_recipe
+    from glasstwin.scene.loading import load_recipe
+
+    return compile_recipe(load_recipe(_path(layout)))
+
+
+def _run(job: tuple[str, str, int, float, str]) -> dict:
+    """One policy, one seed, ``hours`` on ``engine``: its KPIs of :data:`KEYS`."""
+    layout, policy, seed, hours, engine = job
+    from glasstwin.runs.simulate import run_spec
+
+    k = run_spec(_scene(layout), policy, hours, seed=seed, engine=engine)["kpis"]
+    return {"layout": layout, "policy": policy, "seed": seed, **{key: k[key] for key in KEYS}}
+
+
+def _hindsight(job: tuple[str, int, float, tuple[str, ...], int]) -> dict:
+    """One seed's hindsight optimum over the window, every rule and each ``also`` policy held to it."""
+    layout, seed, window_s, also, max_states = job
+    from glasstwin.runs.hindsight import hindsight_table
+
+    started = time.perf_counter()
+    table = hindsight_table(_scene(layout), window_s, [seed], also, max_states=max_states)
+    row = table["seeds"][0]
+    return {"layout": layout, **row, "wall_s": time.perf_counter() - started}
+
+
+def _random_cell(scene) -> bool:
+    from glasstwin.twin.variability import chamber_randomness, has_random_draws
+
+    return has_random_draws(chamber_randomness(scene.recipe), scene.recipe.line)
+
+
+def layout_rows(layout: str, policies: list[str], runs: list[dict], hindsight: list[dict], ceiling: float) -> dict:
+    """One layout's table: per policy its throughput, losses and window figures; the best rule; the targets."""
+    from glasstwin.metrics.stats import mean_ci95
+
+    optimum = sum(h["delivered"] for h in hindsight)
+    table = {}
+    for p in policies:
+        mine = [r for r in runs if r["policy"] == p]
+        tp, ci = mean_ci95([r["throughput_per_h"] for r in mine])
+        window = [h["policies"][p] for h in hindsight]
+        table[p] = {
+            "throughput_per_h": tp,
+            "throughput_per_h_ci95": ci,
+            "fraction_of_ceiling": tp / ceiling,
+            "lost": sum(r["lost"] for r in mine),
+            "ms_per_decision": sum(r["dispatch_ms_per_decision"] for r in mine) / len(mine),
+            "window_delivered": sum(w["delivered"] for w in window),
+            "window_of_optimum": sum(w["delivered"] for w in window) / optimum if optimum else float("nan"),
+            "window_pace": sum(w["pace"] for w in window) / len(window),
+            "window_lost": sum(w["lost"] for w in window),
+        }
+    return {"optimum_delivered": optimum, "policies": table}
+
+
+def targets(rows: dict, rules: list[str], lookahead: list[str], brain: str | None) -> dict:
+    """Issue 38's checks on one layout's rows (see the module's docstring)."""
+    table = rows["policies"]
+    best = min(rules, key=lambda p: (table[p]["lost"], -table[p]["throughput_per_h"]))
+    out = {"best_rule": best}
+    for spec in lookahead:
+        me, rule = table[spec], table[best]
+        over_rule = me["throughput_per_h"] / rule["throughput_per_h"]
+        window = me["window_of_optimum"]
+        out[spec] = {
+            "over_best_rule": over_rule,
+            "window_of_optimum": window,
+            "met": (over_rule >= 1.03 or window >= 0.98) and me["lost"] <= rule["lost"],
+        }
+    if brain is not None and lookahead:
+        me, teacher = table[brain], table[lookahead[0]]
+        over = me["throughput_per_h"] / teacher["throughput_per_h"]
+        out["brain"] = {"over_lookahead": over, "met": over >= 0.98 and me["lost"] <= teacher["lost"]}
+    return out
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--layouts", nargs="+", default=LAYOUTS, help="shipped layout names or recipe files")
+    ap.add_argument("--brains", default="out/brains/{layout}/brain.onnx", help="each layout's brain ({layout}: its name)")
+    ap.add_argument("--lookahead", nargs="+", default=["lookahead"], help="look-ahead policy specs")
+    ap.add_argument("--engine", default="timed", choices=["physics", "timed"])
+    ap.add_argument("--hours", type=float, default=2.0)
+    ap.add_argument("--seeds", type=int, default=5, help="seeds 0..S-1 where the cell draws at random, else seed 0")
+    ap.add_argument("--window-s", type=float, default=600.0, help="the hindsight search's horizon")
+    ap.add_argument("--max-states", type=int, default=2_000_000)
+    ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--json", action="store_true")
+    args = ap.parse_args()
+
+    from glasstwin.engines.calibration import load_or_measure
+    from glasstwin.metrics.bound import compute_bound
+    from glasstwin.policies import scripted_for
+    from glasstwin.runs.simulate import named_policy
+
+    for spec in args.lookahead:
+        named_policy(spec)  # a bad spec fails before any run
+    plan = {}
+    for layout in args.layouts:
+        scene = _scene(layout)
+        name = Path(layout).stem
+        brain = Path(args.brains.format(layout=name))
+        rules = list(scripted_for(scene.recipe.robot.arms))
+        plan[layout] = {
+            "ceiling": compute_bound(scene)["bound_per_h"],
+            "rules": rules,
+            "brain": str(brain) if brain.exists() else None,
+            "seeds": list(range(args.seeds)) if _random_cell(scene) else [0],
+        }
+        plan[layout]["policies"] = [*rules, *args.lookahead, *([plan[layout]["brain"]] if plan[layout]["brain"] else [])]
+        load_or_measure(scene)  # the calibration, measured once here rather than in every worker
+    runs = [(lay, p, s, args.hours, args.engine) for lay, pl in plan.items() for p in pl["policies"] for s in pl["seeds"]]
+    searches = [
+        (lay, s, args.window_s, tuple(p for p in pl["policies"] if p not in pl["rules"]), args.max_states)
+        for lay, pl in plan.items()
+        for s in pl["seeds"]
+    ]
+    started = time.perf_counter()
+    with ProcessPoolExecutor(args.workers, mp_context=get_context("spawn")) as pool:
+        windows = list(pool.map(_hindsight, searches))  # the longest jobs first
+        results = list(pool.map(_run, runs))
+    reports = []
+    for layout, pl in plan.items():
+        rows = layout_rows(
+            layout,
+            pl["policies"],
+            [r for r in results if r["layout"] == layout],
+            [h for h in windows if h["layout"] == layout],
+            pl["ceiling"],
+        )
+        rows.update(layout=layout, ceiling_per_h=pl["ceiling"], seeds=pl["seeds"], brain=pl["brain"])
+        rows["hindsight"] = [
+            {k: h[k] for k in ("seed", "delivered", "exact", "exact_until_s", "states", "faults", "wall_s")}
+            for h in windows
+            if h["layout"] == layout
+        ]
+        rows["targets"] = targets(rows, pl["rules"], args.lookahead, pl["brain"])
+        reports.append(rows)
+    meta = {"engine": args.engine, "hours": args.hours, "window_s": args.window_s, "wall_s": time.perf_counter() - started}
+    if args.json:
+        print(json.dumps({**meta, "layouts": reports}, indent=2))
+        return
+    print(
+        f"{args.engine} engine, {args.hours:g} h per run (mean ± 95 % interval over the seeds; lost: summed); "
+        f"hindsight over the first {args.window_s:.0f} s on the timed engine; {meta['wall_s']:.0f} s in all"
+    )
+    print(
+        "| layout | seeds | policy | glass/h | of the ceiling | lost | ms/decision | "
+        + "in the window: delivered, of the optimum, pace |"
+    )
+    print("|---|---|---|---|---|---|---|---|")
+    for rep in reports:
+        exact = min(h["exact_until_s"] for h in rep["hindsight"])
+        head = f"| {Path(rep['layout']).stem} (ceiling {rep['ceiling_per_h']:.2f}) | {len(rep['seeds'])} "
+        print(f"{head}| hindsight optimum | | | | | {rep['optimum_delivered']} (exact to {exact:.0f} s) |")
+        for p, r in rep["policies"].items():
+            label = "brain" if p == rep["brain"] else p
+            spread = f" ± {r['throughput_per_h_ci95']:.2f}" if len(rep["seeds"]) > 1 else ""
+            print(
+                f"| | | {label} | {r['throughput_per_h']:.2f}{spread} | "
+                f"{100 * r['fraction_of_ceiling']:.1f} % | {r['lost']} | {r['ms_per_decision']:.2f} | "
+                f"{r['window_delivered']}, {100 * r['window_of_optimum']:.1f} %, {100 * r['window_pace']:.1f} % |"
+            )
+    print()
+    for rep in reports:
+        t = rep["targets"]
+        line = f"{Path(rep['layout']).stem}: best rule {t['best_rule']}"
+        for spec in args.lookahead:
+            c = t[spec]
+            line += (
+                f"; {spec} {c['over_best_rule']:.3f} x the best rule, {100 * c['window_of_optimum']:.1f} % of the "
+                f"optimum in the window: {'met' if c['met'] else 'not met'}"
+            )
+        if "brain" in t:
+            line += f"; brain {t['brain']['over_lookahead']:.3f} x the look-ahead: {'met' if t['brain']['met'] else 'not met'}"
+        print(line)
+
+
+if __name__ == "__main__":
+    main()
