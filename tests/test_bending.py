@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from glasstwin.bending import theory as th
-from glasstwin.bending.about_rest import modes
+from glasstwin.bending.about_rest import modes, modes_and_reactions
 from glasstwin.bending.plate import PlateGrid, Sheet
 from glasstwin.bending.reference import run_flex
 
@@ -50,6 +50,19 @@ def test_an_overhang_on_the_model_sags_rings_and_is_stressed_as_theory_says():
     assert -rest.w_m[mid, -1] == pytest.approx(sag, rel=0.10)
     assert rest.stress_pa[mid].max() == pytest.approx(stress, rel=0.10)
     assert f1[0] == pytest.approx(freq, rel=0.10)
+
+
+def test_two_builds_of_the_modes_agree_bit_for_bit_with_a_sign_convention():
+    """A fixed start vector and each mode's first deflection above half its largest made positive: a mode and its
+    negative are the same mode, and without the convention two builds (and so two caches) differed in sign."""
+    grid = PlateGrid(_sheet(1.0, 0.3), 15, 13)
+    rest = grid.static(clamped=("y0",))
+    first, again = modes_and_reactions(grid, rest, k=3), modes_and_reactions(grid, rest, k=3)
+    for a, b in zip(first, again, strict=True):
+        assert np.array_equal(a, b)
+    for shape in first[1]:
+        flat = shape.ravel()
+        assert flat[np.argmax(np.abs(flat) > 0.5 * np.abs(flat).max())] > 0
 
 
 def test_a_clamped_span_on_the_model_sags_as_theory_says():

@@ -52,10 +52,17 @@ def modes_and_reactions(grid: PlateGrid, rest: Static, k: int = 3) -> tuple[np.n
     h, free, supports = grid.linearised(rest)
     mass = np.tile(grid.mass_kg, 3)[free]
     k = min(k, int(free.sum()) - 1)
-    vals, vecs = spla.eigsh(h[free][:, free].tocsc(), k=k, M=sp.diags(mass).tocsc(), sigma=0.0, which="LM")
+    # A fixed start vector and a sign convention: eigsh starts from a random vector, and a mode and its negative are
+    # the same mode, so two builds would otherwise differ in sign. Each mode's first deflection above half its
+    # largest is made positive (not the largest itself: a symmetric mode has near-equal ones of either sign).
+    start = np.ones(int(free.sum()))
+    vals, vecs = spla.eigsh(h[free][:, free].tocsc(), k=k, M=sp.diags(mass).tocsc(), sigma=0.0, which="LM", v0=start)
     order = np.argsort(vals)
     shapes = np.zeros((k, 3 * n))
     shapes[:, free] = vecs[:, order].T
+    w = shapes[:, 2 * n :]
+    first_large = np.argmax(np.abs(w) > 0.5 * np.abs(w).max(axis=1, keepdims=True), axis=1)  # not the largest: a near-tie
+    shapes *= np.where(w[np.arange(k), first_large] < 0, -1.0, 1.0)[:, None]
     reactions = np.where(supports, (h @ shapes.T).T[:, 2 * n :], 0.0)
     freqs = np.sqrt(np.maximum(vals[order], 0.0)) / (2 * np.pi)
     return freqs, shapes[:, 2 * n :].reshape(k, grid.nx, grid.ny), reactions.reshape(k, grid.nx, grid.ny)

@@ -49,7 +49,7 @@ from glasstwin.io import cache_root, load_or_make
 from glasstwin.recipe import Recipe
 
 MODES = 6
-MODEL_VERSION = 6  # part of the cache key: raise it when what the model computes changes
+MODEL_VERSION = 7  # part of the cache key: raise it when what the model computes changes
 
 
 @dataclass
