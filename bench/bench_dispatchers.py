@@ -18,8 +18,9 @@ Per layout of ``--layouts``:
   x >= a or x >= b; each half in its own units). The brain at least 0.98 x the look-ahead's throughput, with no
   more glass lost.
 
-Every run of a seed is one process of a pool of ``--workers``, and so is each seed's hindsight search (up to
-``--max-states`` states each; about 1 GB of memory per 2 million).
+Every run of a seed is one job of a pool of ``--workers`` processes, and so is each seed's hindsight search (up to
+``--max-states`` states each); a line on stderr follows each job. List the
+layouts whose searches take longest first (a four-step cell with faults, a three-step one): jobs start in order.
 
 Usage: python bench/bench_dispatchers.py [--layouts faults fab_mix ...] [--brains 'out/brains/{layout}/brain.onnx']
        [--lookahead lookahead] [--engine timed] [--hours 2] [--seeds 5] [--window-s 600] [--workers 2] [--json]
@@ -73,6 +74,15 @@ def _hindsight(job: tuple[str, int, float, tuple[str, ...], int]) -> dict:
     table = hindsight_table(_scene(layout), window_s, [seed], also, max_states=max_states)
     row = table["seeds"][0]
     return {"layout": layout, **row, "wall_s": time.perf_counter() - started}
+
+
+def _follow(results, total: int, what: str, started: float) -> list:
+    """The pool's results as they come, a line on stderr for each (a search can take minutes)."""
+    done = []
+    for result in results:
+        done.append(result)
+        print(f"{what}: {len(done)}/{total} ({time.perf_counter() - started:.0f} s)", file=sys.stderr, flush=True)
+    return done
 
 
 def _random_cell(scene) -> bool:
@@ -169,8 +179,8 @@ def main() -> None:
     ]
     started = time.perf_counter()
     with ProcessPoolExecutor(args.workers, mp_context=get_context("spawn")) as pool:
-        windows = list(pool.map(_hindsight, searches))  # the longest jobs first
-        results = list(pool.map(_run, runs))
+        windows = _follow(pool.map(_hindsight, searches), len(searches), "hindsight searches", started)
+        results = _follow(pool.map(_run, runs), len(runs), "runs", started)
     reports = []
     for layout, pl in plan.items():
         rows = layout_rows(
