@@ -35,7 +35,8 @@ chambers:
 def _timed(name: str) -> TimedCell:
     """A shipped layout (or FAULTY) on the planner's timing (these tests pin the dispatcher, not the calibration)."""
     if name not in _SCENES:
-        recipe = parse_recipe_text(FAULTY)[0] if name == "faulty" else load_recipe(ROOT / "layouts" / f"{name}.yaml")
+        path = ROOT / "layouts" / (name if name.endswith(".yaml") else f"{name}.yaml")
+        recipe = parse_recipe_text(FAULTY)[0] if name == "faulty" else load_recipe(path)
         _SCENES[name] = compile_recipe(recipe)
     scene = _SCENES[name]
     return TimedCell(scene, 1, calibration=Calibration.from_planner(scene))
@@ -115,6 +116,18 @@ def test_it_is_no_worse_than_the_rules_it_follows_on_a_cell_with_faults():
     assert sum(int(c.delivered[0]) for c in looked) >= best
     assert sum(int(c.lost()[0]) for c in looked) <= min(sum(int(c.lost()[0]) for c in cs) for cs in rules.values())
     assert la.cost()["decisions"] > 0
+
+
+def test_the_default_rules_take_in_the_rule_that_does_best_on_the_recipe():
+    """``best`` leaves fab-rule out (it is the best rule of no shipped layout), but on robot_bound it is 7 % ahead of
+    every other: the look-ahead measures the recipe's best rule (as the warm start's teacher is picked) and follows
+    it too. Where the best rule is in the set already, the set is as it was."""
+    bound = LookAhead(parse_spec("lookahead"))
+    bound._prepare(_timed("examples/robot_bound.yaml"))
+    assert bound.rule_names == ["fetch-ahead", "swap", "fab-rule"]  # least-slack runs swap's steps without limits
+    cluster = LookAhead(parse_spec("lookahead"))
+    cluster._prepare(_timed("two_step_cluster"))
+    assert "fab-rule" not in cluster.rule_names and "swap" in cluster.rule_names
 
 
 def test_run_names_the_lookahead_and_reports_its_cost(tmp_path):

@@ -204,12 +204,12 @@ def test_shipped_training_configs_load_and_recommended_is_the_default():
 def test_the_best_teacher_is_the_rule_that_delivers_most_on_the_recipe():
     """imitation.teacher: best clones fetch-ahead on stacked hands (its visit order leaves the lift where the
     chamber's get starts) and swap on the opposed hands of two_step_cluster (at the ceiling there)."""
+    from glasstwin.runs.best_rule import best_scripted
     from glasstwin.scene.compiler import compile_recipe
     from glasstwin.scene.loading import load_recipe
-    from glasstwin.training.imitation import best_teacher
 
     for layout, rule, worse in (("extension", "fetch-ahead", "swap"), ("two_step_cluster", "swap", "fetch-ahead")):
-        name, choice = best_teacher(compile_recipe(load_recipe(ROOT / "layouts" / f"{layout}.yaml")), 0.5, (0,))
+        name, choice = best_scripted(compile_recipe(load_recipe(ROOT / "layouts" / f"{layout}.yaml")), 0.5, (0,))
         scores = choice["candidates"]
         assert name == rule and scores[rule]["throughput_per_h"] > scores[worse]["throughput_per_h"], (layout, scores)
         assert set(scores) == {"fab-rule", "backward", "swap", "fetch-ahead", "least-slack"}

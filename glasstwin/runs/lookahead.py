@@ -30,16 +30,18 @@ the metrics, not with the scripted policies.
 
 from __future__ import annotations
 
+import hashlib
 import time as wallclock
 from dataclasses import dataclass, fields
 
 import numpy as np
 
-from glasstwin.engines.calibration import load_or_measure
+from glasstwin.engines.calibration import Calibration, load_or_measure
 from glasstwin.engines.timed import TimedCell
 from glasstwin.errors import GlasstwinError
 from glasstwin.metrics.bound import ceiling
 from glasstwin.policies.scripted import SCRIPTED, same_rule_as, scripted_for
+from glasstwin.scene.compiler import CompiledScene
 from glasstwin.twin.events import REWARD_TERMS
 from glasstwin.twin.model import CellModel
 from glasstwin.twin.variability import FAULT_STREAM, PROCESS_STREAM, has_random_draws
@@ -76,12 +78,32 @@ class LookAheadSettings:
 def rule_names(rules: str, arms: int) -> list[str]:
     """The scripted rules named by ``rules``: ``all`` (every rule that differs on ``arms`` hands), ``best`` (the
     same without the fab's one-glass rule, and without the one-hand sequence on two hands: they are never the
-    best rule of a shipped layout, docs/benchmarks.md) or names joined by "+"; in :data:`TIE_ORDER`."""
+    best rule of a shipped layout, docs/benchmarks.md; the look-ahead adds the recipe's measured best,
+    :func:`with_measured_best`) or names joined by "+"; in :data:`TIE_ORDER`."""
     if rules not in ("all", "best"):
         return rules.split("+")
     names = scripted_for(arms)
     if rules == "best":
         names = [r for r in names if r != "fab-rule" and not (arms >= 2 and r == "backward")]
+    return sorted(names, key=lambda r: TIE_ORDER.index(r) if r in TIE_ORDER else len(TIE_ORDER))
+
+
+_MEASURED_BEST: dict[str, str] = {}  # recipe and durations -> the rule best_scripted picks, measured once per process
+
+
+def with_measured_best(names: list[str], scene: CompiledScene, calibration: Calibration) -> list[str]:
+    """``names`` and the rule that does best on the recipe over an hour of the timed engine
+    (:func:`~glasstwin.runs.best_rule.best_scripted`, the warm start's ``best`` teacher), in :data:`TIE_ORDER`: a
+    cell a user writes may be one where a rule the ``best`` set leaves out is ahead (fab-rule on
+    ``layouts/examples/robot_bound.yaml``, by 7 %), and a look-ahead that never follows it stays below it."""
+    from glasstwin.runs.best_rule import best_scripted
+
+    tables = (calibration.measured_s, calibration.planned_s, calibration.settle_delay_s)
+    durations = (np.nan_to_num(a, nan=-1.0).tobytes() for a in tables)
+    key = scene.recipe.model_dump_json() + hashlib.sha256(b"".join(durations)).hexdigest()
+    if key not in _MEASURED_BEST:
+        _MEASURED_BEST[key] = best_scripted(scene, calibration=calibration)[0]
+    names = names if _MEASURED_BEST[key] in names else [*names, _MEASURED_BEST[key]]
     return sorted(names, key=lambda r: TIE_ORDER.index(r) if r in TIE_ORDER else len(TIE_ORDER))
 
 
@@ -139,11 +161,13 @@ class LookAhead:
     def _prepare(self, cell: CellModel):
         """The rules it follows and the timed cells the futures run in, made once per recipe."""
         if self._sim is None or self._scene is not cell.scene:
+            calibration = getattr(cell, "calibration", None) or load_or_measure(cell.scene)
             named = rule_names(self.settings.rules, cell.H)
+            if self.settings.rules == "best":
+                named = with_measured_best(named, cell.scene, calibration)
             # A rule that runs another's steps on this cell (same_rule_as) would only repeat its futures.
             self.rule_names = [r for r in named if same_rule_as(r, cell) not in named]
             self.rules = [SCRIPTED[r] for r in self.rule_names]
-            calibration = getattr(cell, "calibration", None) or load_or_measure(cell.scene)
             self.samples = self.settings.samples if has_random_draws(cell.var, cell.recipe.line) else 1
             plans = len(self.rules) * (cell.actions.n if self.settings.actions == "all" else 1)
             self._sim = TimedCell(cell.scene, plans * self.samples, calibration, log_events=False)

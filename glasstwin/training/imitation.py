@@ -24,35 +24,13 @@ import numpy as np
 import torch
 from tensordict import TensorDict
 
-from glasstwin.policies import get_policy
 from glasstwin.runs.simulate import named_policy
-from glasstwin.scene.compiler import CompiledScene
 from glasstwin.training.config import ImitationConfig
 from glasstwin.training.model import MASK_GROUP
 from glasstwin.training.vecenv import CellVecEnv
 
 Chooser = Callable[[np.ndarray, np.ndarray], np.ndarray]
 BEST = "best"  # imitation.teacher: the scripted dispatcher that does best on the recipe
-
-
-def best_teacher(scene: CompiledScene, hours: float = 1.0, seeds: tuple[int, ...] = (0, 1)) -> tuple[str, dict]:
-    """The scripted dispatcher to clone: the one that loses least glass and then delivers most, over ``hours``
-    of the timed engine per seed. Why not always one rule: no rule is best everywhere. fetch-ahead's visit
-    order is worth 4.6 points on the stacked hands of ``extension`` and costs 2.8 on the opposed hands of
-    ``two_step_cluster``, where swap is at the ceiling; on ``fab_mix`` only least-slack keeps its glass.
-    Returns the name and each candidate's figures."""
-    from glasstwin.policies import scripted_for
-    from glasstwin.runs.simulate import run_policy
-
-    scores: dict[str, dict] = {}
-    for name in scripted_for(scene.recipe.robot.arms):
-        runs = [run_policy(scene, get_policy(name), hours, seed=s, engine="timed")["kpis"] for s in seeds]
-        scores[name] = {
-            "throughput_per_h": float(np.mean([k["throughput_per_h"] for k in runs])),
-            "lost": int(sum(k["lost"] for k in runs)),
-        }
-    best = max(scores, key=lambda n: (-scores[n]["lost"], scores[n]["throughput_per_h"]))
-    return best, {"hours": hours, "seeds": list(seeds), "engine": "timed", "candidates": scores}
 
 
 def collect_demonstrations(

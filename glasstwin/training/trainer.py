@@ -39,6 +39,7 @@ from glasstwin.io import atomic_write_text
 from glasstwin.metrics.bound import compute_bound
 from glasstwin.metrics.kpis import fraction_of_bound
 from glasstwin.policies.brain import recipe_fingerprint
+from glasstwin.runs.best_rule import best_scripted
 from glasstwin.scene.compiler import CompiledScene, compile_recipe
 from glasstwin.scene.loading import load_recipe
 from glasstwin.training.checkpoint import (
@@ -50,7 +51,7 @@ from glasstwin.training.checkpoint import (
 from glasstwin.training.config import TrainConfig, load_train_config, rsl_rl_config
 from glasstwin.training.curves import plot_curves
 from glasstwin.training.export import export_brain
-from glasstwin.training.imitation import BEST, best_teacher, clone, collect_demonstrations
+from glasstwin.training.imitation import BEST, clone, collect_demonstrations
 from glasstwin.training.logs import curve_point, log_evaluation, log_iteration, open_writer
 from glasstwin.training.model import torch_chooser
 from glasstwin.training.ppo import SemiMarkovPPO
@@ -230,7 +231,7 @@ class Trainer:
         if teacher == BEST:
             if report is not None:
                 report({"phase": "imitation", "decisions": 0, "total": 1, "teacher": "best (trying each scripted rule)"})
-            teacher, choice = best_teacher(self.scene)
+            teacher, choice = best_scripted(self.scene)
         record = im.steps_per_cell * self.env.num_envs
         total = record * (1 + im.dagger_rounds)
         a = self.cfg.algorithm
