@@ -39,14 +39,10 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-LAYOUTS = ["faults", "fab_mix", "cleaning", "extension_variable", "residency", "two_step_cluster"]
-KEYS = ("throughput_per_h", "lost", "dispatch_ms_per_decision")
+sys.path.insert(0, str(ROOT / "bench"))
 
-
-def _path(layout: str) -> Path:
-    """A shipped layout by name, or a recipe file."""
-    p = Path(layout)
-    return p if p.suffix in (".yaml", ".yml") else ROOT / "layouts" / f"{layout}.yaml"
+from bench_lookahead import LAYOUTS, _path  # noqa: E402 (a layout by name or file, as the look-ahead's bench reads it)
+from bench_lookahead import _one as _run  # noqa: E402 (one policy, one seed: the look-ahead bench's job)
 
 
 def _scene(layout: str):
@@ -54,15 +50,6 @@ def _scene(layout: str):
     from glasstwin.scene.loading import load_recipe
 
     return compile_recipe(load_recipe(_path(layout)))
-
-
-def _run(job: tuple[str, str, int, float, str]) -> dict:
-    """One policy, one seed, ``hours`` on ``engine``: its KPIs of :data:`KEYS`."""
-    layout, policy, seed, hours, engine = job
-    from glasstwin.runs.simulate import run_spec
-
-    k = run_spec(_scene(layout), policy, hours, seed=seed, engine=engine)["kpis"]
-    return {"layout": layout, "policy": policy, "seed": seed, **{key: k[key] for key in KEYS}}
 
 
 def _hindsight(job: tuple[str, int, float, tuple[str, ...], int]) -> dict:

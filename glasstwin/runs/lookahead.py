@@ -30,7 +30,6 @@ the metrics, not with the scripted policies.
 
 from __future__ import annotations
 
-import hashlib
 import time as wallclock
 from dataclasses import dataclass, fields
 
@@ -75,6 +74,11 @@ class LookAheadSettings:
         return f"{NAME}:rules={self.rules},actions={self.actions},samples={self.samples}{horizon}"
 
 
+def in_tie_order(names: list[str]) -> list[str]:
+    """``names`` in :data:`TIE_ORDER` (a rule it does not list last)."""
+    return sorted(names, key=lambda r: TIE_ORDER.index(r) if r in TIE_ORDER else len(TIE_ORDER))
+
+
 def rule_names(rules: str, arms: int) -> list[str]:
     """The scripted rules named by ``rules``: ``all`` (every rule that differs on ``arms`` hands), ``best`` (the
     same without the fab's one-glass rule, and without the one-hand sequence on two hands: they are never the
@@ -85,10 +89,10 @@ def rule_names(rules: str, arms: int) -> list[str]:
     names = scripted_for(arms)
     if rules == "best":
         names = [r for r in names if r != "fab-rule" and not (arms >= 2 and r == "backward")]
-    return sorted(names, key=lambda r: TIE_ORDER.index(r) if r in TIE_ORDER else len(TIE_ORDER))
+    return in_tie_order(names)
 
 
-_MEASURED_BEST: dict[str, str] = {}  # recipe and durations -> the rule best_scripted picks, measured once per process
+_MEASURED_BEST: dict[tuple[str, float], str] = {}  # a calibration -> the rule best_scripted picks there, once per process
 
 
 def with_measured_best(names: list[str], scene: CompiledScene, calibration: Calibration) -> list[str]:
@@ -98,13 +102,11 @@ def with_measured_best(names: list[str], scene: CompiledScene, calibration: Cali
     ``layouts/examples/robot_bound.yaml``, by 7 %), and a look-ahead that never follows it stays below it."""
     from glasstwin.runs.best_rule import best_scripted
 
-    tables = (calibration.measured_s, calibration.planned_s, calibration.settle_delay_s)
-    durations = (np.nan_to_num(a, nan=-1.0).tobytes() for a in tables)
-    key = scene.recipe.model_dump_json() + hashlib.sha256(b"".join(durations)).hexdigest()
+    key = (calibration.recipe_hash, calibration.physics_hours)  # the recipe and scene; planned (0 h) or measured
     if key not in _MEASURED_BEST:
         _MEASURED_BEST[key] = best_scripted(scene, calibration=calibration)[0]
     names = names if _MEASURED_BEST[key] in names else [*names, _MEASURED_BEST[key]]
-    return sorted(names, key=lambda r: TIE_ORDER.index(r) if r in TIE_ORDER else len(TIE_ORDER))
+    return in_tie_order(names)
 
 
 def is_lookahead(spec: str) -> bool:
