@@ -11,6 +11,7 @@ from glasstwin.cli import app
 from glasstwin.engines.calibration import Calibration
 from glasstwin.engines.timed import TimedCell
 from glasstwin.errors import GlasstwinError
+from glasstwin.policies.scripted import SCRIPTED
 from glasstwin.runs.lookahead import LookAhead, parse_spec
 from glasstwin.runs.simulate import named_policy
 from glasstwin.scene.compiler import compile_recipe
@@ -75,7 +76,7 @@ def test_a_future_starts_where_the_cell_is():
     """On a cell without draws, a row copied from the cell and run under a rule is the cell's own future."""
     cell = _run(_timed("extension"), named_policy("swap"), 0.05, seed=0)
     la = LookAhead(parse_spec("lookahead:rules=swap"))
-    sim = la._prepare(cell)
+    sim = la.prepare(cell)
     assert la.samples == 1  # nothing to draw: one future is exact
     cell.copy_into(0, sim, np.array([0]))
     swap, t0, d0 = named_policy("swap"), float(cell.time[0]), int(cell.counters.delivered[0])
@@ -123,11 +124,31 @@ def test_the_default_rules_take_in_the_rule_that_does_best_on_the_recipe():
     every other: the look-ahead measures the recipe's best rule (as the warm start's teacher is picked) and follows
     it too. Where the best rule is in the set already, the set is as it was."""
     bound = LookAhead(parse_spec("lookahead"))
-    bound._prepare(_timed("examples/robot_bound.yaml"))
-    assert bound.rule_names == ["fetch-ahead", "swap", "fab-rule"]  # least-slack runs swap's steps without limits
-    cluster = LookAhead(parse_spec("lookahead"))
-    cluster._prepare(_timed("two_step_cluster"))
-    assert "fab-rule" not in cluster.rule_names and "swap" in cluster.rule_names
+    bound.prepare(_timed("examples/robot_bound.yaml"))
+    assert bound.rule_names == ["cycle", "fetch-ahead", "swap", "fab-rule"]  # least-slack runs swap's steps without limits
+    extension = LookAhead(parse_spec("lookahead"))
+    extension.prepare(_timed("extension"))
+    # fetch-ahead, its best rule, is in the set; it runs the best schedule there, so the searched cycle is left out
+    assert extension.rule_names == ["fetch-ahead", "swap"]
+
+
+def test_on_a_deterministic_cell_it_follows_the_searched_best_cycle():
+    """On robot_bound the best schedule carries two glasses out of the loader and swaps them through the chambers, a
+    cycle no rule runs: the look-ahead follows it and delivers more than every rule. A cell with random draws has no
+    such cycle: ``best`` leaves it out, and asking for it names the random parts."""
+    delivered = {}
+    for name in ("fab-rule", "fetch-ahead", "swap"):
+        delivered[name] = int(_run(_timed("examples/robot_bound.yaml"), SCRIPTED[name], 0.5, 0).counters.delivered[0])
+    la = LookAhead(parse_spec("lookahead"))
+    cell = _run(_timed("examples/robot_bound.yaml"), la, 0.5, 0)
+    assert la.on_cycle > 0 and la.cycle.figures["cycle_s"] < 3600.0 / 148.0
+    assert int(cell.counters.delivered[0]) > max(delivered.values()), delivered
+    random_cell = _timed("faulty")
+    best = LookAhead(parse_spec("lookahead"))
+    best.prepare(random_cell)
+    assert best.cycle is None and "cycle" not in best.rule_names
+    with pytest.raises(GlasstwinError, match="deterministic cell.*process times vary"):
+        LookAhead(parse_spec("lookahead:rules=swap+cycle")).prepare(random_cell)
 
 
 def test_run_names_the_lookahead_and_reports_its_cost(tmp_path):

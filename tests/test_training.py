@@ -215,6 +215,19 @@ def test_the_best_teacher_is_the_rule_that_delivers_most_on_the_recipe():
         assert set(scores) == {"fab-rule", "backward", "swap", "fetch-ahead", "least-slack"}
 
 
+def test_the_best_teacher_is_the_searched_cycle_where_it_runs_ahead_of_every_rule():
+    """On robot_bound the best schedule's cycle is no rule's: the warm start's teacher follows it."""
+    from glasstwin.engines.calibration import Calibration
+    from glasstwin.runs.best_rule import CYCLE_POLICY, best_scripted
+    from glasstwin.scene.compiler import compile_recipe
+    from glasstwin.scene.loading import load_recipe
+
+    scene = compile_recipe(load_recipe(ROOT / "layouts" / "examples" / "robot_bound.yaml"))
+    name, choice = best_scripted(scene, 0.5, (0,), Calibration.from_planner(scene), with_cycle=True)
+    scores = choice["candidates"]
+    assert name == CYCLE_POLICY and scores[name]["throughput_per_h"] > scores["fab-rule"]["throughput_per_h"], scores
+
+
 def test_warm_start_clones_the_teacher(tmp_path):
     """Behaviour cloning from the swap sequence gives a greedy policy that moves glass like its teacher."""
     from glasstwin.training.trainer import Trainer

@@ -2,7 +2,8 @@
 # train/from_scratch.yaml with a warm start and the plain discount (0.99 per second, no reward-rate baseline, as
 # its figures were measured): the same masked PPO on the timed engine, after a clone of the
 # best scripted dispatcher on the recipe (imitation.teacher: best; fetch-ahead on stacked hands, swap on most
-# opposed ones, backward on one hand). What differs from the paper, and why
+# opposed ones, backward on one hand; on a deterministic cell whose searched best cycle delivers more than every
+# rule, that cycle: docs/lookahead.md). What differs from the paper, and why
 # (each measured; see docs/benchmarks.md and docs/training.md):
 #   - Samples first: PPO runs on the timed engine (each action takes the duration measured for it on the
 #     physics engine), about 20,000 decisions per second on 2 cores instead of about 100 on physics. The

@@ -250,6 +250,17 @@ _ALL = (
         column_fmt=".2f",
         note="wall time on this machine: the rule, the brain's onnxruntime call or the look-ahead's futures",
     ),
+    _kpi(
+        "dispatch_setup_s",
+        "dispatcher set-up",
+        "s",
+        "mean",
+        ".1f",
+        "run",
+        hide_zero=True,
+        column="setup s",
+        note="wall time on this machine, once before the first decision: the look-ahead's best rule and searched cycle",
+    ),
 )
 
 KPIS: dict[str, KPI] = {k.name: k for k in _ALL}

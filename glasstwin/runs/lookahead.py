@@ -17,6 +17,14 @@ reward, ``rewards``), each discounted by exp(-t / (2 horizon_s)) at the time t i
 reward times the route progress of the glass still inside at the end (the estimate of what follows). The time
 penalty is left out: every row spends the same horizon. Ties go to the first rule's plan.
 
+On a deterministic cell whose best schedule repeats (the schedule search, ``glasstwin bound --search-s``), the
+default rules take in that schedule too, as the rule ``cycle`` (:mod:`glasstwin.runs.cycle_plan`): a schedule no
+rule runs, which the plans "an action, then a rule" cannot find. Where the cell is in a state of that schedule it
+takes the schedule's action without looking ahead (the rest of the best schedule is the best plan from a state on
+it: a look-ahead that weighed it against the rules over its horizon left it for swap's earlier deliveries and
+delivered less than either, on ``layouts/examples/robot_bound.yaml``); elsewhere (a physics cell that slipped off it)
+it looks ahead with the cycle as one more plan, and falls back into it where a future does.
+
 What it sees is what the rules and the observation see (a chamber's remaining process time, a repair's end,
 the next arrival); what it draws again is what no rule is told. On a cell without random draws one sample is
 exact, so ``samples`` is then 1. On the physics engine the futures run on the timed engine, calibrated on the
@@ -40,6 +48,9 @@ from glasstwin.engines.timed import TimedCell
 from glasstwin.errors import GlasstwinError
 from glasstwin.metrics.bound import ceiling
 from glasstwin.policies.scripted import SCRIPTED, same_rule_as, scripted_for
+from glasstwin.runs.cycle_plan import NAME as CYCLE
+from glasstwin.runs.cycle_plan import POLICY as CYCLE_POLICY
+from glasstwin.runs.cycle_plan import SearchedCycle
 from glasstwin.scene.compiler import CompiledScene
 from glasstwin.twin.events import REWARD_TERMS
 from glasstwin.twin.model import CellModel
@@ -56,7 +67,8 @@ DISCOUNT_HORIZONS = 0.5
 HORIZON_GLASS = 20.0
 # Where plans tie, the first rule's plan is taken: with "best" or "all", the rules in this order (the best first, as measured
 # across the shipped layouts in docs/benchmarks.md).
-TIE_ORDER = ("fetch-ahead", "swap", "least-slack", "backward", "fab-rule")
+# The searched cycle comes first: where it ties a rule, the cell stays on the best schedule found.
+TIE_ORDER = (CYCLE, "fetch-ahead", "swap", "least-slack", "backward", "fab-rule")
 
 
 @dataclass(frozen=True)
@@ -64,7 +76,7 @@ class LookAheadSettings:
     """What the look-ahead tries: the rules it follows after the first action, which first actions, how many
     futures, how far."""
 
-    rules: str = "best"  # rules joined by "+", "best" or "all" (rule_names)
+    rules: str = "best"  # rules joined by "+" (and "cycle", the searched best cycle), "best" or "all" (rule_names)
     actions: str = "rules"  # "rules": each rule's own next action; "all": every valid action, each then every rule
     samples: int = 4  # futures drawn per plan (1 on a cell without random draws)
     horizon_s: float | None = None  # simulated seconds each future runs; None: HORIZON_GLASS at the cell's ceiling
@@ -83,7 +95,8 @@ def rule_names(rules: str, arms: int) -> list[str]:
     """The scripted rules named by ``rules``: ``all`` (every rule that differs on ``arms`` hands), ``best`` (the
     same without the fab's one-glass rule, and without the one-hand sequence on two hands: they are never the
     best rule of a shipped layout, docs/benchmarks.md; the look-ahead adds the recipe's measured best,
-    :func:`with_measured_best`) or names joined by "+"; in :data:`TIE_ORDER`."""
+    :func:`with_measured_best`, and on a deterministic cell the searched best cycle, :func:`cycle_for`) or names
+    joined by "+" (``cycle`` among them); in :data:`TIE_ORDER`."""
     if rules not in ("all", "best"):
         return rules.split("+")
     names = scripted_for(arms)
@@ -92,7 +105,21 @@ def rule_names(rules: str, arms: int) -> list[str]:
     return in_tie_order(names)
 
 
-_MEASURED_BEST: dict[tuple[str, float], str] = {}  # a calibration -> the rule best_scripted picks there, once per process
+def measured(scene: CompiledScene, calibration: Calibration):
+    """The recipe's best rule and searched cycle at ``calibration`` (:func:`~glasstwin.runs.best_rule.measure`: each
+    rule over two seeds of an hour of the timed engine, the warm start's ``best`` teacher), once per process."""
+    from glasstwin.runs.best_rule import measure  # best_rule runs policies through simulate, which imports this
+
+    return measure(scene, calibration=calibration)
+
+
+def cycle_for(scene: CompiledScene, calibration: Calibration) -> SearchedCycle:
+    """The searched best cycle of the recipe at ``calibration``, falling back on the measured best rule
+    (:mod:`glasstwin.runs.cycle_plan`); a clear error with the reason where there is none."""
+    found = measured(scene, calibration)
+    if found.cycle is None:
+        raise GlasstwinError(found.no_cycle, scene.recipe.name)
+    return found.cycle
 
 
 def with_measured_best(names: list[str], scene: CompiledScene, calibration: Calibration) -> list[str]:
@@ -100,13 +127,8 @@ def with_measured_best(names: list[str], scene: CompiledScene, calibration: Cali
     (:func:`~glasstwin.runs.best_rule.best_scripted`, the warm start's ``best`` teacher), in :data:`TIE_ORDER`: a
     cell a user writes may be one where a rule the ``best`` set leaves out is ahead (fab-rule on
     ``layouts/examples/robot_bound.yaml``, by 7 %), and a look-ahead that never follows it stays below it."""
-    from glasstwin.runs.best_rule import best_scripted
-
-    key = (calibration.recipe_hash, calibration.physics_hours)  # the recipe and scene; planned (0 h) or measured
-    if key not in _MEASURED_BEST:
-        _MEASURED_BEST[key] = best_scripted(scene, calibration=calibration)[0]
-    names = names if _MEASURED_BEST[key] in names else [*names, _MEASURED_BEST[key]]
-    return in_tie_order(names)
+    best = measured(scene, calibration).best_rule
+    return in_tie_order(names if best in names else [*names, best])
 
 
 def is_lookahead(spec: str) -> bool:
@@ -133,11 +155,11 @@ def parse_spec(spec: str, field: str = "--policy") -> LookAheadSettings:
         except ValueError:
             raise GlasstwinError(f"{field} {spec}: {key} must be a number, got '{value}'") from None
     settings = LookAheadSettings(**values)
-    bad = [r for r in rule_names(settings.rules, 2) if r not in SCRIPTED]
+    bad = [r for r in rule_names(settings.rules, 2) if r not in SCRIPTED and r != CYCLE]
     if bad:
         raise GlasstwinError(
             f"{field} {spec}: '{'+'.join(bad)}' is not a scripted rule; give 'best', 'all' or rules joined by '+' of: "
-            f"{', '.join(SCRIPTED)}"
+            f"{', '.join(SCRIPTED)}, {CYCLE} (the searched best cycle)"
         )
     if settings.actions not in ("rules", "all"):
         raise GlasstwinError(f"{field} {spec}: actions must be 'rules' or 'all', got '{settings.actions}'")
@@ -155,21 +177,29 @@ class LookAhead:
         self.settings = settings
         self.seed = seed
         self.decisions = 0  # decisions it looked ahead for
+        self.on_cycle = 0  # decisions taken from the searched best cycle (rules "best" or "cycle" on a deterministic cell)
         self.rollout_steps = 0  # timed-engine steps (all rows together) those took
         self.wall_s = 0.0  # wall time of those decisions
         self._sim = None
         self._scene = None
 
-    def _prepare(self, cell: CellModel):
+    def prepare(self, cell: CellModel):
         """The rules it follows and the timed cells the futures run in, made once per recipe."""
         if self._sim is None or self._scene is not cell.scene:
             calibration = getattr(cell, "calibration", None) or load_or_measure(cell.scene)
             named = rule_names(self.settings.rules, cell.H)
+            self.cycle = None
             if self.settings.rules == "best":
                 named = with_measured_best(named, cell.scene, calibration)
+                found = measured(cell.scene, calibration)
+                if found.best == CYCLE_POLICY:  # a cycle that delivers more than every rule (none on a random cell)
+                    self.cycle = found.cycle
+                    named = [CYCLE, *named]
+            elif CYCLE in named:
+                self.cycle = cycle_for(cell.scene, calibration)  # a clear error where there is none
             # A rule that runs another's steps on this cell (same_rule_as) would only repeat its futures.
             self.rule_names = [r for r in named if same_rule_as(r, cell) not in named]
-            self.rules = [SCRIPTED[r] for r in self.rule_names]
+            self.rules = [self.cycle if r == CYCLE else SCRIPTED[r] for r in self.rule_names]
             self.samples = self.settings.samples if has_random_draws(cell.var, cell.recipe.line) else 1
             plans = len(self.rules) * (cell.actions.n if self.settings.actions == "all" else 1)
             self._sim = TimedCell(cell.scene, plans * self.samples, calibration, log_events=False)
@@ -193,7 +223,7 @@ class LookAhead:
 
     def values(self, cell: CellModel, c: int, first: np.ndarray, follow: np.ndarray) -> np.ndarray:
         """The mean value over the sampled futures of each plan: action ``first[i]``, then rule ``follow[i]``."""
-        sim = self._prepare(cell)
+        sim = self.prepare(cell)
         S = self.samples
         n = len(first) * S
         rows = np.arange(n)
@@ -231,7 +261,7 @@ class LookAhead:
 
     def plans(self, cell: CellModel, c: int) -> tuple[np.ndarray, np.ndarray]:
         """(first action, rule followed) of each plan tried: each rule's own action, or every valid action per rule."""
-        self._prepare(cell)
+        self.prepare(cell)
         own = np.array([rule(cell, c) for rule in self.rules], dtype=np.int64)
         if self.settings.actions == "rules":
             return own, np.arange(len(self.rules))
@@ -240,6 +270,12 @@ class LookAhead:
         return np.tile(valid, len(self.rules)), np.repeat(np.arange(len(self.rules)), len(valid))
 
     def __call__(self, cell: CellModel, c: int) -> int:
+        self.prepare(cell)
+        if self.cycle is not None:
+            on_cycle = self.cycle.lookup(cell, c)
+            if on_cycle is not None:
+                self.on_cycle += 1
+                return on_cycle  # on the searched best schedule: the rest of it is the best plan from here
         first, follow = self.plans(cell, c)
         if len(set(first.tolist())) == 1:
             return int(first[0])  # every plan starts with this action: only the first action is decided now
@@ -254,6 +290,7 @@ class LookAhead:
         d = max(self.decisions, 1)
         return {
             "decisions": self.decisions,
+            "on_cycle": self.on_cycle,
             "ms_per_decision": 1000.0 * self.wall_s / d,
             "steps_per_decision": self.rollout_steps / d,
         }

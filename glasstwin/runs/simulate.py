@@ -50,6 +50,11 @@ def run_policy(
     if cell is None:
         cell = make_cell(scene, 1, engine=engine, nthread=1, skip_idle=skip_idle)
         cell.reset(seed=seed)
+    t0 = time.perf_counter()
+    prepare = getattr(policy, "prepare", None)  # work done once per cell (the look-ahead's), kept out of the per-decision cost
+    if prepare is not None:
+        prepare(cell)
+    setup_s = time.perf_counter() - t0
     spent_s = [0.0]
 
     def timed_policy(cell: CellModel, c: int) -> int:
@@ -62,6 +67,7 @@ def run_policy(
     k = kpis_from_events(cell.events[0], float(cell.time[0]), cell.chamber_names, cell.H)
     k["decisions"] = decisions
     k["dispatch_ms_per_decision"] = 1000.0 * spent_s[0] / max(decisions, 1)  # wall time, this machine
+    k["dispatch_setup_s"] = setup_s
     k["fault"] = bool(cell.fault[0])
     k["engine"] = cell.engine
     return {"kpis": k, "events": cell.events[0], "cell": cell}

@@ -119,7 +119,8 @@ class ImitationConfig(_Strict):
         "best",
         description="Warm start: clone a scripted dispatcher before PPO (swap and fetch-ahead fall back to "
         "backward on one hand). 'best': the scripted dispatcher that delivers most on the recipe, no glass "
-        "lost first, over an hour of the timed engine (the run's summary names it). 'lookahead' (or "
+        "lost first, over an hour of the timed engine (the run's summary names it); on a deterministic cell "
+        "the searched best cycle is a candidate too ('lookahead:rules=cycle', docs/lookahead.md). 'lookahead' (or "
         "'lookahead:key=value,...', docs/lookahead.md): the look-ahead dispatcher, which costs tens to hundreds "
         "of ms per decision it labels. Null: PPO from random weights.",
     )

@@ -230,8 +230,8 @@ class Trainer:
         teacher, choice = im.teacher, None
         if teacher == BEST:
             if report is not None:
-                report({"phase": "imitation", "decisions": 0, "total": 1, "teacher": "best (trying each scripted rule)"})
-            teacher, choice = best_scripted(self.scene)
+                report({"phase": "imitation", "decisions": 0, "total": 1, "teacher": "best (each rule, the cycle)"})
+            teacher, choice = best_scripted(self.scene, with_cycle=True)
         record = im.steps_per_cell * self.env.num_envs
         total = record * (1 + im.dagger_rounds)
         a = self.cfg.algorithm
