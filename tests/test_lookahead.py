@@ -143,6 +143,10 @@ def test_on_a_deterministic_cell_it_follows_the_searched_best_cycle():
     cell = _run(_timed("examples/robot_bound.yaml"), la, 0.5, 0)
     assert la.on_cycle > 0 and la.cycle.figures["cycle_s"] < 3600.0 / 148.0
     assert int(cell.counters.delivered[0]) > max(delivered.values()), delivered
+    # The table reads what the cell holds and where, not its counts: a glass that slipped on the physics engine (and
+    # stayed on its hand) leaves the cell on the schedule.
+    cell.counters.slipped[0] += 1
+    assert la.cycle.lookup(cell, 0) is not None
     random_cell = _timed("faulty")
     best = LookAhead(parse_spec("lookahead"))
     best.prepare(random_cell)

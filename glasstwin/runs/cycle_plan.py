@@ -12,7 +12,7 @@ does any rule.
 A :class:`SearchedCycle` is a ``policy(cell, c)``. It is a table, not a tape: every decision of the schedule, from
 the empty cell to the end of its first period, keyed by the cell's discrete configuration (the search's own
 :func:`~glasstwin.runs.optimum.state_keys`: where the robot is, what each hand and chamber holds and at which route
-step, the loss counts), with the clocks relative to now and the action. A cell in a configuration of the table
+step; not the loss and slip counts), with the clocks relative to now and the action. A cell in a configuration of the table
 takes that action (where one configuration comes twice, the entry whose clocks are nearest); one in a configuration
 the schedule never reaches, or where the table's action is not valid, takes its fallback rule's. Being a table, it
 runs in every row of the look-ahead's futures, on the physics cell (whose durations differ slightly from the timed
@@ -62,7 +62,7 @@ class SearchedCycle:
     def lookup(self, cell: CellModel, c: int) -> int | None:
         """The schedule's action in cell ``c``'s configuration; None where the schedule never is in it, or where
         its action is not valid there."""
-        key, clocks = state_keys(cell, np.array([c]))
+        key, clocks = state_keys(cell, np.array([c]), counters=False)
         entries = self.table.get(key[0].tobytes())
         if entries:
             relative = _relative(clocks[0], float(cell.time[c]))
@@ -110,7 +110,7 @@ def searched_cycle(
     for action in best["actions"]:
         if cell.time[0] >= end_s:
             break
-        key, clocks = state_keys(cell, ids)
+        key, clocks = state_keys(cell, ids, counters=False)
         table.setdefault(key[0].tobytes(), []).append((_relative(clocks[0], float(cell.time[0])), int(action)))
         cell.step([action])
     figures = {k: best[k] for k in ("cycle_s", "per_h", "period_glasses", "repeat", "states")} | {"search_s": search_s}

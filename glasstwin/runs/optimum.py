@@ -95,11 +95,13 @@ def _held_steps(cell: TimedCell, slots: np.ndarray, ids: np.ndarray) -> np.ndarr
     return np.where(slots >= 0, steps, -1)
 
 
-def state_keys(cell: TimedCell, ids: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def state_keys(cell: TimedCell, ids: np.ndarray, counters: bool = True) -> tuple[np.ndarray, np.ndarray]:
     """Each state's discrete configuration (rows of ints) and its clocks (rows of floats, smaller is better).
 
     The clocks are relative to nothing: absolute simulated times, each taken no earlier than the state's
-    own time (a process that has ended is as good as one ending now).
+    own time (a process that has ended is as good as one ending now). Without ``counters`` the configuration
+    leaves out the loss and slip counts: what the cell holds and where, as the searched cycle's table reads it
+    (a glass that slipped on the physics engine, and stayed on its hand, leaves the schedule as it was).
     """
     n = len(ids)
     t = cell.time[ids]
@@ -107,7 +109,7 @@ def state_keys(cell: TimedCell, ids: np.ndarray) -> tuple[np.ndarray, np.ndarray
     # A hindsight search (its cells read their draws by position) seeks deliveries whatever is lost on the way,
     # and a glass lost has no bearing on what the cell can still do: the loss counts are left out of its states.
     positions = getattr(cell, "draw_positions", None)
-    counted = [] if positions is not None else [name for name in COUNTERS if name not in ("entered", "delivered")]
+    counted = [] if positions is not None or not counters else [n for n in COUNTERS if n not in ("entered", "delivered")]
     key = np.concatenate(
         [
             cell.station[ids, None],
