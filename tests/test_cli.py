@@ -91,10 +91,11 @@ def test_help_on_every_command():
 
 
 def _without_wall_time(result: dict) -> dict:
-    """An eval result without the dispatchers' wall time per decision (a measurement of the machine, not the cell)."""
+    """An eval result without the dispatchers' wall time per decision and set-up (measurements of the machine, not the
+    cell)."""
     rows = [result["brain"], *result["baselines"], *result["also"]]
     for r in rows:
-        for key in [k for k in r if k.startswith("dispatch_ms_per_decision")]:
+        for key in [k for k in r if k.startswith(("dispatch_ms_per_decision", "dispatch_setup_s"))]:
             r.pop(key)
     return result
 

@@ -50,11 +50,12 @@ def run_policy(
     if cell is None:
         cell = make_cell(scene, 1, engine=engine, nthread=1, skip_idle=skip_idle)
         cell.reset(seed=seed)
-    t0 = time.perf_counter()
+    setup_s = 0.0
     prepare = getattr(policy, "prepare", None)  # work done once per cell (the look-ahead's), kept out of the per-decision cost
     if prepare is not None:
+        t0 = time.perf_counter()
         prepare(cell)
-    setup_s = time.perf_counter() - t0
+        setup_s = time.perf_counter() - t0
     spent_s = [0.0]
 
     def timed_policy(cell: CellModel, c: int) -> int:
