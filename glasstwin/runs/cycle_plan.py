@@ -6,14 +6,14 @@ to run it: on ``layouts/examples/robot_bound.yaml`` it carries two glasses out o
 the three chambers at 23.42 s a glass, where fab-rule, the best rule, takes 24.15 s; on
 ``layouts/examples/three_step.yaml`` its cycle is 46.4 s for two glasses against fetch-ahead's 47.7 s
 (docs/benchmarks.md). The look-ahead's futures are all "an action, then a rule", so a schedule that no rule runs is
-one it cannot find by itself; given the cycle as one more rule, it compares it with the rules on each future as it
-does any rule.
+one it cannot find by itself. Given the cycle where it delivers more than every rule, the look-ahead follows it
+wherever the cell is on it, and elsewhere tries it as one more rule (:mod:`glasstwin.runs.lookahead`).
 
 A :class:`SearchedCycle` is a ``policy(cell, c)``. It is a table, not a tape: every decision of the schedule, from
 the empty cell to the end of its first period, keyed by the cell's discrete configuration (the search's own
 :func:`~glasstwin.runs.optimum.state_keys`: where the robot is, what each hand and chamber holds and at which route
-step; not the loss and slip counts), with the clocks relative to now and the action. A cell in a configuration of the table
-takes that action (where one configuration comes twice, the entry whose clocks are nearest); one in a configuration
+step; not the loss and slip counts), with the clocks relative to now and the action. A cell in a configuration of
+the table takes that action (where one configuration comes twice, the entry whose clocks are nearest); one in a configuration
 the schedule never reaches, or where the table's action is not valid, takes its fallback rule's. Being a table, it
 runs in every row of the look-ahead's futures, on the physics cell (whose durations differ slightly from the timed
 engine's, so clocks are matched as nearly as they can be, not exactly), and picks the schedule up again where a
