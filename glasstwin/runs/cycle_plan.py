@@ -30,7 +30,7 @@ from glasstwin.engines.calibration import Calibration
 from glasstwin.engines.timed import TimedCell
 from glasstwin.errors import GlasstwinError
 from glasstwin.metrics.bound import ceiling
-from glasstwin.runs.optimum import NEVER_S, best_schedule, deterministic_problems, state_keys
+from glasstwin.runs.optimum import best_schedule, clocks_from_now, deterministic_problems, state_keys
 from glasstwin.scene.compiler import CompiledScene
 from glasstwin.twin.model import CellModel
 
@@ -62,20 +62,15 @@ class SearchedCycle:
     def lookup(self, cell: CellModel, c: int) -> int | None:
         """The schedule's action in cell ``c``'s configuration; None where the schedule never is in it, or where
         its action is not valid there."""
-        key, clocks = state_keys(cell, np.array([c]), counters=False)
+        ids = np.array([c])
+        key, _ = state_keys(cell, ids, counters=False)
         entries = self.table.get(key[0].tobytes())
         if entries:
-            relative = _relative(clocks[0], float(cell.time[c]))
+            relative = clocks_from_now(cell, ids)[0]
             _, action = min(entries, key=lambda e: float(np.abs(e[0] - relative).max(initial=0.0)))
             if cell.valid_mask()[c, action]:
                 return action
         return None
-
-
-def _relative(clocks: np.ndarray, now_s: float) -> np.ndarray:
-    """A state's clocks from now (its own time and delivery count left out); a clock that never runs stays -1."""
-    absolute = clocks[1:-1]
-    return np.where(absolute >= NEVER_S, -1.0, absolute - now_s)
 
 
 def searched_cycle(
@@ -110,8 +105,8 @@ def searched_cycle(
     for action in best["actions"]:
         if cell.time[0] >= end_s:
             break
-        key, clocks = state_keys(cell, ids, counters=False)
-        table.setdefault(key[0].tobytes(), []).append((_relative(clocks[0], float(cell.time[0])), int(action)))
+        key, _ = state_keys(cell, ids, counters=False)
+        table.setdefault(key[0].tobytes(), []).append((clocks_from_now(cell, ids)[0], int(action)))
         cell.step([action])
     figures = {k: best[k] for k in ("cycle_s", "per_h", "period_glasses", "repeat", "states")} | {"search_s": search_s}
     return SearchedCycle(table, fallback, figures)

@@ -135,6 +135,18 @@ NEVER_S = 1e11  # a clock this far ahead is a behaviour's "not running" (an idle
 SAME_CLOCK_S = SAME_TIME_S  # two clocks this close are the same (the sums of durations carry rounding)
 
 
+def clocks_from_now(cell: TimedCell, ids: np.ndarray) -> np.ndarray:
+    """Each state's clocks seen from its own time (rows of floats): every behaviour's
+    :meth:`~glasstwin.twin.chambers.base.ChamberBehaviour.search_clocks_from_now` and the wait for the next arrival
+    (-1 where none comes). Equal for a state and for the same state one period later, which :func:`state_keys`'
+    absolute clocks are not: a residency deadline is held negated there, and grows as the cell runs on."""
+    t = cell.time[ids]
+    arrival = np.maximum(cell.next_arrival[ids], t)
+    wait = np.where(arrival >= NEVER_S, -1.0, arrival - t)
+    parts = [part for b in cell.behaviours for part in b.search_clocks_from_now(ids)]
+    return np.concatenate([*parts, wait[:, None]], axis=1)
+
+
 def repeated_state(scene: CompiledScene, actions: list[int], calibration: Calibration, horizon_s: float) -> dict | None:
     """The schedule's first true period: the earliest pair of decisions at which the cell is in the same state
     (the same configuration, every clock at the same distance from now) with glass delivered between them.
@@ -147,10 +159,9 @@ def repeated_state(scene: CompiledScene, actions: list[int], calibration: Calibr
     for a in actions:
         if cell.time[0] >= horizon_s:
             break
-        key, clocks = state_keys(cell, ids)
+        key, _ = state_keys(cell, ids)
         t, delivered = float(cell.time[0]), int(cell.counters.delivered[0])
-        absolute = clocks[0, 1:-1]  # the clocks (the time itself and the count left out), from now; "never" stays so
-        relative = np.where(absolute >= NEVER_S, -1.0, absolute - t)
+        relative = clocks_from_now(cell, ids)[0]
         for earlier, t0, d0 in seen.get(key[0].tobytes(), []):
             if delivered > d0 and np.abs(earlier - relative).max(initial=0.0) < SAME_CLOCK_S:
                 return {"from_s": t0, "length_s": t - t0, "glasses": delivered - d0, "cycle_s": (t - t0) / (delivered - d0)}

@@ -9,13 +9,12 @@ from __future__ import annotations
 
 import numpy as np
 
-from glasstwin.twin.chambers.base import ChamberBehaviour
+from glasstwin.twin.chambers.base import NEVER_S, ChamberBehaviour
 from glasstwin.twin.events import EventKind
 from glasstwin.twin.state import IGNORED, READ, StateArray
 from glasstwin.twin.variability import drawable
 
 EPS_S = 1e-6
-NEVER_S = 1e12  # a clock of a chamber with nothing held, for the schedule search
 
 
 class Faults(ChamberBehaviour):
@@ -155,3 +154,8 @@ class Faults(ChamberBehaviour):
         both fall at the same calendar time."""
         m = self.cell
         return [np.where(np.isfinite(m.proc_left[ids]), m.proc_left[ids], NEVER_S)]
+
+    def search_clocks_from_now(self, ids: np.ndarray) -> list[np.ndarray]:
+        """The processing a fault holds is a duration already, the same whenever it is read (-1 where none)."""
+        m = self.cell
+        return [np.where(np.isfinite(m.proc_left[ids]), m.proc_left[ids], -1.0)]

@@ -115,3 +115,12 @@ class Preheat(ChamberBehaviour):
         heating = np.where(np.isfinite(m.preheat_end[ids]), np.maximum(m.preheat_end[ids], t), t)
         empty = (m.chamber_glass[ids] < 0) & np.isfinite(self.after_s)[None, :]
         return [heating, np.where(empty, -m.idle_since[ids], 0.0)]
+
+    def search_clocks_from_now(self, ids: np.ndarray) -> list[np.ndarray]:
+        """The pre-heat left, and how long each empty chamber that cools has been idle (-1 where none): the
+        second clock of :meth:`search_clocks` is a negated time, which grows as the cell runs on."""
+        m = self.cell
+        t = m.time[ids][:, None]
+        heating = np.where(np.isfinite(m.preheat_end[ids]), np.maximum(m.preheat_end[ids] - t, 0.0), 0.0)
+        empty = (m.chamber_glass[ids] < 0) & np.isfinite(self.after_s)[None, :]
+        return [heating, np.where(empty, t - m.idle_since[ids], -1.0)]

@@ -9,12 +9,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from glasstwin.twin.chambers.base import ChamberBehaviour
+from glasstwin.twin.chambers.base import NEVER_S, ChamberBehaviour
 from glasstwin.twin.state import READ, StateArray
 from glasstwin.twin.variability import draw_process_time_s, drawable
 
 EPS_S = 1e-6
-NEVER_S = 1e12  # the process end of a chamber with no process running, for the schedule search
 
 
 class Processing(ChamberBehaviour):

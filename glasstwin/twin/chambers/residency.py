@@ -12,6 +12,8 @@ from glasstwin.twin import rules
 from glasstwin.twin.chambers.base import ChamberBehaviour
 from glasstwin.twin.events import EventKind
 
+NO_DEADLINE = -1e9  # a chamber with no residency deadline, seen from now (search_clocks_from_now)
+
 EPS_S = 1e-6
 
 
@@ -67,3 +69,11 @@ class Residency(ChamberBehaviour):
         limit = m.var.max_wait_s
         ready = np.where(np.isfinite(m.ready_since[ids]), m.ready_since[ids], ends)
         return [np.where(full & np.isfinite(limit), -(ready + np.where(np.isfinite(limit), limit, 0.0)), 0.0)]
+
+    def search_clocks_from_now(self, ids: np.ndarray) -> list[np.ndarray]:
+        """The time left to each deadline (negative once overdue), and :data:`NO_DEADLINE` where a chamber has none:
+        the clock of :meth:`search_clocks` is a negated time, which grows, not shrinks, as the cell runs on."""
+        m = self.cell
+        (negated,) = self.search_clocks(ids)
+        has = (m.chamber_glass[ids] >= 0) & np.isfinite(m.var.max_wait_s)
+        return [np.where(has, -negated - m.time[ids][:, None], NO_DEADLINE)]
