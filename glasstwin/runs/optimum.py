@@ -136,13 +136,9 @@ SAME_CLOCK_S = SAME_TIME_S  # two clocks this close are the same (the sums of du
 
 
 def clocks_from_now(cell: TimedCell, ids: np.ndarray) -> np.ndarray:
-    """Each state's clocks seen from its own time (rows of floats): every behaviour's
-    :meth:`~glasstwin.twin.chambers.base.ChamberBehaviour.search_clocks_from_now` and the wait for the next arrival
-    (-1 where none comes). Equal for a state and for the same state one period later, which :func:`state_keys`'
-    absolute clocks are not: a residency deadline is held negated there, and grows as the cell runs on."""
+    """Each state's clocks from its own time: equal for it one period later, unlike :func:`state_keys`' clocks."""
     t = cell.time[ids]
-    arrival = np.maximum(cell.next_arrival[ids], t)
-    wait = np.where(arrival >= NEVER_S, -1.0, arrival - t)
+    wait = np.where(cell.next_arrival[ids] >= NEVER_S, -1.0, np.maximum(cell.next_arrival[ids], t) - t)
     parts = [part for b in cell.behaviours for part in b.search_clocks_from_now(ids)]
     return np.concatenate([*parts, wait[:, None]], axis=1)
 
