@@ -4,7 +4,7 @@ On a deterministic cell the schedule search (:func:`~glasstwin.runs.optimum.best
 schedule over a window, and where its state repeats (a true period) that schedule can run forever. No rule needs
 to run it: on ``layouts/examples/robot_bound.yaml`` it carries two glasses out of the loader and swaps them through
 the three chambers at 23.42 s a glass, where fab-rule, the best rule, takes 24.15 s; on
-``layouts/examples/three_step.yaml`` its cycle is 46.4 s for two glasses against fetch-ahead's 47.7 s
+``layouts/examples/three_step.yaml`` its cycle is 46.4 s a glass (a 92.8 s period of two) against fetch-ahead's 47.7 s
 (docs/benchmarks.md). The look-ahead's futures are all "an action, then a rule", so a schedule that no rule runs is
 one it cannot find by itself. Given the cycle where it delivers more than every rule, the look-ahead follows it
 wherever the cell is on it, and elsewhere tries it as one more rule (:mod:`glasstwin.runs.lookahead`).
