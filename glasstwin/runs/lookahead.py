@@ -22,8 +22,8 @@ default rules take in that schedule too, as the rule ``cycle`` (:mod:`glasstwin.
 rule runs, which the plans "an action, then a rule" cannot find. Where the cell is in a state of that schedule it
 takes the schedule's action without looking ahead (the rest of the best schedule is the best plan from a state on
 it: a look-ahead that weighed it against the rules over its horizon left it for swap's earlier deliveries and
-delivered less than either, on ``layouts/examples/robot_bound.yaml``); elsewhere (a physics cell that slipped off it)
-it looks ahead with the cycle as one more plan, and falls back into it where a future does.
+delivered less than either, on ``layouts/examples/robot_bound.yaml``); elsewhere (a physics cell whose
+durations took it off the schedule) it looks ahead with the cycle as one more plan, and falls back into it where a future does.
 
 What it sees is what the rules and the observation see (a chamber's remaining process time, a repair's end,
 the next arrival); what it draws again is what no rule is told. On a cell without random draws one sample is
@@ -124,7 +124,7 @@ def cycle_for(scene: CompiledScene, calibration: Calibration) -> SearchedCycle:
 
 def with_measured_best(names: list[str], scene: CompiledScene, calibration: Calibration) -> list[str]:
     """``names`` and the rule that does best on the recipe over an hour of the timed engine
-    (:func:`~glasstwin.runs.best_rule.best_scripted`, the warm start's ``best`` teacher), in :data:`TIE_ORDER`: a
+    (:func:`measured`, as the warm start's ``best`` teacher is picked), in :data:`TIE_ORDER`: a
     cell a user writes may be one where a rule the ``best`` set leaves out is ahead (fab-rule on
     ``layouts/examples/robot_bound.yaml``, by 7 %), and a look-ahead that never follows it stays below it."""
     best = measured(scene, calibration).best_rule
