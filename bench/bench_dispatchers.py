@@ -12,10 +12,14 @@ Per layout of ``--layouts``:
   and each policy's deliveries by then on the timed engine, summed over the seeds, with the mean pace (the
   earliest any schedule delivers as many, over the time the policy took). The search cannot cover hours, hence a
   window; where it passes ``--max-states`` it is exact to an earlier time, and every policy is held to that time.
+* **Steady bound** (``--steady``). On a cell that draws nothing at random, the most glasses any lossless schedule
+  delivers from the empty cell in the run's hours (``glasstwin bound --steady``; docs/bound.md), proven on the timed
+  engine: the optimum over the whole run is no higher, so a policy at 0.98 x it is at 0.98 x the optimum.
 * **Targets** (issue 38). The look-ahead at least min(1.03 x the best rule, 0.98 x the hindsight optimum) with no
   more glass lost than the best rule: met where its throughput is 1.03 x the best rule's (the rule that lost the
-  fewest, then delivered the most) or its deliveries in the window are 0.98 x the optimum's (x >= min(a, b) is
-  x >= a or x >= b; each half in its own units). The brain at least 0.98 x the look-ahead's throughput, with no
+  fewest, then delivered the most), its deliveries in the window are 0.98 x the optimum's, or (``--steady``) its
+  deliveries over the run are 0.98 x the steady bound's (x >= min(a, b) is x >= a or x >= b; each half in its own
+  units). The brain at least 0.98 x the look-ahead's throughput, with no
   more glass lost.
 
 Every run of a seed is one job of a pool of ``--workers`` processes, and so is each seed's hindsight search (up to
@@ -23,16 +27,18 @@ Every run of a seed is one job of a pool of ``--workers`` processes, and so is e
 layouts whose searches take longest first (a four-step cell with faults, a three-step one): jobs start in order.
 
 Usage: python bench/bench_dispatchers.py [--layouts faults fab_mix ...] [--brains 'out/brains/{layout}/brain.onnx']
-       [--lookahead lookahead] [--engine timed] [--hours 2] [--seeds 5] [--window-s 600] [--workers 2] [--json]
+       [--lookahead lookahead] [--engine timed] [--hours 2] [--seeds 5] [--window-s 600] [--workers 2] [--steady]
+       [--skip-rules R ...] [--results FILE] [--json]
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 import time
-from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures import ProcessPoolExecutor, as_completed
 from multiprocessing import get_context
 from pathlib import Path
 
@@ -63,13 +69,49 @@ def _hindsight(job: tuple[str, int, float, tuple[str, ...], int]) -> dict:
     return {"layout": layout, **row, "wall_s": time.perf_counter() - started}
 
 
-def _follow(results, total: int, what: str, started: float) -> list:
-    """The pool's results as they come, a line on stderr for each (a search can take minutes)."""
-    done = []
-    for result in results:
-        done.append(result)
-        print(f"{what}: {len(done)}/{total} ({time.perf_counter() - started:.0f} s)", file=sys.stderr, flush=True)
-    return done
+def _steady(job: tuple[str, float]) -> dict:
+    """The steady bound of a deterministic cell over ``hours`` (module docstring)."""
+    layout, hours = job
+    from glasstwin.runs.steady import steady_bound
+
+    started = time.perf_counter()
+    found = steady_bound(_scene(layout), horizon_s=3600.0 * hours)
+    keep = ("most_delivered", "cycle_s", "per_h", "exact", "states", "edges")
+    return {"layout": layout, **{k: found[k] for k in keep}, "wall_s": time.perf_counter() - started}
+
+
+def _follow(pool, fn, jobs: list[tuple], what: str, started: float, results: Path | None) -> list:
+    """Every job's result, in the order of ``jobs``, a line on stderr as each comes (a search can take minutes).
+
+    With ``results`` (a JSON-lines file), each result is appended and flushed as its job ends, and a job found
+    there already is not run again: a bench stopped part way resumes where it stopped. A line cut short by the
+    stop is read as not done."""
+    done: dict[str, dict] = {}
+    if results is not None and results.exists():
+        text = results.read_text()
+        if text and not text.endswith("\n"):  # cut short by the stop: dropped, so the next line starts clean
+            text = text[: text.rfind("\n") + 1]
+            results.write_text(text)
+        for line in text.splitlines():
+            try:
+                entry = json.loads(line)
+            except json.JSONDecodeError:
+                continue
+            done[entry["job"]] = entry["result"]
+    keys = [json.dumps([what, *job]) for job in jobs]
+    todo = [(k, job) for k, job in zip(keys, jobs, strict=True) if k not in done]
+    if len(todo) < len(jobs):
+        print(f"{what}: {len(jobs) - len(todo)} of {len(jobs)} read from {results}", file=sys.stderr, flush=True)
+    futures = {pool.submit(fn, job): k for k, job in todo}
+    for n, future in enumerate(as_completed(futures), start=1):
+        done[futures[future]] = result = future.result()
+        if results is not None:
+            with results.open("a") as f:
+                f.write(json.dumps({"job": futures[future], "result": result}) + "\n")
+                f.flush()
+                os.fsync(f.fileno())
+        print(f"{what}: {n}/{len(todo)} ({time.perf_counter() - started:.0f} s)", file=sys.stderr, flush=True)
+    return [done[k] for k in keys]
 
 
 def _random_cell(scene) -> bool:
@@ -98,6 +140,7 @@ def layout_rows(layout: str, policies: list[str], runs: list[dict], hindsight: l
             "window_of_optimum": sum(w["delivered"] for w in window) / optimum if optimum else float("nan"),
             "window_pace": sum(w["pace"] for w in window) / len(window),
             "window_lost": sum(w["lost"] for w in window),
+            "delivered": sum(r.get("delivered", 0) for r in mine),
         }
     return {"optimum_delivered": optimum, "policies": table}
 
@@ -105,16 +148,19 @@ def layout_rows(layout: str, policies: list[str], runs: list[dict], hindsight: l
 def targets(rows: dict, rules: list[str], lookahead: list[str], brain: str | None) -> dict:
     """Issue 38's checks on one layout's rows (see the module's docstring)."""
     table = rows["policies"]
+    most = (rows.get("steady") or {}).get("most_delivered")
     best = min(rules, key=lambda p: (table[p]["lost"], -table[p]["throughput_per_h"]))
     out = {"best_rule": best}
     for spec in lookahead:
         me, rule = table[spec], table[best]
         over_rule = me["throughput_per_h"] / rule["throughput_per_h"]
         window = me["window_of_optimum"]
+        of_most = me["delivered"] / most if most else float("nan")
         out[spec] = {
             "over_best_rule": over_rule,
             "window_of_optimum": window,
-            "met": (over_rule >= 1.03 or window >= 0.98) and me["lost"] <= rule["lost"],
+            "of_steady_bound": of_most,
+            "met": (over_rule >= 1.03 or window >= 0.98 or of_most >= 0.98) and me["lost"] <= rule["lost"],
         }
     if brain is not None and lookahead:
         me, teacher = table[brain], table[lookahead[0]]
@@ -134,6 +180,9 @@ def main() -> None:
     ap.add_argument("--window-s", type=float, default=600.0, help="the hindsight search's horizon")
     ap.add_argument("--max-states", type=int, default=2_000_000)
     ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--steady", action="store_true", help="the steady bound over the run on each cell with no random draws")
+    ap.add_argument("--skip-rules", nargs="+", default=[], help="rules not to run (far behind on these cells), to save the time")
+    ap.add_argument("--results", type=Path, help="a JSON-lines file that keeps each job's result: a rerun resumes from it")
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args()
 
@@ -149,12 +198,13 @@ def main() -> None:
         scene = _scene(layout)
         name = Path(layout).stem
         brain = Path(args.brains.format(layout=name))
-        rules = list(scripted_for(scene.recipe.robot.arms))
+        rules = [r for r in scripted_for(scene.recipe.robot.arms) if r not in args.skip_rules]
         plan[layout] = {
             "ceiling": compute_bound(scene)["bound_per_h"],
             "rules": rules,
             "brain": str(brain) if brain.exists() else None,
             "seeds": list(range(args.seeds)) if _random_cell(scene) else [0],
+            "random": _random_cell(scene),
         }
         plan[layout]["policies"] = [*rules, *args.lookahead, *([plan[layout]["brain"]] if plan[layout]["brain"] else [])]
         load_or_measure(scene)  # the calibration, measured once here rather than in every worker
@@ -166,8 +216,10 @@ def main() -> None:
     ]
     started = time.perf_counter()
     with ProcessPoolExecutor(args.workers, mp_context=get_context("spawn")) as pool:
-        windows = _follow(pool.map(_hindsight, searches), len(searches), "hindsight searches", started)
-        results = _follow(pool.map(_run, runs), len(runs), "runs", started)
+        windows = _follow(pool, _hindsight, searches, "hindsight searches", started, args.results)
+        bounds = [(lay, args.hours) for lay, pl in plan.items() if args.steady and not pl["random"]]
+        steady = _follow(pool, _steady, bounds, "steady bounds", started, args.results)
+        results = _follow(pool, _run, runs, "runs", started, args.results)
     reports = []
     for layout, pl in plan.items():
         rows = layout_rows(
@@ -178,6 +230,7 @@ def main() -> None:
             pl["ceiling"],
         )
         rows.update(layout=layout, ceiling_per_h=pl["ceiling"], seeds=pl["seeds"], brain=pl["brain"])
+        rows["steady"] = next((b for b in steady if b["layout"] == layout), None)
         rows["hindsight"] = [
             {k: h[k] for k in ("seed", "delivered", "exact", "exact_until_s", "states", "faults", "wall_s")}
             for h in windows
@@ -202,6 +255,12 @@ def main() -> None:
         exact = min(h["exact_until_s"] for h in rep["hindsight"])
         head = f"| {Path(rep['layout']).stem} (ceiling {rep['ceiling_per_h']:.2f}) | {len(rep['seeds'])} "
         print(f"{head}| hindsight optimum | | | | | {rep['optimum_delivered']} (exact to {exact:.0f} s) |")
+        if rep["steady"]:
+            b = rep["steady"]
+            print(
+                f"| | | steady bound | {b['per_h']:.2f} (at most {b['most_delivered']} in the run) | "
+                f"{100 * b['per_h'] / rep['ceiling_per_h']:.1f} % | | | |"
+            )
         for p, r in rep["policies"].items():
             label = "brain" if p == rep["brain"] else p
             spread = f" ± {r['throughput_per_h_ci95']:.2f}" if len(rep["seeds"]) > 1 else ""
@@ -216,9 +275,10 @@ def main() -> None:
         line = f"{Path(rep['layout']).stem}: best rule {t['best_rule']}"
         for spec in args.lookahead:
             c = t[spec]
+            bound = f", {100 * c['of_steady_bound']:.1f} % of the steady bound" if rep["steady"] else ""
             line += (
                 f"; {spec} {c['over_best_rule']:.3f} x the best rule, {100 * c['window_of_optimum']:.1f} % of the "
-                f"optimum in the window: {'met' if c['met'] else 'not met'}"
+                f"optimum in the window{bound}: {'met' if c['met'] else 'not met'}"
             )
         if "brain" in t:
             line += f"; brain {t['brain']['over_lookahead']:.3f} x the look-ahead: {'met' if t['brain']['met'] else 'not met'}"

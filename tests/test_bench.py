@@ -85,3 +85,31 @@ def test_the_target_is_held_to_the_ceiling_of_the_evaluation_seeds_own_faults():
     assert not bench.target_met(row | {"brain_per_h": 92.0})
     assert bench.target_met(row | {"brain_per_h": 92.2})
     assert not bench.target_met(row | {"brain_per_h": 92.2, "brain_lost": 1})
+
+
+def test_the_dispatcher_bench_resumes_from_its_results_file_and_holds_a_run_to_the_steady_bound(tmp_path):
+    """Each finished job is kept as it ends; a rerun reads it back (a line cut by a stop is run again), and on a
+    deterministic cell the look-ahead meets its target at 0.98 x the most any schedule delivers in the run."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    bench = _bench("bench_dispatchers")
+    results = tmp_path / "results.jsonl"
+    ran = []
+
+    def job(x):
+        ran.append(x[0])
+        return {"x": x[0]}
+
+    with ThreadPoolExecutor(2) as pool:
+        assert bench._follow(pool, job, [(1,), (2,)], "runs", 0.0, results) == [{"x": 1}, {"x": 2}]
+        assert sorted(ran) == [1, 2]
+        results.write_text(results.read_text() + '{"job": "cut sh')
+        ran.clear()
+        out = bench._follow(pool, job, [(1,), (2,), (3,)], "runs", 0.0, results)
+    assert ran == [3] and out == [{"x": 1}, {"x": 2}, {"x": 3}]
+    assert len(results.read_text().splitlines()) == 3  # the cut line is gone
+    row = {"throughput_per_h": 50.0, "lost": 0, "window_of_optimum": 0.9, "delivered": 99}
+    rows = {"policies": {"swap": dict(row, delivered=98), "lookahead": row}, "steady": {"most_delivered": 100}}
+    assert bench.targets(rows, ["swap"], ["lookahead"], None)["lookahead"]["met"]
+    rows["steady"]["most_delivered"] = 102
+    assert not bench.targets(rows, ["swap"], ["lookahead"], None)["lookahead"]["met"]

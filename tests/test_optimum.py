@@ -194,7 +194,7 @@ def test_a_steady_cycle_is_a_state_that_repeats_and_a_short_window_is_a_transien
 
 def test_a_residency_deadline_repeats_with_its_state():
     """A residency deadline is held negated among the search's clocks, which grows as the cell runs on; seen from
-    the state's own time (search_clocks_from_now) it is the time left, so residency's best schedule repeats."""
+    the state's own time (search_clocks_from_now) it is the time past it, so residency's best schedule repeats."""
     res = compile_recipe(load_recipe(ROOT / "layouts/residency.yaml"))
     best = best_schedule(res, 600.0, calibration=Calibration.from_planner(res))
     assert best["steady"] and best["repeat"]["glasses"] >= 1, best["repeat"]

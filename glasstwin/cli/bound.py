@@ -1,5 +1,6 @@
 """``glasstwin bound``: the ceiling, and with ``--search-s`` the best schedule, the most deliveries (``--most``) or
-each seed's hindsight optimum (``--hindsight``), all on one recipe."""
+each seed's hindsight optimum (``--hindsight``), and with ``--steady`` the fastest cycle any schedule keeps, all on
+one recipe."""
 
 from __future__ import annotations
 
@@ -57,8 +58,34 @@ MostOpt = Annotated[
     ),
 ]
 MaxStatesOpt = Annotated[
-    int, typer.Option("--max-states", help="With --most: stop after this many states and report the gap.", min=1000)
+    int,
+    typer.Option(
+        "--max-states",
+        help="With --most: stop after this many states and report the gap. With --steady: the most states the graph "
+        "may take before it closes.",
+        min=1000,
+    ),
 ]
+SteadyOpt = Annotated[
+    bool,
+    typer.Option(
+        "--steady",
+        help="On a deterministic cell: the fastest cycle any lossless schedule can keep over an unending run, proven "
+        "over the cell's state graph (its states seen from now, a dominated one merged into one that dominates it), and "
+        "the most glasses any schedule delivers from the empty cell in --hours. Where the graph's best cycle runs "
+        "through merged states it is a bound that may be loose (docs/bound.md).",
+    ),
+]
+NearOpt = Annotated[
+    float | None,
+    typer.Option(
+        "--near-s",
+        help="With --steady: merge a state only into one whose clocks are at most this many seconds ahead: a tighter "
+        "bound, a larger graph. Default: any state that dominates it.",
+        min=0.0,
+    ),
+]
+HoursOpt = Annotated[float, typer.Option("--hours", help="With --steady: the run the most-glasses figure is for.", min=0.0)]
 SeedsOpt = Annotated[int, typer.Option("--seeds", help="With --hindsight: how many seeds (--seed, --seed + 1, ...).", min=1)]
 FirstSeedOpt = Annotated[int, typer.Option("--seed", help="With --hindsight: the first seed.", min=0)]
 AlsoOpt = Annotated[
@@ -77,6 +104,9 @@ def bound(
     search_s: SearchOpt = 0.0,
     most: MostOpt = False,
     max_states: MaxStatesOpt = 2_000_000,
+    steady: SteadyOpt = False,
+    near_s: NearOpt = None,
+    hours: HoursOpt = 2.0,
     hindsight: HindsightOpt = False,
     seeds: SeedsOpt = 1,
     seed: FirstSeedOpt = 0,
@@ -87,10 +117,20 @@ def bound(
 
     With --search-s, also the best schedule any dispatcher can run on a deterministic cell, found by
     searching every schedule: how far the ceiling is from what can be reached. With --hindsight as well,
-    the best schedule of each seed of a cell with random draws, its draws known in advance.
+    the best schedule of each seed of a cell with random draws, its draws known in advance. With --steady,
+    the fastest cycle any schedule keeps, proven over the cell's state graph.
     """
     from glasstwin.metrics.bound import compute_bound
 
+    if steady:
+        if search_s > 0 or hindsight or most:
+            raise GlasstwinError("--steady goes alone: no --search-s, --most or --hindsight", str(recipe))
+        scene = compile_scene(recipe)
+        found = _steady(scene, recipe, hours, near_s, max_states, json_out)
+        _beside_ceiling(scene, engine, json_out, "steady", found, _print_steady)
+        return
+    if near_s is not None:
+        raise GlasstwinError("--near-s goes with --steady", str(recipe))
     if hindsight and search_s <= 0:
         raise GlasstwinError("--hindsight needs --search-s S: the simulated seconds to search each seed over", str(recipe))
     if not hindsight and (also or seeds > 1):
@@ -110,14 +150,7 @@ def bound(
         return
     if most:
         found = _search_most(scene, recipe, search_s, max_states, json_out)
-        b = compute_bound(scene, engine=check_engine_option(engine, scene, json_out))
-        found["fraction_of_ceiling"] = found["per_h"] / b["bound_per_h"]
-        b["most_deliveries"] = found
-        if json_out:
-            emit_json(b)
-            return
-        _print_ceiling(b)
-        _print_most(found)
+        _beside_ceiling(scene, engine, json_out, "most_deliveries", found, _print_most)
         return
     # The search first: it refuses a cell with randomness before any motion is measured.
     best = _search_best(scene, recipe, search_s, json_out) if search_s > 0 else None
@@ -133,6 +166,20 @@ def bound(
     best = b.get("best_schedule")
     if best is not None:
         _print_best(best)
+
+
+def _beside_ceiling(scene, engine: str, json_out: bool, key: str, found: dict, show) -> None:
+    """A search's figures beside the ceiling: in the JSON under ``key``, or the ceiling's lines, then ``show``'s."""
+    from glasstwin.metrics.bound import compute_bound
+
+    b = compute_bound(scene, engine=check_engine_option(engine, scene, json_out))
+    found["fraction_of_ceiling"] = found["per_h"] / b["bound_per_h"]
+    b[key] = found
+    if json_out:
+        emit_json(b)
+        return
+    _print_ceiling(b)
+    show(found)
 
 
 def _print_ceiling(b: dict) -> None:
@@ -226,6 +273,44 @@ def _search_most(scene, recipe: Path, horizon_s: float, max_states: int, json_ou
         "the most deliveries",
         lambda report: most_deliveries(scene, horizon_s, max_states=max_states, progress=report),
         keep,
+    )
+
+
+def _steady(scene, recipe: Path, hours: float, near_s: float | None, max_states: int, json_out: bool) -> dict:
+    """The steady bound, with a progress bar over the graph's states."""
+    from glasstwin.runs.steady import steady_bound
+
+    with progress(json_out, unit="states") as prog:
+        task = prog.add_task(f"{scene.recipe.name} / the state graph", total=max_states)
+        try:
+            found = steady_bound(
+                scene,
+                horizon_s=3600.0 * hours,
+                max_states=max_states,
+                near_s=float("inf") if near_s is None else near_s,
+                progress=lambda nodes, _open: prog.update(task, completed=nodes),
+            )
+        except GlasstwinError as exc:
+            raise GlasstwinError(exc.problems, str(recipe)) from None
+    return {**found, "engine": "timed"}
+
+
+def _print_steady(found: dict) -> None:
+    """The steady bound's figures (``bound --steady``)."""
+    frac = found["fraction_of_ceiling"]
+    how = (
+        "the graph's best cycle is one the cell runs, so the bound is met"
+        if found["exact"]
+        else "the graph's best cycle runs through merged states, so some schedules may not reach it (--near-s tightens it)"
+    )
+    out.print(
+        f"  [bold]no lossless schedule keeps a cycle faster than {found['cycle_s']:.2f} s per glass = {found['per_h']:.2f} "
+        f"glass/h[/bold] ({100 * frac:.1f} % of the ceiling{'; the ceiling is the tighter bound here' if frac > 1 else ''}): "
+        f"{how}"
+    )
+    out.print(
+        f"    from the empty cell, at most {found['most_delivered']} glasses in {found['horizon_s'] / 3600:g} h; the state "
+        f"graph: {found['states']:,} states, {found['edges']:,} edges ({found['merged_edges']:,} into a dominating state)"
     )
 
 

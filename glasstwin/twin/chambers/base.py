@@ -156,8 +156,9 @@ class ChamberBehaviour:
     def search_clocks_from_now(self, ids: np.ndarray) -> list[np.ndarray]:
         """:meth:`search_clocks` as seen from the state's own time: the same for a state and for that state one
         period later (the search's repeat test, :func:`~glasstwin.runs.optimum.repeated_state`, and the searched
-        cycle's table). This default is for clocks that are times to come (a process end: the clock less now; one at
-        or past :data:`NEVER_S`, a clock that is not running, is -1); a behaviour whose clocks are not (a negated
-        deadline, a duration) says how its own move with time."""
+        cycle's table, and the steady bound's state graph, :mod:`glasstwin.runs.steady`, where smaller is better, as
+        for :meth:`search_clocks`). This default is for clocks that are times to come (a process end: the clock less
+        now; one at or past :data:`NEVER_S`, a clock that is not running, is -1); a behaviour whose clocks are not (a
+        negated deadline, a duration) says how its own move with time."""
         t = self.cell.time[ids][:, None]
         return [np.where(c >= NEVER_S, -1.0, c - t) for c in self.search_clocks(ids)]

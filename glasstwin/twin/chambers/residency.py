@@ -71,9 +71,10 @@ class Residency(ChamberBehaviour):
         return [np.where(full & np.isfinite(limit), -(ready + np.where(np.isfinite(limit), limit, 0.0)), 0.0)]
 
     def search_clocks_from_now(self, ids: np.ndarray) -> list[np.ndarray]:
-        """The time left to each deadline (negative once overdue), and :data:`NO_DEADLINE` where a chamber has none:
-        the clock of :meth:`search_clocks` is a negated time, which grows, not shrinks, as the cell runs on."""
+        """The time past each deadline (negative while the glass may still wait; smaller is better, as for every
+        clock), and :data:`NO_DEADLINE` where a chamber has none: the clock of :meth:`search_clocks` is a negated
+        time, which grows, not shrinks, as the cell runs on."""
         m = self.cell
         (negated,) = self.search_clocks(ids)
         has = (m.chamber_glass[ids] >= 0) & np.isfinite(m.var.max_wait_s)
-        return [np.where(has, -negated - m.time[ids][:, None], NO_DEADLINE)]
+        return [np.where(has, negated + m.time[ids][:, None], NO_DEADLINE)]
