@@ -225,7 +225,7 @@ def best_ratio(graph: StateGraph, start_rate_per_s: float = 0.0, max_sweeps: int
 
 def _better_loop(graph, value, best, starts, heads, widths, rate) -> tuple[float, list[int]] | None:
     """A loop of best edges (one per node) whose ratio is above ``rate``, where there is one."""
-    hit = np.flatnonzero(value >= np.repeat(best, widths) - 1e-12)
+    hit = np.flatnonzero(value >= np.repeat(best, widths))  # the best edge of each node, exactly
     first = np.r_[True, graph.source[hit][1:] != graph.source[hit][:-1]]
     edge_of = np.full(graph.nodes, -1, dtype=np.int64)
     edge_of[graph.source[hit[first]]] = hit[first]
