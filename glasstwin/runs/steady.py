@@ -186,7 +186,7 @@ class BestRatio:
 def best_ratio(graph: StateGraph, start_rate_per_s: float = 0.0, max_sweeps: int = 200_000) -> BestRatio:
     """Raise the rate to each better cycle the potentials show until none is better (Lawler's test, with the
     cycle found taken as the next rate, so each round ends on a cycle's exact ratio). ``start_rate_per_s``, a rate
-    some schedule keeps (below the answer), saves the rounds below it; one above the answer is refused.
+    some schedule keeps (below the answer), saves the rounds below it; from one above the answer it starts again at 0.
 
     At a trial rate r, each edge weighs ``glasses - r * seconds``. The potentials start at 0 and each sweep sets
     ``h(u) = max(0, max over u's edges of weight + h(target))``. With no cycle of positive weight (none faster
