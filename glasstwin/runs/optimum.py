@@ -44,7 +44,7 @@ from glasstwin.metrics.kpis import SAME_TIME_S
 from glasstwin.runs.cycles import steady_cycle_s
 from glasstwin.runs.draws import SeedDraws
 from glasstwin.runs.reach import DeliveryBound
-from glasstwin.runs.search import FAULT_WAIT, replay_schedule, step_searched
+from glasstwin.runs.search import FAULT_WAIT, lossless, replay_schedule, step_searched
 from glasstwin.runs.states import CellsBySize, Store, grow, time_of
 from glasstwin.scene.compiler import CompiledScene
 from glasstwin.twin.chambers import BEHAVIOURS
@@ -257,8 +257,7 @@ def search_states(
         kids = np.arange(len(pi))
         store.load(rows[pi], work, kids)
         step_searched(work, act, kids)
-        lost = work.counters.entered[kids] - work.counters.delivered[kids] - work.inside_count()[kids]
-        keep = (work.time[kids] <= horizon_s) & (hindsight | (lost == 0)) & ~work.fault[kids]
+        keep = (work.time[kids] <= horizon_s) & (hindsight | lossless(work, kids)) & ~work.fault[kids]
         if reach is not None:  # a child delivering more than the best known has a bound above it: it and its schedule stay
             most = reach(work, kids)
             keep &= most > best_known

@@ -91,6 +91,13 @@ def beam_search(
 FAULT_WAIT = -2  # the hindsight search's wait until the next fault (glasstwin.runs.optimum), which no dispatcher has
 
 
+def lossless(cell: TimedCell, ids: np.ndarray) -> np.ndarray:
+    """Which cells ``ids`` have lost no glass: every glass that entered is delivered or still inside (the schedule
+    search and the steady bound keep only these schedules)."""
+    c = cell.counters
+    return c.entered[ids] - c.delivered[ids] - cell.inside_count()[ids] == 0
+
+
 def step_searched(cell: TimedCell, actions: np.ndarray, ids: np.ndarray):
     """Step cells ``ids`` by a search's actions, each an action of the cell's or :data:`FAULT_WAIT` (a wait that also
     ends at the next fault: the Faults behaviour's ``wake_at_fault``); the cell's step result."""

@@ -43,7 +43,7 @@ from glasstwin.engines.calibration import Calibration, load_or_measure
 from glasstwin.engines.timed import TimedCell
 from glasstwin.errors import GlasstwinError
 from glasstwin.runs.optimum import SAME_CLOCK_S, clocks_from_now, refuse_randomness, state_keys, unread_state
-from glasstwin.runs.search import step_searched
+from glasstwin.runs.search import lossless, step_searched
 from glasstwin.runs.states import CellsBySize, Store, grow
 from glasstwin.scene.compiler import CompiledScene
 
@@ -107,9 +107,7 @@ def build_graph(
             store.load(rows[pi], work, kids)
             t0, d0 = work.time[kids].copy(), work.counters.delivered[kids].copy()
             step_searched(work, act, kids)
-            c = work.counters
-            lost = c.entered[kids] - c.delivered[kids] - work.inside_count()[kids]
-            keep = np.flatnonzero((lost == 0) & ~work.fault[kids])
+            keep = np.flatnonzero(lossless(work, kids) & ~work.fault[kids])
             keys, clocks = _keys(work, kids)
             target = np.empty(len(keep), dtype=np.int64)
             exact = np.empty(len(keep), dtype=bool)
@@ -126,7 +124,7 @@ def build_graph(
                     first_source.append(int(rows[pi[i]]))
                     first_action.append(int(act[i]))
                 target[j], exact[j] = node, same
-            delivered = (c.delivered[kids] - d0)[keep].astype(float)
+            delivered = (work.counters.delivered[kids] - d0)[keep].astype(float)
             parts.append((rows[pi[keep]], target, act[keep], delivered, (work.time[kids] - t0)[keep], exact))
             if new_nodes:
                 have = len(store.arrays["time"])
