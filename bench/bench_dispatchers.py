@@ -199,12 +199,13 @@ def main() -> None:
         name = Path(layout).stem
         brain = Path(args.brains.format(layout=name))
         rules = [r for r in scripted_for(scene.recipe.robot.arms) if r not in args.skip_rules]
+        random = _random_cell(scene)
         plan[layout] = {
             "ceiling": compute_bound(scene)["bound_per_h"],
             "rules": rules,
             "brain": str(brain) if brain.exists() else None,
-            "seeds": list(range(args.seeds)) if _random_cell(scene) else [0],
-            "random": _random_cell(scene),
+            "seeds": list(range(args.seeds)) if random else [0],
+            "random": random,
         }
         plan[layout]["policies"] = [*rules, *args.lookahead, *([plan[layout]["brain"]] if plan[layout]["brain"] else [])]
         load_or_measure(scene)  # the calibration, measured once here rather than in every worker
