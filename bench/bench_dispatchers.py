@@ -15,12 +15,15 @@ Per layout of ``--layouts``:
 * **Steady bound** (``--steady``). On a cell that draws nothing at random, the most glasses any lossless schedule
   delivers from the empty cell in the run's hours (``glasstwin bound --steady``; docs/bound.md), proven on the timed
   engine: the optimum over the whole run is no higher, so a policy at 0.98 x it is at 0.98 x the optimum.
+* **Draws' count.** On a cell that draws at random, the most any schedule delivers in each seed's run, counted
+  from that seed's own process times and faults (``metrics/seed_bound.py``, ``glasstwin bound --hindsight``), summed
+  over the seeds: the hindsight optimum over the whole run is no higher.
 * **Targets** (issue 38). The look-ahead at least min(1.03 x the best rule, 0.98 x the hindsight optimum) with no
   more glass lost than the best rule: met where its throughput is 1.03 x the best rule's (the rule that lost the
-  fewest, then delivered the most), its deliveries in the window are 0.98 x the optimum's, or (``--steady``) its
-  deliveries over the run are 0.98 x the steady bound's (x >= min(a, b) is x >= a or x >= b; each half in its own
-  units). The brain at least 0.98 x the look-ahead's throughput, with no
-  more glass lost.
+  fewest, then delivered the most), its deliveries in the window are 0.98 x the optimum's, or its deliveries over
+  the run are 0.98 x the draws' count (a random cell) or (``--steady``) the steady bound's (x >= min(a, b) is
+  x >= a or x >= b; each half in its own units; a count above the optimum only makes the check harder). The
+  brain at least 0.98 x the look-ahead's throughput, with no more glass lost.
 
 Every run of a seed is one job of a pool of ``--workers`` processes, and so is each seed's hindsight search (up to
 ``--max-states`` states each); a line on stderr follows each job. List the
@@ -114,6 +117,20 @@ def _follow(pool, fn, jobs: list[tuple], what: str, started: float, results: Pat
     return [done[k] for k in keys]
 
 
+def _draws_bound(layout: str, runs: list[dict], hours: float) -> dict:
+    """The draws' count of each seed the runs cover, over the longest of its runs (each ends a little past the
+    hours, with its last action), summed over the seeds."""
+    from glasstwin.metrics.seed_bound import most_by_draws
+
+    scene = _scene(layout)
+    seeds = sorted({r["seed"] for r in runs})
+    per_seed = {
+        s: most_by_draws(scene, s, 3600.0 * max(r.get("sim_hours", hours) for r in runs if r["seed"] == s))["most_delivered"]
+        for s in seeds
+    }
+    return {"per_seed": per_seed, "most_delivered": sum(per_seed.values())}
+
+
 def _random_cell(scene) -> bool:
     from glasstwin.twin.variability import chamber_randomness, has_random_draws
 
@@ -149,6 +166,7 @@ def targets(rows: dict, rules: list[str], lookahead: list[str], brain: str | Non
     """Issue 38's checks on one layout's rows (see the module's docstring)."""
     table = rows["policies"]
     most = (rows.get("steady") or {}).get("most_delivered")
+    draws = (rows.get("draws_bound") or {}).get("most_delivered")
     best = min(rules, key=lambda p: (table[p]["lost"], -table[p]["throughput_per_h"]))
     out = {"best_rule": best}
     for spec in lookahead:
@@ -156,11 +174,13 @@ def targets(rows: dict, rules: list[str], lookahead: list[str], brain: str | Non
         over_rule = me["throughput_per_h"] / rule["throughput_per_h"]
         window = me["window_of_optimum"]
         of_most = me["delivered"] / most if most else float("nan")
+        of_draws = me["delivered"] / draws if draws else float("nan")
         out[spec] = {
             "over_best_rule": over_rule,
             "window_of_optimum": window,
             "of_steady_bound": of_most,
-            "met": (over_rule >= 1.03 or window >= 0.98 or of_most >= 0.98) and me["lost"] <= rule["lost"],
+            "of_draws_bound": of_draws,
+            "met": (over_rule >= 1.03 or window >= 0.98 or of_most >= 0.98 or of_draws >= 0.98) and me["lost"] <= rule["lost"],
         }
     if brain is not None and lookahead:
         me, teacher = table[brain], table[lookahead[0]]
@@ -232,6 +252,9 @@ def main() -> None:
         )
         rows.update(layout=layout, ceiling_per_h=pl["ceiling"], seeds=pl["seeds"], brain=pl["brain"])
         rows["steady"] = next((b for b in steady if b["layout"] == layout), None)
+        rows["draws_bound"] = (
+            _draws_bound(layout, [r for r in results if r["layout"] == layout], args.hours) if pl["random"] else None
+        )
         rows["hindsight"] = [
             {k: h[k] for k in ("seed", "delivered", "exact", "exact_until_s", "states", "faults", "wall_s")}
             for h in windows
@@ -262,6 +285,9 @@ def main() -> None:
                 f"| | | steady bound | {b['per_h']:.2f} (at most {b['most_delivered']} in the run) | "
                 f"{100 * b['per_h'] / rep['ceiling_per_h']:.1f} % | | | |"
             )
+        if rep["draws_bound"]:
+            d = rep["draws_bound"]
+            print(f"| | | draws' count | at most {d['most_delivered']} in the runs ({d['per_seed']}) | | | | |")
         for p, r in rep["policies"].items():
             label = "brain" if p == rep["brain"] else p
             spread = f" ± {r['throughput_per_h_ci95']:.2f}" if len(rep["seeds"]) > 1 else ""
@@ -277,6 +303,8 @@ def main() -> None:
         for spec in args.lookahead:
             c = t[spec]
             bound = f", {100 * c['of_steady_bound']:.1f} % of the steady bound" if rep["steady"] else ""
+            if rep["draws_bound"]:
+                bound = f", {100 * c['of_draws_bound']:.1f} % of the draws' count ({rep['draws_bound']['most_delivered']})"
             line += (
                 f"; {spec} {c['over_best_rule']:.3f} x the best rule, {100 * c['window_of_optimum']:.1f} % of the "
                 f"optimum in the window{bound}: {'met' if c['met'] else 'not met'}"

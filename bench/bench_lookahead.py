@@ -26,7 +26,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 LAYOUTS = ["faults", "fab_mix", "cleaning", "extension_variable", "residency", "two_step_cluster"]
-KEYS = ("throughput_per_h", "delivered", "lost", "dispatch_ms_per_decision")
+KEYS = ("throughput_per_h", "delivered", "lost", "dispatch_ms_per_decision", "sim_hours")
 
 
 def _one(args: tuple[str, str, int, float, str]) -> dict:

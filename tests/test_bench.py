@@ -113,3 +113,17 @@ def test_the_dispatcher_bench_resumes_from_its_results_file_and_holds_a_run_to_t
     assert bench.targets(rows, ["swap"], ["lookahead"], None)["lookahead"]["met"]
     rows["steady"]["most_delivered"] = 102
     assert not bench.targets(rows, ["swap"], ["lookahead"], None)["lookahead"]["met"]
+
+
+def test_the_dispatcher_bench_holds_a_random_cell_to_each_seeds_draws():
+    """On a cell that draws at random the look-ahead meets its target at 0.98 x the count its seeds' draws allow,
+    which the bench reads over each seed's longest run."""
+    bench = _bench("bench_dispatchers")
+    row = {"throughput_per_h": 50.0, "lost": 0, "window_of_optimum": 0.9, "delivered": 99}
+    rows = {"policies": {"swap": dict(row, delivered=98), "lookahead": row}, "draws_bound": {"most_delivered": 100}}
+    assert bench.targets(rows, ["swap"], ["lookahead"], None)["lookahead"]["met"]
+    rows["draws_bound"]["most_delivered"] = 102
+    assert not bench.targets(rows, ["swap"], ["lookahead"], None)["lookahead"]["met"]
+    runs = [{"seed": 0, "sim_hours": 0.2}, {"seed": 0, "sim_hours": 0.25}, {"seed": 1}]
+    got = bench._draws_bound("extension_variable", runs, 0.25)
+    assert set(got["per_seed"]) == {0, 1} and got["most_delivered"] == sum(got["per_seed"].values()) > 0

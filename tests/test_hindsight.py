@@ -124,7 +124,7 @@ def test_bound_hindsight_reports_each_seed_and_refuses_what_it_cannot_do():
         assert all(p["delivered"] <= r["delivered"] and 0 <= p["pace"] <= 1 + 1e-9 for p in r["policies"].values())
     assert set(h["policies"]) >= {"swap", "fetch-ahead", "random"}
     for bad, words in [
-        (["--hindsight"], "--search-s"),
+        (["--hindsight", "--steady"], "--steady"),
         (["--search-s", "60", "--seeds", "2"], "--hindsight"),
         (["--search-s", "60", "--hindsight", "--also", "nope"], "--also"),
     ]:

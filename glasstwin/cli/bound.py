@@ -1,6 +1,6 @@
 """``glasstwin bound``: the ceiling, and with ``--search-s`` the best schedule, the most deliveries (``--most``) or
-each seed's hindsight optimum (``--hindsight``), and with ``--steady`` the fastest cycle any schedule keeps, all on
-one recipe."""
+each seed's hindsight optimum (``--hindsight``; without ``--search-s`` the count each seed's draws allow over a run),
+and with ``--steady`` the fastest cycle any schedule keeps, all on one recipe."""
 
 from __future__ import annotations
 
@@ -8,7 +8,6 @@ from pathlib import Path
 from typing import Annotated
 
 import typer
-from rich.table import Table
 
 from glasstwin.cli.common import (
     EngineOpt,
@@ -42,9 +41,10 @@ HindsightOpt = Annotated[
     bool,
     typer.Option(
         "--hindsight",
-        help="With --search-s on a cell with random draws (process-time variation, faults, input jitter): the best "
-        "schedule of each seed with its draws known in advance, which no dispatcher can beat on that seed, beside what "
-        "each rule delivers on it (timed engine; docs/bound.md).",
+        help="On a cell with random draws (process-time variation, faults, input jitter), each seed held to what no "
+        "dispatcher can beat on it, beside what each rule delivers there (timed engine; docs/bound.md). With "
+        "--search-s: the best schedule of each seed with its draws known in advance, over minutes. Without: the most "
+        "any schedule delivers in --hours, counted from each seed's own process times and faults (seconds).",
     ),
 ]
 MostOpt = Annotated[
@@ -85,7 +85,12 @@ NearOpt = Annotated[
         min=0.0,
     ),
 ]
-HoursOpt = Annotated[float, typer.Option("--hours", help="With --steady: the run the most-glasses figure is for.", min=0.0)]
+HoursOpt = Annotated[
+    float,
+    typer.Option(
+        "--hours", help="With --steady, or --hindsight without --search-s: the run the most-glasses figure is for.", min=0.0
+    ),
+]
 SeedsOpt = Annotated[int, typer.Option("--seeds", help="With --hindsight: how many seeds (--seed, --seed + 1, ...).", min=1)]
 FirstSeedOpt = Annotated[int, typer.Option("--seed", help="With --hindsight: the first seed.", min=0)]
 AlsoOpt = Annotated[
@@ -117,7 +122,8 @@ def bound(
 
     With --search-s, also the best schedule any dispatcher can run on a deterministic cell, found by
     searching every schedule: how far the ceiling is from what can be reached. With --hindsight as well,
-    the best schedule of each seed of a cell with random draws, its draws known in advance. With --steady,
+    the best schedule of each seed of a cell with random draws, its draws known in advance; with --hindsight
+    alone, the most each seed's draws let any schedule deliver in --hours. With --steady,
     the fastest cycle any schedule keeps, proven over the cell's state graph.
     """
     from glasstwin.metrics.bound import compute_bound
@@ -131,8 +137,6 @@ def bound(
         return
     if near_s is not None:
         raise GlasstwinError("--near-s goes with --steady", str(recipe))
-    if hindsight and search_s <= 0:
-        raise GlasstwinError("--hindsight needs --search-s S: the simulated seconds to search each seed over", str(recipe))
     if not hindsight and (also or seeds > 1):
         raise GlasstwinError("--also and --seeds go with --hindsight", str(recipe))
     if most and (search_s <= 0 or hindsight):
@@ -140,13 +144,9 @@ def bound(
     extra = check_also(also, str(recipe))
     scene = compile_scene(recipe)
     if hindsight:
-        table = _hindsight(scene, search_s, list(range(seed, seed + seeds)), extra, json_out)
-        b = compute_bound(scene, engine=check_engine_option(engine, scene, json_out))
-        b["hindsight"] = table
-        if json_out:
-            emit_json(b)
-            return
-        _print_hindsight(b, table)
+        from glasstwin.cli.bound_hindsight import hindsight_report
+
+        hindsight_report(scene, recipe, engine, search_s, hours, list(range(seed, seed + seeds)), extra, json_out)
         return
     if most:
         found = _search_most(scene, recipe, search_s, max_states, json_out)
@@ -347,56 +347,6 @@ def _print_most(found: dict) -> None:
         out.print(
             f"    that schedule: {rep['cycle_s']:.2f} s per glass = {found['per_h']:.2f} glass/h "
             f"({100 * found['fraction_of_ceiling']:.1f} % of the ceiling), {_repeats(rep)}"
-        )
-
-
-def _hindsight(scene, horizon_s: float, seeds: list[int], also: tuple[str, ...], json_out: bool) -> dict:
-    """The hindsight table with a progress bar over every seed's search."""
-    from glasstwin.runs.hindsight import hindsight_table
-
-    with progress(json_out) as prog:
-        task = prog.add_task(f"{scene.recipe.name} / every schedule, {len(seeds)} seed(s)", total=horizon_s * len(seeds))
-        table = hindsight_table(
-            scene, horizon_s, seeds, also, progress=lambda i, t: prog.update(task, completed=i * horizon_s + t)
-        )
-        prog.update(task, completed=horizon_s * len(seeds))
-    return table
-
-
-def _print_hindsight(b: dict, table: dict) -> None:
-    out.print(
-        f"[bold]{b['recipe']}[/bold]: ceiling {b['cycle_time_s']:.2f} s per glass = {b['bound_per_h']:.2f} glass/h "
-        "(an expected value where the cell draws at random: one seed can beat it)"
-    )
-    h = table["horizon_s"]
-    out.print(
-        f"hindsight optimum per seed: every schedule searched on the timed engine over {h:.0f} s with the seed's draws "
-        "known in advance; no dispatcher delivers more on that seed"
-    )
-    names = list(table["policies"])
-    t = Table(show_header=True, header_style="bold")
-    for col in ["seed", "optimum", "exact until", "faults", *names]:
-        t.add_column(col, justify="right")
-    for r in table["seeds"]:
-        cells = [f"{p['delivered']} ({100 * p['pace']:.1f} %)" for p in r["policies"].values()]
-        t.add_row(str(r["seed"]), str(r["delivered"]), f"{r['exact_until_s']:.0f} s", str(r["faults"]), *cells)
-    s = table["policies"]
-    t.add_row(
-        "mean",
-        f"{table['delivered_mean']:.2f} ± {table['delivered_ci95']:.2f}",
-        "",
-        "",
-        *(f"{100 * s[n]['fraction']:.1f} % ± {100 * s[n]['fraction_ci95']:.1f}" for n in names),
-    )
-    out.print(t)
-    out.print(
-        "each policy: glasses delivered by the time the search is exact for (pace: the earliest any schedule delivers "
-        "as many, over the time it took); mean: its deliveries as a fraction of the optimum's"
-    )
-    if not table["exact"]:
-        warn(
-            "the search stopped at its state limit before the horizon on some seeds: the optimum there is exact up to "
-            "'exact until' only (search a shorter horizon for an exact one)"
         )
 
 

@@ -70,16 +70,9 @@ def hindsight_table(
             }
         rows.append(row)
     mean, ci = mean_ci95([r["delivered"] for r in rows])
-    summary = {}
+    summary = _per_policy(rows, names)
     for name in names:
-        fraction, fraction_ci95 = mean_ci95([r["policies"][name]["fraction"] for r in rows])
-        summary[name] = {
-            "fraction": fraction,
-            "fraction_ci95": fraction_ci95,
-            "pace": sum(r["policies"][name]["pace"] for r in rows) / len(rows),
-            "delivered": sum(r["policies"][name]["delivered"] for r in rows) / len(rows),
-            "lost": sum(r["policies"][name]["lost"] for r in rows),
-        }
+        summary[name]["pace"] = sum(r["policies"][name]["pace"] for r in rows) / len(rows)
     return {
         "recipe": scene.recipe.name,
         "engine": "timed",
@@ -90,3 +83,69 @@ def hindsight_table(
         "exact": all(r["exact"] for r in rows),
         "policies": summary,
     }
+
+
+def draws_table(
+    scene: CompiledScene,
+    horizon_s: float,
+    seeds: list[int],
+    also: tuple[str, ...] = (),
+    calibration: Calibration | None = None,
+    progress: Callable[[int], None] | None = None,
+) -> dict:
+    """Per seed: the most any schedule delivers by ``horizon_s`` on it, counted from its draws
+    (``metrics/seed_bound.py``), and what each policy delivers by then on the timed engine; their means.
+
+    The count holds for every schedule, so it is above the hindsight optimum over the whole run, which no search
+    reaches in hours. A policy that delivers more than it on a seed would be a bug in the count: it raises.
+    ``progress(seeds_done)`` follows the seeds.
+    """
+    from glasstwin.metrics.seed_bound import most_by_draws
+
+    cal = calibration if calibration is not None else load_or_measure(scene)
+    probe = TimedCell(scene, 1, calibration=cal, log_events=False)
+    names = [*scripted_for(probe.H), *also]
+    rows = []
+    for i, seed in enumerate(seeds):
+        row, ends_s = {"seed": seed, "policies": {}}, [horizon_s]
+        for name in names:
+            policy, _ = resolve_policy(scene, name, seed)
+            cell = TimedCell(scene, 1, calibration=cal)  # the KPIs are read from its events
+            cell.reset(seed=seed)
+            res = run_policy(scene, policy, horizon_s / 3600.0, seed=seed, cell=cell)
+            row["policies"][name] = {"delivered": res["kpis"]["delivered"], "lost": res["kpis"]["lost"]}
+            ends_s.append(3600.0 * res["kpis"]["sim_hours"])  # a run ends with its last action, a little past the hours
+        most = most_by_draws(scene, seed, max(ends_s))
+        row.update(most_delivered=most["most_delivered"], bottleneck=most["bottleneck"])
+        for name, p in row["policies"].items():
+            if p["delivered"] > most["most_delivered"]:
+                raise AssertionError(f"seed {seed}: {name} delivers {p['delivered']}, more than the draws allow ({most})")
+            p["fraction"] = p["delivered"] / most["most_delivered"] if most["most_delivered"] else 0.0
+        rows.append(row)
+        if progress is not None:
+            progress(i + 1)
+    mean, ci = mean_ci95([r["most_delivered"] for r in rows])
+    summary = _per_policy(rows, names)
+    return {
+        "recipe": scene.recipe.name,
+        "engine": "timed",
+        "horizon_s": horizon_s,
+        "seeds": rows,
+        "most_delivered_mean": mean,
+        "most_delivered_ci95": ci,
+        "policies": summary,
+    }
+
+
+def _per_policy(rows: list[dict], names: list[str]) -> dict:
+    """Each policy over the seeds: its mean fraction with the 95 % half-width, mean deliveries, glass lost in all."""
+    summary = {}
+    for name in names:
+        fraction, fraction_ci95 = mean_ci95([r["policies"][name]["fraction"] for r in rows])
+        summary[name] = {
+            "fraction": fraction,
+            "fraction_ci95": fraction_ci95,
+            "delivered": sum(r["policies"][name]["delivered"] for r in rows) / len(rows),
+            "lost": sum(r["policies"][name]["lost"] for r in rows),
+        }
+    return summary
