@@ -15,13 +15,13 @@ Per layout of ``--layouts``:
 * **Steady bound** (``--steady``). On a cell that draws nothing at random, the most glasses any lossless schedule
   delivers from the empty cell in the run's hours (``glasstwin bound --steady``; docs/bound.md), proven on the timed
   engine: the optimum over the whole run is no higher, so a policy at 0.98 x it is at 0.98 x the optimum.
-* **Draws' count.** On a cell that draws at random, the most any schedule delivers in each seed's run, counted
-  from that seed's own process times and faults (``metrics/seed_bound.py``, ``glasstwin bound --hindsight``), summed
-  over the seeds: the hindsight optimum over the whole run is no higher.
+* **Draws' count.** The most any schedule delivers in each seed's run, counted from that seed's own process times
+  and faults (``metrics/seed_bound.py``, ``glasstwin bound --hindsight``; on a cell that draws nothing at random,
+  from its chambers' fixed times), summed over the seeds: the optimum over the whole run is no higher.
 * **Targets** (issue 38). The look-ahead at least min(1.03 x the best rule, 0.98 x the hindsight optimum) with no
   more glass lost than the best rule: met where its throughput is 1.03 x the best rule's (the rule that lost the
   fewest, then delivered the most), its deliveries in the window are 0.98 x the optimum's, or its deliveries over
-  the run are 0.98 x the draws' count (a random cell) or (``--steady``) the steady bound's (x >= min(a, b) is
+  the run are 0.98 x the draws' count or (``--steady``) the steady bound's (x >= min(a, b) is
   x >= a or x >= b; each half in its own units; a count above the optimum only makes the check harder). The
   brain at least 0.98 x the look-ahead's throughput, with no more glass lost.
 
@@ -118,17 +118,18 @@ def _follow(pool, fn, jobs: list[tuple], what: str, started: float, results: Pat
 
 
 def _draws_bound(layout: str, runs: list[dict], hours: float) -> dict:
-    """The draws' count of each seed the runs cover, over the longest of its runs (each ends a little past the
-    hours, with its last action), summed over the seeds."""
+    """Each seed's draws' count over the hours, summed over the seeds (``most_delivered``), and per policy the sum
+    of the counts over each of its runs, which ends a little past the hours with its last action (``by_policy``:
+    what its deliveries, counted to the end, are held to)."""
     from glasstwin.metrics.seed_bound import most_by_draws
 
     scene = _scene(layout)
-    seeds = sorted({r["seed"] for r in runs})
-    per_seed = {
-        s: most_by_draws(scene, s, 3600.0 * max(r.get("sim_hours", hours) for r in runs if r["seed"] == s))["most_delivered"]
-        for s in seeds
-    }
-    return {"per_seed": per_seed, "most_delivered": sum(per_seed.values())}
+    per_seed = {s: most_by_draws(scene, s, 3600.0 * hours)["most_delivered"] for s in sorted({r["seed"] for r in runs})}
+    by_policy: dict[str, int] = {}
+    for r in runs:
+        end_s = 3600.0 * max(hours, r.get("sim_hours", hours))
+        by_policy[r["policy"]] = by_policy.get(r["policy"], 0) + most_by_draws(scene, r["seed"], end_s)["most_delivered"]
+    return {"per_seed": per_seed, "most_delivered": sum(per_seed.values()), "by_policy": by_policy}
 
 
 def _random_cell(scene) -> bool:
@@ -166,7 +167,7 @@ def targets(rows: dict, rules: list[str], lookahead: list[str], brain: str | Non
     """Issue 38's checks on one layout's rows (see the module's docstring)."""
     table = rows["policies"]
     most = (rows.get("steady") or {}).get("most_delivered")
-    draws = (rows.get("draws_bound") or {}).get("most_delivered")
+    draws_bound = rows.get("draws_bound") or {}
     best = min(rules, key=lambda p: (table[p]["lost"], -table[p]["throughput_per_h"]))
     out = {"best_rule": best}
     for spec in lookahead:
@@ -174,6 +175,7 @@ def targets(rows: dict, rules: list[str], lookahead: list[str], brain: str | Non
         over_rule = me["throughput_per_h"] / rule["throughput_per_h"]
         window = me["window_of_optimum"]
         of_most = me["delivered"] / most if most else float("nan")
+        draws = draws_bound.get("by_policy", {}).get(spec, draws_bound.get("most_delivered"))
         of_draws = me["delivered"] / draws if draws else float("nan")
         out[spec] = {
             "over_best_rule": over_rule,
@@ -252,9 +254,7 @@ def main() -> None:
         )
         rows.update(layout=layout, ceiling_per_h=pl["ceiling"], seeds=pl["seeds"], brain=pl["brain"])
         rows["steady"] = next((b for b in steady if b["layout"] == layout), None)
-        rows["draws_bound"] = (
-            _draws_bound(layout, [r for r in results if r["layout"] == layout], args.hours) if pl["random"] else None
-        )
+        rows["draws_bound"] = _draws_bound(layout, [r for r in results if r["layout"] == layout], args.hours)
         rows["hindsight"] = [
             {k: h[k] for k in ("seed", "delivered", "exact", "exact_until_s", "states", "faults", "wall_s")}
             for h in windows
@@ -304,7 +304,7 @@ def main() -> None:
             c = t[spec]
             bound = f", {100 * c['of_steady_bound']:.1f} % of the steady bound" if rep["steady"] else ""
             if rep["draws_bound"]:
-                bound = f", {100 * c['of_draws_bound']:.1f} % of the draws' count ({rep['draws_bound']['most_delivered']})"
+                bound += f", {100 * c['of_draws_bound']:.1f} % of the draws' count"
             line += (
                 f"; {spec} {c['over_best_rule']:.3f} x the best rule, {100 * c['window_of_optimum']:.1f} % of the "
                 f"optimum in the window{bound}: {'met' if c['met'] else 'not met'}"

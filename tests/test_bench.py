@@ -124,6 +124,13 @@ def test_the_dispatcher_bench_holds_a_random_cell_to_each_seeds_draws():
     assert bench.targets(rows, ["swap"], ["lookahead"], None)["lookahead"]["met"]
     rows["draws_bound"]["most_delivered"] = 102
     assert not bench.targets(rows, ["swap"], ["lookahead"], None)["lookahead"]["met"]
-    runs = [{"seed": 0, "sim_hours": 0.2}, {"seed": 0, "sim_hours": 0.25}, {"seed": 1}]
+    rows["draws_bound"]["by_policy"] = {"lookahead": 100}  # the count over its own runs' time
+    assert bench.targets(rows, ["swap"], ["lookahead"], None)["lookahead"]["met"]
+    runs = [
+        {"seed": 0, "policy": "a", "sim_hours": 0.25},
+        {"seed": 0, "policy": "b", "sim_hours": 0.3},
+        {"seed": 1, "policy": "a"},
+    ]
     got = bench._draws_bound("extension_variable", runs, 0.25)
     assert set(got["per_seed"]) == {0, 1} and got["most_delivered"] == sum(got["per_seed"].values()) > 0
+    assert got["by_policy"]["a"] == got["most_delivered"] and got["by_policy"]["b"] > got["per_seed"][0]

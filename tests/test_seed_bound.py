@@ -82,7 +82,7 @@ def test_faults_are_the_cells_own_and_take_up_time(monkeypatch):
     assert with_faults < most_by_draws(scene, 2, 7200.0)["most_delivered"]
 
 
-def test_cli_reports_each_seeds_count_and_refuses_its_misuse(tmp_path):
+def test_cli_reports_each_seeds_count_and_refuses_its_misuse():
     runner = CliRunner()
     res = runner.invoke(app, ["bound", str(ROOT / "layouts/extension_variable.yaml"), "--hindsight", "--seeds", "2",
                               "--hours", "0.5", "--json"])  # fmt: skip
@@ -91,5 +91,33 @@ def test_cli_reports_each_seeds_count_and_refuses_its_misuse(tmp_path):
     assert [r["seed"] for r in got["seeds"]] == [0, 1]
     assert got["most_delivered_mean"] == pytest.approx(sum(r["most_delivered"] for r in got["seeds"]) / 2)
     assert 0.9 < got["policies"]["fetch-ahead"]["fraction"] <= 1.0
-    res = runner.invoke(app, ["bound", str(ROOT / "layouts/basic.yaml"), "--hindsight", "--json"])
-    assert res.exit_code == 2 and "draws nothing at random" in res.output
+    # A cell that draws nothing at random has one count, its chambers' own.
+    res = runner.invoke(app, ["bound", str(ROOT / "layouts/two_step_cluster.yaml"), "--hindsight", "--hours", "0.5", "--json"])
+    assert res.exit_code == 0, res.output
+    (row,) = json.loads(res.stdout)["draws_bound"]["seeds"]
+    assert row["bottleneck"].startswith("step") and row["policies"]["swap"]["delivered"] <= row["most_delivered"]
+    res = runner.invoke(app, ["bound", str(ROOT / "layouts/basic.yaml"), "--hindsight", "--steady"])
+    assert res.exit_code == 2 and "--steady" in res.output
+
+
+def test_run_reports_the_seeds_count_beside_its_deliveries():
+    res = CliRunner().invoke(
+        app,
+        [
+            "run",
+            str(ROOT / "layouts/faults.yaml"),
+            "--policy",
+            "swap",
+            "--engine",
+            "timed",
+            "--hours",
+            "0.3",
+            "--seed",
+            "2",
+            "--json",
+        ],
+    )
+    assert res.exit_code == 0, res.output
+    k = json.loads(res.stdout)
+    assert 0 < k["delivered"] <= k["draws_most_delivered"]
+    assert k["fraction_of_draws_bound"] == pytest.approx(k["delivered"] / k["draws_most_delivered"])

@@ -11,7 +11,6 @@ from pathlib import Path
 from rich.table import Table
 
 from glasstwin.cli.common import check_engine_option, emit_json, out, progress, warn
-from glasstwin.errors import GlasstwinError
 
 
 def hindsight_report(
@@ -19,14 +18,7 @@ def hindsight_report(
 ) -> None:
     """``bound --hindsight``: the search's table where ``search_s`` > 0, else the draws' count, beside the ceiling."""
     from glasstwin.metrics.bound import compute_bound
-    from glasstwin.twin.variability import chamber_randomness, has_random_draws
 
-    if not has_random_draws(chamber_randomness(scene.recipe), scene.recipe.line):
-        raise GlasstwinError(
-            "--hindsight: the cell draws nothing at random (no process-time variation, faults or input jitter); "
-            "its best schedule is `bound --search-s S`, its fastest cycle `bound --steady`",
-            str(recipe),
-        )
     if search_s > 0:
         table = _hindsight(scene, search_s, seeds, also, json_out)
     else:

@@ -234,6 +234,11 @@ def print_eval(result: dict, rrd: Path | None = None) -> None:
             "own draws' bound: the ceiling with each chamber up as long as it was on that seed and its process times at "
             "the mean of those it drew (docs/bound.md)"
         )
+    if shown and any(kpi.name == "fraction_of_draws_bound" for kpi in shown):
+        out.print(
+            "of the draws' count: deliveries over the most any schedule can deliver in the run on that seed, counted "
+            "from its own process times and faults (docs/bound.md)"
+        )
     optima = result.get("hindsight")
     if optima:
         spans = ", ".join(f"seed {o['seed']}: {o['delivered']} by {o['exact_until_s']:.0f} s" for o in optima)

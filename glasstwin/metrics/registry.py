@@ -91,6 +91,11 @@ def _kpi(name: str, label: str, unit: str, aggregate: str, fmt: str, views: str 
     return KPI(name, label, unit, aggregate, interval, fmt, frozenset(views.split()), **kw)
 
 
+def _fraction_of_the_above(name: str, column: str) -> KPI:
+    """A run's fraction of the bound declared just before it (shown as "fraction of it" under that bound's row)."""
+    return _kpi(name, "fraction of it", "%", "mean", ".2f", "run eval", interval=True, column=column, column_fmt=".1f")
+
+
 _ALL = (
     _kpi(
         "throughput_per_h",
@@ -116,17 +121,9 @@ _ALL = (
         column_fmt=".1f",
     ),
     _kpi("realised_bound_per_h", "bound with this run's own draws", "glass/h", "mean", ".2f", "run", per_seed=True),
-    _kpi(
-        "fraction_of_realised_bound",
-        "fraction of it",
-        "%",
-        "mean",
-        ".2f",
-        "run eval",
-        interval=True,
-        column="of own draws' bound",
-        column_fmt=".1f",
-    ),
+    _fraction_of_the_above("fraction_of_realised_bound", "of own draws' bound"),
+    _kpi("draws_most_delivered", "at most, with this seed's draws", "", "sum", "d", "run", per_seed=True),
+    _fraction_of_the_above("fraction_of_draws_bound", "of the draws' count"),
     _kpi(
         "fraction_of_hindsight",
         "fraction of the seed's hindsight optimum",

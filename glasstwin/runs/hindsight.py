@@ -107,15 +107,16 @@ def draws_table(
     names = [*scripted_for(probe.H), *also]
     rows = []
     for i, seed in enumerate(seeds):
-        row, ends_s = {"seed": seed, "policies": {}}, [horizon_s]
+        row = {"seed": seed, "policies": {}}
         for name in names:
             policy, _ = resolve_policy(scene, name, seed)
-            cell = TimedCell(scene, 1, calibration=cal)  # the KPIs are read from its events
+            cell = TimedCell(scene, 1, calibration=cal)
             cell.reset(seed=seed)
             res = run_policy(scene, policy, horizon_s / 3600.0, seed=seed, cell=cell)
-            row["policies"][name] = {"delivered": res["kpis"]["delivered"], "lost": res["kpis"]["lost"]}
-            ends_s.append(3600.0 * res["kpis"]["sim_hours"])  # a run ends with its last action, a little past the hours
-        most = most_by_draws(scene, seed, max(ends_s))
+            # A run ends with its last action, a little past the hours: its deliveries are counted up to them.
+            by_then = sum(1 for e in res["events"] if e["event"] == "delivered" and e["t"] <= horizon_s)
+            row["policies"][name] = {"delivered": by_then, "lost": res["kpis"]["lost"]}
+        most = most_by_draws(scene, seed, horizon_s)
         row.update(most_delivered=most["most_delivered"], bottleneck=most["bottleneck"])
         for name, p in row["policies"].items():
             if p["delivered"] > most["most_delivered"]:

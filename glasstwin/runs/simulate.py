@@ -25,6 +25,7 @@ from glasstwin.metrics.kpis import (
     steady_availability,
     steady_process_s,
 )
+from glasstwin.metrics.seed_bound import most_by_draws
 from glasstwin.policies import POLICY_NAMES, Policy, get_policy
 from glasstwin.runs.lookahead import LookAhead, is_lookahead, parse_spec
 from glasstwin.runs.rollout import StepHook, rollout, scripted
@@ -177,6 +178,7 @@ def policy_kpis(
             raise GlasstwinError(f"--rrd: cannot write {rrd}: {exc}") from None
     res = run_spec(scene, spec, hours, seed=seed, progress=progress, recorder=recorder, engine=engine)
     k = against_realised_bound(against_bound(res["kpis"], bound), scene, bound, res["events"], float(res["cell"].time[0]))
+    against_draws_bound(k, scene, bound, seed, float(res["cell"].time[0]))
     k.update(policy=spec, recipe=scene.recipe.name, seed=seed, warnings=res["warnings"])
     k["above_bound_why"] = above_bound_why(k, scene)
     if hindsight is not None:
@@ -205,6 +207,16 @@ def against_realised_bound(kpis: dict, scene: CompiledScene, bound: dict, events
     kpis.update(
         realised_bound_per_h=top["per_h"], fraction_of_realised_bound=fraction_of_bound(kpis["throughput_per_h"], top["per_h"])
     )
+    return kpis
+
+
+def against_draws_bound(kpis: dict, scene: CompiledScene, bound: dict, seed: int, sim_s: float) -> dict:
+    """The most any schedule delivers in this run's time on its seed, counted from the seed's own draws
+    (``draws_most_delivered``, ``metrics/seed_bound.py``: a bound for every schedule, the hindsight optimum over the
+    run included), and the run's deliveries as a fraction of it (``fraction_of_draws_bound``). In place; also
+    returned."""
+    most = most_by_draws(scene, seed, sim_s, bound.get("motion_floor"))["most_delivered"]
+    kpis.update(draws_most_delivered=most, fraction_of_draws_bound=kpis["delivered"] / most if most else 0.0)
     return kpis
 
 
