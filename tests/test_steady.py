@@ -63,13 +63,9 @@ def test_no_policy_delivers_more_than_the_steady_bound_nor_keeps_a_faster_cycle(
     assert best["cycle_s"] >= found["cycle_s"] * (1 - 1e-9)
 
 
-def test_on_residency_the_bound_is_met_by_a_cycle_the_cell_runs():
-    """Residency's graph closes on its best cycle through exact states: the schedule to it and round it replays
-    on a fresh cell, valid at every step and at the bound's rate."""
-    scene = compile_recipe(load_recipe(ROOT / "layouts/residency.yaml"))
-    cal = Calibration.from_planner(scene)
-    found = steady_bound(scene, calibration=cal)
-    assert found["exact"], found
+def _replays_at_its_rate(scene, cal, found: dict) -> None:
+    """The schedule to the bound's cycle and round it replays on a fresh cell, valid at every step, at the cycle's
+    rate and losing nothing."""
     plan = found["schedule"]
     cell = TimedCell(scene, 1, calibration=cal, log_events=False)
     cell.reset(seed=0)
@@ -79,8 +75,41 @@ def test_on_residency_the_bound_is_met_by_a_cycle_the_cell_runs():
         laps.append((float(cell.time[0]), int(cell.counters.delivered[0])))
     n = len(plan["loop"])
     (t0, d0), (t1, d1) = laps[-1 - n], laps[-1]
-    assert d1 - d0 == found["loop_glasses"] and (t1 - t0) / (d1 - d0) == pytest.approx(found["cycle_s"], rel=1e-9)
+    assert d1 - d0 == found["loop_glasses"] and t1 - t0 == pytest.approx(found["loop_s"], rel=1e-9)
     assert cell.counters.entered[0] == cell.counters.delivered[0] + cell.inside_count()[0]  # nothing lost
+
+
+def test_on_residency_the_bound_is_met_by_a_cycle_the_cell_runs():
+    """Residency's graph closes on its best cycle through exact states, which the cell runs at the bound's rate."""
+    scene = compile_recipe(load_recipe(ROOT / "layouts/residency.yaml"))
+    cal = Calibration.from_planner(scene)
+    found = steady_bound(scene, calibration=cal)
+    assert found["exact"], found
+    assert found["loop_s"] / found["loop_glasses"] == pytest.approx(found["cycle_s"], rel=1e-9)
+    _replays_at_its_rate(scene, cal, found)
+
+
+@pytest.mark.parametrize("name", ["extension", "basic"])
+def test_refined_the_bound_is_within_its_tolerance_of_a_cycle_the_cell_runs(name):
+    """Where a chamber is the bottleneck the merged graph's best cycle gains process time at every lap (extension:
+    far below the ceiling's cycle). Refined, the bound is a tolerance from a cycle the graph found, which replays;
+    it still holds against every rule, random policies and the best schedule the search finds."""
+    from glasstwin.runs.steady_refine import TOLERANCE
+
+    scene = compile_recipe(load_recipe(ROOT / f"layouts/{name}.yaml"))
+    cal = Calibration.from_planner(scene)
+    loose = steady_bound(scene, calibration=cal, horizon_s=HORIZON_S)
+    found = steady_bound(scene, calibration=cal, horizon_s=HORIZON_S, refine_tolerance=TOLERANCE)
+    ref = found["refined"]
+    assert ref["known_from"] == "a cycle of the graph" and ref["split_edges"] > 0
+    assert found["cycle_s"] == pytest.approx(ref["known_cycle_s"] / (1 + TOLERANCE), rel=1e-9)
+    assert found["cycle_s"] > loose["cycle_s"] and found["most_delivered"] < loose["most_delivered"]
+    _replays_at_its_rate(scene, cal, found)
+    for policy in [*(get_policy(n) for n in scripted_for(scene.recipe.robot.arms)), get_policy("random", seed=0)]:
+        k = _run(scene, cal, policy, HORIZON_S)
+        assert k["lost"] > 0 or k["delivered"] <= found["most_delivered"], policy
+    best = best_schedule(scene, 600.0, calibration=cal)
+    assert best["cycle_s"] >= found["cycle_s"] and best["delivered"] <= _most_by(found, 600.0)
 
 
 def test_every_node_of_the_graph_is_a_state_the_cell_reaches():
@@ -116,7 +145,8 @@ def test_bound_steady_reports_the_bound_and_refuses_what_it_cannot_prove_with_ex
         (["layouts/faults.yaml", "--steady"], "mtbf_h"),
         (["layouts/residency.yaml", "--steady", "--max-states", "1000"], "before it closed"),
         (["layouts/residency.yaml", "--steady", "--search-s", "60"], "--steady goes alone"),
-        (["layouts/residency.yaml", "--near-s", "1"], "--near-s goes with --steady"),
+        (["layouts/residency.yaml", "--near-s", "1"], "--near-s and --refine go with --steady"),
+        (["layouts/residency.yaml", "--refine"], "--near-s and --refine go with --steady"),
     ]:
         res = runner.invoke(app, ["bound", str(ROOT / args[0]), "--engine", "timed", *args[1:]])
         assert res.exit_code == 2, (args, res.output)

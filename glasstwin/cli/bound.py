@@ -85,6 +85,15 @@ NearOpt = Annotated[
         min=0.0,
     ),
 ]
+RefineOpt = Annotated[
+    bool,
+    typer.Option(
+        "--refine",
+        help="With --steady: give the merged edges of every loop faster than the fastest cycle known their exact states, "
+        "until no loop is more than 0.1 % faster or one turns out to be a cycle the cell runs: a bound within 0.1 % of "
+        "a cycle the cell keeps, at the cost of rounds over the graph (docs/bound.md).",
+    ),
+]
 HoursOpt = Annotated[
     float,
     typer.Option(
@@ -111,6 +120,7 @@ def bound(
     max_states: MaxStatesOpt = 2_000_000,
     steady: SteadyOpt = False,
     near_s: NearOpt = None,
+    refine: RefineOpt = False,
     hours: HoursOpt = 2.0,
     hindsight: HindsightOpt = False,
     seeds: SeedsOpt = 1,
@@ -132,11 +142,11 @@ def bound(
         if search_s > 0 or hindsight or most:
             raise GlasstwinError("--steady goes alone: no --search-s, --most or --hindsight", str(recipe))
         scene = compile_scene(recipe)
-        found = _steady(scene, recipe, hours, near_s, max_states, json_out)
+        found = _steady(scene, recipe, hours, near_s, max_states, refine, json_out)
         _beside_ceiling(scene, engine, json_out, "steady", found, _print_steady)
         return
-    if near_s is not None:
-        raise GlasstwinError("--near-s goes with --steady", str(recipe))
+    if near_s is not None or refine:
+        raise GlasstwinError("--near-s and --refine go with --steady", str(recipe))
     if not hindsight and (also or seeds > 1):
         raise GlasstwinError("--also and --seeds go with --hindsight", str(recipe))
     if most and (search_s <= 0 or hindsight):
@@ -276,12 +286,20 @@ def _search_most(scene, recipe: Path, horizon_s: float, max_states: int, json_ou
     )
 
 
-def _steady(scene, recipe: Path, hours: float, near_s: float | None, max_states: int, json_out: bool) -> dict:
-    """The steady bound, with a progress bar over the graph's states."""
+def _steady(scene, recipe: Path, hours: float, near_s: float | None, max_states: int, refine: bool, json_out: bool) -> dict:
+    """The steady bound, with a progress bar over the graph's states (and one over the refinement's rounds)."""
     from glasstwin.runs.steady import steady_bound
+    from glasstwin.runs.steady_refine import TOLERANCE
 
     with progress(json_out, unit="states") as prog:
         task = prog.add_task(f"{scene.recipe.name} / the state graph", total=max_states)
+        rounds = prog.add_task(f"{scene.recipe.name} / refining", total=None, visible=False)
+
+        def refined(n: int, nodes: int, known_per_s: float) -> None:
+            prog.update(task, completed=nodes)
+            what = f"{scene.recipe.name} / refining: round {n}, the fastest cycle known {1 / known_per_s:.2f} s"
+            prog.update(rounds, description=what, visible=True)
+
         try:
             found = steady_bound(
                 scene,
@@ -289,6 +307,8 @@ def _steady(scene, recipe: Path, hours: float, near_s: float | None, max_states:
                 max_states=max_states,
                 near_s=float("inf") if near_s is None else near_s,
                 progress=lambda nodes, _open: prog.update(task, completed=nodes),
+                refine_tolerance=TOLERANCE if refine else None,
+                refine_progress=refined,
             )
         except GlasstwinError as exc:
             raise GlasstwinError(exc.problems, str(recipe)) from None
@@ -297,12 +317,19 @@ def _steady(scene, recipe: Path, hours: float, near_s: float | None, max_states:
 
 def _print_steady(found: dict) -> None:
     """The steady bound's figures (``bound --steady``)."""
-    frac = found["fraction_of_ceiling"]
-    how = (
-        "the graph's best cycle is one the cell runs, so the bound is met"
-        if found["exact"]
-        else "the graph's best cycle runs through merged states, so some schedules may not reach it (--near-s tightens it)"
-    )
+    frac, ref = found["fraction_of_ceiling"], found["refined"]
+    if ref is not None:
+        how = (
+            f"refined in {ref['rounds']} rounds ({ref['split_edges']:,} merged edges given their exact states) to "
+            f"{100 * ref['tolerance']:g} % of {ref['known_cycle_s']:.2f} s, the fastest cycle known ({ref['known_from']})"
+        )
+    elif found["exact"]:
+        how = "the graph's best cycle is one the cell runs, so the bound is met"
+    else:
+        how = (
+            "the graph's best cycle runs through merged states, so some schedules may not reach it (--refine or --near-s "
+            "tightens it)"
+        )
     out.print(
         f"  [bold]no lossless schedule keeps a cycle faster than {found['cycle_s']:.2f} s per glass = {found['per_h']:.2f} "
         f"glass/h[/bold] ({100 * frac:.1f} % of the ceiling{'; the ceiling is the tighter bound here' if frac > 1 else ''}): "
