@@ -14,7 +14,8 @@ Per layout of ``--layouts``:
   window; where it passes ``--max-states`` it is exact to an earlier time, and every policy is held to that time.
 * **Steady bound** (``--steady``). On a cell that draws nothing at random, the most glasses any lossless schedule
   delivers from the empty cell in the run's hours (``glasstwin bound --steady``; docs/bound.md), proven on the timed
-  engine: the optimum over the whole run is no higher, so a policy at 0.98 x it is at 0.98 x the optimum.
+  engine: the optimum over the whole run is no higher, so a policy at 0.98 x it is at 0.98 x the optimum. With
+  ``--refine``, refined to within 0.1 % of a cycle the cell runs (``glasstwin bound --steady --refine``).
 * **Draws' count.** The most any schedule delivers in each seed's run, counted from that seed's own process times
   and faults (``metrics/seed_bound.py``, ``glasstwin bound --hindsight``; on a cell that draws nothing at random,
   from its chambers' fixed times), summed over the seeds: the optimum over the whole run is no higher.
@@ -30,7 +31,7 @@ Every run of a seed is one job of a pool of ``--workers`` processes, and so is e
 layouts whose searches take longest first (a four-step cell with faults, a three-step one): jobs start in order.
 
 Usage: python bench/bench_dispatchers.py [--layouts faults fab_mix ...] [--brains 'out/brains/{layout}/brain.onnx']
-       [--lookahead lookahead] [--engine timed] [--hours 2] [--seeds 5] [--window-s 600] [--workers 2] [--steady]
+       [--lookahead lookahead] [--engine timed] [--hours 2] [--seeds 5] [--window-s 600] [--workers 2] [--steady [--refine]]
        [--skip-rules R ...] [--results FILE] [--json]
 """
 
@@ -72,14 +73,15 @@ def _hindsight(job: tuple[str, int, float, tuple[str, ...], int]) -> dict:
     return {"layout": layout, **row, "wall_s": time.perf_counter() - started}
 
 
-def _steady(job: tuple[str, float]) -> dict:
-    """The steady bound of a deterministic cell over ``hours`` (module docstring)."""
-    layout, hours = job
+def _steady(job: tuple[str, float, bool]) -> dict:
+    """The steady bound of a deterministic cell over ``hours``, refined where asked (module docstring)."""
+    layout, hours, refine = job
     from glasstwin.runs.steady import steady_bound
+    from glasstwin.runs.steady_refine import TOLERANCE
 
     started = time.perf_counter()
-    found = steady_bound(_scene(layout), horizon_s=3600.0 * hours)
-    keep = ("most_delivered", "cycle_s", "per_h", "exact", "states", "edges")
+    found = steady_bound(_scene(layout), horizon_s=3600.0 * hours, refine_tolerance=TOLERANCE if refine else None)
+    keep = ("most_delivered", "cycle_s", "per_h", "exact", "states", "edges", "refined")
     return {"layout": layout, **{k: found[k] for k in keep}, "wall_s": time.perf_counter() - started}
 
 
@@ -203,6 +205,7 @@ def main() -> None:
     ap.add_argument("--max-states", type=int, default=2_000_000)
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--steady", action="store_true", help="the steady bound over the run on each cell with no random draws")
+    ap.add_argument("--refine", action="store_true", help="with --steady: the bound refined to 0.1 %% of a cycle the cell runs")
     ap.add_argument("--skip-rules", nargs="+", default=[], help="rules not to run (far behind on these cells), to save the time")
     ap.add_argument("--results", type=Path, help="a JSON-lines file that keeps each job's result: a rerun resumes from it")
     ap.add_argument("--json", action="store_true")
@@ -240,7 +243,7 @@ def main() -> None:
     started = time.perf_counter()
     with ProcessPoolExecutor(args.workers, mp_context=get_context("spawn")) as pool:
         windows = _follow(pool, _hindsight, searches, "hindsight searches", started, args.results)
-        bounds = [(lay, args.hours) for lay, pl in plan.items() if args.steady and not pl["random"]]
+        bounds = [(lay, args.hours, args.refine) for lay, pl in plan.items() if args.steady and not pl["random"]]
         steady = _follow(pool, _steady, bounds, "steady bounds", started, args.results)
         results = _follow(pool, _run, runs, "runs", started, args.results)
     reports = []

@@ -94,6 +94,16 @@ RefineOpt = Annotated[
         "a cycle the cell keeps, at the cost of rounds over the graph (docs/bound.md).",
     ),
 ]
+RefineFromOpt = Annotated[
+    float | None,
+    typer.Option(
+        "--refine-from-s",
+        help="With --refine: start from this cycle time (s per glass), for example the cycle `bound --search-s` found, "
+        "instead of the best rule's: fewer rounds where it is near the best. The bound holds whatever it is; only "
+        "the cycle it is said to be within 0.1 % of is then yours.",
+        min=0.001,
+    ),
+]
 HoursOpt = Annotated[
     float,
     typer.Option(
@@ -121,6 +131,7 @@ def bound(
     steady: SteadyOpt = False,
     near_s: NearOpt = None,
     refine: RefineOpt = False,
+    refine_from_s: RefineFromOpt = None,
     hours: HoursOpt = 2.0,
     hindsight: HindsightOpt = False,
     seeds: SeedsOpt = 1,
@@ -142,10 +153,12 @@ def bound(
         if search_s > 0 or hindsight or most:
             raise GlasstwinError("--steady goes alone: no --search-s, --most or --hindsight", str(recipe))
         scene = compile_scene(recipe)
-        found = _steady(scene, recipe, hours, near_s, max_states, refine, json_out)
+        if refine_from_s is not None and not refine:
+            raise GlasstwinError("--refine-from-s goes with --refine", str(recipe))
+        found = _steady(scene, recipe, hours, near_s, max_states, (refine, refine_from_s), json_out)
         _beside_ceiling(scene, engine, json_out, "steady", found, _print_steady)
         return
-    if near_s is not None or refine:
+    if near_s is not None or refine or refine_from_s is not None:
         raise GlasstwinError("--near-s and --refine go with --steady", str(recipe))
     if not hindsight and (also or seeds > 1):
         raise GlasstwinError("--also and --seeds go with --hindsight", str(recipe))
@@ -286,7 +299,9 @@ def _search_most(scene, recipe: Path, horizon_s: float, max_states: int, json_ou
     )
 
 
-def _steady(scene, recipe: Path, hours: float, near_s: float | None, max_states: int, refine: bool, json_out: bool) -> dict:
+def _steady(
+    scene, recipe: Path, hours: float, near_s: float | None, max_states: int, refine: tuple[bool, float | None], json_out: bool
+) -> dict:
     """The steady bound, with a progress bar over the graph's states (and one over the refinement's rounds)."""
     from glasstwin.runs.steady import steady_bound
     from glasstwin.runs.steady_refine import TOLERANCE
@@ -307,8 +322,9 @@ def _steady(scene, recipe: Path, hours: float, near_s: float | None, max_states:
                 max_states=max_states,
                 near_s=float("inf") if near_s is None else near_s,
                 progress=lambda nodes, _open: prog.update(task, completed=nodes),
-                refine_tolerance=TOLERANCE if refine else None,
+                refine_tolerance=TOLERANCE if refine[0] else None,
                 refine_progress=refined,
+                refine_from_cycle_s=refine[1],
             )
         except GlasstwinError as exc:
             raise GlasstwinError(exc.problems, str(recipe)) from None

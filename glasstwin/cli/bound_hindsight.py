@@ -28,14 +28,17 @@ def hindsight_report(
     if json_out:
         emit_json(b)
         return
-    _print_ceiling_line(b)
+    _print_ceiling_line(scene, b)
     (_print_hindsight if search_s > 0 else _print_draws)(table)
 
 
-def _print_ceiling_line(b: dict) -> None:
+def _print_ceiling_line(scene, b: dict) -> None:
+    from glasstwin.twin.variability import chamber_randomness, has_random_draws
+
+    random = has_random_draws(chamber_randomness(scene.recipe), scene.recipe.line)
     out.print(
         f"[bold]{b['recipe']}[/bold]: ceiling {b['cycle_time_s']:.2f} s per glass = {b['bound_per_h']:.2f} glass/h "
-        "(an expected value where the cell draws at random: one seed can beat it)"
+        + ("(an expected value where the cell draws at random: one seed can beat it)" if random else "(no policy can do better)")
     )
 
 

@@ -31,7 +31,7 @@ glasses delivered are at most the sum of the counts over the chambers of any one
 robot's handling per glass (every delivered glass is got and put once per step, one motion at a time).
 Arrivals and the robot's travel are left out: the loader takes a glass only when it is empty, so when glasses
 arrive depends on the schedule, and travel shared by two hands is a long-run rate. Leaving a term out only
-loosens the count. Process times scaled by ``--process-scale`` are not the recipe's and are not covered.
+loosens the count. A cell whose process times are scaled (``process_scale``, 1 outside training) is not covered.
 """
 
 from __future__ import annotations
@@ -88,14 +88,11 @@ def chamber_count(scene: CompiledScene, seed: int, k: int, horizon_s: float, flo
     spare = len(down) if var.scrap_on_fault[k] else 0  # draws a scrapped glass may have used
     up = up_s(down, t0, deadline) if deadline > t0 else 0.0
     most = int(max(0.0, deadline - t0) // max(turn, 1e-9)) + 1  # no more than the turns alone allow
-    rng = stream(seed, 0, PROCESS_STREAM, k)
-    draws = np.array(
-        [
-            draw_process_time_s(rng, var.mean_s[k], var.cv[k], var.min_s[k], var.max_s[k])
-            for _ in range(most + spare if var.cv[k] > 0 else 0)
-        ]
-    )
-    if var.cv[k] <= 0:
+    if var.cv[k] > 0:
+        rng = stream(seed, 0, PROCESS_STREAM, k)
+        args = (var.mean_s[k], var.cv[k], var.min_s[k], var.max_s[k])
+        draws = np.array([draw_process_time_s(rng, *args) for _ in range(most + spare)])
+    else:
         draws = np.full(most + spare, float(var.mean_s[k]))
     # A fault meets at most one gap between two processes (a process between them has up time), so it takes at
     # most the longest gap's least length from the gaps' up time.

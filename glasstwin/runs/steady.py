@@ -342,6 +342,7 @@ def steady_bound(
     progress: Callable[[int, int], None] | None = None,
     refine_tolerance: float | None = None,
     refine_progress: Callable[[int, int, float], None] | None = None,
+    refine_from_cycle_s: float | None = None,
 ) -> dict:
     """The fastest steady cycle any lossless schedule of a deterministic cell can keep (a lower bound on its cycle
     time), and the most glasses any schedule delivers from the empty cell by ``horizon_s`` (module docstring).
@@ -350,7 +351,9 @@ def steady_bound(
     first state, then once round it) then delivers at the bound's rate. With ``refine_tolerance`` the merged edges
     of every loop faster than the fastest known cycle are given their exact states until the bound is within that
     share of it (``runs/steady_refine.py``; ``known_cycle_s``, and ``schedule`` where that cycle is one the graph
-    found). Refuses a cell with random draws, and a graph that passes ``max_states`` (nothing is proven then)."""
+    found), from the best lossless rule's cycle or ``refine_from_cycle_s`` (a cycle found elsewhere, the search's:
+    the bound holds whatever it is, as the trial only proves itself). Refuses a cell with random draws, and a graph
+    that passes ``max_states`` (nothing is proven then)."""
     refuse_randomness(scene, "the steady bound")
     if scene.recipe.line.scheduled:
         raise GlasstwinError(
@@ -377,7 +380,8 @@ def steady_bound(
     else:
         from glasstwin.runs.steady_refine import refine
 
-        refined = refine(builder, _best_rule_rate_per_s(scene, cal), refine_tolerance, max_states, refine_progress)
+        start = _best_rule_rate_per_s(scene, cal) if refine_from_cycle_s is None else 1.0 / refine_from_cycle_s
+        refined = refine(builder, start, refine_tolerance, max_states, refine_progress)
         graph, rate, potential, loop = refined["graph"], refined["rate_per_s"], refined["potential"], refined["cycle"]
         exact = False  # the bound is the trial, a tolerance above the fastest cycle known
     most = rate * horizon_s + float(potential[0])
@@ -404,7 +408,7 @@ def steady_bound(
         out["refined"] = {
             "tolerance": refine_tolerance,
             "known_cycle_s": 1.0 / refined["known_rate_per_s"],
-            "known_from": "a cycle of the graph" if loop else "the best rule",
+            "known_from": "a cycle of the graph" if loop else "the best rule" if refine_from_cycle_s is None else "given",
             "rounds": refined["rounds"],
             "split_edges": refined["split"],
         }
