@@ -141,12 +141,17 @@ def test_bound_steady_reports_the_bound_and_refuses_what_it_cannot_prove_with_ex
     assert steady["exact"] and steady["most_delivered"] > 0 and 0 < steady["fraction_of_ceiling"] <= 1.0
     res = runner.invoke(app, ["bound", str(ROOT / "layouts/residency.yaml"), "--engine", "timed", "--steady"])
     assert res.exit_code == 0 and "no lossless schedule keeps a cycle faster" in res.output
+    # Refined from a cycle slower than the cell's best, it finds the best and says so.
+    args = ["bound", str(ROOT / "layouts/basic.yaml"), "--engine", "timed", "--steady", "--refine", "--refine-from-s", "21"]
+    res = runner.invoke(app, args)
+    assert res.exit_code == 0 and "the fastest cycle known (a cycle of the graph)" in " ".join(res.output.split()), res.output
     for args, words in [
         (["layouts/faults.yaml", "--steady"], "mtbf_h"),
         (["layouts/residency.yaml", "--steady", "--max-states", "1000"], "before it closed"),
         (["layouts/residency.yaml", "--steady", "--search-s", "60"], "--steady goes alone"),
         (["layouts/residency.yaml", "--near-s", "1"], "--near-s and --refine go with --steady"),
         (["layouts/residency.yaml", "--refine"], "--near-s and --refine go with --steady"),
+        (["layouts/residency.yaml", "--steady", "--refine-from-s", "60"], "--refine-from-s goes with --refine"),
     ]:
         res = runner.invoke(app, ["bound", str(ROOT / args[0]), "--engine", "timed", *args[1:]])
         assert res.exit_code == 2, (args, res.output)
