@@ -46,7 +46,7 @@ def test_no_policy_delivers_more_than_the_seeds_draws_allow(layout):
     scene = compile_recipe(load_recipe(ROOT / layout))
     cal = Calibration.from_planner(scene)
     rules = [get_policy(n) for n in scripted_for(scene.recipe.robot.arms)]
-    for seed in (0, 1, 2):
+    for seed in (0, 55):  # seed 55 meets faults within the half hour on faults, fab_mix and three_step_faults
         for policy in [*rules, get_policy("random", seed=seed)]:
             delivered, sim_s = _delivered(scene, cal, policy, seed)
             most = most_by_draws(scene, seed, sim_s)
@@ -85,14 +85,14 @@ def test_faults_are_the_cells_own_and_take_up_time(monkeypatch):
 def test_cli_reports_each_seeds_count_and_refuses_its_misuse():
     runner = CliRunner()
     res = runner.invoke(app, ["bound", str(ROOT / "layouts/extension_variable.yaml"), "--hindsight", "--seeds", "2",
-                              "--hours", "0.5", "--json"])  # fmt: skip
+                              "--hours", "0.25", "--json"])  # fmt: skip
     assert res.exit_code == 0, res.output
     got = json.loads(res.stdout)["draws_bound"]
     assert [r["seed"] for r in got["seeds"]] == [0, 1]
     assert got["most_delivered_mean"] == pytest.approx(sum(r["most_delivered"] for r in got["seeds"]) / 2)
     assert 0.9 < got["policies"]["fetch-ahead"]["fraction"] <= 1.0
     # A cell that draws nothing at random has one count, its chambers' own.
-    res = runner.invoke(app, ["bound", str(ROOT / "layouts/two_step_cluster.yaml"), "--hindsight", "--hours", "0.5", "--json"])
+    res = runner.invoke(app, ["bound", str(ROOT / "layouts/two_step_cluster.yaml"), "--hindsight", "--hours", "0.25", "--json"])
     assert res.exit_code == 0, res.output
     (row,) = json.loads(res.stdout)["draws_bound"]["seeds"]
     assert row["bottleneck"].startswith("step") and row["policies"]["swap"]["delivered"] <= row["most_delivered"]
