@@ -59,6 +59,7 @@ def _run(cell: TimedCell, policy, hours: float, seed: int) -> TimedCell:
         ("lookahead:samples=0", "samples"),
         ("lookahead:horizon_s=abc", "horizon_s"),
         ("lookahead:actions=some", "actions"),
+        ("lookahead:loss_cost=-1", "loss_cost"),
     ],
 )
 def test_a_bad_spec_names_what_is_wrong(spec, words):
@@ -67,8 +68,8 @@ def test_a_bad_spec_names_what_is_wrong(spec, words):
 
 
 def test_a_spec_sets_its_fields():
-    s = parse_spec("lookahead:rules=swap+least-slack,actions=all,samples=2,horizon_s=90")
-    assert (s.rules, s.actions, s.samples, s.horizon_s) == ("swap+least-slack", "all", 2, 90.0)
+    s = parse_spec("lookahead:rules=swap+least-slack,actions=all,samples=2,horizon_s=90,loss_cost=1.5")
+    assert (s.rules, s.actions, s.samples, s.horizon_s, s.loss_cost) == ("swap+least-slack", "all", 2, 90.0, 1.5)
     assert parse_spec(s.spec()) == s
 
 

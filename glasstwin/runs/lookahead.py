@@ -14,7 +14,8 @@ compared on the same future). Each row runs its plan for ``horizon_s`` of simula
 the ceiling's cycle takes for 20 glasses). A plan's value is the
 mean over its samples of the recipe's rewards for the glass that left the cell (deliveries and losses at their
 reward, ``rewards``), each discounted by exp(-t / (2 horizon_s)) at the time t it was earned, plus the delivery
-reward times the route progress of the glass still inside at the end (the estimate of what follows). The time
+reward times the route progress of the glass still inside at the end (the estimate of what follows), less
+``loss_cost`` delivery rewards for each glass the future lost (0 by default: the recipe's rewards alone). The time
 penalty is left out: every row spends the same horizon. Ties go to the first rule's plan.
 
 On a deterministic cell whose best schedule repeats (the schedule search, ``glasstwin bound --search-s``), the
@@ -30,7 +31,7 @@ the next arrival); what it draws again is what no rule is told. On a cell withou
 exact, so ``samples`` is then 1. On the physics engine the futures run on the timed engine, calibrated on the
 physics (a recipe without a cached calibration measures one once).
 
-Named ``lookahead`` or ``lookahead:rules=best,actions=rules,samples=4,horizon_s=1200`` wherever a policy is
+Named ``lookahead`` or ``lookahead:rules=best,actions=rules,samples=4,horizon_s=1200,loss_cost=1`` wherever a policy is
 (``run``, ``eval --also``, ``sweep``, ``timetable``; ``runs/simulate.py: named_policy`` resolves the names);
 docs/lookahead.md. It runs the timed engine and reads the ceiling, so it sits with the runs, above the engines and
 the metrics, not with the scripted policies.
@@ -80,10 +81,14 @@ class LookAheadSettings:
     actions: str = "rules"  # "rules": each rule's own next action; "all": every valid action, each then every rule
     samples: int = 4  # futures drawn per plan (1 on a cell without random draws)
     horizon_s: float | None = None  # simulated seconds each future runs; None: HORIZON_GLASS at the cell's ceiling
+    # What each glass lost in a future costs beside its recipe reward, in deliveries' rewards: 1 weighs a glass
+    # scrapped as a glass delivered, for a fab where losing glass is worse than the throughput it buys.
+    loss_cost: float = 0.0
 
     def spec(self) -> str:
         horizon = "" if self.horizon_s is None else f",horizon_s={self.horizon_s:g}"
-        return f"{NAME}:rules={self.rules},actions={self.actions},samples={self.samples}{horizon}"
+        loss = "" if not self.loss_cost else f",loss_cost={self.loss_cost:g}"
+        return f"{NAME}:rules={self.rules},actions={self.actions},samples={self.samples}{horizon}{loss}"
 
 
 def in_tie_order(names: list[str]) -> list[str]:
@@ -151,7 +156,9 @@ def parse_spec(spec: str, field: str = "--policy") -> LookAheadSettings:
                 "(for example lookahead:rules=swap+least-slack,samples=8,horizon_s=300)"
             )
         try:
-            values[key] = {"rules": str, "actions": str, "samples": int, "horizon_s": float}[key](value.strip())
+            values[key] = {"rules": str, "actions": str, "samples": int, "horizon_s": float, "loss_cost": float}[key](
+                value.strip()
+            )
         except ValueError:
             raise GlasstwinError(f"{field} {spec}: {key} must be a number, got '{value}'") from None
     settings = LookAheadSettings(**values)
@@ -167,6 +174,8 @@ def parse_spec(spec: str, field: str = "--policy") -> LookAheadSettings:
         raise GlasstwinError(f"{field} {spec}: samples must be at least 1, got {settings.samples}")
     if settings.horizon_s is not None and not settings.horizon_s > 0:
         raise GlasstwinError(f"{field} {spec}: horizon_s must be above 0, got {settings.horizon_s:g}")
+    if not settings.loss_cost >= 0:
+        raise GlasstwinError(f"{field} {spec}: loss_cost must be 0 or more, got {settings.loss_cost:g}")
     return settings
 
 
@@ -233,6 +242,7 @@ class LookAhead:
         t0 = float(cell.time[c])
         end_s = t0 + self.horizon_s
         tau_s = self.horizon_s / DISCOUNT_HORIZONS
+        lost_before = sim.counters.lost()[rows].copy()
         res = sim.step(np.repeat(first, S), ids=rows)
         gained = self._earned(res, rows) * np.exp(-(sim.time[rows] - t0) / tau_s)
         steps = 1
@@ -252,6 +262,8 @@ class LookAhead:
         inside = sim.glass_where[rows] >= 0
         progress = np.where(inside, sim.glass_steps[rows], 0).sum(axis=1)
         value = gained + self._progress_value * progress * np.exp(-(sim.time[rows] - t0) / tau_s)
+        if self.settings.loss_cost:
+            value -= self.settings.loss_cost * cell.rw.delivered * (sim.counters.lost()[rows] - lost_before)
         return value.reshape(len(first), S).mean(axis=1)
 
     @staticmethod
