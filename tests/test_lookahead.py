@@ -181,3 +181,18 @@ def test_sweep_and_timetable_take_the_lookahead(tmp_path):
     r = runner.invoke(app, ["timetable", basic, "--policy", spec, "--span-s", "120", "-o", str(png), "--json"])
     assert r.exit_code == 0, r.output
     assert png.stat().st_size > 10_000
+
+
+def test_loss_cost_takes_each_lost_glass_from_its_futures_value():
+    """On the same futures (a plan's samples are drawn from the look-ahead's seed and decision), each glass a future
+    loses lowers the plan's value by ``loss_cost`` delivery rewards and nothing else changes."""
+    cell = _run(_timed("fab_mix"), named_policy("fab-rule"), 0.1, seed=0)
+    first = np.array([SCRIPTED["fab-rule"](cell, 0), SCRIPTED["least-slack"](cell, 0)])
+    values, lost = {}, {}
+    for cost in (0.0, 2.0):
+        la = LookAhead(parse_spec(f"lookahead:rules=fab-rule+least-slack,horizon_s=900,samples=2,loss_cost={cost:g}"))
+        sim = la.prepare(cell)
+        values[cost] = la.values(cell, 0, first, np.arange(2))
+        lost[cost] = (sim.counters.lost()[:4] - cell.counters.lost()[0]).reshape(2, 2).mean(axis=1)
+    assert (lost[0.0] == lost[2.0]).all() and lost[0.0].max() > 0  # fab-rule strands glass past its residency limit
+    assert values[0.0] - values[2.0] == pytest.approx(2.0 * cell.rw.delivered * lost[0.0])
