@@ -31,8 +31,8 @@ Every run of a seed is one job of a pool of ``--workers`` processes, and so is e
 layouts whose searches take longest first (a four-step cell with faults, a three-step one): jobs start in order.
 
 Usage: python bench/bench_dispatchers.py [--layouts faults fab_mix ...] [--brains 'out/brains/{layout}/brain.onnx']
-       [--lookahead lookahead] [--engine timed] [--hours 2] [--seeds 5] [--window-s 600] [--workers 2] [--steady [--refine]]
-       [--skip-rules R ...] [--results FILE] [--json]
+       [--lookahead lookahead] [--engine timed] [--hours 2] [--seeds 5] [--window-s 600] [--workers 2]
+       [--steady [--refine [--refine-from-s C]]] [--skip-rules R ...] [--results FILE] [--json]
 """
 
 from __future__ import annotations
@@ -73,14 +73,19 @@ def _hindsight(job: tuple[str, int, float, tuple[str, ...], int]) -> dict:
     return {"layout": layout, **row, "wall_s": time.perf_counter() - started}
 
 
-def _steady(job: tuple[str, float, bool]) -> dict:
+def _steady(job: tuple[str, float, bool, float | None]) -> dict:
     """The steady bound of a deterministic cell over ``hours``, refined where asked (module docstring)."""
-    layout, hours, refine = job
+    layout, hours, refine, refine_from_s = job
     from glasstwin.runs.steady import steady_bound
     from glasstwin.runs.steady_refine import TOLERANCE
 
     started = time.perf_counter()
-    found = steady_bound(_scene(layout), horizon_s=3600.0 * hours, refine_tolerance=TOLERANCE if refine else None)
+    found = steady_bound(
+        _scene(layout),
+        horizon_s=3600.0 * hours,
+        refine_tolerance=TOLERANCE if refine else None,
+        refine_from_cycle_s=refine_from_s,
+    )
     keep = ("most_delivered", "cycle_s", "per_h", "exact", "states", "edges", "refined")
     return {"layout": layout, **{k: found[k] for k in keep}, "wall_s": time.perf_counter() - started}
 
@@ -206,6 +211,7 @@ def main() -> None:
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--steady", action="store_true", help="the steady bound over the run on each cell with no random draws")
     ap.add_argument("--refine", action="store_true", help="with --steady: the bound refined to 0.1 %% of a cycle the cell runs")
+    ap.add_argument("--refine-from-s", type=float, help="with --refine: the cycle (s a glass) to start from, as bound's")
     ap.add_argument("--skip-rules", nargs="+", default=[], help="rules not to run (far behind on these cells), to save the time")
     ap.add_argument("--results", type=Path, help="a JSON-lines file that keeps each job's result: a rerun resumes from it")
     ap.add_argument("--json", action="store_true")
@@ -243,7 +249,9 @@ def main() -> None:
     started = time.perf_counter()
     with ProcessPoolExecutor(args.workers, mp_context=get_context("spawn")) as pool:
         windows = _follow(pool, _hindsight, searches, "hindsight searches", started, args.results)
-        bounds = [(lay, args.hours, args.refine) for lay, pl in plan.items() if args.steady and not pl["random"]]
+        bounds = [
+            (lay, args.hours, args.refine, args.refine_from_s) for lay, pl in plan.items() if args.steady and not pl["random"]
+        ]
         steady = _follow(pool, _steady, bounds, "steady bounds", started, args.results)
         results = _follow(pool, _run, runs, "runs", started, args.results)
     reports = []
