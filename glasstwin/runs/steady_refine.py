@@ -15,8 +15,8 @@ counterexample-guided refinement of that abstraction:
 * **A loop of exact edges** is a cycle the cell runs from a state it reaches: ``known`` rises to its ratio.
 * **A loop through merged edges** may be the merge's doing: each merged edge on it is pointed at the exact state
   its action reaches (a node of its own where none holds it yet, expanded with the usual merge,
-  :meth:`~glasstwin.runs.steady.GraphBuilder.add_exact`). The exact state is dominated by the node the edge left,
-  so every path of the new graph is matched by one of the old that delivers no fewer glasses in no more time: it
+  :meth:`~glasstwin.runs.steady.GraphBuilder.add_exact`). The exact state is dominated by the node the edge was
+  merged into, so every path of the new graph is matched by one of the old that delivers no fewer glasses in no more time: it
   stays a bound, and the loop that was too fast is gone.
 
 Each round splits every merged edge of every loop found, so rounds are few where many loops share a figment.
@@ -51,8 +51,9 @@ def refine(
     ``progress(round, nodes, known_rate_per_s)`` after each round. Raises where the graph passes ``max_states``."""
     if known_rate_per_s <= 0:
         raise GlasstwinError("the refinement needs a rate some schedule keeps to start from: no lossless rule delivers")
-    known, cycle, split = known_rate_per_s, [], 0
-    for rounds in range(1, 1_000_000):
+    known, cycle, split, rounds = known_rate_per_s, [], 0, 0
+    while True:
+        rounds += 1
         graph = builder.graph(closed=True)
         trial = known * (1.0 + tolerance)
         h, loops = settle(graph, trial, every=EVERY)
@@ -72,4 +73,3 @@ def refine(
                 )
         if progress is not None:
             progress(rounds, builder.nodes, known)
-    raise AssertionError("unreachable")
