@@ -23,7 +23,7 @@ import numpy as np
 
 from glasstwin.engines import make_cell
 from glasstwin.errors import GlasstwinError
-from glasstwin.metrics.floors import chamber_turn_s, motion_floor, stations_by_step, visit_cost_s
+from glasstwin.metrics.floors import chamber_turn_s, handling_s, motion_floor, stations_by_step, visit_cost_s
 from glasstwin.motion import shortest_angle
 from glasstwin.scene.compiler import CompiledScene
 from glasstwin.twin.chambers import BEHAVIOURS
@@ -248,8 +248,7 @@ def ceiling(
             per_glass.append(_per_glass_s(scene, j, turn, availability, overlap_s=overlap, process_s=process_s))
         terms[f"step{i}_chamber"] = _step_time(per_glass)
     # The robot: one get and one put per route step, and the route's turning and travel shared by H hands.
-    handling = sum(min(get_s[k] for k in by_step[i]) for i in range(n + 1))
-    handling += sum(min(put_s[k] for k in by_step[i]) for i in range(1, n + 2))
+    handling = handling_s(scene, floor)
     turn_rad, travel_m = _route_distance(geo, by_step, n)
     rb = r.robot
     move_floor = max(turn_rad / math.radians(rb.rotation_speed_dps), travel_m / (rb.travel_speed_mm_s * 1e-3)) / H

@@ -85,6 +85,15 @@ def stations_by_step(scene: CompiledScene) -> dict[int, list[int]]:
     return by_step
 
 
+def handling_s(scene: CompiledScene, floor: dict) -> float:
+    """The robot's least handling per delivered glass: one get from each step before the unloader and one put into
+    each step after the loader, at the quickest station of the step (the motions are one at a time)."""
+    by_step, n = stations_by_step(scene), scene.recipe.n_steps
+    get_s, put_s = floor["get_s"], floor["put_s"]
+    got = sum(min(get_s[k] for k in by_step[i]) for i in range(n + 1))
+    return float(got + sum(min(put_s[k] for k in by_step[i]) for i in range(1, n + 2)))
+
+
 def chamber_turn_s(scene: CompiledScene, floor: dict, j: int) -> float:
     """The least time between a glass's process end in chamber j and the next glass's process start there.
 

@@ -38,7 +38,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from glasstwin.metrics.floors import chamber_turn_s, motion_floor, stations_by_step
+from glasstwin.metrics.floors import chamber_turn_s, handling_s, motion_floor, stations_by_step
 from glasstwin.scene.compiler import CompiledScene
 from glasstwin.twin.variability import FAULT_STREAM, PROCESS_STREAM, chamber_randomness, draw_process_time_s, stream
 
@@ -121,9 +121,7 @@ def most_by_draws(scene: CompiledScene, seed: int, horizon_s: float, floor: dict
     shortest_s = np.where(var.cv > 0, var.min_s, var.mean_s)  # a varying process may be as short as its clip
     chambers = [chamber_count(scene, seed, k, horizon_s, floor, shortest_s) for i in range(1, n_steps + 1) for k in by_step[i]]
     steps = {f"step{i}": sum(c["glasses"] for c in chambers if c["step"] == i) for i in range(1, n_steps + 1)}
-    get_s, put_s = floor["get_s"], floor["put_s"]
-    handling = sum(min(get_s[k] for k in by_step[i]) for i in range(n_steps + 1))
-    handling += sum(min(put_s[k] for k in by_step[i]) for i in range(1, n_steps + 2))
+    handling = handling_s(scene, floor)
     steps["robot"] = int(horizon_s // handling) if handling > 0 else np.iinfo(np.int64).max
     bottleneck = min(steps, key=steps.get)
     return {
